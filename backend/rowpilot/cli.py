@@ -1,0 +1,178 @@
+"""The ``rowpilot`` command line. Errors print one ``error:`` line and exit non-zero."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from rowpilot import __version__
+from rowpilot.field import FieldError, FieldSettings
+from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
+from rowpilot.planning import plan_passes
+from rowpilot.planning.summary import summarize, summary_lines
+from rowpilot.survey import LABEL_MEANING, LABELS, FixQuality, SurveyError, SurveyPoint, SurveyStore
+
+EXIT_ERROR = 1
+
+
+def _field_check(args: argparse.Namespace) -> int:
+    field = load_field(Path(args.path))
+    plan = plan_passes(field, args.first_turn)
+    s = summarize(field, plan)
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(f"source: {args.path} ({format_of(Path(args.path))})")
+        print("\n".join(summary_lines(s)))
+    return 0
+
+
+def _field_convert(args: argparse.Namespace) -> int:
+    src, dst = Path(args.src), Path(args.dst)
+    defn = read_definition(src)
+    save_field(defn, dst, overwrite=args.force)
+    print(f"wrote {dst} ({format_of(dst) if dst.suffix else 'folder'}) from {src}")
+    return 0
+
+
+def _store(args: argparse.Namespace) -> SurveyStore:
+    return SurveyStore(Path(args.surveys))
+
+
+def _survey_new(args: argparse.Namespace) -> int:
+    settings = FieldSettings(working_width_m=args.working_width, first_turn=args.first_turn)
+    _store(args).create(args.name, settings)
+    print(f"created survey {args.name}; first point: P1 ({LABEL_MEANING['P1']})")
+    return 0
+
+
+def _survey_capture(args: argparse.Namespace) -> int:
+    store = _store(args)
+    survey = store.load(args.name)
+    point = SurveyPoint(
+        args.lat, args.lon, FixQuality(args.fix), args.samples, datetime.now(UTC).isoformat()
+    )
+    survey = survey.capture(args.label, point, force=args.force)
+    store.save(survey)
+    nxt = survey.next_label()
+    tail = f"next: {nxt} ({LABEL_MEANING[nxt]})" if nxt else "survey complete"
+    print(f"captured {args.label} at {args.lat:.9f}, {args.lon:.9f} ({args.fix}); {tail}")
+    return 0
+
+
+def _survey_remove(args: argparse.Namespace) -> int:
+    store = _store(args)
+    store.save(store.load(args.name).remove(args.label))
+    print(f"removed {args.label} from survey {args.name}")
+    return 0
+
+
+def _survey_show(args: argparse.Namespace) -> int:
+    survey = _store(args).load(args.name)
+    print(f"survey: {survey.name}")
+    for label in LABELS:
+        p = survey.points.get(label)
+        if p is None:
+            print(f"  {label:<3} -            ({LABEL_MEANING[label]})")
+        else:
+            print(
+                f"  {label:<3} {p.lat:.9f} {p.lon:.9f}  {p.fix.value}, {p.samples} samples, "
+                f"σ {p.std_m * 100:.1f} cm"
+            )
+    missing = survey.missing()
+    print("missing: " + (", ".join(missing) if missing else "none"))
+    return 0
+
+
+def _survey_list(args: argparse.Namespace) -> int:
+    for name in _store(args).names():
+        print(name)
+    return 0
+
+
+def _survey_to_field(args: argparse.Namespace) -> int:
+    survey = _store(args).load(args.name)
+    defn = survey.to_definition()
+    dst = Path(args.out) if args.out else Path(args.fields) / survey.name
+    field = save_field(defn, dst, overwrite=args.force)
+    plan = plan_passes(field)
+    print(
+        f"wrote field {dst}: {len(plan.passes)} passes, working width {field.working_width_m:.3f} m"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"rowpilot {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    field = sub.add_parser("field", help="check and convert field files").add_subparsers(
+        dest="field_command", required=True
+    )
+    p = field.add_parser("check", help="validate a field and print its summary and pass count")
+    p.add_argument("path", help="a field folder or a .geojson, .kml or TASKDATA.XML file")
+    p.add_argument("--first-turn", choices=("left", "right"), help="override the first turn")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_field_check)
+    p = field.add_parser("convert", help=f"convert between formats ({', '.join(FORMATS)})")
+    p.add_argument("src", help="source field folder or file")
+    p.add_argument("dst", help="destination: a folder, or a .geojson, .kml or .xml file")
+    p.add_argument("--force", action="store_true", help="replace an existing destination")
+    p.set_defaults(func=_field_convert)
+
+    survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(
+        dest="survey_command", required=True
+    )
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--surveys", default="surveys", help="survey folder (default: surveys)")
+    p = survey.add_parser("new", parents=[common], help="start a survey")
+    p.add_argument("name")
+    p.add_argument("--working-width", type=float, help="working width in m (default: A→B to C→D)")
+    p.add_argument("--first-turn", choices=("left", "right"))
+    p.set_defaults(func=_survey_new)
+    p = survey.add_parser("capture", parents=[common], help="store a captured position")
+    p.add_argument("name")
+    p.add_argument("label", choices=LABELS)
+    p.add_argument("lat", type=float)
+    p.add_argument("lon", type=float)
+    p.add_argument("--fix", default="rtk_fixed", choices=[f.value for f in FixQuality])
+    p.add_argument("--samples", type=int, default=1, help="number of averaged samples")
+    p.add_argument("--force", action="store_true", help="accept a fix worse than RTK fixed")
+    p.set_defaults(func=_survey_capture)
+    p = survey.add_parser("remove", parents=[common], help="delete a captured point")
+    p.add_argument("name")
+    p.add_argument("label", choices=LABELS)
+    p.set_defaults(func=_survey_remove)
+    p = survey.add_parser("show", parents=[common], help="list a survey's points")
+    p.add_argument("name")
+    p.set_defaults(func=_survey_show)
+    p = survey.add_parser("list", parents=[common], help="list surveys")
+    p.set_defaults(func=_survey_list)
+    p = survey.add_parser("to-field", parents=[common], help="turn a complete survey into a field")
+    p.add_argument("name")
+    p.add_argument("--fields", default="fields", help="field folder root (default: fields)")
+    p.add_argument("--out", help="destination (default: <fields>/<name>)")
+    p.add_argument("--force", action="store_true", help="replace an existing field")
+    p.set_defaults(func=_survey_to_field)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except (FieldError, SurveyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+    except Exception as exc:
+        print(f"error: unexpected {type(exc).__name__}: {exc}", file=sys.stderr)
+    return EXIT_ERROR

@@ -1,0 +1,126 @@
+"""Load and save fields in any supported format, chosen by the path.
+
+A folder is the paper's plain-text format; ``.geojson``/``.json`` GeoJSON; ``.kml`` KML;
+``TASKDATA.XML`` (or any ``.xml``) ISO 11783-10. Saving validates first and writes atomically:
+a failed save leaves nothing behind and an existing field untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from rowpilot.field import geojson, isoxml, kml, textdir
+from rowpilot.field.errors import FieldError, Where
+from rowpilot.field.model import Field, FieldDefinition
+from rowpilot.field.validate import build_field
+
+FORMATS = ("folder", "geojson", "kml", "isoxml")
+
+
+def format_of(path: Path) -> str:
+    """The field format a path names."""
+    suffix = path.suffix.lower()
+    if suffix in (".geojson", ".json"):
+        return "geojson"
+    if suffix == ".kml":
+        return "kml"
+    if suffix == ".xml":
+        return "isoxml"
+    if path.is_dir() or suffix == "":
+        return "folder"
+    raise FieldError(
+        Where(str(path)),
+        f"unknown field format {suffix!r} (use a folder, .geojson, .kml or TASKDATA.XML)",
+    )
+
+
+def parse_file(data: bytes, display: str, fmt: str) -> FieldDefinition:
+    """Parse one field file's bytes (GeoJSON, KML or ISO 11783-10)."""
+    if fmt == "geojson":
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise FieldError(Where(display), f"not UTF-8 text ({exc.reason})") from None
+        return geojson.parse_geojson(text, display)
+    if fmt == "kml":
+        return kml.parse_kml(data, display)
+    if fmt == "isoxml":
+        return isoxml.parse_isoxml(data, display)
+    raise FieldError(Where(display), f"unknown field format {fmt!r}")
+
+
+def read_definition(path: Path) -> FieldDefinition:
+    """Read a field definition from a folder or a file (syntax checked only)."""
+    fmt = format_of(path)
+    if fmt == "folder":
+        return textdir.read_folder(path)
+    if not path.is_file():
+        raise FieldError(Where(str(path)), "file is missing")
+    defn = parse_file(path.read_bytes(), str(path), fmt)
+    if defn.name in ("field", ""):
+        defn = FieldDefinition(path.stem, defn.boundary, defn.headlands, defn.rows, defn.settings)
+    return defn
+
+
+def load_field(path: Path) -> Field:
+    """Read and check a field: every geometric rule applied."""
+    return build_field(read_definition(path))
+
+
+def render(defn: FieldDefinition, fmt: str) -> dict[str, str] | str:
+    """The text of a field in a format: a dict of files for a folder, else one document."""
+    if fmt == "folder":
+        return textdir.folder_files(defn)
+    if fmt == "geojson":
+        return geojson.to_geojson(defn)
+    if fmt == "kml":
+        return kml.to_kml(defn)
+    if fmt == "isoxml":
+        return isoxml.to_isoxml(defn)
+    raise ValueError(f"unknown field format {fmt!r}")
+
+
+def save_field(defn: FieldDefinition, dst: Path, *, overwrite: bool = False) -> Field:
+    """Check a definition and write it to ``dst`` atomically, in the format ``dst`` names.
+
+    Raises:
+        FieldError: when the definition is invalid or ``dst`` exists and ``overwrite`` is off;
+            nothing is written then.
+    """
+    checked = build_field(defn)
+    fmt = format_of(dst) if dst.exists() or dst.suffix else "folder"
+    if dst.exists() and not overwrite:
+        raise FieldError(Where(str(dst)), "already exists (pass overwrite to replace it)")
+    content = render(defn, fmt)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(content, str):
+        fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", dir=dst.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(content)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, dst)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return checked
+    tmpdir = Path(tempfile.mkdtemp(prefix=f".{dst.name}.", dir=dst.parent))
+    try:
+        for name, text in content.items():
+            (tmpdir / name).write_text(text, encoding="utf-8")
+        if dst.exists():
+            old = dst.with_name(f".{dst.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(dst, old)
+            os.replace(tmpdir, dst)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmpdir, dst)
+    except BaseException:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+        raise
+    return checked

@@ -1,0 +1,289 @@
+"""KML 2.2 field files: Placemarks with a Polygon for the main field and each headland and a
+two-position LineString for each surveyed row, anywhere under Documents and Folders.
+
+A Placemark's role is ``<ExtendedData><Data name="role"><value>field|headland|row</value>``
+(or a ``SimpleData`` of that name); without one, its ``<name>`` decides ("field"/"main field",
+"headland ...", "row ..."). Placemarks without a recognisable role are ignored. Settings
+(``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``) are ExtendedData on the
+field placemark. Parsing uses defusedxml, so entity bombs and external entities are refused.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from typing import Any
+
+import defusedxml.ElementTree as DET
+from defusedxml import DefusedXmlException
+
+from rowpilot.field.errors import FieldError, Where
+from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.validate import check_lat_lon, check_settings
+from rowpilot.geometry import GeoPoint
+
+KML_NS = "http://www.opengis.net/kml/2.2"
+#: Namespaces read as KML: the OGC 2.2 one, none, and the ones older Google Earth wrote.
+KML_NAMESPACES = (
+    KML_NS,
+    "",
+    "http://earth.google.com/kml/2.2",
+    "http://earth.google.com/kml/2.1",
+    "http://earth.google.com/kml/2.0",
+)
+ROLES = ("field", "headland", "row")
+SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_FIELD_NAME = re.compile(r"(?:main\s*)?field(?:\s*area)?")
+_HEADLAND_NAME = re.compile(r"headland(?![a-z])")
+_ROW_NAME = re.compile(r"row(?![a-z])")
+_PARSER_POSITION = re.compile(r": line \d+, column \d+$")
+
+
+def _read_xml(data: bytes, display: str) -> ET.Element:
+    """Parse XML bytes safely; malformed XML names the parser's line."""
+    try:
+        return DET.fromstring(data)
+    except ET.ParseError as exc:
+        line, column = exc.position
+        text = _PARSER_POSITION.sub("", str(exc))
+        raise FieldError(
+            Where(display, line), f"malformed XML: {text} (column {column + 1})"
+        ) from None
+    except DefusedXmlException as exc:
+        raise FieldError(
+            Where(display), f"XML entities and external references are not allowed ({exc})"
+        ) from None
+
+
+def _local(tag: Any) -> str | None:
+    """The KML local name of a tag, or None for comments and foreign namespaces."""
+    if not isinstance(tag, str):
+        return None
+    if tag.startswith("{"):
+        ns, _, name = tag[1:].partition("}")
+        return name if ns in KML_NAMESPACES else None
+    return tag
+
+
+def _children(el: ET.Element, name: str) -> list[ET.Element]:
+    return [c for c in el if _local(c.tag) == name]
+
+
+def _child(el: ET.Element, name: str) -> ET.Element | None:
+    found = _children(el, name)
+    return found[0] if found else None
+
+
+def _descendants(el: ET.Element, name: str) -> list[ET.Element]:
+    return [d for d in el.iter() if d is not el and _local(d.tag) == name]
+
+
+def _text(el: ET.Element | None) -> str:
+    return "" if el is None else "".join(el.itertext()).strip()
+
+
+def _extended_data(placemark: ET.Element) -> dict[str, str]:
+    """``Data``/``value`` and ``SchemaData``/``SimpleData`` pairs of a Placemark."""
+    values: dict[str, str] = {}
+    for ext in _children(placemark, "ExtendedData"):
+        for data in _children(ext, "Data"):
+            key = data.get("name")
+            if key:
+                values[key] = _text(_child(data, "value"))
+        for schema_data in _children(ext, "SchemaData"):
+            for simple in _children(schema_data, "SimpleData"):
+                key = simple.get("name")
+                if key:
+                    values[key] = _text(simple)
+    return values
+
+
+def _role_of(text: str) -> str | None:
+    """The role a role value or a Placemark name stands for, if any."""
+    words = " ".join(text.lower().split())
+    if _FIELD_NAME.fullmatch(words):
+        return "field"
+    if _HEADLAND_NAME.match(words):
+        return "headland"
+    if _ROW_NAME.match(words):
+        return "row"
+    return None
+
+
+def _coordinates(el: ET.Element | None, where: Where) -> list[GeoPoint]:
+    """The ``lon,lat[,alt]`` tuples of a ``<coordinates>`` element."""
+    text = re.sub(r"\s*,\s*", ",", _text(el))
+    if not text:
+        raise FieldError(where, "has no coordinates")
+    points = []
+    for k, group in enumerate(text.split(), start=1):
+        parts = group.split(",")
+        if len(parts) not in (2, 3):
+            raise FieldError(where, f"coordinate {k} {group!r} is not lon,lat[,alt]")
+        for label, part in zip(("longitude", "latitude", "altitude"), parts, strict=False):
+            if not _NUMBER.fullmatch(part):
+                raise FieldError(where, f"coordinate {k}: {label} {part!r} is not a number")
+        lon, lat = float(parts[0]), float(parts[1])
+        check_lat_lon(lat, lon, where)
+        points.append(GeoPoint(lat, lon))
+    return points
+
+
+def _single(placemark: ET.Element, geometry: str, role: str, where: Where) -> ET.Element:
+    found = _descendants(placemark, geometry)
+    if not found:
+        raise FieldError(where, f"role {role} needs a {geometry} geometry, none found")
+    if len(found) > 1:
+        raise FieldError(where, f"role {role} needs one {geometry}, found {len(found)}")
+    return found[0]
+
+
+def _ring(placemark: ET.Element, role: str, where: Where) -> Ring:
+    polygon = _single(placemark, "Polygon", role, where)
+    if _children(polygon, "innerBoundaryIs"):
+        raise FieldError(where, "Polygon holes are not supported")
+    outer = _child(polygon, "outerBoundaryIs")
+    ring = _child(outer, "LinearRing") if outer is not None else None
+    coords = _child(ring, "coordinates") if ring is not None else None
+    if coords is None:
+        raise FieldError(where, "Polygon has no outerBoundaryIs/LinearRing/coordinates")
+    points = _coordinates(coords, where)
+    if len(points) > 1 and points[0] == points[-1]:
+        points.pop()
+    vertex_where = tuple(
+        Where(where.file, feature=f"{where.feature}, vertex {k}") for k in range(1, len(points) + 1)
+    )
+    return Ring(tuple(points), where, vertex_where)
+
+
+def _row(placemark: ET.Element, where: Where) -> Row:
+    line = _single(placemark, "LineString", "row", where)
+    coords = _child(line, "coordinates")
+    if coords is None:
+        raise FieldError(where, "LineString has no coordinates")
+    points = _coordinates(coords, where)
+    if len(points) != 2:
+        raise FieldError(
+            where, f"a row is its begin and end position, found {len(points)} positions"
+        )
+    return Row(points[0], points[1], where)
+
+
+def _settings(values: dict[str, str], where: Where) -> FieldSettings:
+    found: dict[str, Any] = {}
+    for key in SETTING_KEYS:
+        value = values.get(key, "").strip()
+        if not value:
+            continue
+        if key == "first_turn":
+            found[key] = value
+        elif _NUMBER.fullmatch(value):
+            found[key] = float(value)
+        else:
+            raise FieldError(where, f"{key} must be a number, not {value!r}")
+    settings = FieldSettings(**found)
+    check_settings(settings, where)
+    return settings
+
+
+def parse_kml(data: bytes, display: str) -> FieldDefinition:
+    """Parse a KML field file (syntax checked; geometry is checked by build_field).
+
+    Args:
+        data: the file's bytes (the XML declaration names the encoding).
+        display: the file name used in error messages.
+
+    Returns:
+        The field definition: main field, headlands and rows in document order.
+
+    Raises:
+        FieldError: naming the file and the line (malformed XML) or the placemark at fault.
+    """
+    root = _read_xml(data, display)
+    if _local(root.tag) != "kml":
+        raise FieldError(Where(display), f"not a KML document (root element is <{root.tag}>)")
+    boundary: Ring | None = None
+    settings = FieldSettings()
+    name: str | None = None
+    headlands: list[Ring] = []
+    rows: list[Row] = []
+    for i, placemark in enumerate(_descendants(root, "Placemark"), start=1):
+        values = _extended_data(placemark)
+        label = _text(_child(placemark, "name"))
+        role = _role_of(values["role"]) if values.get("role") else _role_of(label)
+        if role is None:
+            continue
+        where = Where(display, feature=f"placemark {i} ({label or role})")
+        if role == "row":
+            rows.append(_row(placemark, where))
+            continue
+        ring = _ring(placemark, role, where)
+        if role == "headland":
+            headlands.append(ring)
+            continue
+        if boundary is not None:
+            raise FieldError(where, "a second placemark with role field")
+        boundary = ring
+        settings = _settings(values, where)
+        if label and _role_of(label) != "field":
+            name = label
+    if boundary is None:
+        raise FieldError(Where(display), "no placemark with role field (the main field area)")
+    if name is None:
+        document = next(iter(_descendants(root, "Document")), None)
+        name = _text(_child(document, "name")) if document is not None else ""
+    return FieldDefinition(name or "field", boundary, tuple(headlands), tuple(rows), settings)
+
+
+def _coordinate_text(points: list[GeoPoint]) -> str:
+    return " ".join(f"{p.lon:.10f},{p.lat:.10f}" for p in points)
+
+
+def _placemark(
+    parent: ET.Element, name: str, role: str, extra: dict[str, str] | None = None
+) -> ET.Element:
+    placemark = ET.SubElement(parent, "Placemark")
+    ET.SubElement(placemark, "name").text = name
+    ext = ET.SubElement(placemark, "ExtendedData")
+    for key, value in {"role": role, **(extra or {})}.items():
+        data = ET.SubElement(ext, "Data", name=key)
+        ET.SubElement(data, "value").text = value
+    return placemark
+
+
+def _polygon(placemark: ET.Element, ring: Ring) -> None:
+    polygon = ET.SubElement(placemark, "Polygon")
+    ET.SubElement(polygon, "tessellate").text = "1"
+    linear_ring = ET.SubElement(ET.SubElement(polygon, "outerBoundaryIs"), "LinearRing")
+    points = list(ring.points)
+    ET.SubElement(linear_ring, "coordinates").text = _coordinate_text([*points, points[0]])
+
+
+def to_kml(defn: FieldDefinition) -> str:
+    """Serialise a field definition as a KML 2.2 document.
+
+    Args:
+        defn: the field to write.
+
+    Returns:
+        The document text: one Placemark per main field, headland and row, each with its role
+        in ExtendedData, the settings on the field placemark, rings explicitly closed.
+    """
+    root = ET.Element("kml", xmlns=KML_NS)
+    document = ET.SubElement(root, "Document")
+    ET.SubElement(document, "name").text = defn.name
+    s = defn.settings
+    settings = {key: getattr(s, key) for key in SETTING_KEYS if getattr(s, key) is not None}
+    extra = {k: v if isinstance(v, str) else repr(float(v)) for k, v in settings.items()}
+    _polygon(_placemark(document, defn.name, "field", extra), defn.boundary)
+    for k, ring in enumerate(defn.headlands, start=1):
+        _polygon(_placemark(document, f"headland {k}", "headland"), ring)
+    for k, row in enumerate(defn.rows, start=1):
+        line = ET.SubElement(_placemark(document, f"row {k}", "row"), "LineString")
+        ET.SubElement(line, "tessellate").text = "1"
+        ET.SubElement(line, "coordinates").text = _coordinate_text([row.start, row.end])
+    ET.indent(root, space=" ")
+    body = ET.tostring(root, encoding="unicode")
+    return f'<?xml version="1.0" encoding="UTF-8"?>\n{body}\n'

@@ -1,0 +1,167 @@
+"""The field as surveyed (WGS84) and as used for navigation (field frame), paper §3.1 and Fig. 2.
+
+A field is a main field area between two headlands, plus surveyed rows: A→B, the first row to be
+driven, and C→D, a second row one working width away.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from shapely.geometry import LineString, Polygon
+
+from rowpilot.field.errors import Where
+from rowpilot.geometry import FieldFrame, GeoPoint
+
+TurnDirection = Literal["left", "right"]
+TURN_DIRECTIONS: tuple[TurnDirection, ...] = ("left", "right")
+
+
+@dataclass(frozen=True, slots=True)
+class FieldSettings:
+    """Operating settings stored with a field (the optional ``field.toml``).
+
+    Attributes:
+        row_spacing_m: distance between crop rows; sugar beet is sown at 0.5 m (§2.2).
+        working_width_m: distance between passes; ``None`` means the distance between the two
+            surveyed rows (1.5 m in the paper, §3.1).
+        speed_mps: speed setpoint; the paper drove at 0.3 m/s (§3.1).
+        first_turn: turning direction at the first headland the robot arrives at; ``None`` means
+            towards the second surveyed row.
+    """
+
+    row_spacing_m: float = 0.5
+    working_width_m: float | None = None
+    speed_mps: float = 0.3
+    first_turn: TurnDirection | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Ring:
+    """A closed polygon ring of WGS84 vertices (closing vertex implicit)."""
+
+    points: tuple[GeoPoint, ...]
+    where: Where
+    vertex_where: tuple[Where, ...] = ()
+
+    def where_of_vertex(self, index: int) -> Where:
+        """The source place of one vertex, or of the ring where vertices carry none."""
+        if 0 <= index < len(self.vertex_where):
+            return self.vertex_where[index]
+        return self.where
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """A surveyed crop row: its begin and end position (A→B or C→D)."""
+
+    start: GeoPoint
+    end: GeoPoint
+    where: Where
+
+
+@dataclass(frozen=True)
+class FieldDefinition:
+    """A field as read from a file or a survey, before it is checked and projected."""
+
+    name: str
+    boundary: Ring
+    headlands: tuple[Ring, ...]
+    rows: tuple[Row, ...]
+    settings: FieldSettings = field(default_factory=FieldSettings)
+
+    def all_points(self) -> list[GeoPoint]:
+        """Every boundary vertex, main field and headlands."""
+        pts = list(self.boundary.points)
+        for h in self.headlands:
+            pts.extend(h.points)
+        return pts
+
+    def with_settings(self, **changes: object) -> FieldDefinition:
+        """A copy with some settings replaced."""
+        return replace(self, settings=replace(self.settings, **changes))  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class LocalRow:
+    """A surveyed row in field-frame metres."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+
+    @property
+    def heading_rad(self) -> float:
+        """Heading of start→end, CCW from east."""
+        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+
+    @property
+    def length_m(self) -> float:
+        """Length of the row segment."""
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def line(self) -> LineString:
+        """The row as a shapely line."""
+        return LineString([self.start, self.end])
+
+
+@dataclass(frozen=True)
+class Field:
+    """A checked field in its local frame: what the deliberate layer plans on.
+
+    Attributes:
+        definition: the WGS84 source.
+        frame: the field frame (origin at the minimum corner).
+        main: the main field area polygon.
+        headlands: the two headland polygons, in file order.
+        rows: the surveyed rows, first row first.
+        working_width_m: the resolved working width.
+    """
+
+    definition: FieldDefinition
+    frame: FieldFrame
+    main: Polygon
+    headlands: tuple[Polygon, ...]
+    rows: tuple[LocalRow, ...]
+    working_width_m: float
+
+    @property
+    def name(self) -> str:
+        """The field's name."""
+        return self.definition.name
+
+    @property
+    def settings(self) -> FieldSettings:
+        """The field's operating settings."""
+        return self.definition.settings
+
+    @property
+    def row_heading_rad(self) -> float:
+        """Heading of the first row, A→B."""
+        return self.rows[0].heading_rad
+
+    def natural_first_turn(self) -> TurnDirection:
+        """The first turn towards the second row (or into the larger part of the field)."""
+        first = self.rows[0]
+        ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
+        if len(self.rows) > 1:
+            second = self.rows[1]
+            mx = 0.5 * (second.start[0] + second.end[0]) - first.start[0]
+            my = 0.5 * (second.start[1] + second.end[1]) - first.start[1]
+        else:
+            c = self.main.centroid
+            mx, my = c.x - first.start[0], c.y - first.start[1]
+        return "left" if ux * my - uy * mx > 0.0 else "right"
+
+    @property
+    def first_turn(self) -> TurnDirection:
+        """The configured first turn, or the natural one."""
+        return self.settings.first_turn or self.natural_first_turn()
+
+
+def polygon_xy(poly: Polygon) -> np.ndarray:
+    """Exterior vertices of a polygon as an (N, 2) array without the closing vertex."""
+    return np.asarray(poly.exterior.coords, dtype=float)[:-1]

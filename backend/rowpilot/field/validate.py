@@ -1,0 +1,213 @@
+"""Checks that turn a FieldDefinition into a navigable Field, each failure a one-line FieldError.
+
+Syntax (numbers, ranges, counts) is checked by the readers as they parse; the geometric rules
+live here so that every format gets the same ones.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+
+import shapely
+from shapely.geometry import LinearRing, LineString, Point, Polygon
+from shapely.geometry.polygon import orient
+from shapely.validation import explain_validity
+
+from rowpilot.field.errors import FieldError, Where
+from rowpilot.field.model import (
+    TURN_DIRECTIONS,
+    Field,
+    FieldDefinition,
+    FieldSettings,
+    LocalRow,
+    Ring,
+)
+from rowpilot.geometry import FieldFrame, GeoPoint
+
+#: A headland must share an edge with the main field within this distance (surveying tolerance).
+SHARED_EDGE_TOLERANCE_M = 0.5
+#: The shortest shared edge that counts as a common boundary rather than a touching corner.
+MIN_SHARED_EDGE_M = 1.0
+#: Rows must be parallel within this angle.
+MAX_ROW_ANGLE_DEG = 5.0
+#: Rows may stick out of field ∪ headlands by this much (GNSS and surveying noise).
+ROW_INSIDE_TOLERANCE_M = 0.1
+
+
+def check_lat_lon(lat: float, lon: float, where: Where) -> None:
+    """Reject non-finite or out-of-range WGS84 coordinates."""
+    if not math.isfinite(lat) or not math.isfinite(lon):
+        raise FieldError(where, f"coordinate ({lat}, {lon}) is not a finite number")
+    if not -90.0 <= lat <= 90.0:
+        raise FieldError(where, f"latitude {lat} is out of range [-90, 90]")
+    if not -180.0 <= lon <= 180.0:
+        raise FieldError(where, f"longitude {lon} is out of range [-180, 180]")
+
+
+def check_settings(settings: FieldSettings, where: Where) -> None:
+    """Reject non-positive spacings and speeds and unknown turning directions."""
+    for key in ("row_spacing_m", "working_width_m", "speed_mps"):
+        value = getattr(settings, key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise FieldError(where, f"{key} must be a number, not {value!r}")
+        if not math.isfinite(value) or value <= 0.0:
+            raise FieldError(where, f"{key} must be positive, got {value}")
+    if settings.first_turn is not None and settings.first_turn not in TURN_DIRECTIONS:
+        raise FieldError(
+            where, f"first_turn must be 'left' or 'right', not {settings.first_turn!r}"
+        )
+
+
+def _dedupe(ring: Ring) -> Ring:
+    """Drop a repeated closing vertex and consecutive duplicates."""
+    pts: list[GeoPoint] = []
+    wh: list[Where] = []
+    for i, p in enumerate(ring.points):
+        if pts and p == pts[-1]:
+            continue
+        pts.append(p)
+        wh.append(ring.where_of_vertex(i))
+    while len(pts) > 1 and pts[0] == pts[-1]:
+        pts.pop()
+        wh.pop()
+    return Ring(tuple(pts), ring.where, tuple(wh) if ring.vertex_where else ())
+
+
+def _local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
+    if len(ring.points) < 3:
+        raise FieldError(
+            ring.where, f"{role} has {len(ring.points)} distinct vertices, at least 3 are needed"
+        )
+    xs, ys = frame.to_local([p.lat for p in ring.points], [p.lon for p in ring.points])
+    coords = list(zip(xs.tolist(), ys.tolist(), strict=True))
+    lr = LinearRing(coords)
+    if not lr.is_simple:
+        raise FieldError(_crossing_where(ring, coords, lr), f"{role} ring intersects itself")
+    poly = Polygon(coords)
+    if poly.area <= 1e-6:
+        raise FieldError(ring.where, f"{role} has no area (its vertices are collinear)")
+    return orient(poly, 1.0)
+
+
+def _crossing_where(ring: Ring, coords: list[tuple[float, float]], lr: LinearRing) -> Where:
+    """The source place of the edge nearest to where a ring crosses itself."""
+    m = re.search(r"\[([-\d.eE+]+) ([-\d.eE+]+)\]", explain_validity(Polygon(lr)))
+    if m is None:
+        return ring.where
+    hit = Point(float(m.group(1)), float(m.group(2)))
+    n = len(coords)
+    dists = [LineString([coords[i], coords[(i + 1) % n]]).distance(hit) for i in range(n)]
+    return ring.where_of_vertex(min(range(n), key=dists.__getitem__))
+
+
+def _shared_edge_length(headland: Polygon, main: Polygon) -> float:
+    """Length of the longest headland edge lying within tolerance of the main field boundary."""
+    band = main.exterior.buffer(SHARED_EDGE_TOLERANCE_M)
+    coords = list(headland.exterior.coords)
+    best = 0.0
+    for a, b in itertools.pairwise(coords):
+        edge = LineString([a, b])
+        if band.contains(edge):
+            best = max(best, edge.length)
+    return best
+
+
+def build_field(defn: FieldDefinition) -> Field:
+    """Check a definition and project it into its field frame.
+
+    Raises:
+        FieldError: naming the file and the line or feature of the first problem found.
+    """
+    boundary = _dedupe(defn.boundary)
+    headlands = tuple(_dedupe(h) for h in defn.headlands)
+    if len(headlands) != 2:
+        raise FieldError(
+            defn.boundary.where,
+            "a field needs exactly 2 headlands (one at each end of the rows), "
+            f"found {len(headlands)}",
+        )
+    if not defn.rows:
+        raise FieldError(defn.boundary.where, "no surveyed row (A→B) found")
+    for ring in (boundary, *headlands):
+        for i, p in enumerate(ring.points):
+            check_lat_lon(p.lat, p.lon, ring.where_of_vertex(i))
+    for row in defn.rows:
+        check_lat_lon(row.start.lat, row.start.lon, row.where)
+        check_lat_lon(row.end.lat, row.end.lon, row.where)
+    check_settings(defn.settings, defn.boundary.where)
+
+    frame = FieldFrame.around([*boundary.points, *(p for h in headlands for p in h.points)])
+    main = _local_polygon(boundary, frame, "main field")
+    local_headlands = []
+    for k, ring in enumerate(headlands, start=1):
+        poly = _local_polygon(ring, frame, f"headland {k}")
+        shared = _shared_edge_length(poly, main)
+        if shared < MIN_SHARED_EDGE_M:
+            raise FieldError(
+                ring.where,
+                f"headland {k} does not share an edge with the main field "
+                f"(within {SHARED_EDGE_TOLERANCE_M} m)",
+            )
+        overlap = poly.intersection(main).area
+        if overlap > max(1.0, 0.01 * poly.area):
+            raise FieldError(
+                ring.where, f"headland {k} overlaps the main field by {overlap:.1f} m²"
+            )
+        local_headlands.append(poly)
+    if local_headlands[0].intersection(local_headlands[1]).area > 1.0:
+        raise FieldError(headlands[1].where, "headland 2 overlaps headland 1")
+
+    rows: list[LocalRow] = []
+    region = shapely.union_all([main, *local_headlands]).buffer(ROW_INSIDE_TOLERANCE_M)
+    for k, row in enumerate(defn.rows, start=1):
+        start = frame.point_to_local(row.start)
+        end = frame.point_to_local(row.end)
+        local = LocalRow(start, end)
+        if local.length_m < 1.0:
+            raise FieldError(
+                row.where, f"row {k} is {local.length_m:.2f} m long, too short to follow"
+            )
+        if not region.contains(local.line):
+            outside = local.line.difference(region).length
+            raise FieldError(
+                row.where,
+                f"row {k} is not inside the field and headlands "
+                f"({outside:.2f} m of it lies outside)",
+            )
+        rows.append(local)
+    for k, other in enumerate(rows[1:], start=2):
+        diff = abs(other.heading_rad - rows[0].heading_rad) % math.pi
+        angle = math.degrees(min(diff, math.pi - diff))
+        if angle > MAX_ROW_ANGLE_DEG:
+            raise FieldError(
+                defn.rows[k - 1].where,
+                f"row {k} is not parallel to row 1: {angle:.1f}° apart "
+                f"(at most {MAX_ROW_ANGLE_DEG:.0f}°)",
+            )
+
+    width = defn.settings.working_width_m
+    if width is None:
+        if len(rows) < 2:
+            raise FieldError(
+                defn.rows[0].where,
+                "working width is not set and there is no second row (C→D) to measure it from",
+            )
+        width = _row_distance(rows[0], rows[1])
+        if width < 0.05:
+            raise FieldError(
+                defn.rows[1].where,
+                f"rows 1 and 2 are {width:.3f} m apart: the working width must be positive",
+            )
+    return Field(defn, frame, main, tuple(local_headlands), tuple(rows), float(width))
+
+
+def _row_distance(first: LocalRow, second: LocalRow) -> float:
+    """Perpendicular distance from the midpoint of ``second`` to the line through ``first``."""
+    ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
+    mx = 0.5 * (second.start[0] + second.end[0]) - first.start[0]
+    my = 0.5 * (second.start[1] + second.end[1]) - first.start[1]
+    return abs(ux * my - uy * mx)

@@ -1,0 +1,85 @@
+"""A plain-data summary of a field and its pass plan, for the CLI and the API."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rowpilot.field.model import Field
+from rowpilot.geometry import bearing_deg
+from rowpilot.planning.passes import PassPlan
+
+
+def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
+    """Areas, row bearing, widths and the passes of a field, JSON-ready."""
+    origin = field.frame.point_to_wgs84(0.0, 0.0)
+    natural = field.natural_first_turn()
+    return {
+        "name": field.name,
+        "origin": {"lat": origin.lat, "lon": origin.lon},
+        "main_area_m2": field.main.area,
+        "headland_areas_m2": [h.area for h in field.headlands],
+        "row_bearing_deg": bearing_deg(field.row_heading_rad),
+        "rows": len(field.rows),
+        "row_spacing_m": field.settings.row_spacing_m,
+        "working_width_m": field.working_width_m,
+        "speed_mps": field.settings.speed_mps,
+        "first_turn": plan.first_turn,
+        "first_headland": plan.passes[0].end_headland + 1,
+        "first_turn_leads_into_field": plan.first_turn == natural or len(plan.passes) > 1,
+        "headland_turns": {str(k + 1): v for k, v in plan.headland_turns.items()},
+        "passes": len(plan.passes),
+        "total_pass_length_m": plan.total_length_m,
+        "uncovered_behind_first_row_m": plan.uncovered_behind_m,
+        "uncovered_beyond_last_pass_m": plan.uncovered_beyond_m,
+        "pass_plan": [
+            {
+                "index": p.index,
+                "start": list(p.start),
+                "end": list(p.end),
+                "offset_m": p.offset_m,
+                "length_m": p.length_m,
+                "heading_rad": p.heading_rad,
+                "end_headland": p.end_headland + 1,
+                "turn": p.turn,
+            }
+            for p in plan.passes
+        ],
+    }
+
+
+def summary_lines(s: dict[str, Any]) -> list[str]:
+    """The summary as the lines ``rowpilot field check`` prints."""
+    o = s["origin"]
+    ns = "N" if o["lat"] >= 0 else "S"
+    ew = "E" if o["lon"] >= 0 else "W"
+    lines = [
+        f"field: {s['name']}",
+        f"origin: {abs(o['lat']):.7f} {ns}, {abs(o['lon']):.7f} {ew} (x east, y north, metres)",
+        f"main field area: {s['main_area_m2']:.1f} m² ({s['main_area_m2'] / 1e4:.4f} ha)",
+    ]
+    for k, a in enumerate(s["headland_areas_m2"], start=1):
+        lines.append(f"headland {k} area: {a:.1f} m²")
+    lines += [
+        f"row bearing: {s['row_bearing_deg']:.2f}° (A→B, clockwise from north)",
+        f"surveyed rows: {s['rows']}",
+        f"row spacing: {s['row_spacing_m']:.2f} m",
+        f"working width: {s['working_width_m']:.3f} m",
+        f"speed: {s['speed_mps']:.2f} m/s",
+        f"first turn: {s['first_turn']} at headland {s['first_headland']} ("
+        + ", ".join(f"headland {k}: {v}" for k, v in sorted(s["headland_turns"].items()))
+        + ")",
+        f"passes: {s['passes']}",
+        f"total pass length: {s['total_pass_length_m']:.1f} m",
+    ]
+    if not s["first_turn_leads_into_field"]:
+        lines.append(
+            f"warning: first turn {s['first_turn']} leads out of the field; the robot will stop "
+            "outside the field at the first headland"
+        )
+    for key, text in (
+        ("uncovered_behind_first_row_m", "behind the first row"),
+        ("uncovered_beyond_last_pass_m", "beyond the last pass"),
+    ):
+        if s[key] > 0.05:
+            lines.append(f"warning: {s[key]:.2f} m of main field {text} is not covered by a pass")
+    return lines
