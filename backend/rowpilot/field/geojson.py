@@ -10,12 +10,11 @@ import math
 from typing import Any
 
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
 
 ROLES = ("field", "headland", "row")
-SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
 
 
 def _position(value: Any, where: Where) -> GeoPoint:

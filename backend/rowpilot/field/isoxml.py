@@ -14,16 +14,14 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
-from typing import Any
 
-from defusedxml import DefusedXmlException
-from defusedxml.ElementTree import DefusedXMLParser
 from shapely.geometry import Polygon
 
 from rowpilot import __version__
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
-from rowpilot.field.validate import check_lat_lon, check_settings
+from rowpilot.field.model import SETTING_KEYS, FieldDefinition, Ring, Row
+from rowpilot.field.validate import check_lat_lon
+from rowpilot.field.xmlread import NUMBER, read_xml, settings_from_text
 from rowpilot.geometry import FieldFrame, GeoPoint
 
 ROOT = "ISO11783_TaskData"
@@ -37,31 +35,10 @@ PNT_OTHER, PNT_GUIDANCE_A, PNT_GUIDANCE_B = 2, 6, 7
 GPN_AB, GPN_PIVOT, GPN_SPIRAL = 1, 4, 5
 #: Longest designator (PFD C, PLN B, GPN B) the standard allows.
 MAX_DESIGNATOR = 32
-SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
 SETTINGS_COMMENT = "rowpilot settings:"
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
-_PARSER_POSITION = re.compile(r": line \d+, column \d+$")
 _POLYGON_KINDS = {PLN_BOUNDARY: "boundary", PLN_MAINFIELD: "mainfield", PLN_HEADLAND: "headland"}
-
-
-def _read_xml(data: bytes, display: str) -> ET.Element:
-    """Parse XML bytes safely, keeping comments; malformed XML names the parser's line."""
-    parser = DefusedXMLParser(target=ET.TreeBuilder(insert_comments=True))
-    try:
-        parser.feed(data)
-        return parser.close()
-    except ET.ParseError as exc:
-        line, column = exc.position
-        text = _PARSER_POSITION.sub("", str(exc))
-        raise FieldError(
-            Where(display, line), f"malformed XML: {text} (column {column + 1})"
-        ) from None
-    except DefusedXmlException as exc:
-        raise FieldError(
-            Where(display), f"XML entities and external references are not allowed ({exc})"
-        ) from None
 
 
 def _children(el: ET.Element, tag: str) -> list[ET.Element]:
@@ -83,7 +60,7 @@ def _point(pnt: ET.Element, where: Where) -> GeoPoint:
         value = pnt.get(attr)
         if value is None:
             raise FieldError(where, f"PNT has no {attr} ({label}) attribute")
-        if not _NUMBER.fullmatch(value.strip()):
+        if not NUMBER.fullmatch(value.strip()):
             raise FieldError(where, f"PNT {attr} ({label}) {value!r} is not a number")
         coords.append(float(value))
     lat, lon = coords
@@ -150,24 +127,15 @@ def _width_m(lsg: ET.Element, where: Where) -> float | None:
     return mm / 1000.0
 
 
-def _comment_settings(pfd: ET.Element, where: Where) -> dict[str, Any]:
-    """Settings from a ``rowpilot settings: key=value ...`` comment in the partfield."""
-    values: dict[str, Any] = {}
+def _comment_settings(pfd: ET.Element) -> dict[str, str]:
+    """Settings text from a ``rowpilot settings: key=value ...`` comment in the partfield."""
+    values: dict[str, str] = {}
     for child in pfd:
-        if child.tag is not ET.Comment:
-            continue
-        text = (child.text or "").strip()
-        if not text.startswith(SETTINGS_COMMENT):
-            continue
-        for key, value in re.findall(r"(\w+)=(\S+)", text[len(SETTINGS_COMMENT) :]):
-            if key not in SETTING_KEYS:
-                continue
-            if key == "first_turn":
-                values[key] = value
-            elif _NUMBER.fullmatch(value):
-                values[key] = float(value)
-            else:
-                raise FieldError(where, f"{key} must be a number, not {value!r}")
+        text = (child.text or "").strip() if child.tag is ET.Comment else ""
+        if text.startswith(SETTINGS_COMMENT):
+            for key, value in re.findall(r"(\w+)=(\S+)", text[len(SETTINGS_COMMENT) :]):
+                if key in SETTING_KEYS:
+                    values[key] = value
     return values
 
 
@@ -213,7 +181,7 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
     Raises:
         FieldError: naming the file and the line (malformed XML) or the element at fault.
     """
-    root = _read_xml(data, display)
+    root = read_xml(data, display, comments=True)
     if root.tag != ROOT:
         raise FieldError(
             Where(display),
@@ -261,10 +229,9 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
         if _integer(lsg, "A", where) == LSG_TRAMLINE:
             rows.append(_row(lsg, where, ab=False))
 
-    values: dict[str, Any] = {"working_width_m": width_m}
-    values.update(_comment_settings(pfd, pfd_where))
-    settings = FieldSettings(**values)
-    check_settings(settings, pfd_where)
+    values = {} if width_m is None else {"working_width_m": repr(width_m)}
+    values.update(_comment_settings(pfd))
+    settings = settings_from_text(values, pfd_where)
     name = (pfd.get("C") or "").strip() or "field"
     return FieldDefinition(name, boundary, tuple(headlands), tuple(rows), settings)
 

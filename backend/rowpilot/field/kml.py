@@ -14,12 +14,10 @@ import re
 import xml.etree.ElementTree as ET
 from typing import Any
 
-import defusedxml.ElementTree as DET
-from defusedxml import DefusedXmlException
-
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
-from rowpilot.field.validate import check_lat_lon, check_settings
+from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.validate import check_lat_lon
+from rowpilot.field.xmlread import NUMBER, read_xml, settings_from_text
 from rowpilot.geometry import GeoPoint
 
 KML_NS = "http://www.opengis.net/kml/2.2"
@@ -32,29 +30,10 @@ KML_NAMESPACES = (
     "http://earth.google.com/kml/2.0",
 )
 ROLES = ("field", "headland", "row")
-SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _FIELD_NAME = re.compile(r"(?:main\s*)?field(?:\s*area)?")
 _HEADLAND_NAME = re.compile(r"headland(?![a-z])")
 _ROW_NAME = re.compile(r"row(?![a-z])")
-_PARSER_POSITION = re.compile(r": line \d+, column \d+$")
-
-
-def _read_xml(data: bytes, display: str) -> ET.Element:
-    """Parse XML bytes safely; malformed XML names the parser's line."""
-    try:
-        return DET.fromstring(data)
-    except ET.ParseError as exc:
-        line, column = exc.position
-        text = _PARSER_POSITION.sub("", str(exc))
-        raise FieldError(
-            Where(display, line), f"malformed XML: {text} (column {column + 1})"
-        ) from None
-    except DefusedXmlException as exc:
-        raise FieldError(
-            Where(display), f"XML entities and external references are not allowed ({exc})"
-        ) from None
 
 
 def _local(tag: Any) -> str | None:
@@ -123,7 +102,7 @@ def _coordinates(el: ET.Element | None, where: Where) -> list[GeoPoint]:
         if len(parts) not in (2, 3):
             raise FieldError(where, f"coordinate {k} {group!r} is not lon,lat[,alt]")
         for label, part in zip(("longitude", "latitude", "altitude"), parts, strict=False):
-            if not _NUMBER.fullmatch(part):
+            if not NUMBER.fullmatch(part):
                 raise FieldError(where, f"coordinate {k}: {label} {part!r} is not a number")
         lon, lat = float(parts[0]), float(parts[1])
         check_lat_lon(lat, lon, where)
@@ -171,23 +150,6 @@ def _row(placemark: ET.Element, where: Where) -> Row:
     return Row(points[0], points[1], where)
 
 
-def _settings(values: dict[str, str], where: Where) -> FieldSettings:
-    found: dict[str, Any] = {}
-    for key in SETTING_KEYS:
-        value = values.get(key, "").strip()
-        if not value:
-            continue
-        if key == "first_turn":
-            found[key] = value
-        elif _NUMBER.fullmatch(value):
-            found[key] = float(value)
-        else:
-            raise FieldError(where, f"{key} must be a number, not {value!r}")
-    settings = FieldSettings(**found)
-    check_settings(settings, where)
-    return settings
-
-
 def parse_kml(data: bytes, display: str) -> FieldDefinition:
     """Parse a KML field file (syntax checked; geometry is checked by build_field).
 
@@ -201,7 +163,7 @@ def parse_kml(data: bytes, display: str) -> FieldDefinition:
     Raises:
         FieldError: naming the file and the line (malformed XML) or the placemark at fault.
     """
-    root = _read_xml(data, display)
+    root = read_xml(data, display)
     if _local(root.tag) != "kml":
         raise FieldError(Where(display), f"not a KML document (root element is <{root.tag}>)")
     boundary: Ring | None = None
@@ -226,7 +188,7 @@ def parse_kml(data: bytes, display: str) -> FieldDefinition:
         if boundary is not None:
             raise FieldError(where, "a second placemark with role field")
         boundary = ring
-        settings = _settings(values, where)
+        settings = settings_from_text(values, where)
         if label and _role_of(label) != "field":
             name = label
     if boundary is None:

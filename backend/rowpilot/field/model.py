@@ -18,6 +18,8 @@ from rowpilot.geometry import FieldFrame, GeoPoint
 
 TurnDirection = Literal["left", "right"]
 TURN_DIRECTIONS: tuple[TurnDirection, ...] = ("left", "right")
+#: The settings every field format carries (the folder's field.toml adds ``name``).
+SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
 
 
 @dataclass(frozen=True, slots=True)
