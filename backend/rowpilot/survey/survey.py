@@ -17,13 +17,13 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
-from enum import StrEnum
 from pathlib import Path
 
 from rowpilot.field.errors import Where
 from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
+from rowpilot.sensors.fix import FixQuality
 
 CORNER_LABELS = ("P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8")
 ROW_LABELS = ("A", "B", "C", "D")
@@ -44,21 +44,6 @@ LABEL_MEANING = {
     "D": "end of the second row",
 }
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
-
-
-class FixQuality(StrEnum):
-    """GNSS fix quality, best first."""
-
-    RTK_FIXED = "rtk_fixed"
-    RTK_FLOAT = "rtk_float"
-    DGPS = "dgps"
-    GPS = "gps"
-    NONE = "none"
-
-    @property
-    def rank(self) -> int:
-        """0 for the best fix, larger for worse."""
-        return list(FixQuality).index(self)
 
 
 class SurveyError(ValueError):

@@ -1,0 +1,1 @@
+"""Sensor interfaces and their simulations: GNSS (RTK, two antennas), camera."""
