@@ -60,11 +60,11 @@ def test_narrow_field_of_one_pass():
     assert plan_violations(field, plan) == []
 
 
-def test_partial_last_strip_gets_a_pass_and_the_rest_is_reported():
-    # 10 m wide, passes at 0.75, 2.25, ..., 9.75: the last centre line is inside, 7 passes.
+def test_a_strip_narrower_than_a_swath_gets_no_pass_and_is_reported():
+    # 10 m wide, passes at 0.75, 2.25, ..., 8.25; a seventh at 9.75 would hoe 0.5 m off the field.
     _, plan = _plan(FieldLayout(width_m=10.0))
-    assert len(plan.passes) == 7
-    assert plan.uncovered_beyond_m == pytest.approx(0.0, abs=1e-6)
+    assert len(plan.passes) == 6
+    assert plan.uncovered_beyond_m == pytest.approx(1.0, abs=1e-6)
     _, plan = _plan(FieldLayout(width_m=9.5, first_row_offset_m=2.75))
     assert len(plan.passes) == 5  # 2.75, 4.25, 5.75, 7.25, 8.75
     assert plan.uncovered_behind_m == pytest.approx(2.0, abs=1e-6)
@@ -119,8 +119,10 @@ def test_non_convex_main_field_is_refused():
 def test_pass_count_on_untuned_fields(lat, lon, bearing, width, working, frac, skew1, skew2, side):
     offset = frac * working
     assume(offset + working < width)
-    n_expected = math.ceil((width - offset) / working)
-    assume(abs((width - offset) / working - round((width - offset) / working)) > 1e-4)
+    # passes whose swath (working width) lies inside the field, the first row always
+    fit = (width - offset - working / 2) / working
+    assume(abs(fit - round(fit)) > 1e-4)
+    n_expected = max(0, math.floor(fit)) + 1
     layout = FieldLayout(
         lat_deg=lat,
         lon_deg=lon,

@@ -1,7 +1,8 @@
 """Deliberate layer: the pass plan (paper §3.1).
 
 Every pass is a straight path parallel to the surveyed rows, one working width apart, from the
-first row outward, clipped to the main field (whose ends are the headland boundaries, which need
+first row outward while its swath (the working width around it) lies on the main field, clipped
+to the main field (whose ends are the headland boundaries, which need
 not be perpendicular to the rows), in driving order with alternating direction. The turning
 direction given for the first headland the robot arrives at stays with that headland; the other
 headland gets the opposite one. Passes are laid out on the side the first turn leads to.
@@ -122,8 +123,8 @@ def plan_passes(field: Field, first_turn: TurnDirection | None = None) -> PassPl
     k = 0
     while True:
         offset = k * width
-        if k > 0 and offset >= far - 1e-6:
-            break
+        if k > 0 and offset + width / 2.0 > far + 1e-6:
+            break  # this pass's swath would reach beyond the main field
         origin = a + offset * n
         parts = _clip(field, origin, u, 1e-6)
         if k == 0 and not parts:

@@ -76,10 +76,12 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
             f"warning: first turn {s['first_turn']} leads out of the field; the robot will stop "
             "outside the field at the first headland"
         )
-    for key, text in (
-        ("uncovered_behind_first_row_m", "behind the first row"),
-        ("uncovered_beyond_last_pass_m", "beyond the last pass"),
-    ):
-        if s[key] > 0.05:
-            lines.append(f"warning: {s[key]:.2f} m of main field {text} is not covered by a pass")
+    behind, beyond = s["uncovered_behind_first_row_m"], s["uncovered_beyond_last_pass_m"]
+    lines.append(
+        f"uncovered margins: {behind:.2f} m behind the first row, "
+        f"{beyond:.2f} m beyond the last pass"
+    )
+    for width, text in ((behind, "behind the first row"), (beyond, "beyond the last pass")):
+        if width >= s["working_width_m"]:
+            lines.append(f"warning: {width:.2f} m of main field {text} is not covered by any pass")
     return lines

@@ -29,7 +29,9 @@ class VehicleParams:
         hoe_x_m, hoe_y_m: the hoe in the middle of the rear hitch (§2.1, §3.3).
         antenna1, antenna2: GNSS antennas (x, y, z); about 2 m above the soil (§5); their
             horizontal placement is an assumption. Antenna 1 gives the position, the pair the
-            heading.
+            heading; antenna 1 sits above the hoe so that heading noise does not enter the
+            hoe position, the quantity FollowPath controls (at 1.9 m lever arm the 0.3° heading
+            noise alone would add 1 cm).
         camera_x_m, camera_y_m: the camera's position; its height and tilt live with the camera
             model (0.9 m, 37° from vertical, §2.2).
         steering_rate_max_rad_s: top steering speed of a hydraulic wheel module (assumption).
@@ -52,8 +54,8 @@ class VehicleParams:
     half_width_m: float = 0.875
     hoe_x_m: float = -1.40
     hoe_y_m: float = 0.0
-    antenna1: tuple[float, float, float] = (0.5, 0.0, 2.0)
-    antenna2: tuple[float, float, float] = (-0.5, 0.0, 2.0)
+    antenna1: tuple[float, float, float] = (-1.40, 0.0, 2.0)
+    antenna2: tuple[float, float, float] = (0.60, 0.0, 2.0)
     camera_x_m: float = 1.20
     camera_y_m: float = 0.0
     steering_rate_max_rad_s: float = math.radians(60.0)

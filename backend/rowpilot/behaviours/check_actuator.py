@@ -1,0 +1,46 @@
+"""CheckActuatorInMidField (paper §3.6): is the actuator (the hoe) inside the main field?
+
+It perceives only; its result, ActInMidField, goes to the supervisor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from rowpilot.behaviours.base import Behaviour, Sensed
+from rowpilot.geometry.polygon import inside_with_hysteresis
+from rowpilot.vehicle.params import VehicleParams
+
+#: Hysteresis band along the boundary: 5 cm, over three times the RTK noise, so the flag
+#: does not flicker while the point crosses it (the point-in-polygon test itself is §3.6's).
+HYSTERESIS_M = 0.05
+
+
+class CheckActuatorInMidField(Behaviour):
+    """Sets ``act_in_mid_field`` from the hoe position with the point-in-polygon test."""
+
+    name = "CheckActuatorInMidField"
+
+    def __init__(
+        self,
+        main_ring: Sequence[tuple[float, float]],
+        vehicle: VehicleParams,
+        band_m: float = HYSTERESIS_M,
+    ) -> None:
+        super().__init__()
+        self._ring = list(main_ring)
+        self._hoe = (vehicle.hoe_x_m, vehicle.hoe_y_m)
+        self.act_in_mid_field = False
+        self.band_m = band_m
+
+    def on_unrelease(self) -> None:
+        self.act_in_mid_field = False
+
+    def step(self, sensed: Sensed) -> bool:
+        """Update and return ActInMidField (kept as it was while there is no position)."""
+        if sensed.pose is not None:
+            hoe = sensed.pose.transform(*self._hoe)
+            self.act_in_mid_field = inside_with_hysteresis(
+                (hoe,), self._ring, self.act_in_mid_field, self.band_m
+            )
+        return self.act_in_mid_field

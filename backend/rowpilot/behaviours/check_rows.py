@@ -1,0 +1,45 @@
+"""CheckRowsInViewOfCam (paper §3.6): is the camera's whole ground footprint inside the main
+field, so that the rows are in view? Perception only; RowsInViewOfCam goes to the supervisor."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from rowpilot.behaviours.base import Behaviour, Sensed
+from rowpilot.geometry.polygon import inside_with_hysteresis
+
+#: Hysteresis band along the boundary: 5 cm, over three times the RTK noise, so the flag
+#: does not flicker while the point crosses it (the point-in-polygon test itself is §3.6's).
+HYSTERESIS_M = 0.05
+
+
+class CheckRowsInViewOfCam(Behaviour):
+    """Sets ``rows_in_view`` when every corner of the camera footprint is in the main field."""
+
+    name = "CheckRowsInViewOfCam"
+
+    def __init__(
+        self,
+        main_ring: Sequence[tuple[float, float]],
+        footprint: Sequence[tuple[float, float]],
+        band_m: float = HYSTERESIS_M,
+    ) -> None:
+        super().__init__()
+        self._ring = list(main_ring)
+        self._footprint = tuple(footprint)
+        self.rows_in_view = False
+        self.band_m = band_m
+
+    def on_unrelease(self) -> None:
+        self.rows_in_view = False
+
+    def step(self, sensed: Sensed) -> bool:
+        """Update and return RowsInViewOfCam (kept as it was while there is no position)."""
+        if sensed.pose is not None:
+            self.rows_in_view = inside_with_hysteresis(
+                sensed.pose.transform_all(self._footprint),
+                self._ring,
+                self.rows_in_view,
+                self.band_m,
+            )
+        return self.rows_in_view

@@ -1,0 +1,204 @@
+"""FollowHeadlandPath (paper §3.4): generates the turn at the headland by itself and lets the
+robot middle follow it.
+
+While suppressed (the hoe still in the main field) it keeps track of its distance to the
+headland along its heading, the heading taken from the positions of the last 3 driven metres;
+when the robot middle is less than 3 m from the headland it generates the headland path from
+points a–f. Released and not suppressed it follows that path with two P controllers
+(Kc = −2): lateral error to the parallel steering part, heading error to the opposite part.
+It is initialised when it becomes suppressed on entering the main field.
+
+Two generators: ``paper`` — the quadratic uniform B-spline of 157 points over {b, c, f, e} with
+a and d added, the reference; ``smooth`` — a continuous-curvature turn within the wheel-angle and
+steering-rate limits, followed with curvature feed-forward.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Literal
+
+from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.control.pid import PController
+from rowpilot.events import Event, EventKind
+from rowpilot.geometry.projection import PathProjector, Projection
+from rowpilot.planning import headland
+from rowpilot.planning.mission import Mission
+from rowpilot.sensors.fix import FixQuality
+from rowpilot.vehicle.kinematics import STOP, DriveCommand
+from rowpilot.vehicle.params import VehicleParams
+
+Generator = Literal["paper", "smooth"]
+
+
+@dataclass(frozen=True, slots=True)
+class HeadlandParams:
+    """FollowHeadlandPath settings (§3.4).
+
+    Attributes:
+        kc: P gain for both errors.
+        generate_within_m: generate the path when the robot middle is this close to the headland.
+        heading_history_m: the heading is taken over this much driven distance.
+        overshoot_m, extension_m: how far b and e lie past the boundary, and c and f past them.
+        generator: ``paper`` or ``smooth``.
+        max_crab_rad, max_turn_rad: limits of the two steering parts.
+    """
+
+    kc: float = -2.0
+    generate_within_m: float = 3.0
+    heading_history_m: float = 3.0
+    overshoot_m: float = 6.5
+    extension_m: float = 1.5
+    generator: Generator = "paper"
+    max_crab_rad: float = math.radians(45.0)
+    max_turn_rad: float = math.radians(80.0)
+
+
+class FollowHeadlandPath(Behaviour):
+    """Headland turn generation and following."""
+
+    name = "FollowHeadlandPath"
+
+    def __init__(
+        self,
+        mission: Mission,
+        vehicle: VehicleParams,
+        dt_s: float,
+        speed_mps: float,
+        params: HeadlandParams | None = None,
+    ) -> None:
+        super().__init__()
+        self.params = p = params or HeadlandParams()
+        self.mission = mission
+        self.vehicle = vehicle
+        self.speed_mps = speed_mps
+        self._dt = dt_s
+        self._lat = PController(p.kc, p.max_crab_rad)
+        self._head = PController(p.kc, p.max_turn_rad)
+        self._limits = headland.turn_limits(vehicle, speed_mps)
+        self._history: deque[tuple[float, float]] = deque()
+        self._driven_m = 0.0
+        self.path: list[tuple[float, float]] | None = None
+        self.points: headland.HeadlandPoints | None = None
+        self.distance_m: float | None = None
+        self._curvature: list[float] = []
+        self._projector: PathProjector | None = None
+        self.projection: Projection | None = None
+        self._idle_reported = False
+
+    def initialise(self) -> None:
+        """Forget the last turn and the heading history."""
+        self._history.clear()
+        self._driven_m = 0.0
+        self.path = None
+        self.points = None
+        self.distance_m = None
+        self._projector = None
+        self.projection = None
+        self._idle_reported = False
+
+    def on_suppress(self) -> None:
+        self.initialise()  # §3.4: initialised when suppressed on entering the main field
+
+    def on_release(self) -> None:
+        self.initialise()
+
+    def _track(self, x: float, y: float) -> None:
+        h = self._history
+        if h and math.hypot(x - h[-1][0], y - h[-1][1]) < 0.02:
+            return
+        if h:
+            self._driven_m += math.hypot(x - h[-1][0], y - h[-1][1])
+        h.append((x, y))
+        while len(h) > 2 and math.hypot(x - h[1][0], y - h[1][1]) >= self.params.heading_history_m:
+            h.popleft()
+
+    def _heading(self, fallback: float) -> float:
+        h = self._history
+        if len(h) < 2 or math.hypot(h[-1][0] - h[0][0], h[-1][1] - h[0][1]) < 1.0:
+            return fallback
+        return math.atan2(h[-1][1] - h[0][1], h[-1][0] - h[0][0])
+
+    def _generate(self, t_s: float, a: tuple[float, float], heading: float) -> None:
+        p = self.params
+        line = self.mission.line(self.mission.current)
+        boundary = self.mission.boundary_ahead()
+        width = self.mission.plan.working_width_m
+        pts = headland.headland_points(
+            a, heading, boundary, width, line.turn, p.overshoot_m, p.extension_m
+        )
+        if p.generator == "smooth":
+            path = headland.smooth_headland_path(
+                a, heading, boundary, width, line.turn, self._limits, overshoot_m=p.overshoot_m
+            )
+            curv = headland.path_curvature(path)
+            self._curvature = [curv[0] if curv else 0.0, *curv, curv[-1] if curv else 0.0]
+        else:
+            path = headland.paper_headland_path(pts)
+            self._curvature = []
+        self.points = pts
+        self.path = path
+        self._projector = PathProjector(path)
+        self.events.append(
+            Event(
+                t_s,
+                EventKind.HEADLAND_PATH,
+                f"headland path generated {self.distance_m:.2f} m before headland "
+                f"{line.end_headland + 1}, turning {line.turn} ({p.generator})",
+                self.name,
+                {
+                    "points": {k: list(getattr(pts, k)) for k in "abcdef"},
+                    "path": [list(q) for q in path],
+                    "turn": line.turn,
+                    "generator": p.generator,
+                    "pass": line.index,
+                },
+            )
+        )
+
+    def step(self, sensed: Sensed) -> Motion | None:
+        """Track the headland while suppressed; follow the turn when transmitted."""
+        pose = sensed.pose
+        if pose is None:
+            return None
+        self._track(pose.x, pose.y)
+        if self.suppressed:
+            if self.path is None and self.mission.has_next:
+                heading = self._heading(pose.heading)
+                d = headland.distance_to_boundary(
+                    (pose.x, pose.y), heading, self.mission.boundary_ahead()
+                )
+                self.distance_m = d
+                if d is not None and d < self.params.generate_within_m:
+                    self._generate(sensed.t_s, (pose.x, pose.y), heading)
+            return None
+        if self._projector is None:
+            # Nothing to follow: the mission is over, or the robot reached the headland without
+            # a turn generated ahead of it. Stand still.
+            if not self._idle_reported:
+                self._idle_reported = True
+                why = "mission complete" if self.mission.done else "no headland path generated"
+                self.events.append(
+                    Event(sensed.t_s, EventKind.MODE, f"standing still: {why}", self.name)
+                )
+            return Motion(STOP)
+        proj = self._projector.project(pose.x, pose.y, pose.heading)
+        self.projection = proj
+        good = sensed.gnss_quality is FixQuality.RTK_FIXED
+        e_lat = proj.lateral_error_m if good else 0.0
+        e_head = proj.heading_error_rad if good else 0.0
+        crab = self._lat.update(e_lat)
+        turn = self._head.update(e_head)
+        if self._curvature:
+            k = self._curvature[min(proj.segment, len(self._curvature) - 1)]
+            # Opposite steering that makes the robot middle run on curvature k.
+            turn = max(
+                -math.pi / 2, min(math.pi / 2, turn + math.atan(0.5 * k * self.vehicle.wheelbase_m))
+            )
+        return Motion(
+            DriveCommand(self.speed_mps, crab + turn, crab - turn),
+            proj.lateral_error_m,
+            proj.heading_error_rad,
+        )

@@ -1,0 +1,97 @@
+"""FollowPath (paper §3.3): the hoe, in the middle of the rear hitch, follows the current pass.
+
+The lateral and heading errors of the hoe to the path come from the orthogonal projection;
+two PI controllers (Kc = −2, Ki = 0.5) turn them into virtual-wheel setpoints: the lateral
+controller's output is the parallel (crab) part of the steering and the heading controller's the
+opposite (turning) part, δf = u_lat + u_head, δr = u_lat − u_head. While the GPS quality is
+poor the errors are set to zero (§3.3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.control.pid import PIController
+from rowpilot.geometry.projection import PathProjector, Projection
+from rowpilot.planning.mission import Mission
+from rowpilot.sensors.fix import FixQuality
+from rowpilot.vehicle.kinematics import DriveCommand
+from rowpilot.vehicle.params import VehicleParams
+
+
+@dataclass(frozen=True, slots=True)
+class FollowPathParams:
+    """FollowPath settings (§3.3).
+
+    Attributes:
+        kc: controller gain for both errors.
+        ki: integration gain (1/s) for both errors.
+        max_crab_rad: limit of the parallel steering part.
+        max_turn_rad: limit of the opposite steering part.
+    """
+
+    kc: float = -2.0
+    ki: float = 0.5
+    max_crab_rad: float = math.radians(30.0)
+    max_turn_rad: float = math.radians(45.0)
+
+
+class FollowPath(Behaviour):
+    """Pre-planned path following of the hoe."""
+
+    name = "FollowPath"
+
+    def __init__(
+        self,
+        mission: Mission,
+        vehicle: VehicleParams,
+        dt_s: float,
+        speed_mps: float,
+        params: FollowPathParams | None = None,
+    ) -> None:
+        super().__init__()
+        self.params = p = params or FollowPathParams()
+        self.mission = mission
+        self.speed_mps = speed_mps
+        self._dt = dt_s
+        self._hoe = (vehicle.hoe_x_m, vehicle.hoe_y_m)
+        self._lat = PIController(p.kc, p.ki, p.max_crab_rad)
+        self._head = PIController(p.kc, p.ki, p.max_turn_rad)
+        self._pass: int | None = None
+        self._projector: PathProjector | None = None
+        self.projection: Projection | None = None
+
+    def _restart(self) -> None:
+        self._pass = None
+        self._lat.reset()
+        self._head.reset()
+
+    def on_release(self) -> None:
+        self._restart()
+
+    def on_unsuppress(self) -> None:
+        self._restart()  # a new pass after a turn: initialise the projection again
+
+    def step(self, sensed: Sensed) -> Motion | None:
+        """Errors of the hoe to the current pass and the resulting setpoints."""
+        if self.suppressed or sensed.pose is None:
+            return None
+        k = self.mission.current
+        if k != self._pass or self._projector is None:
+            self._projector = PathProjector(self.mission.line(k).waypoints)
+            self._pass = k
+        x, y = sensed.pose.transform(*self._hoe)
+        proj = self._projector.project(x, y, sensed.pose.heading)
+        self.projection = proj
+        good = sensed.gnss_quality is FixQuality.RTK_FIXED
+        e_lat = proj.lateral_error_m if good else 0.0
+        e_head = proj.heading_error_rad if good else 0.0
+        crab = self._lat.update(e_lat, self._dt)
+        turn = self._head.update(e_head, self._dt)
+        return Motion(
+            DriveCommand(self.speed_mps, crab + turn, crab - turn),
+            proj.lateral_error_m,
+            proj.heading_error_rad,
+        )

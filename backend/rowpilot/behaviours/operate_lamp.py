@@ -1,0 +1,40 @@
+"""OperateLamp (paper §3.6): the five lamps of the signal tower show whether
+FollowHeadlandPath is suppressed, whether the remote's emergency button is pressed, whether the
+GPS has an accurate (RTK fixed) position, and whether the robot is in manual or autonomous mode.
+"""
+
+from __future__ import annotations
+
+from rowpilot.behaviours.base import Behaviour
+from rowpilot.sensors.fix import FixQuality
+
+#: Lamp names, top to bottom, with the colour each has on the tower.
+LAMPS = {
+    "headland_path_suppressed": "white",
+    "emergency": "red",
+    "gps_accurate": "green",
+    "manual": "yellow",
+    "autonomous": "blue",
+}
+
+
+class OperateLamp(Behaviour):
+    """Switches the five lamps."""
+
+    name = "OperateLamp"
+
+    def step(
+        self,
+        headland_path_suppressed: bool,
+        remote_emergency: bool,
+        gnss_quality: FixQuality,
+        autonomous: bool,
+    ) -> dict[str, bool]:
+        """The state of each lamp."""
+        return {
+            "headland_path_suppressed": headland_path_suppressed,
+            "emergency": remote_emergency,
+            "gps_accurate": gnss_quality is FixQuality.RTK_FIXED,
+            "manual": not autonomous,
+            "autonomous": autonomous,
+        }

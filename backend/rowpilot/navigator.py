@@ -1,0 +1,234 @@
+"""One control tick of the navigation system: the reactive layer's behaviours, coordinated by
+the supervisor (Table 1), on the mission of the deliberate layer.
+
+Order within a tick: the Check behaviours perceive; the supervisor releases and suppresses;
+the mission notes passes begun and completed; the released behaviours step; the supervisor
+arbitrates the wheel setpoints; the vehicle model maps them to four wheels; WheelAngleControl,
+WheelSpeedControl, OperateHitch and OperateLamp act. No behaviour calls another.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
+from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
+from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
+from rowpilot.behaviours.follow_path import FollowPath, FollowPathParams
+from rowpilot.behaviours.follow_row import FollowRow
+from rowpilot.behaviours.listen_remote import Listen2RemoteControl
+from rowpilot.behaviours.operate_hitch import OperateHitch
+from rowpilot.behaviours.operate_lamp import OperateLamp
+from rowpilot.behaviours.stop_on_emergency import EmergencyParams, StopOnEmergency
+from rowpilot.behaviours.stop_outside_field import StopOutsideField
+from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
+from rowpilot.events import Event, EventKind
+from rowpilot.field.model import polygon_xy
+from rowpilot.geometry.angles import normalize_angle
+from rowpilot.planning.mission import Mission
+from rowpilot.sensors.camera import CameraParams
+from rowpilot.supervisor import Supervisor
+from rowpilot.vehicle.kinematics import STOP, WheelSetpoints, wheel_setpoints
+from rowpilot.vehicle.params import VehicleParams
+
+
+@dataclass(frozen=True, slots=True)
+class NavigatorParams:
+    """Settings of the navigation system.
+
+    Attributes:
+        speed_mps: speed setpoint of the autonomous run (0.3 m/s in the paper).
+        follow_path: FollowPath settings.
+        headland: FollowHeadlandPath settings.
+        emergency: StopOnEmergency timeouts.
+    """
+
+    speed_mps: float = 0.3
+    follow_path: FollowPathParams = field(default_factory=FollowPathParams)
+    headland: HeadlandParams = field(default_factory=HeadlandParams)
+    emergency: EmergencyParams = field(default_factory=EmergencyParams)
+
+
+@dataclass(frozen=True, slots=True)
+class Actuation:
+    """What one tick commands, and what it knew when it did.
+
+    Attributes:
+        steer_valves, drive_valves: per wheel, in [-1, 1].
+        hitch_valve: +1 up, -1 down, 0 hold.
+        lamps: the five lamps.
+        setpoints: the four-wheel setpoints transmitted.
+        transmitted: the behaviour whose setpoints were transmitted.
+        motion: its output (errors included).
+    """
+
+    steer_valves: list[float]
+    drive_valves: list[float]
+    hitch_valve: int
+    lamps: dict[str, bool]
+    setpoints: WheelSetpoints
+    transmitted: str | None
+    motion: Motion | None
+
+
+class Navigator:
+    """The reactive and supervisory layers over a mission."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        vehicle: VehicleParams,
+        camera: CameraParams,
+        dt_s: float,
+        params: NavigatorParams | None = None,
+    ) -> None:
+        self.params = p = params or NavigatorParams()
+        self.mission = mission
+        self.vehicle = vehicle
+        field_ = mission.field
+        main_ring = [tuple(c) for c in polygon_xy(field_.main).tolist()]
+        rings = [main_ring] + [[tuple(c) for c in polygon_xy(h).tolist()] for h in field_.headlands]
+        self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
+        self.check_rows = CheckRowsInViewOfCam(main_ring, camera.footprint())
+        self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
+        self.follow_headland = FollowHeadlandPath(mission, vehicle, dt_s, p.speed_mps, p.headland)
+        self.follow_row = FollowRow()
+        self.remote = Listen2RemoteControl()
+        self.stop_outside = StopOutsideField(rings, vehicle)
+        self.stop_emergency = StopOnEmergency(p.emergency)
+        self.hitch = OperateHitch(vehicle)
+        self.lamp = OperateLamp()
+        self.wheel_speed = WheelSpeedControl(vehicle, dt_s)
+        self.wheel_angle = WheelAngleControl(vehicle, dt_s)
+        behaviours: list[Behaviour] = [
+            self.check_actuator,
+            self.check_rows,
+            self.follow_path,
+            self.follow_headland,
+            self.follow_row,
+            self.remote,
+            self.stop_outside,
+            self.stop_emergency,
+            self.hitch,
+            self.lamp,
+            self.wheel_speed,
+            self.wheel_angle,
+        ]
+        self.supervisor = Supervisor({b.name: b for b in behaviours})
+        self._behaviours = behaviours
+        self.events: list[Event] = []
+        self._entered_current = False
+        self._prev_angles = (0.0, 0.0, 0.0, 0.0)
+        self.mission_complete_reported = False
+
+    def _along(self, sensed: Sensed, k: int) -> bool:
+        """Whether the robot heads along pass k (within 60°), not across or against it."""
+        if sensed.pose is None:
+            return False
+        diff = normalize_angle(sensed.pose.heading - self.mission.line(k).heading_rad)
+        return abs(diff) < math.radians(60.0)
+
+    def _mission_bookkeeping(self, sensed: Sensed, act: bool, prev_act: bool) -> None:
+        """Passes begun and completed. Robust to the hoe flickering across the boundary in GNSS
+        noise: a pass completes only when the hoe leaves the main field past half its length,
+        heading along it; the next pass begins only once the robot has turned towards it."""
+        m = self.mission
+        t_s = sensed.t_s
+        if act and not prev_act and not m.done and not self._entered_current:
+            if m.completed == m.current and self._along(sensed, m.current):
+                self._entered_current = True
+                self.events.append(
+                    Event(
+                        t_s,
+                        EventKind.PASS_STARTED,
+                        f"hoe entered the main field on pass {m.current + 1}",
+                        None,
+                        {"pass": m.current},
+                    )
+                )
+        elif prev_act and not act and self._entered_current:
+            proj = self.follow_path.projection
+            line = m.line(m.current)
+            if proj is not None and proj.along_m >= 0.5 * math.dist(line.start, line.end):
+                self._entered_current = False
+                m.completed += 1
+                self.events.append(
+                    Event(
+                        t_s,
+                        EventKind.PASS_COMPLETED,
+                        f"hoe left the main field at the end of pass {m.current + 1}",
+                        None,
+                        {"pass": m.current},
+                    )
+                )
+                if m.done and not self.mission_complete_reported:
+                    self.mission_complete_reported = True
+                    self.events.append(
+                        Event(t_s, EventKind.MISSION_COMPLETE, f"all {m.pass_count} passes done")
+                    )
+        # A turn is over when the robot heads along the next pass: FollowPath follows that one.
+        if m.completed > m.current and m.has_next and self._along(sensed, m.current + 1):
+            m.current += 1
+            self.events.append(
+                Event(
+                    t_s,
+                    EventKind.PASS_STARTED,
+                    f"turned towards pass {m.current + 1}",
+                    None,
+                    {"pass": m.current},
+                )
+            )
+
+    def tick(self, sensed: Sensed, hitch_height_m: float) -> Actuation:
+        """One control tick."""
+        autonomous = sensed.remote.autonomous
+        sup = self.supervisor
+        prev_auto, prev_act, prev_rows = sup.perception
+        self.stop_emergency.autonomous = autonomous
+        if autonomous != prev_auto:
+            # A mode change first releases the perception behaviours of the new mode (Table 1).
+            self.events.extend(sup.update(sensed.t_s, autonomous, prev_act, prev_rows))
+        act = self.check_actuator.step(sensed) if self.check_actuator.released else False
+        rows = self.check_rows.step(sensed) if self.check_rows.released else False
+        self.events.extend(sup.update(sensed.t_s, autonomous, act, rows))
+        if autonomous:
+            self._mission_bookkeeping(sensed, act, prev_act and prev_auto)
+        outputs: dict[str, Motion | None] = {}
+        for mover in (
+            self.stop_emergency,
+            self.stop_outside,
+            self.follow_path,
+            self.follow_headland,
+            self.follow_row,
+            self.remote,
+        ):
+            if mover.released:
+                outputs[mover.name] = mover.step(sensed)
+        winner, motion, events = sup.arbitrate(sensed.t_s, outputs)
+        self.events.extend(events)
+        for b in self._behaviours:
+            self.events.extend(b.take_events())
+        cmd = motion.command if motion is not None else STOP
+        # Keep each wheel near its measured angle (or the last setpoint of a silent wheel).
+        prev = self._prev_angles
+        w = sensed.wheels
+        measured = (
+            w[0].angle_rad if w[0] is not None else prev[0],
+            w[1].angle_rad if w[1] is not None else prev[1],
+            w[2].angle_rad if w[2] is not None else prev[2],
+            w[3].angle_rad if w[3] is not None else prev[3],
+        )
+        setpoints = wheel_setpoints(cmd, self.vehicle, measured)
+        self._prev_angles = setpoints.angles_rad
+        steer = self.wheel_angle.step(setpoints, sensed.wheels)
+        drive = self.wheel_speed.step(setpoints, sensed.wheels)
+        hitch = self.hitch.step(act, hitch_height_m)
+        lamps = self.lamp.step(
+            self.follow_headland.suppressed,
+            sensed.remote.emergency,
+            sensed.gnss_quality,
+            autonomous,
+        )
+        return Actuation(steer, drive, hitch, lamps, setpoints, winner, motion)

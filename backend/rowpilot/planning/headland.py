@@ -1,0 +1,634 @@
+"""Headland paths: the paper's B-spline U-turn (§3.4) and a continuous-curvature alternative.
+
+Field frame: x east, y north, metres; headings in radians CCW from east. Every path is a list of
+positions of the robot middle (exactly between the four wheels), driven from the first to the
+last point.
+
+The paper builds the turn from six points a–f (Fig. 3) and a quadratic uniform B-spline over
+{b, c, f, e}. That path turns with a radius of about 0.53 m and its curvature jumps (a
+quadratic B-spline is only tangent-continuous), so a robot whose hydraulic steering has a
+finite rate and a delay cannot follow it: the paper reports up to 52 cm lateral error in the
+turn (§4.2). :func:`smooth_headland_path` builds a turn for the same start and end from
+straights, clothoids and arcs whose curvature and curvature rate stay within limits derived
+from the vehicle by :func:`turn_limits`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from rowpilot.vehicle.kinematics import DriveCommand, body_velocity, wheel_setpoints
+from rowpilot.vehicle.params import VehicleParams
+
+Point = tuple[float, float]
+
+#: Gauss–Legendre nodes and weights on [0, 1] (5 points, exact for degree-9 polynomials).
+_GL_NODES = (
+    0.5 - 0.5 * 0.9061798459386640,
+    0.5 - 0.5 * 0.5384693101056831,
+    0.5,
+    0.5 + 0.5 * 0.5384693101056831,
+    0.5 + 0.5 * 0.9061798459386640,
+)
+_GL_WEIGHTS = (
+    0.5 * 0.2369268850561891,
+    0.5 * 0.4786286704993665,
+    0.5 * 0.5688888888888889,
+    0.5 * 0.4786286704993665,
+    0.5 * 0.2369268850561891,
+)
+#: Longest sub-interval of one quadrature step along a clothoid or arc.
+_QUAD_STEP_M = 0.1
+#: The smooth turn's deepest point stays this much short of overshoot + extension, covering the
+#: bulge of the curve between the samples the depth is measured at.
+_DEPTH_MARGIN_M = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class HeadlandPoints:
+    """The six construction points of the paper's headland path (§3.4, Fig. 3).
+
+    Attributes:
+        a: the robot middle where the path starts.
+        b: on the current pass line, ``overshoot_m`` past the main-field/headland boundary.
+        c: ``extension_m`` beyond b.
+        d: a offset by one working width to the turn side: the start of the next pass line.
+        e: on the next pass line, ``overshoot_m`` past the boundary.
+        f: ``extension_m`` beyond e.
+    """
+
+    a: Point
+    b: Point
+    c: Point
+    d: Point
+    e: Point
+    f: Point
+
+
+@dataclass(frozen=True, slots=True)
+class TurnLimits:
+    """What the robot middle's path may ask of the steering.
+
+    Attributes:
+        max_curvature_per_m: largest |curvature| of the path (1 / minimum radius).
+        max_curvature_rate_per_m2: largest |d curvature / d arc length|.
+    """
+
+    max_curvature_per_m: float
+    max_curvature_rate_per_m2: float
+
+
+def _side(turn: Literal["left", "right"]) -> float:
+    if turn == "left":
+        return 1.0
+    if turn == "right":
+        return -1.0
+    raise ValueError(f"turn must be 'left' or 'right', not {turn!r}")
+
+
+def _line_crossings(origin: Point, direction: Point, boundary: Sequence[Point]) -> list[float]:
+    """Distances t along ``direction`` (a unit vector) at which the line origin + t·direction
+    meets the polyline, whose first and last segments are extended infinitely."""
+    n = len(boundary)
+    ox, oy = origin
+    dx, dy = direction
+    out: list[float] = []
+    for i in range(n - 1):
+        (px, py), (qx, qy) = boundary[i], boundary[i + 1]
+        ex, ey = qx - px, qy - py
+        den = dx * ey - dy * ex
+        if abs(den) < 1e-12 * max(1.0, math.hypot(ex, ey)):
+            continue  # parallel to this segment
+        rx, ry = px - ox, py - oy
+        t = (rx * ey - ry * ex) / den
+        u = (rx * dy - ry * dx) / den
+        lo = -math.inf if i == 0 else 0.0
+        hi = math.inf if i == n - 2 else 1.0
+        if lo - 1e-12 <= u <= hi + 1e-12:
+            out.append(t)
+    return out
+
+
+def _crossing_ahead(origin: Point, direction: Point, boundary: Sequence[Point], name: str) -> float:
+    """Distance to the first boundary crossing ahead of ``origin``; ValueError if none."""
+    ahead = [t for t in _line_crossings(origin, direction, boundary) if t >= -1e-9]
+    if not ahead:
+        raise ValueError(
+            f"the ray from {name} along the heading does not cross the headland boundary ahead "
+            "(it is parallel to the boundary or the boundary lies behind)"
+        )
+    return max(0.0, min(ahead))
+
+
+def distance_to_boundary(
+    position: Point, heading_rad: float, boundary: Sequence[Point]
+) -> float | None:
+    """Distance from a position along the heading to the first boundary crossing ahead.
+
+    Args:
+        position: the robot middle (field frame, m).
+        heading_rad: heading, CCW from east.
+        boundary: the main-field/headland boundary polyline (≥ 2 points); its end segments
+            count as extended infinitely.
+
+    Returns:
+        The distance in metres (0 on the boundary), or None when the ray along the heading does
+        not cross the boundary ahead (parallel to it, or the boundary lies behind).
+    """
+    if len(boundary) < 2:
+        raise ValueError("the headland boundary needs at least two points")
+    direction = (math.cos(heading_rad), math.sin(heading_rad))
+    ahead = [t for t in _line_crossings(position, direction, boundary) if t >= -1e-9]
+    return max(0.0, min(ahead)) if ahead else None
+
+
+def headland_points(
+    a: Point,
+    heading_rad: float,
+    boundary: Sequence[Point],
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> HeadlandPoints:
+    """The paper's construction points a–f of a headland turn (§3.4).
+
+    Args:
+        a: the robot middle position (field frame, m).
+        heading_rad: robot heading, CCW from east.
+        boundary: polyline of at least two points along the main-field/headland boundary; its
+            end segments count as extended infinitely.
+        working_width_m: offset between the current and the next pass line.
+        turn: side of the next pass line.
+        overshoot_m: how far b and e lie past the boundary along the heading.
+        extension_m: how far c and f lie beyond b and e.
+
+    Returns:
+        The six points. b and e are measured from where the current and the next pass line
+        cross the boundary, so on a boundary skew to the heading |de| differs from |ab|.
+
+    Raises:
+        ValueError: fewer than two boundary points, an unknown turn, or a pass line that does
+            not cross the boundary ahead of a or d.
+    """
+    if len(boundary) < 2:
+        raise ValueError("the headland boundary needs at least two points")
+    side = _side(turn)
+    hx, hy = math.cos(heading_rad), math.sin(heading_rad)
+    nx, ny = -hy * side, hx * side  # unit vector to the turn side
+    d = (a[0] + working_width_m * nx, a[1] + working_width_m * ny)
+    tb = _crossing_ahead(a, (hx, hy), boundary, "a") + overshoot_m
+    te = _crossing_ahead(d, (hx, hy), boundary, "d") + overshoot_m
+    b = (a[0] + tb * hx, a[1] + tb * hy)
+    e = (d[0] + te * hx, d[1] + te * hy)
+    c = (b[0] + extension_m * hx, b[1] + extension_m * hy)
+    f = (e[0] + extension_m * hx, e[1] + extension_m * hy)
+    return HeadlandPoints(a=a, b=b, c=c, d=d, e=e, f=f)
+
+
+def quadratic_uniform_bspline(control: Sequence[Point], n: int = 157) -> list[Point]:
+    """Sample a uniform (unclamped) quadratic B-spline.
+
+    The curve over m control points has m − 2 segments; segment j runs from the midpoint of
+    control[j], control[j+1] to the midpoint of control[j+1], control[j+2], tangent to the
+    control polygon at both.
+
+    Args:
+        control: at least three control points.
+        n: number of samples (≥ 2), uniform in the spline parameter.
+
+    Returns:
+        n points; the first is the midpoint of the first two control points, the last the
+        midpoint of the last two.
+    """
+    m = len(control)
+    if m < 3:
+        raise ValueError("a quadratic B-spline needs at least three control points")
+    if n < 2:
+        raise ValueError("sample the spline at two or more points")
+    segments = m - 2
+    out: list[Point] = []
+    for k in range(n):
+        t = k * segments / (n - 1)
+        j = min(int(t), segments - 1)
+        u = t - j
+        w0, w1, w2 = 0.5 * (1.0 - u) ** 2, 0.5 + u - u * u, 0.5 * u * u
+        p0, p1, p2 = control[j], control[j + 1], control[j + 2]
+        out.append(
+            (
+                w0 * p0[0] + w1 * p1[0] + w2 * p2[0],
+                w0 * p0[1] + w1 * p1[1] + w2 * p2[1],
+            )
+        )
+    return out
+
+
+def paper_headland_path(p: HeadlandPoints, n: int = 157) -> list[Point]:
+    """The paper's headland path: a, the B-spline over {b, c, f, e}, then d (§3.4).
+
+    Args:
+        p: construction points from :func:`headland_points`.
+        n: number of spline samples (157 in the paper).
+
+    Returns:
+        n + 2 points from a to d; the robot ends heading opposite to where it started.
+    """
+    return [p.a, *quadratic_uniform_bspline([p.b, p.c, p.f, p.e], n), p.d]
+
+
+def _continuous_wheel_angles(
+    delta_rad: float, params: VehicleParams, previous: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    cmd = DriveCommand(1.0, delta_rad, -delta_rad)
+    return wheel_setpoints(cmd, params, previous).angles_rad
+
+
+def turn_limits(
+    params: VehicleParams,
+    speed_mps: float,
+    angle_margin_rad: float = math.radians(15),
+    rate_margin: float = 0.5,
+) -> TurnLimits:
+    """Curvature limits of the robot middle's path, derived from the vehicle.
+
+    With four-wheel opposite steering (virtual front angle δ = −rear angle) the robot middle
+    moves along its heading with curvature κ = 2·tan δ / L. The curvature limit is the κ at
+    which the most deflected wheel (the inner one, past 90° on tight turns) reaches
+    ``max_wheel_angle_rad − angle_margin_rad``; wheel angles come from
+    :func:`~rowpilot.vehicle.kinematics.wheel_setpoints`, followed continuously from straight
+    ahead (no wheel flips to its reverse direction on the way).
+
+    The curvature-rate limit: a wheel angle θ changes at dθ/dt = (dθ/dκ)·(dκ/ds)·v, and must
+    stay within ``rate_margin · steering_rate_max_rad_s`` (the margin also covers the valve
+    delay). The binding wheel and curvature is where θ(κ) is steepest over [0, κ_max] (for the
+    default vehicle the inner wheel near κ ≈ 0.5 /m, dθ/dκ ≈ 1.54 m, steeper than the virtual
+    wheel's dδ/dκ ≤ L/2), so dκ/ds ≤ rate_margin·rate_max / (v · max dθ/dκ).
+
+    Args:
+        params: the vehicle.
+        speed_mps: driving speed in the turn (> 0).
+        angle_margin_rad: kept free below the maximum wheel angle.
+        rate_margin: fraction of the top steering rate a path may use.
+
+    Returns:
+        The limits for paths driven at ``speed_mps``.
+
+    Raises:
+        ValueError: a non-positive speed, margin or resulting angle limit.
+    """
+    if speed_mps <= 0.0:
+        raise ValueError("turn limits need a positive speed")
+    if not 0.0 < rate_margin <= 1.0:
+        raise ValueError("rate_margin must be in (0, 1]")
+    limit = params.max_wheel_angle_rad - angle_margin_rad
+    if limit <= 0.0:
+        raise ValueError("the angle margin leaves no wheel angle to steer with")
+
+    def worst(angles: tuple[float, float, float, float]) -> float:
+        return max(abs(x) for x in angles)
+
+    # March the virtual angle up from straight ahead, then bisect the step that crosses.
+    step = math.radians(0.25)
+    cap = math.radians(85.0)  # a tighter virtual angle than this turns nearly on the spot
+    prev: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    delta_max = cap
+    delta = 0.0
+    while delta < cap:
+        nxt = min(cap, delta + step)
+        angles = _continuous_wheel_angles(nxt, params, prev)
+        if worst(angles) > limit:
+            lo, hi = delta, nxt
+            for _ in range(50):
+                mid = 0.5 * (lo + hi)
+                if worst(_continuous_wheel_angles(mid, params, prev)) > limit:
+                    hi = mid
+                else:
+                    lo = mid
+            delta_max = lo
+            break
+        prev, delta = angles, nxt
+    bv = body_velocity(DriveCommand(1.0, delta_max, -delta_max), params)
+    kappa_max = bv.yaw_rate_rad_s / bv.vx_mps  # = 2 tan δ / L
+
+    # Steepest dθ/dκ of any wheel (physical or virtual) over [0, κ_max], by finite differences.
+    samples = 400
+    prev = (0.0, 0.0, 0.0, 0.0)
+    prev_kappa, prev_delta = 0.0, 0.0
+    steepest = params.wheelbase_m / 2.0  # virtual wheel's dδ/dκ at κ = 0
+    for i in range(1, samples + 1):
+        kappa = kappa_max * i / samples
+        d = math.atan(kappa * params.wheelbase_m / 2.0)
+        angles = _continuous_wheel_angles(d, params, prev)
+        dk = kappa - prev_kappa
+        slope = max(abs(x - y) for x, y in zip(angles, prev, strict=True)) / dk
+        steepest = max(steepest, slope, abs(d - prev_delta) / dk)
+        prev, prev_kappa, prev_delta = angles, kappa, d
+    rate = rate_margin * params.steering_rate_max_rad_s / (speed_mps * steepest)
+    return TurnLimits(max_curvature_per_m=kappa_max, max_curvature_rate_per_m2=rate)
+
+
+# --- continuous-curvature turn ------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Piece:
+    """A stretch of path whose curvature changes linearly from k0 to k1 over its length."""
+
+    length_m: float
+    k0: float
+    k1: float
+
+
+def _heading_at(piece: _Piece, theta0: float, s: float) -> float:
+    return theta0 + piece.k0 * s + (piece.k1 - piece.k0) * s * s / (2.0 * piece.length_m)
+
+
+def _piece_turn(piece: _Piece) -> float:
+    return 0.5 * (piece.k0 + piece.k1) * piece.length_m
+
+
+def _delta(piece: _Piece, theta0: float, s0: float, s1: float) -> Point:
+    """∫ (cos θ, sin θ) ds over [s0, s1] of a piece starting with heading theta0 (Gauss–Legendre
+    on sub-intervals of at most _QUAD_STEP_M)."""
+    span = s1 - s0
+    if span <= 0.0:
+        return 0.0, 0.0
+    if piece.k0 == 0.0 and piece.k1 == 0.0:
+        return span * math.cos(theta0), span * math.sin(theta0)
+    parts = max(1, math.ceil(span / _QUAD_STEP_M))
+    h = span / parts
+    sx = sy = 0.0
+    for j in range(parts):
+        base = s0 + j * h
+        for node, weight in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
+            th = _heading_at(piece, theta0, base + node * h)
+            sx += weight * math.cos(th)
+            sy += weight * math.sin(th)
+    return sx * h, sy * h
+
+
+def _end_pose(pieces: Sequence[_Piece]) -> tuple[float, float, float]:
+    """End (x, y, heading) of a piece sequence starting at the origin heading 0."""
+    x = y = th = 0.0
+    for p in pieces:
+        dx, dy = _delta(p, th, 0.0, p.length_m)
+        x, y, th = x + dx, y + dy, th + _piece_turn(p)
+    return x, y, th
+
+
+def _sample(pieces: Sequence[_Piece], intervals: int) -> list[Point]:
+    """intervals + 1 points uniformly spaced in arc length along the pieces (from the origin,
+    heading 0); the last point is the end of the last piece."""
+    total = sum(p.length_m for p in pieces)
+    h = total / intervals
+    out: list[Point] = [(0.0, 0.0)]
+    x = y = 0.0
+    idx, s_in, th0 = 0, 0.0, 0.0  # current piece, position in it, its start heading
+    for k in range(1, intervals + 1):
+        remaining = h if k < intervals else math.inf
+        while remaining > 1e-12 and idx < len(pieces):
+            p = pieces[idx]
+            take = min(remaining, p.length_m - s_in)
+            dx, dy = _delta(p, th0, s_in, s_in + take)
+            x, y = x + dx, y + dy
+            s_in += take
+            remaining -= take
+            if p.length_m - s_in <= 1e-12:  # at the end of this piece: on to the next
+                th0 += _piece_turn(p)
+                idx, s_in = idx + 1, 0.0
+        out.append((x, y))
+    return out
+
+
+def _turn(angle: float, kmax: float, rate: float) -> list[_Piece]:
+    """Clothoid up, arc, clothoid down: a turn by ``angle`` (signed) from and to zero
+    curvature; if the angle is too small to reach kmax the peak curvature is lowered."""
+    a = abs(angle)
+    if a == 0.0:
+        return []
+    sign = 1.0 if angle > 0.0 else -1.0
+    kp = min(kmax, math.sqrt(a * rate))
+    lc = kp / rate
+    arc = a - kp * kp / rate
+    out = [_Piece(lc, 0.0, sign * kp)]
+    if arc > 1e-12:
+        out.append(_Piece(arc / kp, sign * kp, sign * kp))
+    out.append(_Piece(lc, sign * kp, 0.0))
+    return out
+
+
+def _first_half_of_turn(angle: float, kmax: float, rate: float) -> list[_Piece]:
+    """The first half (by heading) of :func:`_turn` for a positive angle."""
+    kp = min(kmax, math.sqrt(angle * rate))
+    out = [_Piece(kp / rate, 0.0, kp)]
+    arc = 0.5 * angle - 0.5 * kp * kp / rate
+    if arc > 1e-12:
+        out.append(_Piece(arc / kp, kp, kp))
+    return out
+
+
+def _omega_half(alpha: float, kmax: float, rate: float) -> list[_Piece]:
+    """Half of an omega turn: away from the turn side by alpha, then half of the big loop."""
+    return _turn(-alpha, kmax, rate) + _first_half_of_turn(math.pi + 2.0 * alpha, kmax, rate)
+
+
+def _wide_half(kp: float, rate: float) -> list[_Piece]:
+    """Half of a plain U-turn with peak curvature kp ≤ sqrt(π·rate): clothoid, then arc."""
+    out = [_Piece(kp / rate, 0.0, kp)]
+    arc = 0.5 * math.pi - 0.5 * kp * kp / rate
+    if arc > 1e-12:
+        out.append(_Piece(arc / kp, kp, kp))
+    return out
+
+
+def _solve(fn: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float) -> float:
+    """Root of fn bracketed by [lo, hi] with f_lo, f_hi of opposite signs (Illinois false
+    position: superlinear, never leaves the bracket)."""
+    side = 0
+    x = lo
+    for _ in range(100):
+        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        fx = fn(x)
+        if abs(fx) < 1e-13 or abs(hi - lo) < 1e-15:
+            break
+        if (fx > 0.0) == (f_hi > 0.0):
+            hi, f_hi = x, fx
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        else:
+            lo, f_lo = x, fx
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+    return x
+
+
+def _turn_half(working_width_m: float, limits: TurnLimits) -> list[_Piece]:
+    """The first half of the turn (without the lead-in straight) in a local frame with the
+    turn to the left: from the origin heading 0 to a point at y = w/2 heading π/2."""
+    kmax, rate = limits.max_curvature_per_m, limits.max_curvature_rate_per_m2
+    half_w = 0.5 * working_width_m
+    k_top = min(kmax, math.sqrt(math.pi * rate))  # peak curvature of the tightest plain U-turn
+
+    def wide(kp: float) -> float:
+        return _end_pose(_wide_half(kp, rate))[1] - half_w
+
+    def omega(alpha: float) -> float:
+        return _end_pose(_omega_half(alpha, kmax, rate))[1] - half_w
+
+    f_top = wide(k_top)  # the tightest U-turn; the same as omega(0)
+    if f_top == 0.0:
+        return _wide_half(k_top, rate)
+    if f_top < 0.0:
+        # The tightest U-turn is too narrow: lower its peak curvature until it fits. Its width
+        # is at least 2 / kp, so kp = 1 / w is wide enough and brackets the root.
+        lo = 1.0 / working_width_m
+        return _wide_half(_solve(wide, lo, k_top, wide(lo), f_top), rate)
+    # The tightest U-turn is too wide: an omega turn, widening alpha until the loop fits.
+    lo, f_lo = 0.0, f_top
+    while True:
+        hi = lo + 0.05
+        if hi > math.pi:
+            raise ValueError("no omega turn fits this working width")
+        f_hi = omega(hi)
+        if f_hi <= 0.0:
+            break
+        lo, f_lo = hi, f_hi
+    alpha = hi if f_hi == 0.0 else _solve(omega, lo, hi, f_lo, f_hi)
+    return _omega_half(alpha, kmax, rate)
+
+
+def smooth_headland_path(
+    a: Point,
+    heading_rad: float,
+    boundary: Sequence[Point],
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    limits: TurnLimits,
+    step_m: float = 0.05,
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> list[Point]:
+    """A continuous-curvature headland U-turn for the robot middle, from a to d.
+
+    Same start and end as :func:`paper_headland_path`: from a, heading ``heading_rad``, to d
+    one working width to the turn side, heading reversed. The path is straight – turn – straight
+    and symmetric: mirroring it across the line midway between the two pass lines and driving
+    it backwards gives the same path. The turn is built from clothoids (curvature linear in arc
+    length at ``limits.max_curvature_rate_per_m2``) and arcs (at most
+    ``limits.max_curvature_per_m``):
+
+    * working width below the tightest U-turn's width (the usual case: for the default
+      vehicle the tightest continuous-curvature U-turn is 1.53 m wide at 0.3 m/s and 2.67 m at
+      1 m/s, against a 1.5 m working width): an omega turn — turn away from the turn side by
+      α, the big loop through π + 2α, and back by α — with α solved so the loop ends on the
+      next pass line (α ≈ 1.0° at 0.3 m/s, 13.8° at 1 m/s, for 1.5 m);
+    * wider: a plain U-turn (clothoid, arc, clothoid) whose peak curvature is lowered until
+      its width is exactly the working width.
+
+    Depth: the lead-in straight is as long as possible, so the turn lies as deep in the
+    headland as the paper's path does: its deepest point is overshoot_m + extension_m
+    (8 m by default, the depth of c and f) past the boundary, measured along the heading from
+    where a line parallel to the heading through that point crosses the boundary, less 1 mm
+    that covers the curve's bulge between sampled points. It never goes deeper. For the default
+    vehicle and a 1.5 m working width the turn itself is 1.57 m deep at 0.3 m/s and 4.32 m at
+    1 m/s, so it starts 6.43 m or 3.68 m past the boundary, with the robot's body already in
+    the headland.
+
+    Exactness: headings along clothoids and arcs are exact; positions come from Gauss–Legendre
+    integration of (cos θ, sin θ) on sub-steps of at most 0.1 m (error ~1e-12 m). Only the
+    first half is integrated, up to where the heading is exactly perpendicular to the passes;
+    its lateral position is solved to w/2 (to ~1e-13 m) and the second half is its mirror
+    image, driven backwards, so the path returns to a's station exactly. The remaining lateral
+    residual (twice the root-finding error) is spread linearly over the second half, and the
+    last point is set to d.
+
+    Args:
+        a: robot middle position at the start (field frame, m).
+        heading_rad: robot heading at a, CCW from east.
+        boundary: main-field/headland boundary polyline, as for :func:`headland_points`.
+        working_width_m: offset to the next pass line (> 0).
+        turn: side of the next pass line.
+        limits: curvature and curvature-rate limits (see :func:`turn_limits`).
+        step_m: point spacing; the actual spacing is the largest below it that fits evenly.
+        overshoot_m: the paper's overshoot of b and e past the boundary.
+        extension_m: the paper's extension of c and f beyond b and e.
+
+    Returns:
+        Points about ``step_m`` apart, the first exactly a and the last exactly d.
+
+    Raises:
+        ValueError: bad arguments, a pass line that does not cross the boundary ahead of a or
+            d, or a start too deep in the headland for the turn to fit.
+    """
+    if working_width_m <= 0.0:
+        raise ValueError("the working width must be positive")
+    if step_m <= 0.0:
+        raise ValueError("the point spacing must be positive")
+    if limits.max_curvature_per_m <= 0.0 or limits.max_curvature_rate_per_m2 <= 0.0:
+        raise ValueError("turn limits must be positive")
+    pts = headland_points(a, heading_rad, boundary, working_width_m, turn, overshoot_m)
+    side = _side(turn)
+    hx, hy = math.cos(heading_rad), math.sin(heading_rad)
+    nx, ny = -hy * side, hx * side
+
+    half = _turn_half(working_width_m, limits)
+    turn_len = sum(p.length_m for p in half)
+
+    # Depth: sample the whole turn (first half and its mirror) relative to where it starts.
+    dense = _sample(half, max(2, math.ceil(turn_len / (0.25 * step_m))))
+    y_mid = dense[-1][1]
+    shape = dense + [(x, 2.0 * y_mid - y) for x, y in reversed(dense[:-1])]
+    t_a = _crossing_ahead(a, (hx, hy), boundary, "a")
+    allowed = overshoot_m + extension_m - _DEPTH_MARGIN_M
+    lead = math.inf
+    for x, y in shape:
+        foot = (a[0] + y * nx, a[1] + y * ny)
+        crossings = _line_crossings(foot, (hx, hy), boundary)
+        if not crossings:
+            raise ValueError("the turn runs parallel to the headland boundary")
+        t_b = min(crossings, key=lambda t: abs(t - t_a))
+        lead = min(lead, allowed + t_b - x)
+    if lead < 0.0:
+        raise ValueError(
+            f"the turn does not fit: it needs {-lead:.3f} m more headland than is left ahead of a"
+        )
+
+    pieces = [_Piece(lead, 0.0, 0.0), *half] if lead > 0.0 else half
+    total = lead + turn_len
+    intervals = max(1, math.ceil(total / step_m - 1e-9))
+    first = _sample(pieces, intervals)
+    y_mid = first[-1][1]
+    second = [(x, 2.0 * y_mid - y) for x, y in reversed(first[:-1])]
+    # Spread the residual lateral error (≈ 2 × the solver's) linearly over the second half.
+    err = working_width_m - 2.0 * y_mid
+    m = len(second)
+    second = [(x, y + err * (i + 1) / m) for i, (x, y) in enumerate(second)]
+    local = first + second
+    out = [(a[0] + x * hx + y * nx, a[1] + x * hy + y * ny) for x, y in local[1:-1]]
+    return [a, *out, pts.d]
+
+
+def path_curvature(points: Sequence[Point]) -> list[float]:
+    """Discrete signed curvature (CCW positive) at each interior point.
+
+    The curvature at point i is that of the circle through points i − 1, i and i + 1; collinear
+    or repeated points give 0.
+
+    Args:
+        points: a path of at least three points.
+
+    Returns:
+        len(points) − 2 curvatures, in 1/m.
+    """
+    out: list[float] = []
+    for i in range(1, len(points) - 1):
+        (x0, y0), (x1, y1), (x2, y2) = points[i - 1], points[i], points[i + 1]
+        ax, ay, bx, by = x1 - x0, y1 - y0, x2 - x1, y2 - y1
+        den = math.hypot(ax, ay) * math.hypot(bx, by) * math.hypot(x2 - x0, y2 - y0)
+        out.append(0.0 if den == 0.0 else 2.0 * (ax * by - ay * bx) / den)
+    return out

@@ -1,0 +1,152 @@
+"""The deliberate layer's mission (paper §3.1–3.2): drive the planned passes in order, turning at
+each headland in that headland's direction, then stop.
+
+The passes come from the pass plan. The operator's first turning direction decides where the
+robot turns; it is the operator's word, not checked against the geometry here. A turn towards
+the outside of the field leads to a next pass beyond the main field, which the mission lays out
+all the same (the pass lines continue one working width apart) so that the robot really drives
+there and StopOutsideField, the safety behaviour, stops it — as on the real robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+
+from shapely.geometry import LineString
+
+from rowpilot.field.model import Field, TurnDirection
+from rowpilot.planning.passes import PassPlan, opposite
+
+#: Headland edges are those main-field edges within this distance of a headland.
+EDGE_TOLERANCE_M = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class PassLine:
+    """A straight pass: its path and where it ends.
+
+    Attributes:
+        index: driving order.
+        start, end: entry into and exit from the main field (extrapolated beyond the plan).
+        end_headland: index of the headland it ends in.
+        turn: turning direction at its end.
+        planned: False for a pass beyond the plan (outside the field).
+    """
+
+    index: int
+    start: tuple[float, float]
+    end: tuple[float, float]
+    end_headland: int
+    turn: TurnDirection
+    planned: bool
+
+    @property
+    def heading_rad(self) -> float:
+        """Driving direction."""
+        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+
+    @property
+    def waypoints(self) -> list[tuple[float, float]]:
+        """The path FollowPath follows."""
+        return [self.start, self.end]
+
+
+def headland_edges(field: Field) -> tuple[list[tuple[float, float]], ...]:
+    """For each headland, the polyline of main-field edges it borders (the boundary the robot
+    crosses when it enters that headland)."""
+    coords = list(field.main.exterior.coords)[:-1]
+    n = len(coords)
+    out = []
+    for h in field.headlands:
+        band = h.buffer(EDGE_TOLERANCE_M)
+        shared = [
+            i for i in range(n) if band.contains(LineString([coords[i], coords[(i + 1) % n]]))
+        ]
+        if not shared:
+            raise ValueError("a headland shares no edge with the main field")
+        # Order the shared edges into one chain (they are consecutive around the ring).
+        start = next(i for i in shared if (i - 1) % n not in shared)
+        chain = [coords[start]]
+        i = start
+        while i in shared:
+            chain.append(coords[(i + 1) % n])
+            i = (i + 1) % n
+            if i == start:
+                break
+        out.append(chain)
+    return tuple(out)
+
+
+@dataclass
+class Mission:
+    """Passes to drive, in order, and progress through them.
+
+    Attributes:
+        field: the field.
+        plan: the pass plan the passes come from.
+        first_turn: the operator's turning direction at the first headland.
+        pass_count: how many passes to drive.
+        current: index of the pass being driven or turned towards.
+        completed: passes finished (the hoe left the main field at their end).
+    """
+
+    field: Field
+    plan: PassPlan
+    first_turn: TurnDirection
+    pass_count: int
+    current: int = 0
+    completed: int = 0
+    edges: tuple[list[tuple[float, float]], ...] = dc_field(default=(), repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.edges:
+            self.edges = headland_edges(self.field)
+
+    @classmethod
+    def create(
+        cls,
+        field: Field,
+        plan: PassPlan,
+        first_turn: TurnDirection | None = None,
+        pass_count: int | None = None,
+    ) -> Mission:
+        """A mission over a plan; by default every planned pass with the plan's first turn."""
+        count = len(plan.passes) if pass_count is None else pass_count
+        if count < 1:
+            raise ValueError("a mission needs at least one pass")
+        return cls(field, plan, first_turn or plan.first_turn, count)
+
+    def line(self, k: int) -> PassLine:
+        """Pass k, from the plan or continued beyond it one working width at a time."""
+        p0 = self.plan.passes[0]
+        first_h = p0.end_headland
+        h = first_h if k % 2 == 0 else 1 - first_h
+        turn = self.first_turn if h == first_h else opposite(self.first_turn)
+        if k < len(self.plan.passes):
+            p = self.plan.passes[k]
+            return PassLine(k, p.start, p.end, p.end_headland, turn, True)
+        # Beyond the plan: pass 0 shifted k working widths towards the operator's turn side.
+        ux, uy = math.cos(p0.heading_rad), math.sin(p0.heading_rad)
+        side = 1.0 if self.first_turn == "left" else -1.0
+        nx, ny = -uy * side, ux * side
+        off = k * self.plan.working_width_m
+        a = (p0.start[0] + nx * off, p0.start[1] + ny * off)
+        b = (p0.end[0] + nx * off, p0.end[1] + ny * off)
+        start, end = (a, b) if k % 2 == 0 else (b, a)
+        return PassLine(k, start, end, h, turn, False)
+
+    @property
+    def done(self) -> bool:
+        """Whether every pass has been driven."""
+        return self.completed >= self.pass_count
+
+    @property
+    def has_next(self) -> bool:
+        """Whether a pass follows the current one."""
+        return self.current + 1 < self.pass_count
+
+    def boundary_ahead(self) -> list[tuple[float, float]]:
+        """The main-field edge the current pass ends at."""
+        return self.edges[self.line(self.current).end_headland]

@@ -1,0 +1,322 @@
+"""A headless run of the navigation system over a field on the simulated platform.
+
+The simulator owns the truth: the robot's pose, four hydraulic wheel modules, the hitch, the
+terrain's roll. Dynamics advance on a fine fixed step; the navigation system ticks at the GNSS
+rate, when a reading arrives (the epoch plus the receiver's latency), as the paper's control
+loop did. Everything random draws from generators seeded from one seed: the same seed gives the
+same run.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+from rowpilot.behaviours.base import RemoteControl, Sensed
+from rowpilot.behaviours.follow_headland_path import HeadlandParams
+from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.events import Event, EventKind
+from rowpilot.field.model import Field, TurnDirection
+from rowpilot.geometry import Pose
+from rowpilot.geometry.projection import PathProjector
+from rowpilot.navigator import Actuation, Navigator, NavigatorParams
+from rowpilot.planning.mission import Mission
+from rowpilot.planning.passes import plan_passes
+from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.gnss import GnssSim, GnssSimParams, pose_from_reading
+from rowpilot.sim.clock import SimClock
+from rowpilot.vehicle.hitch import HitchSim
+from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
+from rowpilot.vehicle.kinematics import BodyFromWheels
+from rowpilot.vehicle.params import VehicleParams
+
+Generator = Literal["paper", "smooth"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """A simulated run.
+
+    Attributes:
+        seed: seeds every random source.
+        speed_mps: speed setpoint.
+        first_turn: the operator's first turning direction (default: the field's).
+        passes: passes to drive (default: all passes of the field's plan).
+        gnss: the receiver (rate, noise, latency, dropouts). The latency is rounded to whole
+            dynamics steps.
+        dynamics_dt_s: dynamics step.
+        generator: headland path generator, ``paper`` or ``smooth``.
+        roll_deg: constant terrain roll (a side slope), positive = left side up.
+        start_inside_m: the hoe starts this far into the main field on the first pass.
+        max_time_s: give up after this long (default: from the plan's length).
+        wheel_faults: faults per wheel module (index → faults), from the start.
+    """
+
+    seed: int = 0
+    speed_mps: float = 0.3
+    first_turn: TurnDirection | None = None
+    passes: int | None = None
+    gnss: GnssSimParams = field(default_factory=lambda: GnssSimParams(latency_s=0.04))
+    dynamics_dt_s: float = 0.02
+    generator: Generator = "paper"
+    roll_deg: float = 0.0
+    start_inside_m: float = 0.2
+    max_time_s: float | None = None
+    wheel_faults: dict[int, WheelModuleFaults] = field(default_factory=dict)
+
+
+@dataclass
+class Samples:
+    """Columns recorded at every control tick."""
+
+    t: list[float] = field(default_factory=list)
+    x: list[float] = field(default_factory=list)
+    y: list[float] = field(default_factory=list)
+    heading: list[float] = field(default_factory=list)
+    est_x: list[float] = field(default_factory=list)
+    est_y: list[float] = field(default_factory=list)
+    est_heading: list[float] = field(default_factory=list)
+    speed: list[float] = field(default_factory=list)
+    behaviour: list[str] = field(default_factory=list)
+    pass_index: list[int] = field(default_factory=list)
+    act_in_mid_field: list[bool] = field(default_factory=list)
+    rows_in_view: list[bool] = field(default_factory=list)
+    lateral_error: list[float] = field(default_factory=list)
+    heading_error: list[float] = field(default_factory=list)
+    true_lateral_error: list[float] = field(default_factory=list)
+    true_heading_error: list[float] = field(default_factory=list)
+    gnss_quality: list[str] = field(default_factory=list)
+    turning: list[bool] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass
+class SimResult:
+    """What a run produced."""
+
+    config: SimConfig
+    samples: Samples
+    events: list[Event]
+    passes_completed: int
+    pass_count: int
+    stopped_outside_field: bool
+    emergency: dict[str, str]
+    mission_complete: bool
+    sim_time_s: float
+    wall_time_s: float
+    headland_paths: list[dict[str, object]]
+
+
+class Simulation:
+    """The platform, its sensors and the navigation system on one field."""
+
+    def __init__(
+        self,
+        field_: Field,
+        config: SimConfig | None = None,
+        vehicle: VehicleParams | None = None,
+        camera: CameraParams | None = None,
+    ) -> None:
+        self.config = c = config or SimConfig()
+        self.field = field_
+        self.vehicle = v = vehicle or VehicleParams()
+        self.camera = cam = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
+        dt = c.dynamics_dt_s
+        period = 1.0 / c.gnss.rate_hz
+        self.substeps = max(1, round(period / dt))
+        self.latency_steps = round(c.gnss.latency_s / dt)
+        if not 0 <= self.latency_steps < self.substeps:
+            raise ValueError("GNSS latency must be shorter than one GNSS period")
+        self.control_dt = self.substeps * dt
+        self.clock = SimClock(dt)
+
+        turn = c.first_turn or field_.first_turn
+        count = c.passes if c.passes is not None else len(plan_passes(field_).passes)
+        self.mission = Mission.create(field_, plan_passes(field_, turn), turn, count)
+        nav_params = NavigatorParams(
+            speed_mps=c.speed_mps,
+            headland=HeadlandParams(generator=c.generator),
+            emergency=EmergencyParams(link_timeout_s=None),
+        )
+        self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
+
+        rng = random.Random(c.seed)
+        seeds = [rng.randrange(2**32) for _ in range(6)]
+        gnss_params = GnssSimParams(
+            **{**_fields(c.gnss), "latency_s": self.latency_steps * dt}  # type: ignore[arg-type]
+        )
+        self.gnss = GnssSim(gnss_params, v, field_.frame, random.Random(seeds[0]))
+        self.modules = [WheelModuleSim(v, dt, random.Random(seeds[1 + i])) for i in range(4)]
+        for i, faults in c.wheel_faults.items():
+            self.modules[i].faults = faults
+        self.hitch = HitchSim(v)
+        self.body = BodyFromWheels(v)
+        self.roll_rad = math.radians(c.roll_deg)
+
+        first = self.mission.line(0)
+        ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
+        ahead = c.start_inside_m - v.hoe_x_m  # robot middle ahead of the pass start
+        self.pose = Pose(
+            first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad
+        )
+        self.remote = RemoteControl(autonomous=True)
+        self.samples = Samples()
+        self._steer = [0.0] * 4
+        self._drive = [0.0] * 4
+        self._hitch_valve = 0
+        self._last_fix_t = -math.inf
+        self._quality = FixQuality.NONE
+        self._est: Pose | None = None
+        self._last_heard = [0.0] * 4
+        self._true_projectors: dict[object, PathProjector] = {}
+        self.speed_mps = 0.0
+
+    # --- dynamics ---------------------------------------------------------------------------
+
+    def _advance(self, steps: int) -> None:
+        dt = self.clock.dt_s
+        mods = self.modules
+        for _ in range(steps):
+            for m, sv, dv in zip(mods, self._steer, self._drive, strict=True):
+                m.step(sv, dv)
+            bv = self.body([m.angle_rad for m in mods], [m.ground_speed_mps for m in mods])
+            p = self.pose
+            th = p.heading + 0.5 * bv.yaw_rate_rad_s * dt
+            c, s = math.cos(th), math.sin(th)
+            self.pose = Pose(
+                p.x + (c * bv.vx_mps - s * bv.vy_mps) * dt,
+                p.y + (s * bv.vx_mps + c * bv.vy_mps) * dt,
+                p.heading + bv.yaw_rate_rad_s * dt,
+            )
+            self.speed_mps = math.hypot(bv.vx_mps, bv.vy_mps)
+            self.hitch.step(self._hitch_valve, dt)
+            t = self.clock.advance()
+            if t >= self.gnss.next_epoch_s - 1e-9:
+                self.gnss.sample(self.gnss.next_epoch_s, self.pose, self.roll_rad, 0.0)
+
+    # --- one control tick -------------------------------------------------------------------
+
+    def _sense(self) -> Sensed:
+        t = self.clock.now()
+        for r in self.gnss.poll(t):
+            self._quality = r.quality
+            est = pose_from_reading(r, self.field.frame, self.vehicle)
+            if est is not None:
+                self._est = est
+                self._last_fix_t = r.t_s
+            elif not r.has_position:
+                self._est = None
+        wheels = []
+        silence = []
+        for i, m in enumerate(self.modules):
+            meas = m.measurement()
+            if meas is not None:
+                self._last_heard[i] = t
+            wheels.append(meas)
+            silence.append(t - self._last_heard[i])
+        return Sensed(
+            t_s=t,
+            pose=self._est,
+            gnss_quality=self._quality,
+            gnss_age_s=t - self._last_fix_t,
+            wheels=tuple(wheels),
+            wheel_silence_s=tuple(silence),
+            remote=self.remote,
+        )
+
+    def _true_errors(self, act: Actuation) -> tuple[float, float]:
+        nav = self.navigator
+        if act.transmitted == "FollowPath":
+            key: object = ("pass", self.mission.current)
+            path = self.mission.line(self.mission.current).waypoints
+            x, y = self.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+        elif act.transmitted == "FollowHeadlandPath" and nav.follow_headland.path is not None:
+            key = ("turn", id(nav.follow_headland.path))
+            path = nav.follow_headland.path
+            x, y = self.pose.x, self.pose.y
+        else:
+            return (math.nan, math.nan)
+        proj = self._true_projectors.get(key)
+        if proj is None:
+            proj = self._true_projectors[key] = PathProjector(path)
+        p = proj.project(x, y, self.pose.heading)
+        return p.lateral_error_m, p.heading_error_rad
+
+    def tick(self) -> Actuation:
+        """Sense, run the navigation system, hold its commands, and record a sample."""
+        sensed = self._sense()
+        act = self.navigator.tick(sensed, self.hitch.height_m)
+        self._steer = act.steer_valves
+        self._drive = act.drive_valves
+        self._hitch_valve = act.hitch_valve
+        s = self.samples
+        est = sensed.pose
+        s.t.append(sensed.t_s)
+        s.x.append(self.pose.x)
+        s.y.append(self.pose.y)
+        s.heading.append(self.pose.heading)
+        s.est_x.append(est.x if est else math.nan)
+        s.est_y.append(est.y if est else math.nan)
+        s.est_heading.append(est.heading if est else math.nan)
+        s.speed.append(self.speed_mps)
+        s.behaviour.append(act.transmitted or "")
+        s.pass_index.append(self.mission.current)
+        s.act_in_mid_field.append(self.navigator.check_actuator.act_in_mid_field)
+        s.rows_in_view.append(self.navigator.check_rows.rows_in_view)
+        m = act.motion
+        s.lateral_error.append(m.lateral_error_m if m else math.nan)
+        s.heading_error.append(m.heading_error_rad if m else math.nan)
+        tl, th = self._true_errors(act)
+        s.true_lateral_error.append(tl)
+        s.true_heading_error.append(th)
+        s.gnss_quality.append(sensed.gnss_quality.value)
+        s.turning.append(self.navigator.follow_headland.path is not None)
+        return act
+
+    def run(self) -> SimResult:
+        """Run until the mission is complete or the robot has been stopped, then report."""
+        c = self.config
+        wall0 = time.perf_counter()
+        plan_len = sum(
+            math.dist(self.mission.line(k).start, self.mission.line(k).end)
+            for k in range(self.mission.pass_count)
+        )
+        limit = (
+            c.max_time_s
+            or (plan_len / max(c.speed_mps, 0.05)) * 1.5 + 120.0 * self.mission.pass_count
+        )
+        self.gnss.sample(0.0, self.pose, self.roll_rad, 0.0)
+        self._advance(self.latency_steps)
+        nav = self.navigator
+        still_s = 0.0
+        while self.clock.now() < limit:
+            self.tick()
+            self._advance(self.substeps)
+            stopped = nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
+            still_s = still_s + self.control_dt if (stopped and self.speed_mps < 1e-3) else 0.0
+            if still_s >= 1.0:
+                break
+        events = nav.events
+        return SimResult(
+            config=c,
+            samples=self.samples,
+            events=list(events),
+            passes_completed=self.mission.completed,
+            pass_count=self.mission.pass_count,
+            stopped_outside_field=any(e.kind is EventKind.STOP_OUTSIDE_FIELD for e in events),
+            emergency=dict(nav.stop_emergency.active),
+            mission_complete=self.mission.done,
+            sim_time_s=self.clock.now(),
+            wall_time_s=time.perf_counter() - wall0,
+            headland_paths=[e.data for e in events if e.kind is EventKind.HEADLAND_PATH],
+        )
+
+
+def _fields(obj: object) -> dict[str, object]:
+    return {name: getattr(obj, name) for name in obj.__dataclass_fields__}  # type: ignore[attr-defined]
