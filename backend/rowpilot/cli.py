@@ -106,6 +106,54 @@ def _survey_to_field(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resolve_field(name: str) -> Path:
+    path = Path(name)
+    if not path.exists() and (Path("fields") / name).exists():
+        return Path("fields") / name
+    return path
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    # Imported here: the simulator is heavier than the field tools.
+    from rowpilot.sensors.gnss import GnssSimParams
+    from rowpilot.sim.report import build_report, report_lines
+    from rowpilot.sim.simulation import SimConfig, Simulation
+
+    field = load_field(_resolve_field(args.field))
+    gnss = GnssSimParams(
+        rate_hz=args.gnss_rate,
+        latency_s=0.04,
+        sigma_rtk_fixed_m=args.rtk_sigma,
+        heading_sigma_deg=args.heading_sigma,
+    )
+    config = SimConfig(
+        seed=args.seed,
+        speed_mps=args.speed if args.speed is not None else field.settings.speed_mps,
+        first_turn=args.first_turn,
+        passes=args.passes,
+        gnss=gnss,
+        generator=args.generator,
+        roll_deg=args.roll,
+    )
+    result = Simulation(field, config).run()
+    report = build_report(result)
+    report["field"] = field.name
+    print(
+        f"field: {field.name}, speed {config.speed_mps:.2f} m/s, seed {config.seed}, "
+        f"{args.generator} headland paths"
+    )
+    print("\n".join(report_lines(report)))
+    if args.report:
+        Path(args.report).write_text(
+            json.dumps(report, indent=2, allow_nan=False, default=_nan_none) + "\n"
+        )
+    return 0
+
+
+def _nan_none(value: object) -> object:
+    raise TypeError(f"not JSON serialisable: {value!r}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
@@ -125,6 +173,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dst", help="destination: a folder, or a .geojson, .kml or .xml file")
     p.add_argument("--force", action="store_true", help="replace an existing destination")
     p.set_defaults(func=_field_convert)
+
+    p = sub.add_parser("simulate", help="drive a field autonomously in the simulator")
+    p.add_argument("field", help="a field folder or file, or the name of one under fields/")
+    p.add_argument("--first-turn", choices=("left", "right"), help="operator's first turn")
+    p.add_argument("--speed", type=float, help="speed setpoint in m/s (default: the field's)")
+    p.add_argument("--passes", type=int, help="passes to drive (default: all)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--report", help="write the figures as JSON to this file")
+    p.add_argument(
+        "--generator",
+        choices=("paper", "smooth"),
+        default="paper",
+        help="headland path generator (default: the paper's B-spline)",
+    )
+    p.add_argument(
+        "--gnss-rate",
+        type=float,
+        choices=(10.0, 20.0),
+        default=10.0,
+        help="GNSS output rate in Hz (default 10)",
+    )
+    p.add_argument("--rtk-sigma", type=float, default=0.015, help="RTK position σ in m")
+    p.add_argument("--heading-sigma", type=float, default=0.3, help="heading σ in degrees")
+    p.add_argument("--roll", type=float, default=0.0, help="terrain roll in degrees")
+    p.set_defaults(func=_simulate)
 
     survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(
         dest="survey_command", required=True

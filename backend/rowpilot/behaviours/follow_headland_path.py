@@ -27,7 +27,7 @@ from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.fix import FixQuality
-from rowpilot.vehicle.kinematics import STOP, DriveCommand
+from rowpilot.vehicle.kinematics import STOP, crab_and_turn
 from rowpilot.vehicle.params import VehicleParams
 
 Generator = Literal["paper", "smooth"]
@@ -87,6 +87,7 @@ class FollowHeadlandPath(Behaviour):
         self._projector: PathProjector | None = None
         self.projection: Projection | None = None
         self._idle_reported = False
+        self.generation = 0  # headland paths generated so far
 
     def initialise(self) -> None:
         """Forget the last turn and the heading history."""
@@ -130,14 +131,28 @@ class FollowHeadlandPath(Behaviour):
             a, heading, boundary, width, line.turn, p.overshoot_m, p.extension_m
         )
         if p.generator == "smooth":
+            # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
+            # start from the robot middle's foot on the current pass, along the pass, so the
+            # turn ends exactly on the next pass, heading along it.
+            ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
+            along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
+            foot = (line.start[0] + along * ux, line.start[1] + along * uy)
             path = headland.smooth_headland_path(
-                a, heading, boundary, width, line.turn, self._limits, overshoot_m=p.overshoot_m
+                foot,
+                line.heading_rad,
+                boundary,
+                width,
+                line.turn,
+                self._limits,
+                overshoot_m=p.overshoot_m,
+                extension_m=p.extension_m,
             )
             curv = headland.path_curvature(path)
             self._curvature = [curv[0] if curv else 0.0, *curv, curv[-1] if curv else 0.0]
         else:
             path = headland.paper_headland_path(pts)
             self._curvature = []
+        self.generation += 1
         self.points = pts
         self.path = path
         self._projector = PathProjector(path)
@@ -198,7 +213,7 @@ class FollowHeadlandPath(Behaviour):
                 -math.pi / 2, min(math.pi / 2, turn + math.atan(0.5 * k * self.vehicle.wheelbase_m))
             )
         return Motion(
-            DriveCommand(self.speed_mps, crab + turn, crab - turn),
+            crab_and_turn(self.speed_mps, crab, turn),
             proj.lateral_error_m,
             proj.heading_error_rad,
         )

@@ -17,7 +17,7 @@ from rowpilot.control.pid import PIController
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.fix import FixQuality
-from rowpilot.vehicle.kinematics import DriveCommand
+from rowpilot.vehicle.kinematics import crab_and_turn
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -91,7 +91,7 @@ class FollowPath(Behaviour):
         crab = self._lat.update(e_lat, self._dt)
         turn = self._head.update(e_head, self._dt)
         return Motion(
-            DriveCommand(self.speed_mps, crab + turn, crab - turn),
+            crab_and_turn(self.speed_mps, crab, turn),
             proj.lateral_error_m,
             proj.heading_error_rad,
         )

@@ -147,6 +147,9 @@ class GnssSimParams:
         noise_correlation_s: 0 for white noise; > 0 for first-order Gauss–Markov noise on each
             axis (east, north, up, heading) with this time constant and the same stationary σ,
             since real RTK errors are strongly time-correlated.
+        correlated_fraction: the share of the noise variance that is correlated (the rest is
+            white, the receiver's epoch-to-epoch scatter); 1.0 is all correlated. The total σ
+            stays the one given per quality.
         dropouts: scripted fix degradations; where several overlap the worst quality wins.
         heading_lost_below: the worst quality that still has a heading solution: a moving
             baseline attitude needs carrier-phase ambiguities, so by default only RTK fixed and
@@ -167,6 +170,7 @@ class GnssSimParams:
     vertical_factor: float = 2.0
     heading_sigma_deg: float = 0.3
     noise_correlation_s: float = 0.0
+    correlated_fraction: float = 1.0
     dropouts: tuple[Dropout, ...] = ()
     heading_lost_below: FixQuality = FixQuality.RTK_FLOAT
     satellites: int = 10
@@ -180,6 +184,10 @@ class GnssSimParams:
             raise ValueError(f"latency_s must be >= 0, got {self.latency_s}")
         if not self.noise_correlation_s >= 0.0:
             raise ValueError(f"noise_correlation_s must be >= 0, got {self.noise_correlation_s}")
+        if not 0.0 <= self.correlated_fraction <= 1.0:
+            raise ValueError(
+                f"correlated_fraction must be in [0, 1], got {self.correlated_fraction}"
+            )
         sigmas = (
             self.sigma_rtk_fixed_m,
             self.sigma_rtk_float_m,
@@ -249,6 +257,9 @@ class GnssSim:
         "_queue",
         "_rng",
         "_state",
+        "_white",
+        "_wc",
+        "_ww",
     )
 
     def __init__(
@@ -279,6 +290,11 @@ class GnssSim:
         # the quality at each epoch; drawn from the stationary distribution at the start.
         self._state = [rng.gauss(0.0, 1.0) for _ in range(4)]
         self._decay = 0.0
+        # Mixing weights of the correlated and the white part (all white when tau is 0).
+        frac = params.correlated_fraction if params.noise_correlation_s > 0.0 else 0.0
+        self._wc = math.sqrt(frac)
+        self._ww = math.sqrt(1.0 - frac)
+        self._white = [0.0] * 4
 
     @property
     def next_epoch_s(self) -> float:
@@ -315,6 +331,13 @@ class GnssSim:
             u[1] = rng.gauss(0.0, 1.0)
             u[2] = rng.gauss(0.0, 1.0)
             u[3] = rng.gauss(0.0, 1.0)
+        wc, ww = self._wc, self._ww
+        if 0.0 < wc < 1.0:
+            w = self._white
+            for i in range(4):
+                w[i] = wc * u[i] + ww * rng.gauss(0.0, 1.0)
+        else:
+            w = u
         self._last_t_s = t_s
         self._k_next = math.floor(t_s * p.rate_hz + 1e-9) + 1
 
@@ -330,15 +353,15 @@ class GnssSim:
         ch, sh = math.cos(pose.heading), math.sin(pose.heading)
         x1, y1, z1 = _tilt(self._arm1, cr, sr, cp, sp)
         sigma = p.sigma_m(quality)
-        east = pose.x + ch * x1 - sh * y1 + sigma * u[0]
-        north = pose.y + sh * x1 + ch * y1 + sigma * u[1]
-        height = p.ground_height_m + z1 + p.vertical_factor * sigma * u[2]
+        east = pose.x + ch * x1 - sh * y1 + sigma * w[0]
+        north = pose.y + sh * x1 + ch * y1 + sigma * w[1]
+        height = p.ground_height_m + z1 + p.vertical_factor * sigma * w[2]
         lat, lon = self._frame.to_wgs84(east, north)
 
         if quality.rank <= p.heading_lost_below.rank:
             bx, by, _ = _tilt(self._baseline, cr, sr, cp, sp)
             heading_field = pose.heading + math.atan2(by, bx)
-            heading_deg = (90.0 - math.degrees(heading_field) + p.heading_sigma_deg * u[3]) % 360.0
+            heading_deg = (90.0 - math.degrees(heading_field) + p.heading_sigma_deg * w[3]) % 360.0
             if heading_deg >= 360.0:  # -tiny % 360 rounds to 360.0
                 heading_deg = 0.0
         else:

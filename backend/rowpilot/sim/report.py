@@ -21,6 +21,11 @@ def _stats(values: list[float], scale: float = 1.0) -> dict[str, float]:
     return {"std": math.sqrt(var), "mean": mean, "min": min(vals), "max": max(vals)}
 
 
+def _mean(values: list[float]) -> float:
+    vals = [v for v in values if not math.isnan(v)]
+    return sum(vals) / len(vals) if vals else math.nan
+
+
 def build_report(result: SimResult) -> dict[str, Any]:
     """The run's figures under the keys of ``rowpilot simulate --report``."""
     s = result.samples
@@ -74,18 +79,35 @@ def build_report(result: SimResult) -> dict[str, Any]:
             )
             * 100.0,
         }
-        # The hoe leaves the headland: the first sample in the main field after the turn.
+        # The hoe leaves the headland: the first sample in the main field after the turn. The
+        # exit errors are averaged over the second around that instant (the hoe moves 0.3 m at
+        # 0.3 m/s), so one epoch's GNSS scatter does not decide them; the single epoch is kept.
         exit_i = next((q for q in range(j, n) if s.act_in_mid_field[q]), None)
         if exit_i is not None and s.behaviour[exit_i] == "FollowPath":
+            half = max(1, round(0.5 / max(s.t[1] - s.t[0], 1e-9))) if n > 1 else 1
+            window = [
+                q
+                for q in range(max(j, exit_i - half), min(n, exit_i + half + 1))
+                if s.behaviour[q] == "FollowPath"
+            ]
             turn["exit_t_s"] = s.t[exit_i]
-            turn["exit_lateral_error_cm"] = s.lateral_error[exit_i] * 100.0
-            turn["exit_heading_error_rad"] = s.heading_error[exit_i]
-            turn["true_exit_lateral_error_cm"] = s.true_lateral_error[exit_i] * 100.0
+            turn["exit_lateral_error_cm"] = _mean([s.lateral_error[q] for q in window]) * 100.0
+            turn["exit_heading_error_rad"] = _mean([s.heading_error[q] for q in window])
+            turn["exit_sample_lateral_error_cm"] = s.lateral_error[exit_i] * 100.0
+            turn["exit_sample_heading_error_rad"] = s.heading_error[exit_i]
+            turn["true_exit_lateral_error_cm"] = (
+                _mean([s.true_lateral_error[q] for q in window]) * 100.0
+            )
         else:
-            turn["exit_t_s"] = None
-            turn["exit_lateral_error_cm"] = None
-            turn["exit_heading_error_rad"] = None
-            turn["true_exit_lateral_error_cm"] = None
+            for key in (
+                "exit_t_s",
+                "exit_lateral_error_cm",
+                "exit_heading_error_rad",
+                "exit_sample_lateral_error_cm",
+                "exit_sample_heading_error_rad",
+                "true_exit_lateral_error_cm",
+            ):
+                turn[key] = None
         turns.append(turn)
         i = j
     c = result.config
@@ -128,8 +150,12 @@ def report_lines(r: dict[str, Any]) -> list[str]:
     """The report as a table in the paper's form."""
     lines = [
         "Straight passes: the hoe to its path in the main field (GPS-measured, and truth)",
-        f"{'pass':>4}  {'lateral error cm':^31}  {'heading error rad':^35}  {'true lateral cm':^31}",
-        f"{'':>4}  " + "  ".join([" ".join(f"{k:>7}" for k in ("std", "mean", "min", "max"))] * 3),
+        f"{'pass':>4}  {'lateral error cm':^31}  {'heading error rad':^35}  "
+        f"{'true lateral cm':^31}",
+        f"{'':>4}  "
+        + "  ".join(
+            " ".join(f"{k:>{w}}" for k in ("std", "mean", "min", "max")) for w in (7, 8, 7)
+        ),
     ]
     for p in r["passes"]:
         lines.append(

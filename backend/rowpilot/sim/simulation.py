@@ -37,6 +37,21 @@ from rowpilot.vehicle.params import VehicleParams
 Generator = Literal["paper", "smooth"]
 
 
+def default_gnss(**changes: object) -> GnssSimParams:
+    """The simulated receiver's defaults: 10 Hz, 40 ms latency, RTK σ 1.5 cm of which 60 % of
+    the variance is time-correlated (Gauss–Markov, τ = 5 s) and 40 % white epoch-to-epoch
+    scatter — RTK errors wander slowly (multipath, residual atmosphere); purely white noise
+    would be both pessimistic for the measured errors and optimistic for the true ones."""
+    base: dict[str, object] = {
+        "rate_hz": 10.0,
+        "latency_s": 0.04,
+        "noise_correlation_s": 5.0,
+        "correlated_fraction": 0.6,
+    }
+    base.update(changes)
+    return GnssSimParams(**base)  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """A simulated run.
@@ -60,7 +75,7 @@ class SimConfig:
     speed_mps: float = 0.3
     first_turn: TurnDirection | None = None
     passes: int | None = None
-    gnss: GnssSimParams = field(default_factory=lambda: GnssSimParams(latency_s=0.04))
+    gnss: GnssSimParams = field(default_factory=lambda: default_gnss())
     dynamics_dt_s: float = 0.02
     generator: Generator = "paper"
     roll_deg: float = 0.0
@@ -237,7 +252,7 @@ class Simulation:
             path = self.mission.line(self.mission.current).waypoints
             x, y = self.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
         elif act.transmitted == "FollowHeadlandPath" and nav.follow_headland.path is not None:
-            key = ("turn", id(nav.follow_headland.path))
+            key = ("turn", nav.follow_headland.generation)
             path = nav.follow_headland.path
             x, y = self.pose.x, self.pose.y
         else:

@@ -71,6 +71,20 @@ def steer(mode: SteeringMode, speed_mps: float, angle_rad: float) -> DriveComman
     return DriveCommand(speed_mps, angle_rad, angle_rad)
 
 
+#: Virtual wheel angles stay inside ±85°: at ±90° the virtual-wheel model is singular (tan δ).
+MAX_VIRTUAL_ANGLE_RAD = math.radians(85.0)
+
+
+def crab_and_turn(
+    speed_mps: float, crab_rad: float, turn_rad: float, limit_rad: float = MAX_VIRTUAL_ANGLE_RAD
+) -> DriveCommand:
+    """Virtual wheels from a parallel (crab) and an opposite (turn) steering part:
+    δf = crab + turn, δr = crab − turn, each kept within ±limit."""
+    f = max(-limit_rad, min(limit_rad, crab_rad + turn_rad))
+    r = max(-limit_rad, min(limit_rad, crab_rad - turn_rad))
+    return DriveCommand(speed_mps, f, r)
+
+
 def body_velocity(cmd: DriveCommand, params: VehicleParams) -> BodyVelocity:
     """The rigid-body motion that two virtual wheel setpoints ask for."""
     tf, tr = math.tan(cmd.front_angle_rad), math.tan(cmd.rear_angle_rad)
