@@ -30,12 +30,17 @@ class FollowPathParams:
         ki: integration gain (1/s) for both errors.
         max_crab_rad: limit of the parallel steering part.
         max_turn_rad: limit of the opposite steering part.
+        integrate_lateral_within_m, integrate_heading_within_rad: the integrators run only for
+            errors below these, so the take-over after a turn (errors of some centimetres) does
+            not wind them up into an overshoot.
     """
 
     kc: float = -2.0
     ki: float = 0.5
     max_crab_rad: float = math.radians(30.0)
     max_turn_rad: float = math.radians(45.0)
+    integrate_lateral_within_m: float = 0.04
+    integrate_heading_within_rad: float = 0.04
 
 
 class FollowPath(Behaviour):
@@ -57,8 +62,8 @@ class FollowPath(Behaviour):
         self.speed_mps = speed_mps
         self._dt = dt_s
         self._hoe = (vehicle.hoe_x_m, vehicle.hoe_y_m)
-        self._lat = PIController(p.kc, p.ki, p.max_crab_rad)
-        self._head = PIController(p.kc, p.ki, p.max_turn_rad)
+        self._lat = PIController(p.kc, p.ki, p.max_crab_rad, p.integrate_lateral_within_m)
+        self._head = PIController(p.kc, p.ki, p.max_turn_rad, p.integrate_heading_within_rad)
         self._pass: int | None = None
         self._projector: PathProjector | None = None
         self.projection: Projection | None = None

@@ -1,6 +1,10 @@
 """StopOutsideField (paper §3.6): stop when any point of the robot contour lies outside the
 main field and outside both headlands.
 
+Rowpilot also checks the contour where the robot will be after ``lookahead_s`` at its present
+motion (from the measured wheels), about the time it takes to stop: so the robot stops at the
+boundary instead of a stopping distance beyond it.
+
 Once engaged it stays engaged until it is released anew (the operator takes over in manual
 mode, where this behaviour is not released, and drives the robot back), so GNSS noise at the
 boundary cannot make a stopped robot creep on.
@@ -8,14 +12,18 @@ boundary cannot make a stopped robot creep on.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
 from rowpilot.events import Event, EventKind
+from rowpilot.geometry import Pose
 from rowpilot.geometry.polygon import first_outside
-from rowpilot.vehicle.kinematics import STOP
+from rowpilot.vehicle.kinematics import STOP, BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 
+#: About the time from a decision to stop to standing still (a tick, valve delay, drive lag).
+LOOKAHEAD_S = 0.4
 _STOP = Motion(STOP, engaged=True)
 _IDLE = Motion(STOP, engaged=False)
 
@@ -26,12 +34,36 @@ class StopOutsideField(Behaviour):
     name = "StopOutsideField"
 
     def __init__(
-        self, rings: Sequence[Sequence[tuple[float, float]]], vehicle: VehicleParams
+        self,
+        rings: Sequence[Sequence[tuple[float, float]]],
+        vehicle: VehicleParams,
+        lookahead_s: float = LOOKAHEAD_S,
     ) -> None:
         super().__init__()
         self._rings = [list(r) for r in rings]
         self._contour = vehicle.contour
+        self._body = BodyFromWheels(vehicle)
+        self.lookahead_s = lookahead_s
         self.engaged = False
+
+    def _ahead(self, sensed: Sensed) -> Pose | None:
+        """The pose after ``lookahead_s`` at the motion the wheels measure now."""
+        pose = sensed.pose
+        wheels = sensed.wheels
+        if pose is None or self.lookahead_s <= 0.0 or any(w is None for w in wheels):
+            return None
+        bv = self._body(
+            [w.angle_rad for w in wheels if w is not None],
+            [w.speed_mps for w in wheels if w is not None],
+        )
+        t = self.lookahead_s
+        th = pose.heading + 0.5 * bv.yaw_rate_rad_s * t
+        c, s = math.cos(th), math.sin(th)
+        return Pose(
+            pose.x + (c * bv.vx_mps - s * bv.vy_mps) * t,
+            pose.y + (s * bv.vx_mps + c * bv.vy_mps) * t,
+            pose.heading + bv.yaw_rate_rad_s * t,
+        )
 
     def on_release(self) -> None:
         self.engaged = False
@@ -40,16 +72,22 @@ class StopOutsideField(Behaviour):
         """Check the contour; engaged means the robot must stop."""
         if not self.engaged and sensed.pose is not None:
             out = first_outside(sensed.pose.transform_all(self._contour), self._rings)
+            when = "is"
+            if out is None:
+                ahead = self._ahead(sensed)
+                if ahead is not None:
+                    out = first_outside(ahead.transform_all(self._contour), self._rings)
+                    when = f"would be within {self.lookahead_s:.1f} s"
             if out is not None:
                 self.engaged = True
                 self.events.append(
                     Event(
                         sensed.t_s,
                         EventKind.STOP_OUTSIDE_FIELD,
-                        f"robot contour point ({out[0]:.2f}, {out[1]:.2f}) is outside the field "
-                        "and both headlands",
+                        f"robot contour point ({out[0]:.2f}, {out[1]:.2f}) {when} outside the "
+                        "field and both headlands",
                         self.name,
-                        {"point": [out[0], out[1]]},
+                        {"point": [out[0], out[1]], "predicted": when != "is"},
                     )
                 )
         return _STOP if self.engaged else _IDLE

@@ -18,16 +18,22 @@ class PIController:
         kc: controller gain Kc.
         ki: integration gain Ki in 1/s.
         limit: output magnitude limit.
+        integrate_within: integrate only while |e| is below this (conditional integration:
+            the integral removes steady offsets, it should not wind up during transients).
         integral: the running ∫e dt.
     """
 
     kc: float
     ki: float
     limit: float = float("inf")
+    integrate_within: float = float("inf")
     integral: float = 0.0
 
     def update(self, error: float, dt_s: float) -> float:
         """One control step; returns the clamped output."""
+        if abs(error) >= self.integrate_within:
+            u = self.kc * (error + self.ki * self.integral)
+            return max(-self.limit, min(self.limit, u))
         trial = self.integral + error * dt_s
         u = self.kc * (error + self.ki * trial)
         if -self.limit <= u <= self.limit:

@@ -257,8 +257,8 @@ class GnssSim:
         "_queue",
         "_rng",
         "_state",
-        "_white",
         "_wc",
+        "_white",
         "_ww",
     )
 

@@ -10,6 +10,9 @@ from typing import Any
 
 from rowpilot.sim.simulation import SimResult
 
+#: Exit errors are averaged over this much hoe travel either side of the headland boundary.
+EXIT_WINDOW_M = 0.3
+
 
 def _stats(values: list[float], scale: float = 1.0) -> dict[str, float]:
     vals = [v * scale for v in values if not math.isnan(v)]
@@ -80,11 +83,12 @@ def build_report(result: SimResult) -> dict[str, Any]:
             * 100.0,
         }
         # The hoe leaves the headland: the first sample in the main field after the turn. The
-        # exit errors are averaged over the second around that instant (the hoe moves 0.3 m at
-        # 0.3 m/s), so one epoch's GNSS scatter does not decide them; the single epoch is kept.
+        # exit errors are averaged over the EXIT_WINDOW_M of travel either side of that
+        # instant, so one epoch's GNSS scatter does not decide them; the single epoch is kept.
         exit_i = next((q for q in range(j, n) if s.act_in_mid_field[q]), None)
         if exit_i is not None and s.behaviour[exit_i] == "FollowPath":
-            half = max(1, round(0.5 / max(s.t[1] - s.t[0], 1e-9))) if n > 1 else 1
+            dt = s.t[1] - s.t[0] if n > 1 else 1.0
+            half = max(1, round(EXIT_WINDOW_M / max(result.config.speed_mps, 0.05) / dt))
             window = [
                 q
                 for q in range(max(j, exit_i - half), min(n, exit_i + half + 1))

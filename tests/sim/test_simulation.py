@@ -1,0 +1,188 @@
+"""Headless runs on the simulated platform: acceptance figures, determinism, and safety."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import shapely
+
+from rowpilot.field import build_field
+from rowpilot.field.io import load_field
+from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.gnss import Dropout
+from rowpilot.sim.report import build_report
+from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
+from rowpilot.vehicle.hydraulics import WheelModuleFaults
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
+
+
+@pytest.fixture(scope="module")
+def example():
+    return load_field(EXAMPLE)
+
+
+def _assert_acceptance(report: dict) -> None:
+    assert not report["stopped_outside_field"]
+    assert report["emergency"] == {}
+    assert report["passes_completed"] == report["pass_count"]
+    for p in report["passes"]:
+        lat, head = p["lateral_error_cm"], p["heading_error_rad"]
+        assert lat["std"] <= 2.0, p
+        assert abs(lat["mean"]) <= 0.5, p
+        assert max(-lat["min"], lat["max"]) <= 6.0, p
+        assert head["std"] <= 0.015, p
+        assert p["true_lateral_error_cm"]["std"] <= 2.5, p
+    assert len(report["turns"]) == report["pass_count"] - 1
+    for t in report["turns"]:
+        assert abs(t["exit_lateral_error_cm"]) <= 2.0, t
+        # The truth wanders with the GNSS's correlated error (σ 1.2 cm): within 3σ.
+        assert abs(t["true_exit_lateral_error_cm"]) <= 3.5, t
+
+
+def test_two_passes_and_a_turn_meet_the_acceptance_figures(example):
+    result = Simulation(example, SimConfig(seed=3, passes=2)).run()
+    report = build_report(result)
+    _assert_acceptance(report)
+    (turn,) = report["turns"]
+    # The paper's spline is tighter than the wheels allow: the turn errors are large.
+    assert turn["max_lateral_error_cm"] > 5.0 and turn["max_heading_error_rad"] > 0.3
+    kinds = [e.kind.value for e in result.events]
+    assert kinds.count("headland_path") == 1 and kinds.count("pass_completed") == 2
+    assert "mission_complete" in kinds
+    assert result.sim_time_s > 2 * 45.0 / 0.3  # two 45 m passes at 0.3 m/s, plus the turn
+
+
+def test_smooth_turns_follow_far_closer_than_the_paper_spline(example):
+    paper = build_report(Simulation(example, SimConfig(seed=4, passes=2)).run())
+    smooth = build_report(
+        Simulation(example, SimConfig(seed=4, passes=2, generator="smooth")).run()
+    )
+    _assert_acceptance(smooth)
+    assert (
+        smooth["turns"][0]["max_lateral_error_cm"] < 0.6 * paper["turns"][0]["max_lateral_error_cm"]
+    )
+    assert (
+        smooth["turns"][0]["max_heading_error_rad"]
+        < 0.3 * paper["turns"][0]["max_heading_error_rad"]
+    )
+
+
+@pytest.mark.parametrize(
+    "layout",
+    [
+        FieldLayout(
+            lat_deg=-34.6,
+            lon_deg=-58.4,
+            bearing_deg=123.0,
+            width_m=11.5,
+            first_row_offset_m=2.0,
+            skew1_deg=15.0,
+            skew2_deg=-10.0,
+            length_m=30.0,
+        ),
+        FieldLayout(
+            lat_deg=64.1,
+            lon_deg=-21.9,
+            bearing_deg=271.0,
+            width_m=11.5,
+            first_row_offset_m=2.0,
+            skew2_deg=20.0,
+            side=-1,
+            length_m=30.0,
+        ),
+    ],
+)
+def test_other_fields_any_bearing_and_skewed_headlands(layout):
+    field = build_field(make_field(layout, "other"))
+    report = build_report(Simulation(field, SimConfig(seed=5, passes=2)).run())
+    _assert_acceptance(report)
+
+
+def test_same_seed_same_run_other_seed_other_run(example):
+    def run(seed: int):
+        return Simulation(example, SimConfig(seed=seed, passes=1)).run().samples
+
+    a, b, c = run(7), run(7), run(8)
+    assert a.x == b.x and a.lateral_error == b.lateral_error and a.behaviour == b.behaviour
+    assert a.x != c.x
+
+
+def test_wrong_first_turn_ends_in_stop_outside_field_not_off_the_field(example):
+    assert example.first_turn == "right"
+    sim = Simulation(example, SimConfig(seed=1, first_turn="left"))
+    result = sim.run()
+    assert result.stopped_outside_field
+    assert result.passes_completed == 1
+    assert sim.speed_mps < 1e-3
+    stop = next(e for e in result.events if e.kind.value == "stop_outside_field")
+    assert "outside the field and both headlands" in stop.reason
+    # Stopped at the boundary, not a stopping distance beyond it: the contour is checked where
+    # the robot will be within the time it takes to stop.
+    assert "would be within 0.4 s outside" in stop.reason
+    region = shapely.union_all([example.main, *example.headlands])
+    beyond = [
+        region.exterior.distance(shapely.Point(p))
+        for p in sim.pose.transform_all(sim.vehicle.contour)
+        if not region.contains(shapely.Point(p))
+    ]
+    assert max(beyond, default=0.0) < 0.03
+
+
+def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example):
+    # 2 s without any position: StopOnEmergency after its 1 s timeout.
+    gnss = default_gnss(dropouts=(Dropout(60.0, 62.0, FixQuality.NONE),))
+    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
+    result = sim.run()
+    assert "gnss" in result.emergency and not result.mission_complete
+    stop_t = next(e.t_s for e in result.events if e.kind.value == "emergency")
+    assert 60.9 < stop_t <= 61.1  # 1 s after the last position (epoch 59.9 s)
+    # Three seconds of RTK float: errors set to zero, the run goes on and completes.
+    gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
+    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
+    result = sim.run()
+    assert result.mission_complete and result.emergency == {}
+    s = result.samples
+    during = [i for i, t in enumerate(s.t) if 60.2 < t < 62.9]
+    assert all(s.gnss_quality[i] == "rtk_float" for i in during)
+    # The float fix scatters by 15 cm, yet the robot does not follow the scatter.
+    assert max(abs(s.true_lateral_error[i]) for i in during) < 0.03
+    assert max(abs(s.lateral_error[i]) for i in during) > 0.05
+    # Longer than 5 s on float: stopped.
+    gnss = default_gnss(dropouts=(Dropout(60.0, 70.0, FixQuality.RTK_FLOAT),))
+    result = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1)).run()
+    assert "gnss" in result.emergency
+
+
+def test_a_silent_wheel_module_stops_the_robot(example):
+    sim = Simulation(example, SimConfig(seed=2, passes=1))
+    sim.gnss.sample(0.0, sim.pose, 0.0, 0.0)
+    sim._advance(sim.latency_steps)
+    t_fault = None
+    engaged_t = None
+    while sim.clock.now() < 30.0:
+        if t_fault is None and sim.clock.now() >= 20.0:
+            sim.modules[2].faults = WheelModuleFaults(silent=True)
+            t_fault = sim.clock.now()
+        sim.tick()
+        if engaged_t is None and sim.navigator.stop_emergency.engaged:
+            engaged_t = sim.clock.now()
+        sim._advance(sim.substeps)
+    assert t_fault is not None and engaged_t is not None
+    assert engaged_t - t_fault <= 0.3
+    assert "can" in sim.navigator.stop_emergency.active
+    assert sim.speed_mps < 1e-3
+
+
+def test_terrain_roll_displaces_the_antennas_for_real(example):
+    # 5° roll, left side up: the uncorrected 2 m-high antenna reads 17 cm to the right, so
+    # the robot drives 17 cm to the left of the path while the GPS says it is on it.
+    result = Simulation(example, SimConfig(seed=1, passes=1, roll_deg=5.0)).run()
+    p = build_report(result)["passes"][0]
+    assert abs(p["lateral_error_cm"]["mean"]) < 0.5
+    assert p["true_lateral_error_cm"]["mean"] == pytest.approx(
+        200.0 * math.sin(math.radians(5.0)), abs=1.0
+    )
