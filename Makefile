@@ -19,6 +19,7 @@ install: $(VENV)/.installed
 
 run: install
 	$(BIN)/rowpilot field check $(EXAMPLE_FIELD)
+	$(BIN)/rowpilot simulate $(EXAMPLE_FIELD)
 
 lint: install
 	$(BIN)/ruff check backend tests bench
@@ -30,6 +31,7 @@ test: lint
 
 bench: install
 	$(BIN)/python bench/bench_field.py
+	$(BIN)/python bench/bench_sim.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -165,3 +165,44 @@ def test_incomplete_survey_names_the_missing_points(tmp_path):
         == "error: survey 's' is incomplete: missing P2, P3, P4, P5, P6, P7, P8, A, B, C, D"
     )
     assert not (tmp_path / "f").exists()
+
+
+def test_simulate_prints_the_paper_table_and_writes_the_report(tmp_path):
+    report = tmp_path / "r.json"
+    res = run("simulate", str(EXAMPLE), "--passes", "2", "--seed", "3", "--report", str(report))
+    assert res.returncode == 0, res.stderr
+    assert "Straight passes" in res.stdout and "Headland turns" in res.stdout
+    assert "passes completed: 2 of 2" in res.stdout
+    assert "StopOutsideField events: 0" in res.stdout
+    r = json.loads(report.read_text())
+    for p in r["passes"]:
+        for key in ("lateral_error_cm", "heading_error_rad", "true_lateral_error_cm"):
+            assert set(p[key]) == {"std", "mean", "min", "max"}
+        assert p["lateral_error_cm"]["std"] <= 2.0
+    (turn,) = r["turns"]
+    for key in (
+        "max_lateral_error_cm",
+        "max_heading_error_rad",
+        "exit_lateral_error_cm",
+        "exit_heading_error_rad",
+    ):
+        assert isinstance(turn[key], float)
+    assert r["stopped_outside_field"] is False and r["passes_completed"] == 2
+    assert r["sim_time_s"] > 300.0 and r["wall_time_s"] > 0.0
+
+
+def test_simulate_a_wrong_first_turn_stops_outside_field(tmp_path):
+    report = tmp_path / "r.json"
+    res = run(
+        "simulate",
+        "wageningen-2008",
+        "--first-turn",
+        "left",
+        "--report",
+        str(report),
+        cwd=EXAMPLE.parents[1],
+    )
+    assert res.returncode == 0, res.stderr
+    r = json.loads(report.read_text())
+    assert r["stopped_outside_field"] is True and r["passes_completed"] == 1
+    assert "StopOutsideField events: 1" in res.stdout

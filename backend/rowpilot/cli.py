@@ -115,16 +115,16 @@ def _resolve_field(name: str) -> Path:
 
 def _simulate(args: argparse.Namespace) -> int:
     # Imported here: the simulator is heavier than the field tools.
-    from rowpilot.sensors.gnss import GnssSimParams
     from rowpilot.sim.report import build_report, report_lines
-    from rowpilot.sim.simulation import SimConfig, Simulation
+    from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
 
     field = load_field(_resolve_field(args.field))
-    gnss = GnssSimParams(
+    gnss = default_gnss(
         rate_hz=args.gnss_rate,
-        latency_s=0.04,
         sigma_rtk_fixed_m=args.rtk_sigma,
         heading_sigma_deg=args.heading_sigma,
+        noise_correlation_s=args.rtk_correlation,
+        correlated_fraction=args.rtk_correlated_fraction,
     )
     config = SimConfig(
         seed=args.seed,
@@ -196,6 +196,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--rtk-sigma", type=float, default=0.015, help="RTK position σ in m")
     p.add_argument("--heading-sigma", type=float, default=0.3, help="heading σ in degrees")
+    p.add_argument(
+        "--rtk-correlation",
+        type=float,
+        default=5.0,
+        help="time constant (s) of the correlated part of the RTK noise; 0: white",
+    )
+    p.add_argument(
+        "--rtk-correlated-fraction",
+        type=float,
+        default=0.6,
+        help="share of the RTK noise variance that is correlated (default 0.6)",
+    )
     p.add_argument("--roll", type=float, default=0.0, help="terrain roll in degrees")
     p.set_defaults(func=_simulate)
 

@@ -12,6 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import shapely
+from shapely.geometry import Polygon
+
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
 from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
@@ -89,7 +92,15 @@ class Navigator:
         self.vehicle = vehicle
         field_ = mission.field
         main_ring = [tuple(c) for c in polygon_xy(field_.main).tolist()]
-        rings = [main_ring] + [[tuple(c) for c in polygon_xy(h).tolist()] for h in field_.headlands]
+        # StopOutsideField tests field ∪ headlands: one merged ring when they form one polygon
+        # (the usual case: a third of the point-in-polygon work), else the three rings.
+        region = shapely.union_all([field_.main, *field_.headlands]).buffer(0.0)
+        if isinstance(region, Polygon) and not region.interiors:
+            rings = [[tuple(c) for c in polygon_xy(region).tolist()]]
+        else:
+            rings = [main_ring] + [
+                [tuple(c) for c in polygon_xy(h).tolist()] for h in field_.headlands
+            ]
         self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
         self.check_rows = CheckRowsInViewOfCam(main_ring, camera.footprint())
         self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)

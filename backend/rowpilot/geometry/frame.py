@@ -107,11 +107,12 @@ class FieldFrame:
         return np.asarray(lat, dtype=float), lon
 
     def point_to_local(self, p: GeoPoint) -> tuple[float, float]:
-        """One WGS84 point to field-frame metres."""
-        x, y = self.to_local(p.lat, p.lon)
-        return float(x), float(y)
+        """One WGS84 point to field-frame metres (scalar fast path, no arrays)."""
+        lon = self.lon0_deg + ((p.lon - self.lon0_deg + 180.0) % 360.0 - 180.0)
+        x, y = self._pair()[0].transform(lon, p.lat)
+        return x - self.x0_m, y - self.y0_m
 
     def point_to_wgs84(self, x_m: float, y_m: float) -> GeoPoint:
-        """One field-frame point to WGS84."""
-        lat, lon = self.to_wgs84(x_m, y_m)
-        return GeoPoint(float(lat), float(lon))
+        """One field-frame point to WGS84 (scalar fast path, no arrays)."""
+        lon, lat = self._pair()[1].transform(x_m + self.x0_m, y_m + self.y0_m)
+        return GeoPoint(lat, (lon + 180.0) % 360.0 - 180.0)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from rowpilot.geometry.angles import normalize_angle
-from rowpilot.geometry.frame import FieldFrame
+from rowpilot.geometry.frame import FieldFrame, GeoPoint
 from rowpilot.geometry.pose import Pose
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.params import VehicleParams
@@ -356,7 +356,8 @@ class GnssSim:
         east = pose.x + ch * x1 - sh * y1 + sigma * w[0]
         north = pose.y + sh * x1 + ch * y1 + sigma * w[1]
         height = p.ground_height_m + z1 + p.vertical_factor * sigma * w[2]
-        lat, lon = self._frame.to_wgs84(east, north)
+        geo = self._frame.point_to_wgs84(east, north)
+        lat, lon = geo.lat, geo.lon
 
         if quality.rank <= p.heading_lost_below.rank:
             bx, by, _ = _tilt(self._baseline, cr, sr, cp, sp)
@@ -424,7 +425,7 @@ def pose_from_reading(
     """
     if not (reading.has_position and reading.has_heading):
         return None
-    x, y = frame.to_local(reading.lat_deg, reading.lon_deg)
+    x, y = frame.point_to_local(GeoPoint(reading.lat_deg, reading.lon_deg))
     a1, a2 = vehicle.antenna1, vehicle.antenna2
     baseline_rad = math.atan2(a2[1] - a1[1], a2[0] - a1[0])
     heading = normalize_angle(math.pi / 2.0 - math.radians(reading.heading_deg) - baseline_rad)

@@ -142,9 +142,11 @@ class Simulation:
         self.field = field_
         self.vehicle = v = vehicle or VehicleParams()
         self.camera = cam = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
-        dt = c.dynamics_dt_s
         period = 1.0 / c.gnss.rate_hz
-        self.substeps = max(1, round(period / dt))
+        # The dynamics step: the largest step no longer than dynamics_dt_s that divides the
+        # GNSS period, so control ticks fall on dynamics steps.
+        self.substeps = max(1, math.ceil(period / c.dynamics_dt_s - 1e-9))
+        dt = period / self.substeps
         self.latency_steps = round(c.gnss.latency_s / dt)
         if not 0 <= self.latency_steps < self.substeps:
             raise ValueError("GNSS latency must be shorter than one GNSS period")

@@ -1,0 +1,53 @@
+"""Simulator real-time factor: simulated seconds per wall second on the example field.
+
+Run: make bench  (or .venv/bin/python bench/bench_sim.py). Prints figures, asserts nothing.
+"With the turn" is the whole field (six passes, five headland turns); "without" is one pass.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+from rowpilot.field.io import load_field
+from rowpilot.sim.simulation import SimConfig, Simulation
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "fields" / "wageningen-2008"
+
+
+def rtf(config: SimConfig, repeat: int = 3) -> tuple[float, float]:
+    """Median real-time factor and the simulated seconds of one run."""
+    field = load_field(EXAMPLE)
+    factors = []
+    sim_s = 0.0
+    for _ in range(repeat):
+        sim = Simulation(field, config)
+        t0 = time.perf_counter()
+        result = sim.run()
+        wall = time.perf_counter() - t0
+        sim_s = result.sim_time_s
+        factors.append(sim_s / wall)
+    return statistics.median(factors), sim_s
+
+
+def main() -> None:
+    for label, cfg in (
+        ("one pass, no turn        ", SimConfig(seed=0, passes=1)),
+        ("whole field, paper turns ", SimConfig(seed=0)),
+        ("whole field, smooth turns", SimConfig(seed=0, generator="smooth")),
+        ("whole field, 20 Hz GNSS  ", SimConfig(seed=0, gnss=_gnss20())),
+        ("whole field at 1.0 m/s   ", SimConfig(seed=0, speed_mps=1.0)),
+    ):
+        factor, sim_s = rtf(cfg)
+        print(f"{label}: {factor:6.0f}x real time ({sim_s:7.1f} simulated s)")
+
+
+def _gnss20():
+    from rowpilot.sim.simulation import default_gnss
+
+    return default_gnss(rate_hz=20.0)
+
+
+if __name__ == "__main__":
+    main()
