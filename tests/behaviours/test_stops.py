@@ -86,6 +86,17 @@ def test_a_new_release_resets_the_latch():
     assert b.step(sensed(middle_pose(line, 20.0))).engaged is False
 
 
+def test_released_anew_while_still_outside_engages_again_with_a_new_event():
+    b = _stop_outside()
+    outside = sensed(middle_pose(mission().line(0), 20.0, left=1.5))
+    b.step(outside)
+    assert len(b.take_events()) == 1
+    b.set_state(False, False)
+    b.set_state(True, False)
+    assert b.step(outside).engaged is True
+    assert [e.kind for e in b.take_events()] == [EventKind.STOP_OUTSIDE_FIELD]
+
+
 def test_headlands_count_as_field():
     b = _stop_outside()
     line = mission().line(0)

@@ -159,18 +159,17 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example):
 
 def test_a_silent_wheel_module_stops_the_robot(example):
     sim = Simulation(example, SimConfig(seed=2, passes=1))
-    sim.gnss.sample(0.0, sim.pose, 0.0, 0.0)
-    sim._advance(sim.latency_steps)
+    robot = sim.robot
     t_fault = None
     engaged_t = None
-    while sim.clock.now() < 30.0:
-        if t_fault is None and sim.clock.now() >= 20.0:
-            sim.modules[2].faults = WheelModuleFaults(silent=True)
-            t_fault = sim.clock.now()
+    while robot.now() < 30.0:
+        if t_fault is None and robot.now() >= 20.0:
+            robot.modules[2].faults = WheelModuleFaults(silent=True)
+            t_fault = robot.now()
         sim.tick()
         if engaged_t is None and sim.navigator.stop_emergency.engaged:
-            engaged_t = sim.clock.now()
-        sim._advance(sim.substeps)
+            engaged_t = robot.now()
+        robot.advance_period()
     assert t_fault is not None and engaged_t is not None
     assert engaged_t - t_fault <= 0.3
     assert "can" in sim.navigator.stop_emergency.active

@@ -127,19 +127,21 @@ class FollowHeadlandPath(Behaviour):
         line = self.mission.line(self.mission.current)
         boundary = self.mission.boundary_ahead()
         width = self.mission.plan.working_width_m
-        pts = headland.headland_points(
-            a, heading, boundary, width, line.turn, p.overshoot_m, p.extension_m
-        )
         if p.generator == "smooth":
             # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
             # start from the robot middle's foot on the current pass, along the pass, so the
             # turn ends exactly on the next pass, heading along it.
             ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
             along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
-            foot = (line.start[0] + along * ux, line.start[1] + along * uy)
+            a = (line.start[0] + along * ux, line.start[1] + along * uy)
+            heading = line.heading_rad
+        pts = headland.headland_points(
+            a, heading, boundary, width, line.turn, p.overshoot_m, p.extension_m
+        )
+        if p.generator == "smooth":
             path = headland.smooth_headland_path(
-                foot,
-                line.heading_rad,
+                a,
+                heading,
                 boundary,
                 width,
                 line.turn,

@@ -66,6 +66,8 @@ class FollowPath(Behaviour):
         self._head = PIController(p.kc, p.ki, p.max_turn_rad, p.integrate_heading_within_rad)
         self._pass: int | None = None
         self._projector: PathProjector | None = None
+        # The last projection; kept while suppressed: the mission reads how far along its pass
+        # the hoe was when it left the main field.
         self.projection: Projection | None = None
 
     def _restart(self) -> None:

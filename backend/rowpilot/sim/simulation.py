@@ -10,12 +10,11 @@ same run.
 from __future__ import annotations
 
 import math
-import random
 import time
 from dataclasses import dataclass, field
 from typing import Literal
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
+from rowpilot.behaviours.base import RemoteControl
 from rowpilot.behaviours.follow_headland_path import HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
@@ -26,12 +25,9 @@ from rowpilot.navigator import Actuation, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.sensors.camera import CameraParams
-from rowpilot.sensors.fix import FixQuality
-from rowpilot.sensors.gnss import GnssSim, GnssSimParams, pose_from_reading
-from rowpilot.sim.clock import SimClock
-from rowpilot.vehicle.hitch import HitchSim
-from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
-from rowpilot.vehicle.kinematics import BodyFromWheels
+from rowpilot.sensors.gnss import GnssSimParams
+from rowpilot.sim.robot import SimRobot
+from rowpilot.vehicle.hydraulics import WheelModuleFaults
 from rowpilot.vehicle.params import VehicleParams
 
 Generator = Literal["paper", "smooth"]
@@ -142,17 +138,6 @@ class Simulation:
         self.field = field_
         self.vehicle = v = vehicle or VehicleParams()
         self.camera = cam = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
-        period = 1.0 / c.gnss.rate_hz
-        # The dynamics step: the largest step no longer than dynamics_dt_s that divides the
-        # GNSS period, so control ticks fall on dynamics steps.
-        self.substeps = max(1, math.ceil(period / c.dynamics_dt_s - 1e-9))
-        dt = period / self.substeps
-        self.latency_steps = round(c.gnss.latency_s / dt)
-        if not 0 <= self.latency_steps < self.substeps:
-            raise ValueError("GNSS latency must be shorter than one GNSS period")
-        self.control_dt = self.substeps * dt
-        self.clock = SimClock(dt)
-
         turn = c.first_turn or field_.first_turn
         count = c.passes if c.passes is not None else len(plan_passes(field_).passes)
         self.mission = Mission.create(field_, plan_passes(field_, turn), turn, count)
@@ -161,91 +146,36 @@ class Simulation:
             headland=HeadlandParams(generator=c.generator),
             emergency=EmergencyParams(link_timeout_s=None),
         )
-        self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
-
-        rng = random.Random(c.seed)
-        seeds = [rng.randrange(2**32) for _ in range(6)]
-        gnss_params = GnssSimParams(
-            **{**_fields(c.gnss), "latency_s": self.latency_steps * dt}  # type: ignore[arg-type]
-        )
-        self.gnss = GnssSim(gnss_params, v, field_.frame, random.Random(seeds[0]))
-        self.modules = [WheelModuleSim(v, dt, random.Random(seeds[1 + i])) for i in range(4)]
-        for i, faults in c.wheel_faults.items():
-            self.modules[i].faults = faults
-        self.hitch = HitchSim(v)
-        self.body = BodyFromWheels(v)
-        self.roll_rad = math.radians(c.roll_deg)
 
         first = self.mission.line(0)
         ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
         ahead = c.start_inside_m - v.hoe_x_m  # robot middle ahead of the pass start
-        self.pose = Pose(
-            first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad
+        start = Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)
+        self.robot = SimRobot(
+            v,
+            field_.frame,
+            c.gnss,
+            start,
+            seed=c.seed,
+            dynamics_dt_s=c.dynamics_dt_s,
+            roll_deg=c.roll_deg,
+            wheel_faults=c.wheel_faults,
         )
+        self.control_dt = self.robot.control_dt
+        self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
         self.remote = RemoteControl(autonomous=True)
         self.samples = Samples()
-        self._steer = [0.0] * 4
-        self._drive = [0.0] * 4
-        self._hitch_valve = 0
-        self._last_fix_t = -math.inf
-        self._quality = FixQuality.NONE
-        self._est: Pose | None = None
-        self._last_heard = [0.0] * 4
         self._true_projectors: dict[object, PathProjector] = {}
-        self.speed_mps = 0.0
 
-    # --- dynamics ---------------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose:
+        """The robot's true pose."""
+        return self.robot.pose
 
-    def _advance(self, steps: int) -> None:
-        dt = self.clock.dt_s
-        mods = self.modules
-        for _ in range(steps):
-            for m, sv, dv in zip(mods, self._steer, self._drive, strict=True):
-                m.step(sv, dv)
-            bv = self.body([m.angle_rad for m in mods], [m.ground_speed_mps for m in mods])
-            p = self.pose
-            th = p.heading + 0.5 * bv.yaw_rate_rad_s * dt
-            c, s = math.cos(th), math.sin(th)
-            self.pose = Pose(
-                p.x + (c * bv.vx_mps - s * bv.vy_mps) * dt,
-                p.y + (s * bv.vx_mps + c * bv.vy_mps) * dt,
-                p.heading + bv.yaw_rate_rad_s * dt,
-            )
-            self.speed_mps = math.hypot(bv.vx_mps, bv.vy_mps)
-            self.hitch.step(self._hitch_valve, dt)
-            t = self.clock.advance()
-            if t >= self.gnss.next_epoch_s - 1e-9:
-                self.gnss.sample(self.gnss.next_epoch_s, self.pose, self.roll_rad, 0.0)
-
-    # --- one control tick -------------------------------------------------------------------
-
-    def _sense(self) -> Sensed:
-        t = self.clock.now()
-        for r in self.gnss.poll(t):
-            self._quality = r.quality
-            est = pose_from_reading(r, self.field.frame, self.vehicle)
-            if est is not None:
-                self._est = est
-                self._last_fix_t = r.t_s
-            elif not r.has_position:
-                self._est = None
-        wheels = []
-        silence = []
-        for i, m in enumerate(self.modules):
-            meas = m.measurement()
-            if meas is not None:
-                self._last_heard[i] = t
-            wheels.append(meas)
-            silence.append(t - self._last_heard[i])
-        return Sensed(
-            t_s=t,
-            pose=self._est,
-            gnss_quality=self._quality,
-            gnss_age_s=t - self._last_fix_t,
-            wheels=tuple(wheels),
-            wheel_silence_s=tuple(silence),
-            remote=self.remote,
-        )
+    @property
+    def speed_mps(self) -> float:
+        """The robot's true speed."""
+        return self.robot.speed_mps
 
     def _true_errors(self, act: Actuation) -> tuple[float, float]:
         nav = self.navigator
@@ -267,11 +197,9 @@ class Simulation:
 
     def tick(self) -> Actuation:
         """Sense, run the navigation system, hold its commands, and record a sample."""
-        sensed = self._sense()
-        act = self.navigator.tick(sensed, self.hitch.height_m)
-        self._steer = act.steer_valves
-        self._drive = act.drive_valves
-        self._hitch_valve = act.hitch_valve
+        sensed = self.robot.sense(self.remote)
+        act = self.navigator.tick(sensed, self.robot.hitch_height_m)
+        self.robot.actuate(act)
         s = self.samples
         est = sensed.pose
         s.t.append(sensed.t_s)
@@ -308,13 +236,11 @@ class Simulation:
             c.max_time_s
             or (plan_len / max(c.speed_mps, 0.05)) * 1.5 + 120.0 * self.mission.pass_count
         )
-        self.gnss.sample(0.0, self.pose, self.roll_rad, 0.0)
-        self._advance(self.latency_steps)
         nav = self.navigator
         still_s = 0.0
-        while self.clock.now() < limit:
+        while self.robot.now() < limit:
             self.tick()
-            self._advance(self.substeps)
+            self.robot.advance_period()
             stopped = nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
             still_s = still_s + self.control_dt if (stopped and self.speed_mps < 1e-3) else 0.0
             if still_s >= 1.0:
@@ -329,11 +255,7 @@ class Simulation:
             stopped_outside_field=any(e.kind is EventKind.STOP_OUTSIDE_FIELD for e in events),
             emergency=dict(nav.stop_emergency.active),
             mission_complete=self.mission.done,
-            sim_time_s=self.clock.now(),
+            sim_time_s=self.robot.now(),
             wall_time_s=time.perf_counter() - wall0,
             headland_paths=[e.data for e in events if e.kind is EventKind.HEADLAND_PATH],
         )
-
-
-def _fields(obj: object) -> dict[str, object]:
-    return {name: getattr(obj, name) for name in obj.__dataclass_fields__}  # type: ignore[attr-defined]
