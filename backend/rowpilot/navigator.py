@@ -33,7 +33,7 @@ from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.supervisor import Supervisor
-from rowpilot.vehicle.kinematics import STOP, WheelSetpoints, wheel_setpoints
+from rowpilot.vehicle.kinematics import STOP, DriveCommand, WheelSetpoints, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -76,12 +76,30 @@ class Actuation:
     motion: Motion | None
 
 
+Ring = list[tuple[float, float]]
+
+
+def _rings(mission: Mission | None) -> tuple[Ring, list[Ring]]:
+    """The main field's ring and the rings StopOutsideField tests (empty without a mission)."""
+    if mission is None:
+        return [], []
+    field_ = mission.field
+    main_ring: Ring = [(float(x), float(y)) for x, y in polygon_xy(field_.main).tolist()]
+    # field ∪ headlands: one merged ring when they form one polygon (the usual case: a third of
+    # the point-in-polygon work), else the three rings.
+    region = shapely.union_all([field_.main, *field_.headlands]).buffer(0.0)
+    if isinstance(region, Polygon) and not region.interiors:
+        return main_ring, [[(float(x), float(y)) for x, y in polygon_xy(region).tolist()]]
+    heads = [[(float(x), float(y)) for x, y in polygon_xy(h).tolist()] for h in field_.headlands]
+    return main_ring, [main_ring, *heads]
+
+
 class Navigator:
     """The reactive and supervisory layers over a mission."""
 
     def __init__(
         self,
-        mission: Mission,
+        mission: Mission | None,
         vehicle: VehicleParams,
         camera: CameraParams,
         dt_s: float,
@@ -90,17 +108,7 @@ class Navigator:
         self.params = p = params or NavigatorParams()
         self.mission = mission
         self.vehicle = vehicle
-        field_ = mission.field
-        main_ring = [tuple(c) for c in polygon_xy(field_.main).tolist()]
-        # StopOutsideField tests field ∪ headlands: one merged ring when they form one polygon
-        # (the usual case: a third of the point-in-polygon work), else the three rings.
-        region = shapely.union_all([field_.main, *field_.headlands]).buffer(0.0)
-        if isinstance(region, Polygon) and not region.interiors:
-            rings = [[tuple(c) for c in polygon_xy(region).tolist()]]
-        else:
-            rings = [main_ring] + [
-                [tuple(c) for c in polygon_xy(h).tolist()] for h in field_.headlands
-            ]
+        main_ring, rings = _rings(mission)
         self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
         self.check_rows = CheckRowsInViewOfCam(main_ring, camera.footprint())
         self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
@@ -133,19 +141,32 @@ class Navigator:
         self._entered_current = False
         self._prev_angles = (0.0, 0.0, 0.0, 0.0)
         self.mission_complete_reported = False
+        self.paused = False
+
+    def set_mission(self, mission: Mission | None) -> None:
+        """Take on a new mission (or none): the field-dependent behaviours follow it."""
+        self.mission = mission
+        main_ring, rings = _rings(mission)
+        self.check_actuator.ring = main_ring
+        self.check_rows.ring = main_ring
+        self.stop_outside.rings = rings
+        self.follow_path.mission = mission
+        self.follow_headland.mission = mission
+        self._entered_current = False
+        self.mission_complete_reported = False
+        self.paused = False
 
     def _along(self, sensed: Sensed, k: int) -> bool:
         """Whether the robot heads along pass k (within 60°), not across or against it."""
-        if sensed.pose is None:
+        if sensed.pose is None or self.mission is None:
             return False
         diff = normalize_angle(sensed.pose.heading - self.mission.line(k).heading_rad)
         return abs(diff) < math.radians(60.0)
 
-    def _mission_bookkeeping(self, sensed: Sensed, act: bool, prev_act: bool) -> None:
+    def _mission_bookkeeping(self, m: Mission, sensed: Sensed, act: bool, prev_act: bool) -> None:
         """Passes begun and completed. Robust to the hoe flickering across the boundary in GNSS
         noise: a pass completes only when the hoe leaves the main field past half its length,
         heading along it; the next pass begins only once the robot has turned towards it."""
-        m = self.mission
         t_s = sensed.t_s
         if act and not prev_act and not m.done and not self._entered_current:
             if m.completed == m.current and self._along(sensed, m.current):
@@ -204,8 +225,8 @@ class Navigator:
         act = self.check_actuator.step(sensed) if self.check_actuator.released else False
         rows = self.check_rows.step(sensed) if self.check_rows.released else False
         self.events.extend(sup.update(sensed.t_s, autonomous, act, rows))
-        if autonomous:
-            self._mission_bookkeeping(sensed, act, prev_act and prev_auto)
+        if autonomous and self.mission is not None:
+            self._mission_bookkeeping(self.mission, sensed, act, prev_act and prev_auto)
         outputs: dict[str, Motion | None] = {}
         for mover in (
             self.stop_emergency,
@@ -222,6 +243,8 @@ class Navigator:
         for b in self._behaviours:
             self.events.extend(b.take_events())
         cmd = motion.command if motion is not None else STOP
+        if self.paused and winner not in ("StopOnEmergency", "StopOutsideField"):
+            cmd = DriveCommand(0.0, cmd.front_angle_rad, cmd.rear_angle_rad)
         # Keep each wheel near its measured angle (or the last setpoint of a silent wheel).
         prev = self._prev_angles
         w = sensed.wheels

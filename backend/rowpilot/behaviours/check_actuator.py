@@ -28,7 +28,7 @@ class CheckActuatorInMidField(Behaviour):
         band_m: float = HYSTERESIS_M,
     ) -> None:
         super().__init__()
-        self._ring = list(main_ring)
+        self.ring = list(main_ring)
         self._hoe = (vehicle.hoe_x_m, vehicle.hoe_y_m)
         self.act_in_mid_field = False
         self.band_m = band_m
@@ -38,9 +38,9 @@ class CheckActuatorInMidField(Behaviour):
 
     def step(self, sensed: Sensed) -> bool:
         """Update and return ActInMidField (kept as it was while there is no position)."""
-        if sensed.pose is not None:
+        if sensed.pose is not None and self.ring:
             hoe = sensed.pose.transform(*self._hoe)
             self.act_in_mid_field = inside_with_hysteresis(
-                (hoe,), self._ring, self.act_in_mid_field, self.band_m
+                (hoe,), self.ring, self.act_in_mid_field, self.band_m
             )
         return self.act_in_mid_field

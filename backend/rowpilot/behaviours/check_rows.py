@@ -25,7 +25,7 @@ class CheckRowsInViewOfCam(Behaviour):
         band_m: float = HYSTERESIS_M,
     ) -> None:
         super().__init__()
-        self._ring = list(main_ring)
+        self.ring = list(main_ring)
         self._footprint = tuple(footprint)
         self.rows_in_view = False
         self.band_m = band_m
@@ -35,10 +35,10 @@ class CheckRowsInViewOfCam(Behaviour):
 
     def step(self, sensed: Sensed) -> bool:
         """Update and return RowsInViewOfCam (kept as it was while there is no position)."""
-        if sensed.pose is not None:
+        if sensed.pose is not None and self.ring:
             self.rows_in_view = inside_with_hysteresis(
                 sensed.pose.transform_all(self._footprint),
-                self._ring,
+                self.ring,
                 self.rows_in_view,
                 self.band_m,
             )

@@ -63,7 +63,7 @@ class FollowHeadlandPath(Behaviour):
 
     def __init__(
         self,
-        mission: Mission,
+        mission: Mission | None,
         vehicle: VehicleParams,
         dt_s: float,
         speed_mps: float,
@@ -122,11 +122,13 @@ class FollowHeadlandPath(Behaviour):
             return fallback
         return math.atan2(h[-1][1] - h[0][1], h[-1][0] - h[0][0])
 
-    def _generate(self, t_s: float, a: tuple[float, float], heading: float) -> None:
+    def _generate(
+        self, mission: Mission, t_s: float, a: tuple[float, float], heading: float
+    ) -> None:
         p = self.params
-        line = self.mission.line(self.mission.current)
-        boundary = self.mission.boundary_ahead()
-        width = self.mission.plan.working_width_m
+        line = mission.line(mission.current)
+        boundary = mission.boundary_ahead()
+        width = mission.plan.working_width_m
         if p.generator == "smooth":
             # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
             # start from the robot middle's foot on the current pass, along the pass, so the
@@ -178,25 +180,26 @@ class FollowHeadlandPath(Behaviour):
     def step(self, sensed: Sensed) -> Motion | None:
         """Track the headland while suppressed; follow the turn when transmitted."""
         pose = sensed.pose
-        if pose is None:
+        mission = self.mission
+        if pose is None or mission is None:
             return None
         self._track(pose.x, pose.y)
         if self.suppressed:
-            if self.path is None and self.mission.has_next:
+            if self.path is None and mission.has_next:
                 heading = self._heading(pose.heading)
                 d = headland.distance_to_boundary(
-                    (pose.x, pose.y), heading, self.mission.boundary_ahead()
+                    (pose.x, pose.y), heading, mission.boundary_ahead()
                 )
                 self.distance_m = d
                 if d is not None and d < self.params.generate_within_m:
-                    self._generate(sensed.t_s, (pose.x, pose.y), heading)
+                    self._generate(mission, sensed.t_s, (pose.x, pose.y), heading)
             return None
         if self._projector is None:
             # Nothing to follow: the mission is over, or the robot reached the headland without
             # a turn generated ahead of it. Stand still.
             if not self._idle_reported:
                 self._idle_reported = True
-                why = "mission complete" if self.mission.done else "no headland path generated"
+                why = "mission complete" if mission.done else "no headland path generated"
                 self.events.append(
                     Event(sensed.t_s, EventKind.MODE, f"standing still: {why}", self.name)
                 )

@@ -50,7 +50,7 @@ class FollowPath(Behaviour):
 
     def __init__(
         self,
-        mission: Mission,
+        mission: Mission | None,
         vehicle: VehicleParams,
         dt_s: float,
         speed_mps: float,
@@ -83,7 +83,7 @@ class FollowPath(Behaviour):
 
     def step(self, sensed: Sensed) -> Motion | None:
         """Errors of the hoe to the current pass and the resulting setpoints."""
-        if self.suppressed or sensed.pose is None:
+        if self.suppressed or sensed.pose is None or self.mission is None:
             return None
         k = self.mission.current
         if k != self._pass or self._projector is None:

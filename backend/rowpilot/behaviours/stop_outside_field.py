@@ -40,7 +40,7 @@ class StopOutsideField(Behaviour):
         lookahead_s: float = LOOKAHEAD_S,
     ) -> None:
         super().__init__()
-        self._rings = [list(r) for r in rings]
+        self.rings = [list(r) for r in rings]
         self._contour = vehicle.contour
         self._body = BodyFromWheels(vehicle)
         self.lookahead_s = lookahead_s
@@ -70,13 +70,13 @@ class StopOutsideField(Behaviour):
 
     def step(self, sensed: Sensed) -> Motion:
         """Check the contour; engaged means the robot must stop."""
-        if not self.engaged and sensed.pose is not None:
-            out = first_outside(sensed.pose.transform_all(self._contour), self._rings)
+        if not self.engaged and sensed.pose is not None and self.rings:
+            out = first_outside(sensed.pose.transform_all(self._contour), self.rings)
             when = "is"
             if out is None:
                 ahead = self._ahead(sensed)
                 if ahead is not None:
-                    out = first_outside(ahead.transform_all(self._contour), self._rings)
+                    out = first_outside(ahead.transform_all(self._contour), self.rings)
                     when = f"would be within {self.lookahead_s:.1f} s"
             if out is not None:
                 self.engaged = True

@@ -1,0 +1,1210 @@
+"""The run store: fields, runs and their telemetry in one SQLite file.
+
+One writer, many readers (the way datasette's ``database.py`` does it):
+
+* :class:`RunWriter` is the one writer of the high-rate rows (samples at 10 Hz, events, mapped
+  crop rows). The control loop only puts rows on a ``queue.SimpleQueue``; a daemon thread with
+  its own connection commits them in batches inside ``BEGIN IMMEDIATE … COMMIT`` at least every
+  ``flush_interval_s`` or every ``batch_rows`` rows. A ``kill -9`` therefore loses at most the
+  rows of the last interval; what was committed survives (WAL, ``synchronous=NORMAL``: every
+  commit is durable against a crash of the process, the last ones may be lost on power loss).
+* :class:`RunStore` reads, from any thread (request handlers). It keeps a pool of connections,
+  each used by one thread at a time, and reads inside a short transaction so a run's row and
+  its counts come from one snapshot. WAL lets readers read while the writer writes.
+* The rare, small writes — fields, creating a run, changing its status — are written by
+  :class:`RunStore` synchronously inside ``BEGIN IMMEDIATE``; ``busy_timeout`` serialises them
+  with the writer's batches.
+
+Every write is a function of a connection run inside :func:`transaction`. The schema is a list
+of migrations (:data:`MIGRATIONS`); ``PRAGMA user_version`` is the number applied so far.
+
+Units: time ``t`` in seconds on the run's clock (the server's choice; epoch seconds give MCAP
+files absolute times), ``x``/``y`` in metres in the field frame, ``heading`` and
+``heading_error_rad`` in radians, ``lat``/``lon`` in degrees WGS 84, speeds in m/s.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import numbers
+import queue
+import sqlite3
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from rowpilot.events import Event
+
+_log = logging.getLogger(__name__)
+
+Migration = Callable[[sqlite3.Connection], None]
+"""A schema step: DDL and data changes on a connection already inside a transaction."""
+
+
+class RunStatus(StrEnum):
+    """The state of a run."""
+
+    RUNNING = "running"
+    PAUSED = "paused"
+    COMPLETED = "completed"
+    STOPPED = "stopped"
+    ABORTED = "aborted"
+
+
+ACTIVE_STATUSES = frozenset({RunStatus.RUNNING, RunStatus.PAUSED})
+"""Statuses of a run that has not ended."""
+
+SAMPLE_COLUMNS: tuple[str, ...] = (
+    "t",
+    "x",
+    "y",
+    "heading",
+    "lat",
+    "lon",
+    "speed_mps",
+    "speed_setpoint_mps",
+    "lateral_error_m",
+    "heading_error_rad",
+    "gps_quality",
+    "behaviour",
+    "pass_index",
+    "act_in_mid_field",
+    "rows_in_view",
+    "mode",
+    "estop",
+)
+"""Columns of a sample, in table order (after ``run_id``); also the keys a sample dict may have."""
+
+BOOL_SAMPLE_COLUMNS = frozenset({"act_in_mid_field", "rows_in_view", "estop"})
+"""Sample columns stored as 0/1 and read back as ``bool``."""
+
+EVENT_COLUMNS: tuple[str, ...] = ("t", "kind", "behaviour", "reason", "data")
+"""Columns of an event (after ``run_id``); ``data`` is JSON."""
+
+MAPPED_ROW_COLUMNS: tuple[str, ...] = ("t", "x", "y", "lat", "lon")
+"""Columns of a mapped crop-row position (after ``run_id``)."""
+
+_SAMPLE_NAMES = frozenset(SAMPLE_COLUMNS)
+_EVENT_NAMES = frozenset({*EVENT_COLUMNS, "t_s"})
+_SQLITE_BUSY = 5
+_SQLITE_LOCKED = 6
+
+
+class StoreError(Exception):
+    """A run-store operation failed, or the writer thread could not store rows."""
+
+
+class NotFoundError(StoreError):
+    """The field or run named does not exist."""
+
+
+class ConflictError(StoreError):
+    """The operation contradicts the stored state (e.g. deleting the field of an active run)."""
+
+
+# --- schema --------------------------------------------------------------------------------
+
+
+_V1 = (
+    """CREATE TABLE fields (
+        id INTEGER PRIMARY KEY,
+        name TEXT NOT NULL,
+        geojson TEXT NOT NULL,
+        created_at REAL NOT NULL
+    )""",
+    """CREATE TABLE runs (
+        id INTEGER PRIMARY KEY,
+        field_id INTEGER REFERENCES fields(id) ON DELETE SET NULL,
+        started_at REAL NOT NULL,
+        ended_at REAL,
+        status TEXT NOT NULL,
+        settings TEXT NOT NULL DEFAULT '{}',
+        outcome TEXT,
+        stats TEXT
+    )""",
+    "CREATE INDEX runs_field ON runs(field_id)",
+    """CREATE TABLE samples (
+        run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+        t REAL NOT NULL,
+        x REAL,
+        y REAL,
+        heading REAL,
+        lat REAL,
+        lon REAL,
+        speed_mps REAL,
+        speed_setpoint_mps REAL,
+        lateral_error_m REAL,
+        heading_error_rad REAL,
+        gps_quality TEXT,
+        behaviour TEXT,
+        pass_index INTEGER,
+        act_in_mid_field INTEGER,
+        rows_in_view INTEGER,
+        mode TEXT,
+        estop INTEGER
+    )""",
+    "CREATE INDEX samples_run_t ON samples(run_id, t)",
+    """CREATE TABLE events (
+        run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+        t REAL NOT NULL,
+        kind TEXT NOT NULL,
+        behaviour TEXT,
+        reason TEXT NOT NULL DEFAULT '',
+        data TEXT NOT NULL DEFAULT '{}'
+    )""",
+    "CREATE INDEX events_run_t ON events(run_id, t)",
+    """CREATE TABLE mapped_rows (
+        run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+        t REAL NOT NULL,
+        x REAL,
+        y REAL,
+        lat REAL,
+        lon REAL
+    )""",
+    "CREATE INDEX mapped_rows_run_t ON mapped_rows(run_id, t)",
+)
+
+
+def _v1(conn: sqlite3.Connection) -> None:
+    """Version 1: fields, runs, samples, events, mapped rows. Frozen: change the schema in v2+."""
+    # One statement at a time: executescript() would COMMIT the migration's transaction.
+    for statement in _V1:
+        conn.execute(statement)
+
+
+MIGRATIONS: tuple[Migration, ...] = (_v1,)
+"""The schema's history: ``MIGRATIONS[i]`` takes a database from version ``i`` to ``i + 1``.
+Append new steps; never edit a released one."""
+
+
+def connect(path: Path | str, busy_timeout_s: float = 5.0) -> sqlite3.Connection:
+    """Open a connection with the store's settings.
+
+    WAL journal (readers never block the writer), ``synchronous=NORMAL``, foreign keys on,
+    ``busy_timeout`` for waiting on another writer. The connection is in autocommit mode:
+    transactions are explicit (:func:`transaction`). It may be handed to another thread, but
+    must be used by one thread at a time.
+
+    Args:
+        path: the database file (created if missing).
+        busy_timeout_s: how long a write waits for another writer's lock (s).
+
+    Returns:
+        The connection.
+    """
+    conn = sqlite3.connect(
+        str(path), timeout=busy_timeout_s, isolation_level=None, check_same_thread=False
+    )
+    try:
+        conn.execute(f"PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}")
+        mode = conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+        if str(mode).lower() != "wal":
+            raise StoreError(f"{path}: could not switch to WAL journal mode (got {mode!r})")
+        conn.execute("PRAGMA synchronous = NORMAL")
+        conn.execute("PRAGMA foreign_keys = ON")
+    except BaseException:
+        conn.close()
+        raise
+    return conn
+
+
+@contextmanager
+def transaction(conn: sqlite3.Connection, mode: str = "IMMEDIATE") -> Iterator[sqlite3.Connection]:
+    """Run the body inside ``BEGIN <mode> … COMMIT``, rolling back on any exception.
+
+    Args:
+        conn: an autocommit connection from :func:`connect`.
+        mode: ``IMMEDIATE`` for writes (take the write lock up front, so a busy database fails
+            at ``BEGIN`` where ``busy_timeout`` applies), ``DEFERRED`` for consistent reads.
+
+    Yields:
+        The connection.
+    """
+    conn.execute(f"BEGIN {mode}")
+    try:
+        yield conn
+        conn.execute("COMMIT")
+    except BaseException:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+        raise
+
+
+def schema_version(conn: sqlite3.Connection) -> int:
+    """The number of migrations applied to the database."""
+    return int(conn.execute("PRAGMA user_version").fetchone()[0])
+
+
+def migrate(conn: sqlite3.Connection, migrations: Sequence[Migration] = MIGRATIONS) -> list[int]:
+    """Bring the schema up to ``len(migrations)``, one transaction per step.
+
+    Each step and its ``user_version`` bump commit together, so a failed step leaves the
+    database at the previous version. Two processes migrating at once are serialised by the
+    write lock; the version is re-read inside it.
+
+    Args:
+        conn: an autocommit connection from :func:`connect`.
+        migrations: the schema's history.
+
+    Returns:
+        The versions applied now (empty when already current).
+
+    Raises:
+        StoreError: the database is newer than this code.
+    """
+    applied: list[int] = []
+    while True:
+        with transaction(conn):
+            version = schema_version(conn)
+            if version > len(migrations):
+                raise StoreError(
+                    f"database schema version {version} is newer than this code ({len(migrations)})"
+                )
+            if version == len(migrations):
+                return applied
+            migrations[version](conn)
+            conn.execute(f"PRAGMA user_version = {version + 1}")
+        applied.append(version + 1)
+
+
+# --- values --------------------------------------------------------------------------------
+
+
+def _cell(value: Any) -> Any:
+    """A value as SQLite stores it: non-finite floats as NULL, bools and numpy scalars as
+    Python numbers."""
+    if value is None or isinstance(value, str):
+        return value
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if hasattr(value, "item"):  # numpy bool_ and other 0-d scalars
+        return _cell(value.item())
+    raise StoreError(f"cannot store a {type(value).__name__}: {value!r}")
+
+
+def _jsonable(value: Any) -> Any:
+    """A value JSON can carry: non-finite floats as None, tuples as lists, numpy as Python."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if value is None or isinstance(value, str | bool | int):
+        return value
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return _jsonable(value.tolist())
+    if isinstance(value, numbers.Real):
+        return _jsonable(float(value))
+    raise StoreError(f"cannot store a {type(value).__name__} as JSON: {value!r}")
+
+
+def to_json(value: Any) -> str:
+    """Strict JSON text (no NaN) of settings, stats or event data."""
+    return json.dumps(_jsonable(value), separators=(",", ":"), allow_nan=False)
+
+
+def _from_json(text: str | None) -> Any:
+    return None if text is None else json.loads(text)
+
+
+def sample_params(run_id: int, sample: Mapping[str, Any]) -> tuple[Any, ...]:
+    """The ``samples`` row of a sample dict; missing keys are NULL.
+
+    Raises:
+        StoreError: no finite ``t``, a value that cannot be stored, or a key that is not a
+            column (so a misspelt key is found, not silently dropped).
+    """
+    unknown = sample.keys() - _SAMPLE_NAMES
+    if unknown:
+        raise StoreError(f"sample keys that are not columns of samples: {sorted(unknown)}")
+    row = (run_id, *(_cell(sample.get(name)) for name in SAMPLE_COLUMNS))
+    if row[1] is None:
+        raise StoreError("a sample needs a finite t")
+    return row
+
+
+def event_params(run_id: int, event: Event | Mapping[str, Any]) -> tuple[Any, ...]:
+    """The ``events`` row of an :class:`~rowpilot.events.Event` or an event dict.
+
+    A dict has ``t`` (or ``t_s``), ``kind``, optional ``reason``, ``behaviour`` and ``data``.
+
+    Raises:
+        StoreError: no finite ``t``, no ``kind``, or an unknown key.
+    """
+    if isinstance(event, Event):
+        event = event.to_json()
+    unknown = event.keys() - _EVENT_NAMES
+    if unknown:
+        raise StoreError(f"event keys that are not columns of events: {sorted(unknown)}")
+    t = _cell(event.get("t", event.get("t_s")))
+    if t is None:
+        raise StoreError("an event needs a finite t")
+    kind = event.get("kind")
+    if not kind:
+        raise StoreError("an event needs a kind")
+    behaviour = event.get("behaviour")
+    return (
+        run_id,
+        float(t),
+        str(kind),
+        None if behaviour is None else str(behaviour),
+        str(event.get("reason") or ""),
+        to_json(event.get("data") or {}),
+    )
+
+
+# --- writes (functions of a connection, called inside a transaction) --------------------------
+
+_INSERT_SQL = {
+    "samples": (
+        f"INSERT INTO samples (run_id, {', '.join(SAMPLE_COLUMNS)}) "
+        f"VALUES ({', '.join('?' * (len(SAMPLE_COLUMNS) + 1))})"
+    ),
+    "events": (
+        f"INSERT INTO events (run_id, {', '.join(EVENT_COLUMNS)}) "
+        f"VALUES ({', '.join('?' * (len(EVENT_COLUMNS) + 1))})"
+    ),
+    "mapped_rows": (
+        f"INSERT INTO mapped_rows (run_id, {', '.join(MAPPED_ROW_COLUMNS)}) "
+        f"VALUES ({', '.join('?' * (len(MAPPED_ROW_COLUMNS) + 1))})"
+    ),
+}
+
+
+def insert_rows(conn: sqlite3.Connection, table: str, rows: Sequence[tuple[Any, ...]]) -> None:
+    """Insert prepared rows into ``samples``, ``events`` or ``mapped_rows``."""
+    conn.executemany(_INSERT_SQL[table], rows)
+
+
+def _insert_field(conn: sqlite3.Connection, name: str, geojson: str, created_at: float) -> int:
+    cur = conn.execute(
+        "INSERT INTO fields (name, geojson, created_at) VALUES (?, ?, ?)",
+        (name, geojson, created_at),
+    )
+    return int(cur.lastrowid or 0)
+
+
+def _delete_field(conn: sqlite3.Connection, field_id: int) -> bool:
+    active = conn.execute(
+        f"SELECT id, status FROM runs WHERE field_id = ? AND status IN "
+        f"({', '.join('?' * len(ACTIVE_STATUSES))}) ORDER BY id LIMIT 1",
+        (field_id, *sorted(ACTIVE_STATUSES)),
+    ).fetchone()
+    if active is not None:
+        raise ConflictError(
+            f"field {field_id} is used by run {active[0]}, which is {active[1]}: "
+            "end the run before deleting its field"
+        )
+    return conn.execute("DELETE FROM fields WHERE id = ?", (field_id,)).rowcount > 0
+
+
+def _insert_run(
+    conn: sqlite3.Connection, field_id: int | None, settings: str, started_at: float
+) -> int:
+    if (
+        field_id is not None
+        and conn.execute("SELECT 1 FROM fields WHERE id = ?", (field_id,)).fetchone() is None
+    ):
+        raise NotFoundError(f"no field {field_id}")
+    cur = conn.execute(
+        "INSERT INTO runs (field_id, started_at, status, settings) VALUES (?, ?, ?, ?)",
+        (field_id, started_at, RunStatus.RUNNING.value, settings),
+    )
+    return int(cur.lastrowid or 0)
+
+
+def _update_run(
+    conn: sqlite3.Connection,
+    run_id: int,
+    status: str,
+    outcome: str | None,
+    stats: str | None,
+    ended_at: float | None,
+) -> None:
+    cur = conn.execute(
+        "UPDATE runs SET status = ?, outcome = COALESCE(?, outcome), "
+        "stats = COALESCE(?, stats), ended_at = COALESCE(?, ended_at) WHERE id = ?",
+        (status, outcome, stats, ended_at, run_id),
+    )
+    if cur.rowcount == 0:
+        raise NotFoundError(f"no run {run_id}")
+
+
+def _abort_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
+    ids = [
+        int(r[0])
+        for r in conn.execute(
+            f"SELECT id FROM runs WHERE status IN ({', '.join('?' * len(ACTIVE_STATUSES))}) "
+            "ORDER BY id",
+            sorted(ACTIVE_STATUSES),
+        )
+    ]
+    for run_id in ids:
+        # The run ended, as far as anyone can know, at its last stored sample.
+        conn.execute(
+            "UPDATE runs SET status = ?, outcome = COALESCE(outcome, ?), ended_at = COALESCE("
+            "(SELECT MAX(t) FROM samples WHERE run_id = runs.id), started_at) WHERE id = ?",
+            (RunStatus.ABORTED.value, outcome, run_id),
+        )
+    return ids
+
+
+# --- readers -------------------------------------------------------------------------------
+
+
+def _sample_dict(row: sqlite3.Row) -> dict[str, Any]:
+    out = dict(row)
+    for name in BOOL_SAMPLE_COLUMNS:
+        v = out.get(name)
+        if v is not None:
+            out[name] = bool(v)
+    return out
+
+
+def _run_dict(row: sqlite3.Row) -> dict[str, Any]:
+    out = dict(row)
+    out["settings"] = _from_json(out["settings"])
+    out["stats"] = _from_json(out["stats"])
+    return out
+
+
+class RunStore:
+    """Reads fields, runs and their telemetry; writes the rare rows (fields, runs, status).
+
+    Safe to share between threads. Connections come from a pool: each call takes one (opening
+    it if none is idle), uses it in the calling thread only, and gives it back, so a connection
+    is never used by two threads at once. Reads run inside a short deferred transaction, one
+    snapshot per call, and never wait for the writer (WAL).
+
+    Deleting a field keeps the runs that drove it (their ``field_id`` becomes NULL: the run
+    history is the record of work done, and samples carry lat/lon), but a field whose run is
+    still running or paused cannot be deleted (:class:`ConflictError`).
+
+    Args:
+        path: the database file; created and migrated when opened.
+        migrations: the schema's history (tests pass their own).
+        busy_timeout_s: how long a write waits for the writer's lock (s).
+        clock: wall clock for ``created_at`` of fields (s since the epoch).
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        migrations: Sequence[Migration] = MIGRATIONS,
+        busy_timeout_s: float = 5.0,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self.path = Path(path)
+        self._busy_timeout_s = busy_timeout_s
+        self._clock = clock
+        self._idle: queue.SimpleQueue[sqlite3.Connection] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._open: set[sqlite3.Connection] = set()
+        self._closed = False
+        with self._connection() as conn:
+            self.migrated: list[int] = migrate(conn, migrations)  # versions applied on opening
+
+    # connections
+
+    @contextmanager
+    def _connection(self) -> Iterator[sqlite3.Connection]:
+        if self._closed:
+            raise StoreError(f"{self.path}: store is closed")
+        try:
+            conn = self._idle.get_nowait()
+        except queue.Empty:
+            conn = connect(self.path, self._busy_timeout_s)
+            conn.row_factory = sqlite3.Row
+            with self._lock:
+                self._open.add(conn)
+        try:
+            yield conn
+        finally:
+            if conn.in_transaction:  # a failure mid-statement; never pool a dirty connection
+                conn.execute("ROLLBACK")
+            if self._closed:
+                self._discard(conn)
+            else:
+                self._idle.put(conn)
+
+    def _discard(self, conn: sqlite3.Connection) -> None:
+        with self._lock:
+            self._open.discard(conn)
+        conn.close()
+
+    @contextmanager
+    def _read(self) -> Iterator[sqlite3.Connection]:
+        with self._connection() as conn, transaction(conn, "DEFERRED"):
+            yield conn
+
+    @contextmanager
+    def _write(self) -> Iterator[sqlite3.Connection]:
+        with self._connection() as conn, transaction(conn, "IMMEDIATE"):
+            yield conn
+
+    def close(self) -> None:
+        """Close the idle connections; connections in use close when their call returns."""
+        self._closed = True
+        while True:
+            try:
+                conn = self._idle.get_nowait()
+            except queue.Empty:
+                return
+            self._discard(conn)
+
+    def __enter__(self) -> RunStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def schema_version(self) -> int:
+        """The schema version of the database."""
+        with self._read() as conn:
+            return schema_version(conn)
+
+    # fields
+
+    def add_field(self, name: str, geojson: str | Mapping[str, Any]) -> int:
+        """Store a field definition.
+
+        Args:
+            name: what the operator calls it.
+            geojson: the definition as GeoJSON text (or a dict, encoded here).
+
+        Returns:
+            The field's id.
+
+        Raises:
+            StoreError: ``geojson`` is not JSON.
+        """
+        if isinstance(geojson, str):
+            try:
+                json.loads(geojson)
+            except ValueError as exc:
+                raise StoreError(f"field {name!r}: geojson is not JSON: {exc}") from exc
+            text = geojson
+        else:
+            text = to_json(geojson)
+        with self._write() as conn:
+            return _insert_field(conn, name, text, self._clock())
+
+    def list_fields(self) -> list[dict[str, Any]]:
+        """Every field's ``id``, ``name`` and ``created_at``, oldest first."""
+        with self._read() as conn:
+            rows = conn.execute("SELECT id, name, created_at FROM fields ORDER BY id").fetchall()
+        return [dict(r) for r in rows]
+
+    def get_field(self, field_id: int) -> dict[str, Any] | None:
+        """A field's ``id``, ``name``, ``created_at`` and ``geojson`` (text), or None."""
+        with self._read() as conn:
+            row = conn.execute(
+                "SELECT id, name, created_at, geojson FROM fields WHERE id = ?", (field_id,)
+            ).fetchone()
+        return None if row is None else dict(row)
+
+    def delete_field(self, field_id: int) -> bool:
+        """Delete a field; its ended runs are kept with ``field_id`` NULL.
+
+        Returns:
+            Whether the field existed.
+
+        Raises:
+            ConflictError: a running or paused run uses the field.
+        """
+        with self._write() as conn:
+            return _delete_field(conn, field_id)
+
+    # runs
+
+    def create_run(
+        self, field_id: int | None, settings: Mapping[str, Any], started_at: float
+    ) -> int:
+        """Start a run (status ``running``), written synchronously.
+
+        Args:
+            field_id: the field driven (None for a run without a stored field).
+            settings: the run's settings, stored as JSON.
+            started_at: when it started (s since the epoch).
+
+        Returns:
+            The run's id.
+
+        Raises:
+            NotFoundError: no such field.
+        """
+        text = to_json(settings)
+        with self._write() as conn:
+            return _insert_run(conn, field_id, text, started_at)
+
+    def set_status(
+        self,
+        run_id: int,
+        status: RunStatus | str,
+        outcome: str | None = None,
+        stats: Mapping[str, Any] | None = None,
+        ended_at: float | None = None,
+    ) -> None:
+        """Change a run's status; ``outcome``, ``stats`` and ``ended_at`` given replace the
+        stored ones, those left None are kept.
+
+        Flush the :class:`RunWriter` first if ``stats`` are computed from stored samples.
+
+        Raises:
+            StoreError: not a status.
+            NotFoundError: no such run.
+        """
+        try:
+            status = RunStatus(status)
+        except ValueError as exc:
+            raise StoreError(
+                f"run status {status!r} is not one of {[s.value for s in RunStatus]}"
+            ) from exc
+        text = None if stats is None else to_json(stats)
+        with self._write() as conn:
+            _update_run(conn, run_id, status.value, outcome, text, ended_at)
+
+    def abort_active_runs(
+        self, outcome: str = "the server stopped before the run ended"
+    ) -> list[int]:
+        """Mark runs left running or paused (by a crash) as aborted, ended at their last sample.
+
+        Call once at start-up, before any new run starts.
+
+        Returns:
+            The ids of the runs aborted.
+        """
+        with self._write() as conn:
+            return _abort_active_runs(conn, outcome)
+
+    def list_runs(self) -> list[dict[str, Any]]:
+        """Every run, oldest first, with ``settings`` and ``stats`` decoded and ``field_name``."""
+        with self._read() as conn:
+            rows = conn.execute(
+                "SELECT runs.*, fields.name AS field_name FROM runs "
+                "LEFT JOIN fields ON fields.id = runs.field_id ORDER BY runs.id"
+            ).fetchall()
+        return [_run_dict(r) for r in rows]
+
+    def get_run(self, run_id: int) -> dict[str, Any] | None:
+        """A run with ``settings``/``stats`` decoded, ``field_name``, ``sample_count``,
+        ``event_count``, and ``t_first``/``t_last`` of its samples (None without samples)."""
+        with self._read() as conn:
+            row = conn.execute(
+                "SELECT runs.*, fields.name AS field_name FROM runs "
+                "LEFT JOIN fields ON fields.id = runs.field_id WHERE runs.id = ?",
+                (run_id,),
+            ).fetchone()
+            if row is None:
+                return None
+            n, t_first, t_last = conn.execute(
+                "SELECT COUNT(*), MIN(t), MAX(t) FROM samples WHERE run_id = ?", (run_id,)
+            ).fetchone()
+            (n_events,) = conn.execute(
+                "SELECT COUNT(*) FROM events WHERE run_id = ?", (run_id,)
+            ).fetchone()
+        out = _run_dict(row)
+        out.update(sample_count=n, event_count=n_events, t_first=t_first, t_last=t_last)
+        return out
+
+    # telemetry
+
+    def samples(
+        self,
+        run_id: int,
+        t_from: float | None = None,
+        t_to: float | None = None,
+        max_points: int | None = None,
+    ) -> list[dict[str, Any]]:
+        """A run's samples in ``t_from <= t <= t_to``, in time order, decimated in SQL.
+
+        When more than ``max_points`` rows fall in the window, the window's time span is cut
+        into ``max_points - 1`` equal buckets and the first row of each non-empty bucket is
+        kept, plus the window's last row: at most ``max_points`` rows, evenly spread in time,
+        the first and last always kept. Only the kept rows leave SQLite.
+
+        Args:
+            run_id: the run.
+            t_from: start of the window (s), inclusive; None for the run's start.
+            t_to: end of the window (s), inclusive; None for the run's end.
+            max_points: at most this many rows (>= 2); None for all.
+
+        Returns:
+            Dicts keyed by :data:`SAMPLE_COLUMNS`; NULL as None, flags as bool.
+        """
+        if max_points is not None and max_points < 2:
+            raise ValueError(f"max_points must be at least 2 (first and last), not {max_points}")
+        where, params = _window("run_id = ?", [run_id], t_from, t_to)
+        cols = ", ".join(SAMPLE_COLUMNS)
+        with self._read() as conn:
+            if max_points is not None:
+                n, t0, t1 = conn.execute(
+                    f"SELECT COUNT(*), MIN(t), MAX(t) FROM samples WHERE {where}", params
+                ).fetchone()
+                if n > max_points:
+                    rows = _decimated(conn, where, params, cols, t0, t1, max_points)
+                    return [_sample_dict(r) for r in rows]
+            rows = conn.execute(
+                f"SELECT {cols} FROM samples WHERE {where} ORDER BY t, rowid", params
+            ).fetchall()
+        return [_sample_dict(r) for r in rows]
+
+    def events(
+        self,
+        run_id: int,
+        t_from: float | None = None,
+        t_to: float | None = None,
+        kinds: Sequence[str] | None = None,
+    ) -> list[dict[str, Any]]:
+        """A run's events in ``t_from <= t <= t_to``, in time order.
+
+        Args:
+            run_id: the run.
+            t_from: start of the window (s), inclusive.
+            t_to: end of the window (s), inclusive.
+            kinds: only these kinds (None for all).
+
+        Returns:
+            Dicts with ``t``, ``kind``, ``behaviour`` (or None), ``reason`` and ``data``
+            (decoded) — the fields of :class:`~rowpilot.events.Event`.
+        """
+        where, params = _window("run_id = ?", [run_id], t_from, t_to)
+        if kinds is not None:
+            kinds = [str(k) for k in kinds]
+            if not kinds:
+                return []
+            where += f" AND kind IN ({', '.join('?' * len(kinds))})"
+            params.extend(kinds)
+        with self._read() as conn:
+            rows = conn.execute(
+                f"SELECT {', '.join(EVENT_COLUMNS)} FROM events WHERE {where} ORDER BY t, rowid",
+                params,
+            ).fetchall()
+        out = []
+        for r in rows:
+            d = dict(r)
+            d["data"] = _from_json(d["data"])
+            out.append(d)
+        return out
+
+    def mapped_rows(self, run_id: int) -> list[dict[str, Any]]:
+        """A run's mapped crop-row positions (``t``, ``x``, ``y``, ``lat``, ``lon``), in time
+        order."""
+        with self._read() as conn:
+            rows = conn.execute(
+                f"SELECT {', '.join(MAPPED_ROW_COLUMNS)} FROM mapped_rows WHERE run_id = ? "
+                "ORDER BY t, rowid",
+                (run_id,),
+            ).fetchall()
+        return [dict(r) for r in rows]
+
+
+def _window(
+    where: str, params: list[Any], t_from: float | None, t_to: float | None
+) -> tuple[str, list[Any]]:
+    if t_from is not None:
+        where += " AND t >= ?"
+        params.append(t_from)
+    if t_to is not None:
+        where += " AND t <= ?"
+        params.append(t_to)
+    return where, params
+
+
+def _decimated(
+    conn: sqlite3.Connection,
+    where: str,
+    params: list[Any],
+    cols: str,
+    t0: float,
+    t1: float,
+    max_points: int,
+) -> list[sqlite3.Row]:
+    """First row of each of ``max_points - 1`` equal time buckets, plus the last row."""
+    n_buckets = max_points - 1
+    bucket_s = (t1 - t0) / n_buckets
+    if bucket_s <= 0.0:  # every row at one instant: keep the first and the last
+        n_buckets, bucket_s = 1, 1.0
+    # SQLite's bare columns: with one MIN() in a GROUP BY, rowid comes from the row holding it.
+    return conn.execute(
+        f"""
+        SELECT {cols} FROM samples WHERE rowid IN (
+            SELECT rowid FROM (
+                SELECT rowid, MIN(t) FROM samples WHERE {where}
+                GROUP BY MIN(CAST((t - ?) / ? AS INTEGER), ?)
+            )
+            UNION
+            SELECT rowid FROM (
+                SELECT rowid FROM samples WHERE {where} ORDER BY t DESC, rowid DESC LIMIT 1
+            )
+        )
+        ORDER BY t, rowid
+        """,
+        [*params, t0, bucket_s, n_buckets - 1, *params],
+    ).fetchall()
+
+
+# --- the writer ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class WriterStats:
+    """What the writer thread has done so far.
+
+    Attributes:
+        received: rows taken off the queue.
+        committed: rows committed.
+        dropped: rows that could not be stored (reported by ``flush``/``close``).
+        batches: transactions committed.
+        busy_retries: batches put back because another writer held the lock too long.
+        max_batch_rows: the largest batch committed.
+        max_commit_s: the longest ``BEGIN IMMEDIATE … COMMIT`` (s).
+        backlog: rows and markers still queued.
+    """
+
+    received: int
+    committed: int
+    dropped: int
+    batches: int
+    busy_retries: int
+    max_batch_rows: int
+    max_commit_s: float
+    backlog: int
+
+
+class _Marker:
+    """A flush (``stop`` False) or close (``stop`` True) request on the queue."""
+
+    __slots__ = ("done", "error", "stop")
+
+    def __init__(self, stop: bool) -> None:
+        self.stop = stop
+        self.done = threading.Event()
+        self.error: BaseException | None = None
+
+
+_Item = tuple[str, int, Any]
+"""``(table, run_id, payload)`` as enqueued; the thread turns it into a row."""
+
+
+def _is_busy(exc: sqlite3.Error) -> bool:
+    code = getattr(exc, "sqlite_errorcode", None)
+    if code is not None:
+        return (code & 0xFF) in (_SQLITE_BUSY, _SQLITE_LOCKED)
+    return "locked" in str(exc) or "busy" in str(exc)
+
+
+class RunWriter:
+    """The one writer of samples, events and mapped rows: a daemon thread fed by a queue.
+
+    ``add_sample``, ``add_event`` and ``add_mapped_row`` only copy their argument onto a
+    ``queue.SimpleQueue`` (a few µs; they never touch SQLite, never wait for a lock) and may be
+    called from the control loop or an asyncio task. The thread turns items into rows and
+    commits them in one ``BEGIN IMMEDIATE … COMMIT`` when ``batch_rows`` are pending, or
+    ``flush_interval_s`` after the oldest uncommitted row arrived — whichever comes first.
+
+    Failures never vanish: they are logged when they happen and raised, once, as
+    :class:`StoreError` by the next :meth:`flush` or :meth:`close`. A row that cannot be stored
+    (no ``t``, an unknown key, a run that does not exist) is dropped alone; the rest of its
+    batch is stored. If another writer holds the lock beyond ``busy_timeout_s``, the batch is
+    kept and retried a ``flush_interval_s`` later.
+
+    Args:
+        path: the database file (created and migrated if needed).
+        flush_interval_s: longest time a row waits to be committed (s).
+        batch_rows: commit as soon as this many rows are pending.
+        busy_timeout_s: how long a commit waits for another writer's lock (s).
+        migrations: the schema's history.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        flush_interval_s: float = 0.5,
+        batch_rows: int = 500,
+        busy_timeout_s: float = 5.0,
+        migrations: Sequence[Migration] = MIGRATIONS,
+    ) -> None:
+        if flush_interval_s <= 0.0 or batch_rows < 1:
+            raise ValueError("flush_interval_s must be > 0 and batch_rows >= 1")
+        self.path = Path(path)
+        self.flush_interval_s = flush_interval_s
+        self.batch_rows = batch_rows
+        self._busy_timeout_s = busy_timeout_s
+        self._migrations = migrations
+        self._queue: queue.SimpleQueue[_Item | _Marker] = queue.SimpleQueue()
+        self._errors: list[str] = []
+        self._first_error: BaseException | None = None
+        self._errors_lock = threading.Lock()
+        self._closed = False
+        self._failed = False
+        self._received = self._committed = self._dropped = 0
+        self._batches = self._busy_retries = self._max_batch_rows = 0
+        self._max_commit_s = 0.0
+        self.thread_ident: int | None = None
+        """The writer thread's ident, once it runs (for checking who writes)."""
+        ready = _Marker(stop=False)
+        self._thread = threading.Thread(
+            target=self._run, args=(ready,), name=f"RunWriter({self.path.name})", daemon=True
+        )
+        self._thread.start()
+        ready.done.wait()
+        if ready.error is not None:
+            self._thread.join()
+            raise StoreError(f"{self.path}: cannot open for writing: {ready.error}") from (
+                ready.error
+            )
+
+    # the producer side: never blocks
+
+    def add_sample(self, run_id: int, sample: Mapping[str, Any]) -> None:
+        """Enqueue a sample (keys from :data:`SAMPLE_COLUMNS`; ``t`` required)."""
+        if self._closed or self._failed:
+            self._refuse()
+            return
+        self._queue.put(("samples", run_id, dict(sample)))
+
+    def add_event(self, run_id: int, event: Event | Mapping[str, Any]) -> None:
+        """Enqueue an event: an :class:`~rowpilot.events.Event` or a dict with ``t``, ``kind``
+        and optional ``reason``, ``behaviour``, ``data``."""
+        if self._closed or self._failed:
+            self._refuse()
+            return
+        self._queue.put(("events", run_id, event if isinstance(event, Event) else dict(event)))
+
+    def add_mapped_row(
+        self,
+        run_id: int,
+        t: float,
+        x_m: float | None,
+        y_m: float | None,
+        lat_deg: float | None = None,
+        lon_deg: float | None = None,
+    ) -> None:
+        """Enqueue a mapped crop-row position: field-frame metres and, if known, WGS 84."""
+        if self._closed or self._failed:
+            self._refuse()
+            return
+        self._queue.put(("mapped_rows", run_id, (t, x_m, y_m, lat_deg, lon_deg)))
+
+    def _refuse(self) -> None:
+        if self._closed:
+            raise StoreError("run writer is closed")
+        self._dropped += 1  # the thread died (reported by flush/close): don't pile rows up
+
+    # synchronisation
+
+    def flush(self, timeout_s: float = 10.0) -> None:
+        """Wait until everything enqueued before this call is committed.
+
+        Raises:
+            StoreError: rows were dropped or a commit failed since the last flush, the database
+                stayed busy, or the thread died.
+            TimeoutError: not committed within ``timeout_s``.
+        """
+        if self._closed:
+            self._raise_errors()
+            return
+        marker = _Marker(stop=False)
+        self._queue.put(marker)
+        self._wait(marker, timeout_s)
+        if marker.error is not None:
+            self._record(f"flush: {marker.error}", marker.error)
+        self._raise_errors()
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Commit everything enqueued, stop the thread and close its connection.
+
+        Raises:
+            StoreError: as :meth:`flush`; the writer is closed anyway.
+            TimeoutError: the thread did not finish within ``timeout_s``.
+        """
+        if not self._closed:
+            self._closed = True
+            marker = _Marker(stop=True)
+            self._queue.put(marker)
+            self._wait(marker, timeout_s)
+            self._thread.join(timeout_s)
+        self._raise_errors()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def stats(self) -> WriterStats:
+        """A snapshot of the thread's counters."""
+        return WriterStats(
+            received=self._received,
+            committed=self._committed,
+            dropped=self._dropped,
+            batches=self._batches,
+            busy_retries=self._busy_retries,
+            max_batch_rows=self._max_batch_rows,
+            max_commit_s=self._max_commit_s,
+            backlog=self._queue.qsize(),
+        )
+
+    def _wait(self, marker: _Marker, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not marker.done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):
+            if not self._thread.is_alive():
+                self._record("the writer thread has stopped", None)
+                return
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"run writer did not commit within {timeout_s} s")
+
+    def _record(self, message: str, exc: BaseException | None) -> None:
+        _log.error("run writer %s: %s", self.path, message)
+        with self._errors_lock:
+            self._errors.append(message)
+            if self._first_error is None:
+                self._first_error = exc
+
+    def _raise_errors(self) -> None:
+        with self._errors_lock:
+            errors, first = self._errors, self._first_error
+            self._errors, self._first_error = [], None
+        if errors:
+            shown = "; ".join(errors[:5]) + (
+                f"; … {len(errors) - 5} more" if len(errors) > 5 else ""
+            )
+            raise StoreError(
+                f"run writer {self.path}: {len(errors)} problem(s): {shown}"
+            ) from first
+
+    # the thread
+
+    def _run(self, ready: _Marker) -> None:
+        self.thread_ident = threading.get_ident()
+        try:
+            conn = connect(self.path, self._busy_timeout_s)
+            migrate(conn, self._migrations)
+        except BaseException as exc:
+            ready.error = exc
+            ready.done.set()
+            return
+        ready.done.set()
+        pending: list[tuple[str, tuple[Any, ...]]] = []
+        deadline = math.inf
+        try:
+            while True:
+                timeout = None if not pending else max(0.0, deadline - time.monotonic())
+                try:
+                    item = self._queue.get(timeout=timeout)
+                except queue.Empty:
+                    if not self._commit(conn, pending):
+                        deadline = time.monotonic() + self.flush_interval_s
+                    continue
+                if isinstance(item, _Marker):
+                    if not self._commit(conn, pending):
+                        deadline = time.monotonic() + self.flush_interval_s
+                        item.error = StoreError(
+                            f"database busy for over {self._busy_timeout_s} s; "
+                            f"{len(pending)} rows kept for retry"
+                        )
+                    if item.stop:
+                        if pending:
+                            self._dropped += len(pending)
+                            self._record(f"{len(pending)} rows not written at close", item.error)
+                            item.error = None
+                        item.done.set()
+                        return
+                    item.done.set()
+                    continue
+                self._received += 1
+                row = self._row(item)
+                if row is not None:
+                    pending.append(row)
+                    if len(pending) == 1:
+                        deadline = time.monotonic() + self.flush_interval_s
+                if len(pending) >= self.batch_rows and not self._commit(conn, pending):
+                    deadline = time.monotonic() + self.flush_interval_s
+        except BaseException as exc:  # a bug here must not pass unseen
+            self._failed = True
+            self._dropped += len(pending)
+            _log.exception("run writer %s: thread failed", self.path)
+            self._record(f"writer thread failed, {len(pending)} rows lost: {exc!r}", exc)
+        finally:
+            conn.close()
+
+    def _row(self, item: _Item) -> tuple[str, tuple[Any, ...]] | None:
+        table, run_id, payload = item
+        try:
+            if table == "samples":
+                return table, sample_params(run_id, payload)
+            if table == "events":
+                return table, event_params(run_id, payload)
+            params = (run_id, *(_cell(v) for v in payload))
+            if params[1] is None:
+                raise StoreError("a mapped row needs a finite t")
+            return table, params
+        except (StoreError, TypeError, ValueError) as exc:
+            self._dropped += 1
+            self._record(f"{table[:-1]} of run {run_id} dropped: {exc}", exc)
+            return None
+
+    def _commit(self, conn: sqlite3.Connection, pending: list[tuple[str, tuple[Any, ...]]]) -> bool:
+        """Commit and clear ``pending``; False (rows kept) if the database stayed busy."""
+        if not pending:
+            return True
+        start = time.monotonic()
+        by_table: dict[str, list[tuple[Any, ...]]] = {}
+        for table, params in pending:
+            by_table.setdefault(table, []).append(params)
+        try:
+            with transaction(conn):
+                for table, rows in by_table.items():
+                    insert_rows(conn, table, rows)
+        except sqlite3.Error as exc:
+            if _is_busy(exc):
+                self._busy_retries += 1
+                _log.warning("run writer %s: database busy, %d rows kept", self.path, len(pending))
+                return False
+            self._commit_one_by_one(conn, pending)
+        else:
+            self._committed += len(pending)
+            self._batches += 1
+            self._max_batch_rows = max(self._max_batch_rows, len(pending))
+        self._max_commit_s = max(self._max_commit_s, time.monotonic() - start)
+        pending.clear()
+        return True
+
+    def _commit_one_by_one(
+        self, conn: sqlite3.Connection, pending: list[tuple[str, tuple[Any, ...]]]
+    ) -> None:
+        """After a failed batch: store every row that can be, drop and report the others."""
+        stored = rejected = 0
+        try:
+            with transaction(conn):
+                for table, params in pending:
+                    try:
+                        conn.execute(_INSERT_SQL[table], params)
+                        stored += 1
+                    except (sqlite3.IntegrityError, sqlite3.InterfaceError) as exc:
+                        rejected += 1
+                        self._record(f"{table[:-1]} of run {params[0]} dropped: {exc}", exc)
+        except sqlite3.Error as exc:  # the whole transaction is gone
+            self._dropped += len(pending)
+            self._record(f"{len(pending) - rejected} more rows lost: {exc}", exc)
+            return
+        self._dropped += rejected
+        self._committed += stored
+        self._batches += 1
