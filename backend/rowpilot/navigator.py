@@ -65,6 +65,7 @@ class Actuation:
         setpoints: the four-wheel setpoints transmitted.
         transmitted: the behaviour whose setpoints were transmitted.
         motion: its output (errors included).
+        command: the virtual-wheel setpoints transmitted (zero speed while paused).
     """
 
     steer_valves: list[float]
@@ -74,6 +75,7 @@ class Actuation:
     setpoints: WheelSetpoints
     transmitted: str | None
     motion: Motion | None
+    command: DriveCommand
 
 
 Ring = list[tuple[float, float]]
@@ -265,4 +267,4 @@ class Navigator:
             sensed.gnss_quality,
             autonomous,
         )
-        return Actuation(steer, drive, hitch, lamps, setpoints, winner, motion)
+        return Actuation(steer, drive, hitch, lamps, setpoints, winner, motion, cmd)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from rowpilot.sim.simulation import SimResult
+from rowpilot.sim.simulation import Samples, SimResult
 
 #: Exit errors are averaged over this much hoe travel either side of the headland boundary.
 EXIT_WINDOW_M = 0.3
@@ -29,12 +29,13 @@ def _mean(values: list[float]) -> float:
     return sum(vals) / len(vals) if vals else math.nan
 
 
-def build_report(result: SimResult) -> dict[str, Any]:
-    """The run's figures under the keys of ``rowpilot simulate --report``."""
-    s = result.samples
+def pass_and_turn_stats(
+    s: Samples, pass_count: int, speed_mps: float
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Per-pass and per-turn figures from a run's samples (headless or live)."""
     n = len(s)
     passes = []
-    for k in range(result.pass_count):
+    for k in range(pass_count):
         idx = [
             i
             for i in range(n)
@@ -88,7 +89,7 @@ def build_report(result: SimResult) -> dict[str, Any]:
         exit_i = next((q for q in range(j, n) if s.act_in_mid_field[q]), None)
         if exit_i is not None and s.behaviour[exit_i] == "FollowPath":
             dt = s.t[1] - s.t[0] if n > 1 else 1.0
-            half = max(1, round(EXIT_WINDOW_M / max(result.config.speed_mps, 0.05) / dt))
+            half = max(1, round(EXIT_WINDOW_M / max(speed_mps, 0.05) / dt))
             window = [
                 q
                 for q in range(max(j, exit_i - half), min(n, exit_i + half + 1))
@@ -114,6 +115,12 @@ def build_report(result: SimResult) -> dict[str, Any]:
                 turn[key] = None
         turns.append(turn)
         i = j
+    return passes, turns
+
+
+def build_report(result: SimResult) -> dict[str, Any]:
+    """The run's figures under the keys of ``rowpilot simulate --report``."""
+    passes, turns = pass_and_turn_stats(result.samples, result.pass_count, result.config.speed_mps)
     c = result.config
     return {
         "settings": {

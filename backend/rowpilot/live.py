@@ -1,0 +1,473 @@
+"""The live control loop: the navigation system on a robot at the control rate, in its own
+thread, with a thread-safe command interface for the server.
+
+Requests never wait for the loop and the loop never waits for requests: commands take a short
+lock around plain state changes; the tick (a fraction of a millisecond) holds the same lock. The
+emergency stop does not wait for the next tick: it engages StopOnEmergency, puts every valve in
+neutral and publishes a telemetry frame at once.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+from datetime import UTC, datetime
+from typing import Any
+
+from rowpilot.behaviours.base import RemoteControl, Sensed
+from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.events import Event, EventKind
+from rowpilot.field.model import Field, TurnDirection
+from rowpilot.geometry import Pose
+from rowpilot.navigator import Actuation, Navigator, NavigatorParams
+from rowpilot.planning.mission import Mission
+from rowpilot.planning.passes import plan_passes
+from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.gnss import GnssReading
+from rowpilot.sim.report import pass_and_turn_stats
+from rowpilot.sim.robot import SimRobot
+from rowpilot.sim.simulation import Samples, default_gnss
+from rowpilot.survey.survey import SurveyPoint, average_samples
+from rowpilot.vehicle.kinematics import SteeringMode
+from rowpilot.vehicle.params import VehicleParams
+
+#: In manual mode a joystick command older than this is taken back to zero (a deadman).
+JOYSTICK_TIMEOUT_S = 0.5
+
+
+class ControlError(RuntimeError):
+    """A command the robot cannot carry out now, with the reason."""
+
+
+@dataclass
+class LiveRun:
+    """The run in progress."""
+
+    id: int
+    field_id: int
+    field: Field
+    mission: Mission
+    settings: dict[str, Any]
+    started_t: float
+    samples: Samples = dc_field(default_factory=Samples)
+    status: str = "running"
+
+
+def start_pose(mission: Mission, vehicle: VehicleParams, inside_m: float = 0.2) -> Pose:
+    """Where the robot stands to start a mission: the hoe just inside the first pass."""
+    first = mission.line(0)
+    ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
+    ahead = inside_m - vehicle.hoe_x_m
+    return Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)
+
+
+class ControlLoop:
+    """Runs the navigation system at the GNSS rate against the embedded simulator."""
+
+    def __init__(
+        self,
+        field_: Field,
+        *,
+        vehicle: VehicleParams | None = None,
+        camera: CameraParams | None = None,
+        publish: Callable[[dict[str, Any]], None] = lambda frame: None,
+        store: Any = None,
+        writer: Any = None,
+        seed: int = 0,
+        link_timeout_s: float = 1.0,
+    ) -> None:
+        self.vehicle = v = vehicle or VehicleParams()
+        self.camera = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
+        self.publish = publish
+        self.store = store
+        self.writer = writer
+        self.seed = seed
+        self.link_timeout_s = link_timeout_s
+        self.lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.remote = RemoteControl(autonomous=False)
+        self.run: LiveRun | None = None
+        self.last_frame: dict[str, Any] | None = None
+        self.jitter_s: deque[float] = deque(maxlen=10_000)
+        self.tick_s: deque[float] = deque(maxlen=10_000)
+        self._heartbeat_wall = -math.inf
+        self._joystick_wall = -math.inf
+        self._readings: deque[GnssReading] = deque(maxlen=200)
+        self._reading_cond = threading.Condition(self.lock)
+        self._field = field_
+        self._place(field_, None)
+
+    # --- set-up --------------------------------------------------------------------------
+
+    def _place(self, field_: Field, mission: Mission | None) -> None:
+        """A fresh simulated robot on a field, at the start of its first pass."""
+        plan_mission = mission or Mission.create(field_, plan_passes(field_))
+        self.robot = SimRobot(
+            self.vehicle,
+            field_.frame,
+            default_gnss(),
+            start_pose(plan_mission, self.vehicle),
+            seed=self.seed,
+        )
+        self.control_dt = self.robot.control_dt
+        params = NavigatorParams(
+            speed_mps=field_.settings.speed_mps,
+            emergency=EmergencyParams(link_timeout_s=self.link_timeout_s),
+        )
+        old = getattr(self, "navigator", None)
+        self.navigator = Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
+        if old is not None:
+            # The emergency state belongs to the robot, not to a run: carry it over.
+            self.navigator.stop_emergency.active = old.stop_emergency.active
+        self._field = field_
+        self._events_seen = 0
+
+    def start(self) -> None:
+        """Start the loop thread."""
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, name="control-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the loop thread (ending a run in progress as aborted)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        with self.lock:
+            if self.run is not None:
+                self._finish("aborted", "server stopped")
+
+    # --- the loop ------------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        period = self.control_dt
+        next_t = time.perf_counter()
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            self.jitter_s.append(now - next_t)
+            t0 = now
+            self.tick()
+            self.tick_s.append(time.perf_counter() - t0)
+            next_t += period
+            delay = next_t - time.perf_counter()
+            if delay < -period:  # fell behind by more than a period: do not try to catch up
+                next_t = time.perf_counter()
+            elif delay > 0:
+                self._stop.wait(delay)
+
+    def tick(self) -> dict[str, Any]:
+        """One control period: dynamics, perception, the navigation tick, telemetry, storage."""
+        with self.lock:
+            wall = time.monotonic()
+            self.robot.advance_period()
+            if not self.remote.autonomous and wall - self._joystick_wall > JOYSTICK_TIMEOUT_S:
+                self.remote.speed_mps = 0.0
+            link_age = wall - self._heartbeat_wall if self.remote.autonomous else 0.0
+            sensed = self.robot.sense(self.remote, link_age)
+            reading = self.robot.last_reading
+            if reading is not None and (not self._readings or self._readings[-1] is not reading):
+                self._readings.append(reading)
+                self._reading_cond.notify_all()
+            act = self.navigator.tick(sensed, self.robot.hitch_height_m)
+            self.robot.actuate(act)
+            frame = self._telemetry(sensed, act)
+            events = self.navigator.events[self._events_seen :]
+            self._events_seen = len(self.navigator.events)
+            self._record(sensed, act, frame, events)
+            self.last_frame = frame
+        self.publish(frame)
+        for e in events:
+            self.publish({"type": "event", **e.to_json()})
+        return frame
+
+    # --- telemetry and storage -----------------------------------------------------------
+
+    def _telemetry(self, sensed: Sensed, act: Actuation) -> dict[str, Any]:
+        nav = self.navigator
+        pose = sensed.pose
+        if pose is not None:
+            geo = self.robot.frame.point_to_wgs84(pose.x, pose.y)
+            pose_json: dict[str, Any] | None = {
+                "x": pose.x,
+                "y": pose.y,
+                "heading": pose.heading,
+                "lat": geo.lat,
+                "lon": geo.lon,
+            }
+        else:
+            pose_json = None
+        m = act.motion
+        auto, act_mid, rows = nav.supervisor.perception
+        wheels = sensed.wheels
+        run = self.run
+        return {
+            "type": "telemetry",
+            "t": sensed.t_s,
+            "mode": "autonomous" if self.remote.autonomous else "manual",
+            "estop": nav.stop_emergency.engaged,
+            "emergency_sources": dict(nav.stop_emergency.active),
+            "paused": nav.paused,
+            "run_id": run.id if run else None,
+            "pass": (run.mission.current + 1) if run else None,
+            "field_id": run.field_id if run else None,
+            "pose": pose_json,
+            "true_pose": {
+                "x": self.robot.pose.x,
+                "y": self.robot.pose.y,
+                "heading": self.robot.pose.heading,
+            },
+            "speed_setpoint_mps": _speed_setpoint(act),
+            "speed_mps": self.robot.speed_mps,
+            "lateral_error_m": m.lateral_error_m if m else 0.0,
+            "heading_error_rad": m.heading_error_rad if m else 0.0,
+            "gps_quality": sensed.gnss_quality.value,
+            "transmitted": act.transmitted,
+            "behaviours": nav.supervisor.state(),
+            "perception": {
+                "Autonomous": bool(auto),
+                "ActInMidField": bool(act_mid),
+                "RowsInViewOfCam": bool(rows),
+            },
+            "lamps": act.lamps,
+            "hitch": {"height_m": self.robot.hitch_height_m, "target_m": nav.hitch.target_m},
+            "wheels": [
+                {
+                    "angle_rad": w.angle_rad if w else None,
+                    "speed_mps": w.speed_mps if w else None,
+                    "angle_setpoint_rad": act.setpoints.angles_rad[i],
+                    "speed_setpoint_mps": act.setpoints.speeds_mps[i],
+                }
+                for i, w in enumerate(wheels)
+            ],
+        }
+
+    def _record(
+        self, sensed: Sensed, act: Actuation, frame: dict[str, Any], events: list[Event]
+    ) -> None:
+        run = self.run
+        if run is None:
+            return
+        s = run.samples
+        pose = sensed.pose
+        m = act.motion
+        nav = self.navigator
+        s.t.append(sensed.t_s)
+        s.x.append(self.robot.pose.x)
+        s.y.append(self.robot.pose.y)
+        s.heading.append(self.robot.pose.heading)
+        s.est_x.append(pose.x if pose else math.nan)
+        s.est_y.append(pose.y if pose else math.nan)
+        s.est_heading.append(pose.heading if pose else math.nan)
+        s.speed.append(self.robot.speed_mps)
+        s.behaviour.append(act.transmitted or "")
+        s.pass_index.append(run.mission.current)
+        s.act_in_mid_field.append(nav.check_actuator.act_in_mid_field)
+        s.rows_in_view.append(nav.check_rows.rows_in_view)
+        s.lateral_error.append(m.lateral_error_m if m else math.nan)
+        s.heading_error.append(m.heading_error_rad if m else math.nan)
+        s.true_lateral_error.append(math.nan)
+        s.true_heading_error.append(math.nan)
+        s.gnss_quality.append(sensed.gnss_quality.value)
+        s.turning.append(nav.follow_headland.path is not None)
+        if self.writer is not None:
+            p = frame["pose"] or {}
+            self.writer.add_sample(
+                run.id,
+                {
+                    "t": sensed.t_s,
+                    "x": p.get("x"),
+                    "y": p.get("y"),
+                    "heading": p.get("heading"),
+                    "lat": p.get("lat"),
+                    "lon": p.get("lon"),
+                    "speed_mps": frame["speed_mps"],
+                    "speed_setpoint_mps": frame["speed_setpoint_mps"],
+                    "lateral_error_m": m.lateral_error_m if m else None,
+                    "heading_error_rad": m.heading_error_rad if m else None,
+                    "gps_quality": frame["gps_quality"],
+                    "behaviour": act.transmitted,
+                    "pass_index": run.mission.current,
+                    "act_in_mid_field": nav.check_actuator.act_in_mid_field,
+                    "rows_in_view": nav.check_rows.rows_in_view,
+                    "mode": frame["mode"],
+                    "estop": frame["estop"],
+                },
+            )
+            for e in events:
+                self.writer.add_event(run.id, e)
+        # The run ends by itself when the mission is done, or when a stop behaviour has
+        # stopped the robot.
+        if run.status in ("running", "paused") and self.robot.speed_mps < 1e-3:
+            if run.mission.done:
+                self._finish("completed", f"all {run.mission.pass_count} passes done")
+            elif nav.stop_outside.engaged:
+                self._finish("stopped", "StopOutsideField stopped the robot")
+
+    def _finish(self, status: str, outcome: str) -> None:
+        run = self.run
+        if run is None:
+            return
+        run.status = status
+        passes, turns = pass_and_turn_stats(
+            run.samples, run.mission.pass_count, run.settings["speed_mps"]
+        )
+        stats = {
+            "passes": passes,
+            "turns": turns,
+            "passes_completed": run.mission.completed,
+            "pass_count": run.mission.pass_count,
+            "stopped_outside_field": self.navigator.stop_outside.engaged,
+            "emergency": dict(self.navigator.stop_emergency.active),
+        }
+        end_t = self.robot.now()
+        event = Event(end_t, EventKind.MODE, f"run {status}: {outcome}", None, {"status": status})
+        self.navigator.events.append(event)
+        if self.store is not None:
+            if self.writer is not None:
+                self.writer.add_event(run.id, event)
+                self.writer.flush(timeout=5.0)
+            self.store.set_status(
+                run.id, status, outcome=outcome, stats=stats, ended_at=time.time()
+            )
+        self.remote.autonomous = False
+        self.navigator.set_mission(None)
+        self.run = None
+
+    # --- commands (any thread) -----------------------------------------------------------
+
+    def heartbeat(self) -> None:
+        """An operator is there."""
+        with self.lock:
+            self._heartbeat_wall = time.monotonic()
+
+    def estop(self, source: str, reason: str) -> dict[str, Any]:
+        """Engage the emergency stop now, not at the next tick."""
+        with self.lock:
+            self.navigator.stop_emergency.engage(self.robot.now(), source, reason)
+            self.robot.neutral()
+            frame = dict(self.last_frame or {})
+            frame.update(
+                type="telemetry",
+                estop=True,
+                emergency_sources=dict(self.navigator.stop_emergency.active),
+                speed_setpoint_mps=0.0,
+            )
+            self.last_frame = frame
+            events = self.navigator.events[self._events_seen :]
+            self._events_seen = len(self.navigator.events)
+            if self.run is not None and self.writer is not None:
+                for e in events:
+                    self.writer.add_event(self.run.id, e)
+        self.publish(frame)
+        for e in events:
+            self.publish({"type": "event", **e.to_json()})
+        return {"estop": True, "sources": sorted(frame["emergency_sources"])}
+
+    def estop_reset(self) -> dict[str, Any]:
+        """Release every emergency source whose cause is gone."""
+        with self.lock:
+            link_age = time.monotonic() - self._heartbeat_wall if self.remote.autonomous else 0.0
+            sensed = self.robot.sense(self.remote, link_age)
+            still = self.navigator.stop_emergency.reset(sensed)
+        return {"estop": bool(still), "sources": still}
+
+    def drive(self, speed_mps: float, steer_rad: float, mode: SteeringMode) -> None:
+        """Joystick input (manual mode only)."""
+        with self.lock:
+            if self.remote.autonomous:
+                raise ControlError("the robot is in autonomous mode: stop the run to drive it")
+            self.remote.speed_mps = speed_mps
+            self.remote.steer_rad = steer_rad
+            self.remote.mode = mode
+            self._joystick_wall = time.monotonic()
+            self._heartbeat_wall = self._joystick_wall
+
+    def start_run(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        first_turn: TurnDirection | None,
+        speed_mps: float,
+        passes: int | None = None,
+    ) -> LiveRun:
+        """Put the robot at the first pass of a field and start driving it autonomously."""
+        with self.lock:
+            if self.run is not None:
+                raise ControlError(f"run {self.run.id} is in progress: stop it first")
+            if self.navigator.stop_emergency.engaged:
+                raise ControlError(
+                    "emergency stop active ("
+                    + ", ".join(sorted(self.navigator.stop_emergency.active))
+                    + "): reset it first"
+                )
+            turn = first_turn or field_.first_turn
+            count = passes if passes is not None else len(plan_passes(field_).passes)
+            mission = Mission.create(field_, plan_passes(field_, turn), turn, count)
+            self._place(field_, mission)
+            self.navigator.follow_path.speed_mps = speed_mps
+            self.navigator.follow_headland.speed_mps = speed_mps
+            settings = {"first_turn": turn, "speed_mps": speed_mps, "passes": count}
+            self.run = LiveRun(run_id, field_id, field_, mission, settings, self.robot.now())
+            self.remote.autonomous = True
+            self.remote.speed_mps = 0.0
+            self._heartbeat_wall = time.monotonic()
+            return self.run
+
+    def pause(self) -> None:
+        """Hold the robot, keeping the mission."""
+        with self.lock:
+            run = self._current()
+            self.navigator.paused = True
+            run.status = "paused"
+            if self.store is not None:
+                self.store.set_status(run.id, "paused")
+
+    def resume(self) -> None:
+        """Go on after a pause."""
+        with self.lock:
+            run = self._current()
+            self.navigator.paused = False
+            run.status = "running"
+            if self.store is not None:
+                self.store.set_status(run.id, "running")
+
+    def stop_run(self, reason: str = "stopped by the operator") -> None:
+        """End the run; the robot stands still in manual mode."""
+        with self.lock:
+            self._current()
+            self._finish("stopped", reason)
+
+    def _current(self) -> LiveRun:
+        if self.run is None:
+            raise ControlError("no run in progress")
+        return self.run
+
+    def capture(self, samples: int, timeout_s: float = 30.0) -> SurveyPoint:
+        """Average the next ``samples`` GNSS readings of the robot's position antenna."""
+        got: list[tuple[float, float, FixQuality]] = []
+        deadline = time.monotonic() + timeout_s
+        with self._reading_cond:
+            last = self._readings[-1] if self._readings else None
+            while len(got) < samples:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise ControlError(f"only {len(got)} of {samples} GNSS readings arrived")
+                self._reading_cond.wait(remaining)
+                new = self._readings[-1] if self._readings else None
+                if new is not None and new is not last and new.has_position:
+                    got.append((new.lat_deg, new.lon_deg, new.quality))
+                last = new
+        return average_samples(got, datetime.now(UTC))
+
+
+def _speed_setpoint(act: Actuation) -> float:
+    """The transmitted speed setpoint of the robot middle."""
+    return act.command.speed_mps
