@@ -154,6 +154,36 @@ def _nan_none(value: object) -> object:
     raise TypeError(f"not JSON serialisable: {value!r}")
 
 
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from rowpilot.api.app import create_app
+    from rowpilot.api.settings import ServerSettings
+    from rowpilot.api.system import build_system
+
+    settings = ServerSettings(
+        host=args.host,
+        port=args.port,
+        field=args.field,
+        db_path=Path(args.db),
+        token=args.token,
+        fields_dir=Path(args.fields),
+        surveys_dir=Path(args.surveys),
+        allowed_origins=tuple(args.allow_origin or ()),
+        seed=args.seed,
+    )
+    system = build_system(settings)
+    app = create_app(system)
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning")
+    server = uvicorn.Server(config)
+    host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    where = "given with --token" if args.token else f"kept in {settings.resolved_token_path}"
+    print(f"Rowpilot on http://{host}:{args.port}/  (API docs: http://{host}:{args.port}/docs)")
+    print(f"operator token: {system.token}  ({where})", flush=True)
+    server.run()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
@@ -210,6 +240,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--roll", type=float, default=0.0, help="terrain roll in degrees")
     p.set_defaults(func=_simulate)
+
+    p = sub.add_parser("serve", help="run the server with the embedded simulator")
+    p.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument(
+        "--field",
+        default="wageningen-2008",
+        help="field the robot starts on: a name under fields/ or a path",
+    )
+    p.add_argument("--db", default="rowpilot.sqlite", help="run store (default rowpilot.sqlite)")
+    p.add_argument("--token", help="operator token (default: generated and kept beside --db)")
+    p.add_argument("--fields", default="fields", help="field folder root (default: fields)")
+    p.add_argument("--surveys", default="surveys", help="survey folder (default: surveys)")
+    p.add_argument(
+        "--allow-origin",
+        action="append",
+        help="a browser origin allowed on the WebSocket besides the server's own",
+    )
+    p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    p.set_defaults(func=_serve)
 
     survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(
         dest="survey_command", required=True

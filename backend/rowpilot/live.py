@@ -332,7 +332,7 @@ class ControlLoop:
         if self.store is not None:
             if self.writer is not None:
                 self.writer.add_event(run.id, event)
-                self.writer.flush(timeout=5.0)
+                self.writer.flush(timeout_s=5.0)
             self.store.set_status(
                 run.id, status, outcome=outcome, stats=stats, ended_at=time.time()
             )

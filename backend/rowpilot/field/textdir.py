@@ -16,6 +16,7 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from rowpilot.field.errors import FieldError, Where
@@ -75,17 +76,17 @@ def _read(path: Path, display: str) -> str:
         raise FieldError(Where(display), f"not UTF-8 text ({exc.reason})") from None
 
 
-def read_ring(path: Path, display: str) -> Ring:
-    """Read one ring file."""
+def parse_ring(text: str, display: str) -> Ring:
+    """Parse one ring file's text."""
     where = Where(display)
-    pts = parse_vertices(_read(path, display), where)
+    pts = parse_vertices(text, where)
     return Ring(tuple(p for p, _ in pts), where, tuple(w for _, w in pts))
 
 
-def read_rows(path: Path, display: str) -> tuple[Row, ...]:
-    """Read path.txt: pairs of begin and end positions, A B, C D, ..."""
+def parse_rows(text: str, display: str) -> tuple[Row, ...]:
+    """Parse path.txt: pairs of begin and end positions, A B, C D, ..."""
     where = Where(display)
-    pts = parse_vertices(_read(path, display), where)
+    pts = parse_vertices(text, where)
     if len(pts) < 2:
         raise FieldError(where, f"needs at least 2 positions (A, B), found {len(pts)}")
     if len(pts) % 2:
@@ -104,9 +105,8 @@ def _line_of_key(text: str, key: str) -> int | None:
     return None
 
 
-def read_settings(path: Path, display: str) -> tuple[str | None, FieldSettings]:
-    """Read field.toml; absent keys take the paper's defaults."""
-    text = _read(path, display)
+def parse_settings(text: str, display: str) -> tuple[str | None, FieldSettings]:
+    """Parse field.toml; absent keys take the paper's defaults."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -139,18 +139,39 @@ def read_settings(path: Path, display: str) -> tuple[str | None, FieldSettings]:
     return name, settings
 
 
+def definition_from_texts(
+    texts: Mapping[str, str], name: str, display: Callable[[str], str] = str
+) -> FieldDefinition:
+    """A field definition from the folder's files as texts (file name → text).
+
+    Args:
+        texts: the files present; field.toml is optional, the others are required.
+        name: the field's name unless field.toml gives one.
+        display: how to name a file in errors (a path, or the name an upload gave it).
+    """
+    for fname in (FIELD_FILE, *HEADLAND_FILES, PATH_FILE):
+        if fname not in texts:
+            raise FieldError(Where(display(fname)), "file is missing")
+    boundary = parse_ring(texts[FIELD_FILE], display(FIELD_FILE))
+    headlands = tuple(parse_ring(texts[f], display(f)) for f in HEADLAND_FILES)
+    rows = parse_rows(texts[PATH_FILE], display(PATH_FILE))
+    toml_name: str | None = None
+    settings = FieldSettings()
+    if SETTINGS_FILE in texts:
+        toml_name, settings = parse_settings(texts[SETTINGS_FILE], display(SETTINGS_FILE))
+    return FieldDefinition(toml_name or name, boundary, headlands, rows, settings)
+
+
 def read_folder(folder: Path) -> FieldDefinition:
     """Read a plain-text field folder (syntax checked; geometry is checked by build_field)."""
     if not folder.is_dir():
         raise FieldError(Where(str(folder)), "is not a field folder")
-    boundary = read_ring(folder / FIELD_FILE, str(folder / FIELD_FILE))
-    headlands = tuple(read_ring(folder / f, str(folder / f)) for f in HEADLAND_FILES)
-    rows = read_rows(folder / PATH_FILE, str(folder / PATH_FILE))
-    name: str | None = None
-    settings = FieldSettings()
-    if (folder / SETTINGS_FILE).exists():
-        name, settings = read_settings(folder / SETTINGS_FILE, str(folder / SETTINGS_FILE))
-    return FieldDefinition(name or folder.resolve().name, boundary, headlands, rows, settings)
+    texts = {
+        fname: _read(folder / fname, str(folder / fname))
+        for fname in (FIELD_FILE, *HEADLAND_FILES, PATH_FILE, SETTINGS_FILE)
+        if (folder / fname).exists() or fname != SETTINGS_FILE
+    }
+    return definition_from_texts(texts, folder.resolve().name, lambda f: str(folder / f))
 
 
 def _vertex_lines(points: tuple[GeoPoint, ...]) -> str:

@@ -1,1 +1,312 @@
-"""placeholder"""
+"""Exports of a stored run: GeoJSON for maps and GIS, CSV for spreadsheets, MCAP for Foxglove.
+
+Each export reads the run back through :class:`~rowpilot.runs.store.RunStore` — the same rows
+the console replays — and returns plain data (a dict, text or bytes); the API decides how to
+send it.
+"""
+
+from __future__ import annotations
+
+import bisect
+import csv
+import io
+import json
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+from rowpilot.runs.store import (
+    BOOL_SAMPLE_COLUMNS,
+    SAMPLE_COLUMNS,
+    NotFoundError,
+    RunStore,
+    to_json,
+)
+
+_TEXT_SAMPLE_COLUMNS = frozenset({"gps_quality", "behaviour", "mode"})
+_INT_SAMPLE_COLUMNS = frozenset({"pass_index"})
+
+CSV_COLUMNS: tuple[str, ...] = ("run_id", *SAMPLE_COLUMNS)
+"""The CSV header: the columns of the ``samples`` table."""
+
+
+def _run(store: RunStore, run_id: int) -> dict[str, Any]:
+    run = store.get_run(run_id)
+    if run is None:
+        raise NotFoundError(f"no run {run_id}")
+    return run
+
+
+def _run_properties(run: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "run_id": run["id"],
+        "field_id": run["field_id"],
+        "field_name": run["field_name"],
+        "status": run["status"],
+        "started_at": run["started_at"],
+        "ended_at": run["ended_at"],
+        "outcome": run["outcome"],
+        "settings": run["settings"],
+        "stats": run["stats"],
+        "sample_count": run["sample_count"],
+        "event_count": run["event_count"],
+        "t_first": run["t_first"],
+        "t_last": run["t_last"],
+    }
+
+
+def _has_position(row: dict[str, Any]) -> bool:
+    return row.get("lat") is not None and row.get("lon") is not None
+
+
+# --- GeoJSON -------------------------------------------------------------------------------
+
+
+def run_geojson(store: RunStore, run_id: int, max_points: int | None = None) -> dict[str, Any]:
+    """A run as a GeoJSON FeatureCollection (RFC 7946, positions ``[lon, lat]``).
+
+    Features, each with ``properties.feature`` naming it:
+
+    * ``track``: a LineString of the samples that have a position, in time order, with the
+      run's id, field, status, times, settings, outcome and stats, and ``t``: the time of each
+      vertex. Fewer than two positions give a null geometry (a LineString needs two).
+    * ``event``: a Point per event, where the robot was at the event's time (its last position
+      at or before it, else its first), with ``t``, ``kind``, ``reason``, ``behaviour``,
+      ``data``. Events before any position has null geometry.
+    * ``mapped_rows``: a MultiPoint of the crop-row positions mapped, if any, with ``t``.
+
+    Args:
+        store: the store.
+        run_id: the run.
+        max_points: decimate the track to at most this many samples (see
+            :meth:`RunStore.samples`); None for every sample.
+
+    Raises:
+        NotFoundError: no such run.
+    """
+    run = _run(store, run_id)
+    track = [s for s in store.samples(run_id, max_points=max_points) if _has_position(s)]
+    times = [s["t"] for s in track]
+    coordinates = [[s["lon"], s["lat"]] for s in track]
+    features: list[dict[str, Any]] = [
+        {
+            "type": "Feature",
+            "geometry": (
+                {"type": "LineString", "coordinates": coordinates}
+                if len(coordinates) >= 2
+                else None
+            ),
+            "properties": {"feature": "track", **_run_properties(run), "t": times},
+        }
+    ]
+    for event in store.events(run_id):
+        i = bisect.bisect_right(times, event["t"]) - 1
+        where = coordinates[max(i, 0)] if coordinates else None
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": None if where is None else {"type": "Point", "coordinates": where},
+                "properties": {"feature": "event", "run_id": run_id, **event},
+            }
+        )
+    rows = [r for r in store.mapped_rows(run_id) if _has_position(r)]
+    if rows:
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {
+                    "type": "MultiPoint",
+                    "coordinates": [[r["lon"], r["lat"]] for r in rows],
+                },
+                "properties": {
+                    "feature": "mapped_rows",
+                    "run_id": run_id,
+                    "t": [r["t"] for r in rows],
+                },
+            }
+        )
+    return {"type": "FeatureCollection", "features": features}
+
+
+# --- CSV -----------------------------------------------------------------------------------
+
+
+def _csv_cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return int(value)
+    return value  # floats as repr: they read back exactly
+
+
+def run_csv(store: RunStore, run_id: int) -> str:
+    """Every sample of a run as CSV: a header of :data:`CSV_COLUMNS`, then one line per sample
+    in time order; NULL as an empty cell, flags as 0/1.
+
+    Raises:
+        NotFoundError: no such run.
+    """
+    _run(store, run_id)
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(CSV_COLUMNS)
+    for s in store.samples(run_id):
+        writer.writerow([run_id, *(_csv_cell(s[c]) for c in SAMPLE_COLUMNS)])
+    return out.getvalue()
+
+
+# --- MCAP ----------------------------------------------------------------------------------
+
+
+def _sample_json_type(column: str) -> Any:
+    if column == "t":
+        return "number"
+    if column in BOOL_SAMPLE_COLUMNS:
+        return ["boolean", "null"]
+    if column in _TEXT_SAMPLE_COLUMNS:
+        return ["string", "null"]
+    if column in _INT_SAMPLE_COLUMNS:
+        return ["integer", "null"]
+    return ["number", "null"]
+
+
+def telemetry_schema() -> dict[str, Any]:
+    """JSON Schema of a ``/telemetry`` message: one sample."""
+    return {
+        "title": "rowpilot.Telemetry",
+        "description": "One control-loop sample of a run (SI units, radians, WGS 84 degrees).",
+        "type": "object",
+        "properties": {c: {"type": _sample_json_type(c)} for c in SAMPLE_COLUMNS},
+        "required": ["t"],
+    }
+
+
+EVENT_SCHEMA: dict[str, Any] = {
+    "title": "rowpilot.Event",
+    "description": "A release, suppression, stop, e-stop or mission step, with its reason.",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number"},
+        "kind": {"type": "string"},
+        "behaviour": {"type": ["string", "null"]},
+        "reason": {"type": "string"},
+        "data": {"type": "object"},
+    },
+    "required": ["t", "kind", "reason"],
+}
+"""JSON Schema of an ``/events`` message."""
+
+MAPPED_ROW_SCHEMA: dict[str, Any] = {
+    "title": "rowpilot.MappedRow",
+    "description": "A crop-row position mapped during the run (field frame m, WGS 84 degrees).",
+    "type": "object",
+    "properties": {
+        c: {"type": "number" if c == "t" else ["number", "null"]}
+        for c in ("t", "x", "y", "lat", "lon")
+    },
+    "required": ["t"],
+}
+"""JSON Schema of a ``/mapped_rows`` message."""
+
+LOCATION_FIX_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.LocationFix",
+    "description": "A navigation satellite fix (Foxglove's schema, shown by its Map panel).",
+    "type": "object",
+    "properties": {
+        "timestamp": {
+            "type": "object",
+            "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
+        },
+        "frame_id": {"type": "string"},
+        "latitude": {"type": "number"},
+        "longitude": {"type": "number"},
+        "altitude": {"type": "number"},
+        "position_covariance": {
+            "type": "array",
+            "items": {"type": "number"},
+            "minItems": 9,
+            "maxItems": 9,
+        },
+        "position_covariance_type": {"type": "integer"},
+    },
+}
+"""JSON Schema of a ``/location`` message (``foxglove.LocationFix``)."""
+
+
+def _ns(t_s: float) -> int:
+    """MCAP time (ns, unsigned) of a time in seconds."""
+    return max(0, round(t_s * 1e9))
+
+
+def _location_fix(sample: dict[str, Any]) -> dict[str, Any]:
+    ns = _ns(sample["t"])
+    return {
+        "timestamp": {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000},
+        "frame_id": "",
+        "latitude": sample["lat"],
+        "longitude": sample["lon"],
+        "altitude": 0.0,
+        "position_covariance": [0.0] * 9,
+        "position_covariance_type": 0,
+    }
+
+
+def run_mcap(store: RunStore, run_id: int) -> bytes:
+    """A run as an MCAP file of JSON channels, in log-time order (opens in Foxglove).
+
+    Channels: ``/telemetry`` (every sample), ``/events`` (every event), ``/location``
+    (``foxglove.LocationFix`` for each sample with a position, for the Map panel) and
+    ``/mapped_rows``; each with a JSON Schema. ``log_time`` and ``publish_time`` are the row's
+    ``t`` in ns. A ``run`` metadata record holds the run's properties as JSON text.
+
+    Raises:
+        NotFoundError: no such run.
+    """
+    run = _run(store, run_id)
+    samples = store.samples(run_id)
+    events = store.events(run_id)
+    rows = store.mapped_rows(run_id)
+
+    buffer = io.BytesIO()
+    # LZ4, not the default zstd: lz4 ships with mcap, zstandard is optional; Foxglove reads both.
+    writer = Writer(buffer, compression=CompressionType.LZ4)
+    writer.start(profile="", library="rowpilot")
+
+    def channel(topic: str, schema: dict[str, Any]) -> int:
+        schema_id = writer.register_schema(
+            name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
+        )
+        return writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id)
+
+    telemetry = channel("/telemetry", telemetry_schema())
+    event_channel = channel("/events", EVENT_SCHEMA)
+    location = channel("/location", LOCATION_FIX_SCHEMA)
+    mapped = channel("/mapped_rows", MAPPED_ROW_SCHEMA)
+
+    messages: list[tuple[float, int, int, dict[str, Any]]] = []  # (t, order, channel, message)
+    for s in samples:
+        messages.append((s["t"], len(messages), telemetry, s))
+        if _has_position(s):
+            messages.append((s["t"], len(messages), location, _location_fix(s)))
+    messages.extend((e["t"], len(messages) + i, event_channel, e) for i, e in enumerate(events))
+    messages.extend((r["t"], len(messages) + i, mapped, r) for i, r in enumerate(rows))
+    messages.sort(key=lambda m: (m[0], m[1]))
+
+    sequence: dict[int, int] = {}
+    for t, _, channel_id, message in messages:
+        seq = sequence.get(channel_id, 0)
+        sequence[channel_id] = seq + 1
+        ns = _ns(t)
+        writer.add_message(
+            channel_id=channel_id,
+            log_time=ns,
+            publish_time=ns,
+            sequence=seq,
+            data=to_json(message).encode(),
+        )
+    writer.add_metadata(
+        name="run",
+        data={k: json.dumps(v) for k, v in _run_properties(run).items()},
+    )
+    writer.finish()
+    return buffer.getvalue()

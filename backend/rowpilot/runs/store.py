@@ -465,12 +465,18 @@ def _abort_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
 # --- readers -------------------------------------------------------------------------------
 
 
-def _sample_dict(row: sqlite3.Row) -> dict[str, Any]:
-    out = dict(row)
-    for name in BOOL_SAMPLE_COLUMNS:
-        v = out.get(name)
-        if v is not None:
-            out[name] = bool(v)
+_BOOL_INDICES = tuple(i for i, c in enumerate(SAMPLE_COLUMNS) if c in BOOL_SAMPLE_COLUMNS)
+
+
+def _sample_dicts(rows: list[Any]) -> list[dict[str, Any]]:
+    """Sample rows (in :data:`SAMPLE_COLUMNS` order) as dicts, flags as bool."""
+    out = []
+    for row in rows:
+        values = list(row)
+        for i in _BOOL_INDICES:
+            if values[i] is not None:
+                values[i] = bool(values[i])
+        out.append(dict(zip(SAMPLE_COLUMNS, values, strict=True)))
     return out
 
 
@@ -756,12 +762,11 @@ class RunStore:
                     f"SELECT COUNT(*), MIN(t), MAX(t) FROM samples WHERE {where}", params
                 ).fetchone()
                 if n > max_points:
-                    rows = _decimated(conn, where, params, cols, t0, t1, max_points)
-                    return [_sample_dict(r) for r in rows]
+                    return _sample_dicts(_decimated(conn, where, params, cols, t0, t1, max_points))
             rows = conn.execute(
                 f"SELECT {cols} FROM samples WHERE {where} ORDER BY t, rowid", params
             ).fetchall()
-        return [_sample_dict(r) for r in rows]
+        return _sample_dicts(rows)
 
     def events(
         self,
@@ -833,7 +838,7 @@ def _decimated(
     t0: float,
     t1: float,
     max_points: int,
-) -> list[sqlite3.Row]:
+) -> list[Any]:
     """First row of each of ``max_points - 1`` equal time buckets, plus the last row."""
     n_buckets = max_points - 1
     bucket_s = (t1 - t0) / n_buckets

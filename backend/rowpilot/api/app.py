@@ -1,0 +1,52 @@
+"""The FastAPI application over a System."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from rowpilot import __version__
+from rowpilot.api.routes import control, fields, health, runs, surveys, telemetry
+from rowpilot.api.system import System
+
+
+def _validation_detail(exc: RequestValidationError) -> str:
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(x) for x in err.get("loc", ()) if x != "body") or "body"
+        parts.append(f"{loc}: {err.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+def create_app(system: System) -> FastAPI:
+    """The application; the system's control loop runs while the app is up."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        system.hub.bind(asyncio.get_running_loop())
+        system.start()
+        try:
+            yield
+        finally:
+            system.close()
+
+    app = FastAPI(
+        title="Rowpilot",
+        version=__version__,
+        description="Navigation system and operator console of an autonomous weeding robot.",
+        lifespan=lifespan,
+    )
+    app.state.system = system
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return JSONResponse({"detail": _validation_detail(exc)}, status_code=422)
+
+    for module in (health, fields, surveys, runs, control, telemetry):
+        app.include_router(module.router)
+    return app

@@ -1,0 +1,36 @@
+"""Health and the latest state."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+
+from rowpilot import __version__
+from rowpilot.api.deps import Sys
+from rowpilot.api.hub import clean
+
+router = APIRouter(prefix="/api", tags=["health"])
+
+
+@router.get("/health")
+def health(system: Sys) -> dict[str, Any]:
+    """Whether the server and its control loop are alive."""
+    loop = system.loop
+    frame = loop.last_frame or {}
+    return {
+        "status": "ok",
+        "version": __version__,
+        "robot": "simulator",
+        "control_rate_hz": 1.0 / loop.control_dt,
+        "t": frame.get("t"),
+        "mode": frame.get("mode"),
+        "estop": frame.get("estop"),
+        "telemetry_clients": system.hub.client_count,
+    }
+
+
+@router.get("/state")
+def state(system: Sys) -> dict[str, Any]:
+    """The latest telemetry frame (what the WebSocket last sent)."""
+    return clean(system.loop.last_frame or {})
