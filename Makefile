@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 EXAMPLE_FIELD := fields/wageningen-2008
 
-.PHONY: install run test lint bench clean
+.PHONY: install run demo test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,9 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 install: $(VENV)/.installed
 
 run: install
+	$(BIN)/rowpilot serve --field $(EXAMPLE_FIELD)
+
+demo: install
 	$(BIN)/rowpilot field check $(EXAMPLE_FIELD)
 	$(BIN)/rowpilot simulate $(EXAMPLE_FIELD)
 
@@ -32,6 +35,7 @@ test: lint
 bench: install
 	$(BIN)/python bench/bench_field.py
 	$(BIN)/python bench/bench_sim.py
+	$(BIN)/python bench/bench_server.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

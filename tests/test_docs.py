@@ -32,7 +32,7 @@ def test_every_command_and_option_is_in_the_readme():
     assert len(commands) >= 8
     for command, options in commands:
         assert f"`{command}" in readme, f"README lacks the command {command!r}"
-        line = next(ln for ln in readme.splitlines() if f"`{command}" in ln)
+        line = next(ln for ln in readme.splitlines() if ln.startswith(f"| `{command}"))
         for opt in options:
             if opt == "--version":
                 continue

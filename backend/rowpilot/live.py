@@ -9,6 +9,7 @@ neutral and publishes a telemetry frame at once.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -36,6 +37,8 @@ from rowpilot.sim.simulation import Samples, default_gnss
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.kinematics import SteeringMode
 from rowpilot.vehicle.params import VehicleParams
+
+log = logging.getLogger("rowpilot")
 
 #: In manual mode a joystick command older than this is taken back to zero (a deadman).
 JOYSTICK_TIMEOUT_S = 0.5
@@ -329,16 +332,29 @@ class ControlLoop:
         end_t = self.robot.now()
         event = Event(end_t, EventKind.MODE, f"run {status}: {outcome}", None, {"status": status})
         self.navigator.events.append(event)
+        if self.writer is not None:
+            self.writer.add_event(run.id, event)
         if self.store is not None:
-            if self.writer is not None:
-                self.writer.add_event(run.id, event)
-                self.writer.flush(timeout_s=5.0)
-            self.store.set_status(
-                run.id, status, outcome=outcome, stats=stats, ended_at=time.time()
-            )
+            # The status write happens off the loop: the control loop never waits for SQLite.
+            threading.Thread(
+                target=self._store_status,
+                args=(run.id, status, outcome, stats, time.time()),
+                name=f"run-{run.id}-end",
+                daemon=True,
+            ).start()
         self.remote.autonomous = False
         self.navigator.set_mission(None)
         self.run = None
+
+    def _store_status(
+        self, run_id: int, status: str, outcome: str, stats: dict[str, Any], ended_at: float
+    ) -> None:
+        try:
+            if self.writer is not None:
+                self.writer.flush(timeout_s=10.0)
+            self.store.set_status(run_id, status, outcome=outcome, stats=stats, ended_at=ended_at)
+        except Exception:
+            log.exception("could not store the end of run %s", run_id)
 
     # --- commands (any thread) -----------------------------------------------------------
 
@@ -427,8 +443,8 @@ class ControlLoop:
             run = self._current()
             self.navigator.paused = True
             run.status = "paused"
-            if self.store is not None:
-                self.store.set_status(run.id, "paused")
+        if self.store is not None:
+            self.store.set_status(run.id, "paused")
 
     def resume(self) -> None:
         """Go on after a pause."""
@@ -436,8 +452,8 @@ class ControlLoop:
             run = self._current()
             self.navigator.paused = False
             run.status = "running"
-            if self.store is not None:
-                self.store.set_status(run.id, "running")
+        if self.store is not None:
+            self.store.set_status(run.id, "running")
 
     def stop_run(self, reason: str = "stopped by the operator") -> None:
         """End the run; the robot stands still in manual mode."""

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 
 import pytest
+from websockets.exceptions import InvalidStatus
 
 from .conftest import REPO, Heartbeat
 
@@ -168,9 +170,7 @@ def test_run_telemetry_estop_reset_and_replay(server):
         assert last["behaviours"]["FollowPath"] == {"released": True, "suppressed": False}
         assert last["perception"]["Autonomous"] is True
         ts = [f["t"] for f in frames]
-        assert all(
-            abs((b - a) - 0.1) < 1e-6 for a, b in zip(ts, ts[1:], strict=False)
-        )  # every tick
+        assert all(abs((b - a) - 0.1) < 1e-6 for a, b in itertools.pairwise(ts))  # every tick
 
         sent = time.monotonic()
         r = server.http.post("/api/estop", json={"source": "console", "reason": "test"})
@@ -262,11 +262,9 @@ def test_concurrent_consoles_and_the_origin_check(server):
     finally:
         for ws in clients:
             ws.close()
-    from websockets.exceptions import InvalidStatus
-
-    with pytest.raises((InvalidStatus, Exception)):
-        with server.ws(additional_headers={"Origin": "http://evil.example"}) as ws:
-            ws.recv(timeout=2)
+    with pytest.raises(InvalidStatus) as refused:
+        server.ws(additional_headers={"Origin": "http://evil.example"})
+    assert refused.value.response.status_code == 403
     with server.ws(additional_headers={"Origin": server.url}) as ws:
         assert server.frames(ws, 1)
 

@@ -561,7 +561,7 @@ def test_a_killed_writer_loses_at_most_the_last_second(db: Path) -> None:
     ended = store.get_run(run["id"])
     assert ended is not None
     assert ended["status"] == "aborted"
-    assert ended["ended_at"] == stored[-1]
+    assert ended["ended_at"] == pytest.approx(1000.0 + stored[-1] - stored[0])
     assert ended["outcome"] == "the server stopped before the run ended"
     assert store.abort_active_runs() == []
     store.close()

@@ -47,6 +47,7 @@ def create_app(system: System) -> FastAPI:
     async def invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
         return JSONResponse({"detail": _validation_detail(exc)}, status_code=422)
 
+    app.include_router(health.root_router)
     for module in (health, fields, surveys, runs, control, telemetry):
         app.include_router(module.router)
     return app

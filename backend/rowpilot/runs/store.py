@@ -453,10 +453,12 @@ def _abort_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
         )
     ]
     for run_id in ids:
-        # The run ended, as far as anyone can know, at its last stored sample.
+        # It ended, as far as anyone knows, at its last sample: started_at (wall clock) plus
+        # the samples' span, since sample t may be on another clock (simulated time).
         conn.execute(
-            "UPDATE runs SET status = ?, outcome = COALESCE(outcome, ?), ended_at = COALESCE("
-            "(SELECT MAX(t) FROM samples WHERE run_id = runs.id), started_at) WHERE id = ?",
+            "UPDATE runs SET status = ?, outcome = COALESCE(outcome, ?), ended_at = started_at "
+            "+ COALESCE((SELECT MAX(t) - MIN(t) FROM samples WHERE run_id = runs.id), 0.0) "
+            "WHERE id = ?",
             (RunStatus.ABORTED.value, outcome, run_id),
         )
     return ids
@@ -687,7 +689,8 @@ class RunStore:
     def abort_active_runs(
         self, outcome: str = "the server stopped before the run ended"
     ) -> list[int]:
-        """Mark runs left running or paused (by a crash) as aborted, ended at their last sample.
+        """Mark runs left running or paused (by a crash) as aborted, ended at their last sample
+        (``started_at`` plus the span of the samples' ``t``).
 
         Call once at start-up, before any new run starts.
 

@@ -11,6 +11,7 @@ from rowpilot.api.deps import Sys
 from rowpilot.api.hub import clean
 
 router = APIRouter(prefix="/api", tags=["health"])
+root_router = APIRouter()
 
 
 @router.get("/health")
@@ -34,3 +35,14 @@ def health(system: Sys) -> dict[str, Any]:
 def state(system: Sys) -> dict[str, Any]:
     """The latest telemetry frame (what the WebSocket last sent)."""
     return clean(system.loop.last_frame or {})
+
+
+@root_router.get("/", include_in_schema=False)
+def root() -> dict[str, Any]:
+    """Until the operator console is built (frontend/), the root points at the API."""
+    return {
+        "name": "Rowpilot",
+        "console": "not built yet: the browser console lands in frontend/",
+        "api_docs": "/docs",
+        "telemetry": "/ws/telemetry",
+    }

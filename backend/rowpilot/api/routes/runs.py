@@ -67,14 +67,13 @@ def _busy(loop: Any) -> str | None:
 
 def _control(system: Any, run_id: int, action: str) -> dict[str, Any]:
     loop = system.loop
-    with loop.lock:
-        run = loop.run
-        if run is None or run.id != run_id:
-            raise HTTPException(409, detail=f"run {run_id} is not in progress")
-        try:
-            getattr(loop, action)()
-        except ControlError as exc:
-            raise HTTPException(409, detail=str(exc)) from None
+    run = loop.run
+    if run is None or run.id != run_id:
+        raise HTTPException(409, detail=f"run {run_id} is not in progress")
+    try:
+        getattr(loop, action)()
+    except ControlError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
     return {"id": run_id, "action": action}
 
 
