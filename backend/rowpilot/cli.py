@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -171,6 +172,9 @@ def _serve(args: argparse.Namespace) -> int:
         surveys_dir=Path(args.surveys),
         allowed_origins=tuple(args.allow_origin or ()),
         seed=args.seed,
+    )
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
     system = build_system(settings)
     app = create_app(system)

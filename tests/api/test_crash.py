@@ -1,0 +1,88 @@
+"""A server killed with SIGKILL mid-run loses at most the last second, and the run replays."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+from .conftest import REPO, TOKEN, free_port
+
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+def _serve(db: Path, port: int) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rowpilot",
+            "serve",
+            "--port",
+            str(port),
+            "--db",
+            str(db),
+            "--token",
+            TOKEN,
+            "--fields",
+            str(REPO / "fields"),
+            "--surveys",
+            str(db.parent / "s"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+
+
+def _wait_up(url: str, proc: subprocess.Popen[bytes]) -> None:
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stdout.read().decode() if proc.stdout else ""
+        try:
+            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.1)
+    raise RuntimeError("server did not come up")
+
+
+def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    proc = _serve(db, port)
+    try:
+        _wait_up(url, proc)
+        run_id = httpx.post(url + "/api/runs", json={"field_id": 1}, headers=AUTH).json()["id"]
+        last_t = None
+        t_end = time.monotonic() + 3.0
+        while time.monotonic() < t_end:
+            httpx.post(url + "/api/heartbeat", headers=AUTH)
+            last_t = httpx.get(url + "/api/state").json()["t"]
+            time.sleep(0.15)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    # The token file was not needed (--token), and the store survived the kill.
+    proc = _serve(db, port)
+    try:
+        _wait_up(url, proc)
+        run = httpx.get(f"{url}/api/runs/{run_id}").json()
+        assert run["status"] == "aborted"
+        samples = httpx.get(f"{url}/api/runs/{run_id}/samples").json()
+        assert last_t is not None
+        assert samples[-1]["t"] >= last_t - 1.0  # at most the last second lost
+        ts = [s["t"] for s in samples]
+        assert ts == sorted(ts) and len(ts) >= 10 * (ts[-1] - ts[0])  # every tick, in order
+        assert httpx.get(f"{url}/api/runs/{run_id}/export.csv").status_code == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
