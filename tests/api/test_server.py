@@ -300,3 +300,53 @@ def test_manual_driving_and_survey_capture(server):
     assert r.status_code == 409 and "missing P2" in r.json()["detail"]
     r = server.http.delete("/api/surveys/north/points/P1", headers=server.auth)
     assert r.json()["next"] == "P1"
+
+
+def _synthetic_files(defn) -> list[tuple[str, tuple[str, bytes]]]:
+    from rowpilot.field import textdir
+
+    return [("files", (n, t.encode())) for n, t in textdir.folder_files(defn).items()]
+
+
+def test_geometric_validation_errors_through_the_upload(server):
+    from dataclasses import replace as dc_replace
+
+    from rowpilot.field.synthetic import FieldLayout, make_field
+
+    from ..conftest import move_ring, shifted
+
+    good = make_field(FieldLayout(bearing_deg=0.0, width_m=11.5, first_row_offset_m=2.0), "g")
+    row = good.rows[1]
+    bowtie = dc_replace(
+        good,
+        boundary=dc_replace(
+            good.boundary,
+            points=(
+                good.boundary.points[0],
+                good.boundary.points[2],
+                good.boundary.points[1],
+                good.boundary.points[3],
+            ),
+        ),
+    )
+    cases = [
+        (
+            move_ring(good, "headland2", 0.0, 4.0),
+            "headland2.txt: headland 2 does not share an edge with the main field (within 0.5 m)",
+        ),
+        (
+            dc_replace(good, rows=(good.rows[0], dc_replace(row, end=shifted(row.end, 6.0, 0.0)))),
+            "row 2 is not parallel to row 1",
+        ),
+        (bowtie, "main field ring intersects itself"),
+    ]
+    for defn, message in cases:
+        r = server.http.post("/api/fields", files=_synthetic_files(defn), headers=server.auth)
+        assert r.status_code == 422, message
+        assert message in r.json()["detail"], r.json()
+    assert (
+        server.http.post(
+            "/api/fields", files=_synthetic_files(good), headers=server.auth
+        ).status_code
+        == 201
+    )
