@@ -24,7 +24,6 @@ from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
-from rowpilot.geometry import Pose
 from rowpilot.navigator import Actuation, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
@@ -60,14 +59,6 @@ class LiveRun:
     started_t: float
     samples: Samples = dc_field(default_factory=Samples)
     status: str = "running"
-
-
-def start_pose(mission: Mission, vehicle: VehicleParams, inside_m: float = 0.2) -> Pose:
-    """Where the robot stands to start a mission: the hoe just inside the first pass."""
-    first = mission.line(0)
-    ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
-    ahead = inside_m - vehicle.hoe_x_m
-    return Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)
 
 
 class ControlLoop:
@@ -116,7 +107,7 @@ class ControlLoop:
             self.vehicle,
             field_.frame,
             default_gnss(),
-            start_pose(plan_mission, self.vehicle),
+            plan_mission.start_pose(self.vehicle),
             seed=self.seed,
         )
         self.control_dt = self.robot.control_dt
@@ -257,28 +248,9 @@ class ControlLoop:
         run = self.run
         if run is None:
             return
-        s = run.samples
-        pose = sensed.pose
+        run.samples.record(sensed, act, self.navigator, self.robot.pose, self.robot.speed_mps)
         m = act.motion
         nav = self.navigator
-        s.t.append(sensed.t_s)
-        s.x.append(self.robot.pose.x)
-        s.y.append(self.robot.pose.y)
-        s.heading.append(self.robot.pose.heading)
-        s.est_x.append(pose.x if pose else math.nan)
-        s.est_y.append(pose.y if pose else math.nan)
-        s.est_heading.append(pose.heading if pose else math.nan)
-        s.speed.append(self.robot.speed_mps)
-        s.behaviour.append(act.transmitted or "")
-        s.pass_index.append(run.mission.current)
-        s.act_in_mid_field.append(nav.check_actuator.act_in_mid_field)
-        s.rows_in_view.append(nav.check_rows.rows_in_view)
-        s.lateral_error.append(m.lateral_error_m if m else math.nan)
-        s.heading_error.append(m.heading_error_rad if m else math.nan)
-        s.true_lateral_error.append(math.nan)
-        s.true_heading_error.append(math.nan)
-        s.gnss_quality.append(sensed.gnss_quality.value)
-        s.turning.append(nav.follow_headland.path is not None)
         if self.writer is not None:
             p = frame["pose"] or {}
             self.writer.add_sample(

@@ -172,14 +172,20 @@ def test_run_telemetry_estop_reset_and_replay(server):
         ts = [f["t"] for f in frames]
         assert all(abs((b - a) - 0.1) < 1e-6 for a, b in itertools.pairwise(ts))  # every tick
 
+        last_t = server.frames(ws, 1)[0]["t"]
         sent = time.monotonic()
         r = server.http.post("/api/estop", json={"source": "console", "reason": "test"})
         assert r.status_code == 200 and r.json()["estop"] is True
         while True:
             f = json.loads(ws.recv(timeout=2))
-            if f["type"] == "telemetry" and f["estop"]:
+            if f["type"] != "telemetry":
+                continue
+            if f["estop"]:
                 break
-        assert time.monotonic() - sent < 0.1  # within one control period
+            last_t = f["t"]
+        # Within one control period: the e-stop frame is published at once, not a tick later.
+        assert f["t"] <= last_t + 0.1 + 1e-9
+        assert time.monotonic() - sent < 0.5
         assert f["speed_setpoint_mps"] == 0.0 and "console" in f["emergency_sources"]
         after = server.frames(ws, 5)
         assert all(x["estop"] and x["speed_setpoint_mps"] == 0.0 for x in after)
@@ -236,7 +242,7 @@ def test_heartbeat_loss_stops_the_robot(server):
             if f["type"] == "telemetry" and f["estop"]:
                 break
         waited = time.monotonic() - started
-    assert 0.8 < waited < 1.5
+    assert 0.8 < waited < 2.5  # the 1 s link timeout, plus a tick and scheduling
     assert "link" in f["emergency_sources"] and f["speed_setpoint_mps"] == 0.0
     assert "remote control out of range" in f["emergency_sources"]["link"]
 

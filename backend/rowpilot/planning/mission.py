@@ -17,7 +17,9 @@ from dataclasses import field as dc_field
 from shapely.geometry import LineString
 
 from rowpilot.field.model import Field, TurnDirection
+from rowpilot.geometry import Pose
 from rowpilot.planning.passes import PassPlan, opposite
+from rowpilot.vehicle.params import VehicleParams
 
 #: Headland edges are those main-field edges within this distance of a headland.
 EDGE_TOLERANCE_M = 0.5
@@ -136,6 +138,14 @@ class Mission:
         b = (p0.end[0] + nx * off, p0.end[1] + ny * off)
         start, end = (a, b) if k % 2 == 0 else (b, a)
         return PassLine(k, start, end, h, turn, False)
+
+    def start_pose(self, vehicle: VehicleParams, inside_m: float = 0.2) -> Pose:
+        """Where the robot stands to begin: on the first pass, the hoe ``inside_m`` into the
+        main field."""
+        first = self.line(0)
+        ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
+        ahead = inside_m - vehicle.hoe_x_m
+        return Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)
 
     @property
     def done(self) -> bool:

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Literal
 
-from rowpilot.behaviours.base import RemoteControl
+from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_headland_path import HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
@@ -106,6 +106,38 @@ class Samples:
     def __len__(self) -> int:
         return len(self.t)
 
+    def record(
+        self,
+        sensed: Sensed,
+        act: Actuation,
+        navigator: Navigator,
+        truth: Pose,
+        speed_mps: float,
+        true_errors: tuple[float, float] = (math.nan, math.nan),
+    ) -> None:
+        """Append one control tick."""
+        est = sensed.pose
+        m = act.motion
+        mission = navigator.mission
+        self.t.append(sensed.t_s)
+        self.x.append(truth.x)
+        self.y.append(truth.y)
+        self.heading.append(truth.heading)
+        self.est_x.append(est.x if est else math.nan)
+        self.est_y.append(est.y if est else math.nan)
+        self.est_heading.append(est.heading if est else math.nan)
+        self.speed.append(speed_mps)
+        self.behaviour.append(act.transmitted or "")
+        self.pass_index.append(mission.current if mission else -1)
+        self.act_in_mid_field.append(navigator.check_actuator.act_in_mid_field)
+        self.rows_in_view.append(navigator.check_rows.rows_in_view)
+        self.lateral_error.append(m.lateral_error_m if m else math.nan)
+        self.heading_error.append(m.heading_error_rad if m else math.nan)
+        self.true_lateral_error.append(true_errors[0])
+        self.true_heading_error.append(true_errors[1])
+        self.gnss_quality.append(sensed.gnss_quality.value)
+        self.turning.append(navigator.follow_headland.path is not None)
+
 
 @dataclass
 class SimResult:
@@ -147,10 +179,7 @@ class Simulation:
             emergency=EmergencyParams(link_timeout_s=None),
         )
 
-        first = self.mission.line(0)
-        ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
-        ahead = c.start_inside_m - v.hoe_x_m  # robot middle ahead of the pass start
-        start = Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)
+        start = self.mission.start_pose(v, c.start_inside_m)
         self.robot = SimRobot(
             v,
             field_.frame,
@@ -200,28 +229,9 @@ class Simulation:
         sensed = self.robot.sense(self.remote)
         act = self.navigator.tick(sensed, self.robot.hitch_height_m)
         self.robot.actuate(act)
-        s = self.samples
-        est = sensed.pose
-        s.t.append(sensed.t_s)
-        s.x.append(self.pose.x)
-        s.y.append(self.pose.y)
-        s.heading.append(self.pose.heading)
-        s.est_x.append(est.x if est else math.nan)
-        s.est_y.append(est.y if est else math.nan)
-        s.est_heading.append(est.heading if est else math.nan)
-        s.speed.append(self.speed_mps)
-        s.behaviour.append(act.transmitted or "")
-        s.pass_index.append(self.mission.current)
-        s.act_in_mid_field.append(self.navigator.check_actuator.act_in_mid_field)
-        s.rows_in_view.append(self.navigator.check_rows.rows_in_view)
-        m = act.motion
-        s.lateral_error.append(m.lateral_error_m if m else math.nan)
-        s.heading_error.append(m.heading_error_rad if m else math.nan)
-        tl, th = self._true_errors(act)
-        s.true_lateral_error.append(tl)
-        s.true_heading_error.append(th)
-        s.gnss_quality.append(sensed.gnss_quality.value)
-        s.turning.append(self.navigator.follow_headland.path is not None)
+        self.samples.record(
+            sensed, act, self.navigator, self.pose, self.speed_mps, self._true_errors(act)
+        )
         return act
 
     def run(self) -> SimResult:
