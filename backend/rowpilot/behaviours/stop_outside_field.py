@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose
-from rowpilot.geometry.polygon import first_outside
+from rowpilot.geometry.polygon import distance_to_ring, first_outside, point_in_ring
 from rowpilot.vehicle.kinematics import STOP, BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 
@@ -45,6 +45,20 @@ class StopOutsideField(Behaviour):
         self._body = BodyFromWheels(vehicle)
         self.lookahead_s = lookahead_s
         self.engaged = False
+        # Every contour point lies within this radius of the robot middle.
+        self._radius = max(math.hypot(x, y) for x, y in self._contour)
+        self._top_speed = vehicle.max_wheel_speed_mps
+
+    def _clear(self, sensed: Sensed) -> bool:
+        """Whether the whole robot, now and ``lookahead_s`` on at top speed, is certainly
+        inside: the middle inside one ring, farther from its edge than the contour reaches."""
+        pose = sensed.pose
+        assert pose is not None
+        reach = self._radius + self.lookahead_s * self._top_speed
+        return any(
+            point_in_ring(pose.x, pose.y, r) and distance_to_ring(pose.x, pose.y, r) > reach
+            for r in self.rings
+        )
 
     def _ahead(self, sensed: Sensed) -> Pose | None:
         """The pose after ``lookahead_s`` at the motion the wheels measure now."""
@@ -71,6 +85,8 @@ class StopOutsideField(Behaviour):
     def step(self, sensed: Sensed) -> Motion:
         """Check the contour; engaged means the robot must stop."""
         if not self.engaged and sensed.pose is not None and self.rings:
+            if self._clear(sensed):
+                return _IDLE
             out = first_outside(sensed.pose.transform_all(self._contour), self.rings)
             when = "is"
             if out is None:
