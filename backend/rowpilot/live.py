@@ -24,6 +24,7 @@ from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
+from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
@@ -31,7 +32,7 @@ from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
 from rowpilot.sim.report import pass_and_turn_stats
-from rowpilot.sim.robot import SimRobot
+from rowpilot.sim.robot import Robot, RobotFactory, SimRobot
 from rowpilot.sim.simulation import Samples, default_gnss
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.kinematics import SteeringMode
@@ -70,6 +71,7 @@ class ControlLoop:
         *,
         vehicle: VehicleParams | None = None,
         camera: CameraParams | None = None,
+        robot_factory: RobotFactory | None = None,
         publish: Callable[[dict[str, Any]], None] = lambda frame: None,
         store: Any = None,
         writer: Any = None,
@@ -82,6 +84,7 @@ class ControlLoop:
         self.store = store
         self.writer = writer
         self.seed = seed
+        self.robot_factory = robot_factory or self._sim_robot
         self.link_timeout_s = link_timeout_s
         self.lock = threading.RLock()
         self._stop = threading.Event()
@@ -103,13 +106,7 @@ class ControlLoop:
     def _place(self, field_: Field, mission: Mission | None) -> None:
         """A fresh simulated robot on a field, at the start of its first pass."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
-        self.robot = SimRobot(
-            self.vehicle,
-            field_.frame,
-            default_gnss(),
-            plan_mission.start_pose(self.vehicle),
-            seed=self.seed,
-        )
+        self.robot: Robot = self.robot_factory(field_.frame, plan_mission.start_pose(self.vehicle))
         self.control_dt = self.robot.control_dt
         params = NavigatorParams(
             speed_mps=field_.settings.speed_mps,
@@ -122,6 +119,10 @@ class ControlLoop:
             self.navigator.stop_emergency.active = old.stop_emergency.active
         self._field = field_
         self._events_seen = 0
+
+    def _sim_robot(self, frame: FieldFrame, pose: Pose) -> Robot:
+        """The embedded simulator, standing at ``pose`` (the default robot)."""
+        return SimRobot(self.vehicle, frame, default_gnss(), pose, seed=self.seed)
 
     def start(self) -> None:
         """Start the loop thread."""
@@ -198,6 +199,7 @@ class ControlLoop:
         else:
             pose_json = None
         m = act.motion
+        truth = self.robot.truth()
         auto, act_mid, rows = nav.supervisor.perception
         wheels = sensed.wheels
         run = self.run
@@ -212,11 +214,9 @@ class ControlLoop:
             "pass": (run.mission.current + 1) if run else None,
             "field_id": run.field_id if run else None,
             "pose": pose_json,
-            "true_pose": {
-                "x": self.robot.pose.x,
-                "y": self.robot.pose.y,
-                "heading": self.robot.pose.heading,
-            },
+            "true_pose": (
+                {"x": truth.x, "y": truth.y, "heading": truth.heading} if truth else None
+            ),
             "speed_setpoint_mps": _speed_setpoint(act),
             "speed_mps": self.robot.speed_mps,
             "lateral_error_m": m.lateral_error_m if m else 0.0,
@@ -248,7 +248,8 @@ class ControlLoop:
         run = self.run
         if run is None:
             return
-        run.samples.record(sensed, act, self.navigator, self.robot.pose, self.robot.speed_mps)
+        truth = self.robot.truth() or sensed.pose or Pose(math.nan, math.nan, math.nan)
+        run.samples.record(sensed, act, self.navigator, truth, self.robot.speed_mps)
         m = act.motion
         nav = self.navigator
         if self.writer is not None:

@@ -14,9 +14,13 @@ from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
+from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlLoop
 from rowpilot.runs.store import RunStore, RunWriter
+from rowpilot.sim.robot import Robot, SimRobot
+from rowpilot.sim.simulation import default_gnss
 from rowpilot.survey import SurveyStore
+from rowpilot.vehicle.params import VehicleParams
 
 log = logging.getLogger("rowpilot")
 
@@ -88,8 +92,17 @@ def build_system(settings: ServerSettings) -> System:
     built = build_field(defn)
     existing = [f for f in store.list_fields() if f["name"] == defn.name]
     field_id = existing[0]["id"] if existing else store.add_field(defn.name, to_geojson(defn))
+    vehicle = VehicleParams()
+
+    def robot_factory(frame: FieldFrame, pose: Pose) -> Robot:
+        # The one place that chooses the robot: the embedded simulator (a hardware adapter over
+        # NMEA 0183 and CAN implements the same Robot protocol and is chosen here).
+        return SimRobot(vehicle, frame, default_gnss(), pose, seed=settings.seed)
+
     loop = ControlLoop(
         built,
+        vehicle=vehicle,
+        robot_factory=robot_factory,
         publish=hub.publish,
         store=store,
         writer=writer,

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping
-from dataclasses import fields as dc_fields
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Protocol
 
@@ -29,10 +28,20 @@ from rowpilot.vehicle.params import VehicleParams
 
 
 class Robot(Protocol):
-    """What the control loop needs of a robot, simulated or real."""
+    """What the control loop needs of a robot, simulated or real (a hardware adapter implements
+    the same calls over NMEA and CAN)."""
 
     control_dt: float
     frame: FieldFrame
+    last_reading: GnssReading | None
+
+    def now(self) -> float:
+        """The robot's clock (simulated, or the computer's for hardware)."""
+        ...
+
+    def advance_period(self) -> None:
+        """Let one control period pass (the simulator steps its dynamics; hardware: nothing)."""
+        ...
 
     def sense(
         self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
@@ -52,6 +61,19 @@ class Robot(Protocol):
     def hitch_height_m(self) -> float:
         """Measured hitch height."""
         ...
+
+    @property
+    def speed_mps(self) -> float:
+        """The robot middle's speed (measured, or the simulator's truth)."""
+        ...
+
+    def truth(self) -> Pose | None:
+        """The true pose, where known (the simulator); None for hardware."""
+        ...
+
+
+#: Builds a robot on a field's frame, standing at a pose (the composition root chooses it).
+RobotFactory = Callable[[FieldFrame, Pose], Robot]
 
 
 class SimRobot:
@@ -139,6 +161,10 @@ class SimRobot:
         """Move the dynamics on by one control period with the valves held."""
         self._advance(self.substeps)
 
+    def truth(self) -> Pose:
+        """The true pose."""
+        return self.pose
+
     def place(self, pose: Pose) -> None:
         """Put the robot somewhere (the simulator's stand-in for driving it there)."""
         self.pose = pose
@@ -188,8 +214,3 @@ class SimRobot:
         self._steer = [0.0] * 4
         self._drive = [0.0] * 4
         self._hitch_valve = 0
-
-
-def gnss_fields(params: GnssSimParams) -> dict[str, object]:
-    """A GNSS parameter set as a dict (for reports)."""
-    return {f.name: getattr(params, f.name) for f in dc_fields(params)}
