@@ -356,3 +356,13 @@ def test_geometric_validation_errors_through_the_upload(server):
         ).status_code
         == 201
     )
+
+
+def test_ids_beyond_sqlite_integers_are_a_422_not_a_500(server):
+    # Found by fuzzing the OpenAPI schema with schemathesis: such ids overflowed sqlite3.
+    huge = 2**64
+    for path in (f"/api/fields/{huge}", f"/api/runs/{huge}", f"/api/runs/{huge}/samples"):
+        r = server.http.get(path)
+        assert r.status_code == 422 and "less than or equal" in r.json()["detail"], path
+    r = server.http.post("/api/runs", json={"field_id": huge}, headers=server.auth)
+    assert r.status_code == 422

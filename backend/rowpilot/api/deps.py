@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, HTTPException, Path, Request
 from pydantic import BaseModel, ConfigDict
 
 from rowpilot.api.auth import token_matches
@@ -27,7 +27,12 @@ def require_operator(request: Request) -> None:
         )
 
 
+#: SQLite's largest integer: ids beyond it cannot exist, and must not reach the database.
+MAX_ID = 2**63 - 1
+
 Sys = Annotated[System, Depends(get_system)]
+FieldId = Annotated[int, Path(ge=1, le=MAX_ID, description="a stored field's id")]
+RunId = Annotated[int, Path(ge=1, le=MAX_ID, description="a stored run's id")]
 Operator = Annotated[None, Depends(require_operator)]
 
 

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, File, Form, HTTPException, UploadFile
 
-from rowpilot.api.deps import Operator, Sys
+from rowpilot.api.deps import FieldId, Operator, Sys
 from rowpilot.field import FieldError
 from rowpilot.field.errors import Where
 from rowpilot.field.geojson import to_geojson
@@ -119,7 +119,7 @@ def list_fields(system: Sys) -> list[dict[str, Any]]:
 
 
 @router.get("/{field_id}")
-def get_field(field_id: int, system: Sys) -> dict[str, Any]:
+def get_field(field_id: FieldId, system: Sys) -> dict[str, Any]:
     """A field's geometry and pass plan."""
     field = system.field(field_id)
     if field is None:
@@ -128,7 +128,7 @@ def get_field(field_id: int, system: Sys) -> dict[str, Any]:
 
 
 @router.delete("/{field_id}", status_code=204)
-def delete_field(field_id: int, system: Sys, _: Operator) -> None:
+def delete_field(field_id: FieldId, system: Sys, _: Operator) -> None:
     """Delete a field (runs that drove it stay in the history)."""
     run = system.loop.run
     if run is not None and run.field_id == field_id:

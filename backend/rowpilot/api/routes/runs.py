@@ -9,7 +9,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, Response
 from pydantic import Field as PydField
 
-from rowpilot.api.deps import Operator, Strict, Sys
+from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.field.model import TurnDirection
 from rowpilot.live import ControlError
 from rowpilot.runs import export
@@ -20,7 +20,7 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 class NewRun(Strict):
     """An autonomous run to start."""
 
-    field_id: int
+    field_id: int = PydField(ge=1, le=MAX_ID)
     first_turn: TurnDirection | None = None
     speed_mps: float | None = PydField(default=None, gt=0.0, le=2.0)
     passes: int | None = PydField(default=None, ge=1, le=1000)
@@ -78,19 +78,19 @@ def _control(system: Any, run_id: int, action: str) -> dict[str, Any]:
 
 
 @router.post("/{run_id}/stop")
-def stop_run(run_id: int, system: Sys, _: Operator) -> dict[str, Any]:
+def stop_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """End the run; the robot stands still in manual mode."""
     return _control(system, run_id, "stop_run")
 
 
 @router.post("/{run_id}/pause")
-def pause_run(run_id: int, system: Sys, _: Operator) -> dict[str, Any]:
+def pause_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Hold the robot where it is."""
     return _control(system, run_id, "pause")
 
 
 @router.post("/{run_id}/resume")
-def resume_run(run_id: int, system: Sys, _: Operator) -> dict[str, Any]:
+def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Go on after a pause."""
     return _control(system, run_id, "resume")
 
@@ -109,14 +109,14 @@ def _run(system: Any, run_id: int) -> dict[str, Any]:
 
 
 @router.get("/{run_id}")
-def get_run(run_id: int, system: Sys) -> dict[str, Any]:
+def get_run(run_id: RunId, system: Sys) -> dict[str, Any]:
     """Settings, status, outcome and paper-style statistics of a run."""
     return _run(system, run_id)
 
 
 @router.get("/{run_id}/samples")
 def get_samples(
-    run_id: int,
+    run_id: RunId,
     system: Sys,
     t_from: Annotated[float | None, Query(alias="from")] = None,
     t_to: Annotated[float | None, Query(alias="to")] = None,
@@ -129,7 +129,7 @@ def get_samples(
 
 @router.get("/{run_id}/events")
 def get_events(
-    run_id: int,
+    run_id: RunId,
     system: Sys,
     t_from: Annotated[float | None, Query(alias="from")] = None,
     t_to: Annotated[float | None, Query(alias="to")] = None,
@@ -140,14 +140,14 @@ def get_events(
 
 
 @router.get("/{run_id}/export.geojson")
-def export_geojson(run_id: int, system: Sys) -> dict[str, Any]:
+def export_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
     """The driven track as GeoJSON."""
     _run(system, run_id)
     return export.run_geojson(system.store, run_id)
 
 
 @router.get("/{run_id}/export.csv")
-def export_csv(run_id: int, system: Sys) -> Response:
+def export_csv(run_id: RunId, system: Sys) -> Response:
     """Every sample as CSV."""
     _run(system, run_id)
     return Response(
@@ -158,7 +158,7 @@ def export_csv(run_id: int, system: Sys) -> Response:
 
 
 @router.get("/{run_id}/export.mcap")
-def export_mcap(run_id: int, system: Sys) -> Response:
+def export_mcap(run_id: RunId, system: Sys) -> Response:
     """The run as MCAP (JSON channels /telemetry and /events; opens in Foxglove)."""
     _run(system, run_id)
     return Response(
