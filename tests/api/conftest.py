@@ -7,6 +7,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,8 +79,9 @@ class Heartbeat:
         self._thread.join()
 
 
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[Server]:
+@contextmanager
+def running_server(tmp_path: Path) -> Iterator[Server]:
+    """A uvicorn server on a free loopback port with a fresh store under ``tmp_path``."""
     port = free_port()
     settings = ServerSettings(
         port=port,
@@ -100,7 +102,15 @@ def server(tmp_path: Path) -> Iterator[Server]:
         time.sleep(0.02)
     url = f"http://127.0.0.1:{port}"
     auth = {"Authorization": f"Bearer {TOKEN}"}
-    with httpx.Client(base_url=url, timeout=10) as http:
-        yield Server(url, system, http, auth)
-    uv.should_exit = True
-    thread.join(timeout=10)
+    try:
+        with httpx.Client(base_url=url, timeout=10) as http:
+            yield Server(url, system, http, auth)
+    finally:
+        uv.should_exit = True
+        thread.join(timeout=10)
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[Server]:
+    with running_server(tmp_path) as s:
+        yield s
