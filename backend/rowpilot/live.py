@@ -106,7 +106,12 @@ class ControlLoop:
     def _place(self, field_: Field, mission: Mission | None) -> None:
         """A fresh simulated robot on a field, at the start of its first pass."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
-        self.robot: Robot = self.robot_factory(field_.frame, plan_mission.start_pose(self.vehicle))
+        start = plan_mission.start_pose(self.vehicle)
+        robot = getattr(self, "robot", None)
+        # On the same field frame the robot stays (its clock runs on); a field elsewhere on
+        # Earth needs a robot in that frame.
+        if robot is None or robot.frame != field_.frame or not robot.place(start):
+            self.robot: Robot = self.robot_factory(field_.frame, start)
         self.control_dt = self.robot.control_dt
         params = NavigatorParams(
             speed_mps=field_.settings.speed_mps,

@@ -145,7 +145,8 @@ def test_run_telemetry_estop_reset_and_replay(server):
         )
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
-        frames = server.frames(ws, 20)
+        frames = [f for f in server.frames(ws, 40) if f["run_id"] == run_id][-20:]
+        assert len(frames) >= 15
         last = frames[-1]
         for key in (
             "t",

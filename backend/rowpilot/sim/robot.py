@@ -71,6 +71,11 @@ class Robot(Protocol):
         """The true pose, where known (the simulator); None for hardware."""
         ...
 
+    def place(self, pose: Pose) -> bool:
+        """Put the robot at a pose if this robot can (the simulator); False for hardware,
+        which the operator drives there."""
+        ...
+
 
 #: Builds a robot on a field's frame, standing at a pose (the composition root chooses it).
 RobotFactory = Callable[[FieldFrame, Pose], Robot]
@@ -165,9 +170,12 @@ class SimRobot:
         """The true pose."""
         return self.pose
 
-    def place(self, pose: Pose) -> None:
-        """Put the robot somewhere (the simulator's stand-in for driving it there)."""
+    def place(self, pose: Pose) -> bool:
+        """Put the robot somewhere (the simulator's stand-in for driving it there). The clock
+        runs on; the position estimate waits for the next reading from the new place."""
         self.pose = pose
+        self._est = None
+        return True
 
     def sense(
         self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
