@@ -16,8 +16,9 @@ from rowpilot.sim.simulation import SimConfig, Simulation
 EXAMPLE = Path(__file__).resolve().parents[1] / "fields" / "wageningen-2008"
 
 
-def rtf(config: SimConfig, repeat: int = 3) -> tuple[float, float]:
-    """Median real-time factor and the simulated seconds of one run."""
+def rtf(config: SimConfig, repeat: int = 5) -> tuple[float, float, float]:
+    """Best and median real-time factor over ``repeat`` runs (noise on a shared machine only
+    slows a run down, so the best is the figure of the code) and the simulated seconds."""
     field = load_field(EXAMPLE)
     factors = []
     sim_s = 0.0
@@ -28,7 +29,7 @@ def rtf(config: SimConfig, repeat: int = 3) -> tuple[float, float]:
         wall = time.perf_counter() - t0
         sim_s = result.sim_time_s
         factors.append(sim_s / wall)
-    return statistics.median(factors), sim_s
+    return max(factors), statistics.median(factors), sim_s
 
 
 def main() -> None:
@@ -39,8 +40,11 @@ def main() -> None:
         ("whole field, 20 Hz GNSS  ", SimConfig(seed=0, gnss=_gnss20())),
         ("whole field at 1.0 m/s   ", SimConfig(seed=0, speed_mps=1.0)),
     ):
-        factor, sim_s = rtf(cfg)
-        print(f"{label}: {factor:6.0f}x real time ({sim_s:7.1f} simulated s)")
+        best, median, sim_s = rtf(cfg)
+        print(
+            f"{label}: best {best:5.0f}x, median {median:5.0f}x real time "
+            f"({sim_s:7.1f} simulated s)"
+        )
 
 
 def _gnss20():
