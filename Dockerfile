@@ -1,5 +1,6 @@
 # Rowpilot with its embedded simulator. Build: docker build -t rowpilot .
-# Run:   docker run --rm rowpilot            (summary of the example field)
+# Run:   docker run --rm -p 8000:8000 -v rowpilot:/data rowpilot
+#        (the server on the example field; the operator token is printed and kept in /data)
 FROM python:3.11-slim
 ENV PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1
 WORKDIR /app
@@ -8,5 +9,6 @@ COPY backend ./backend
 RUN pip install .
 COPY fields ./fields
 COPY surveys ./surveys
+EXPOSE 8000
 ENTRYPOINT ["rowpilot"]
-CMD ["field", "check", "fields/wageningen-2008"]
+CMD ["serve", "--host", "0.0.0.0", "--port", "8000", "--field", "wageningen-2008", "--db", "/data/rowpilot.sqlite"]

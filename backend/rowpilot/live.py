@@ -15,7 +15,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 from datetime import UTC, datetime
 from typing import Any
@@ -99,6 +99,7 @@ class ControlLoop:
         self._readings: deque[GnssReading] = deque(maxlen=200)
         self._reading_cond = threading.Condition(self.lock)
         self._field = field_
+        self._last_sensed: Sensed | None = None
         self._place(field_, None)
 
     # --- set-up --------------------------------------------------------------------------
@@ -171,6 +172,7 @@ class ControlLoop:
                 self.remote.speed_mps = 0.0
             link_age = wall - self._heartbeat_wall if self.remote.autonomous else 0.0
             sensed = self.robot.sense(self.remote, link_age)
+            self._last_sensed = sensed
             reading = self.robot.last_reading
             if reading is not None and (not self._readings or self._readings[-1] is not reading):
                 self._readings.append(reading)
@@ -365,11 +367,17 @@ class ControlLoop:
         return {"estop": True, "sources": sorted(frame["emergency_sources"])}
 
     def estop_reset(self) -> dict[str, Any]:
-        """Release every emergency source whose cause is gone."""
+        """Release every emergency source whose cause is gone (judged on the last tick's
+        perception, with the operator link as it is now)."""
         with self.lock:
-            link_age = time.monotonic() - self._heartbeat_wall if self.remote.autonomous else 0.0
-            sensed = self.robot.sense(self.remote, link_age)
-            still = self.navigator.stop_emergency.reset(sensed)
+            last = self._last_sensed
+            if last is None:
+                still = sorted(self.navigator.stop_emergency.active)
+            else:
+                link_age = (
+                    time.monotonic() - self._heartbeat_wall if self.remote.autonomous else 0.0
+                )
+                still = self.navigator.stop_emergency.reset(replace(last, link_age_s=link_age))
         return {"estop": bool(still), "sources": still}
 
     def drive(self, speed_mps: float, steer_rad: float, mode: SteeringMode) -> None:
