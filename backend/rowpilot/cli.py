@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import socket
 import sys
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -162,6 +163,15 @@ def _serve(args: argparse.Namespace) -> int:
     from rowpilot.api.settings import ServerSettings
     from rowpilot.api.system import build_system
 
+    # Refuse a taken port before anything starts (and before a URL is printed).
+    with socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((args.host, args.port))
+        except OSError as exc:
+            where = f"{args.host}:{args.port}"
+            print(f"error: cannot listen on {where}: {exc.strerror}", file=sys.stderr)
+            return EXIT_ERROR
     settings = ServerSettings(
         host=args.host,
         port=args.port,

@@ -86,3 +86,55 @@ def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_serve_refuses_a_taken_port_with_one_error_line(tmp_path):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        res = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rowpilot",
+                "serve",
+                "--port",
+                str(port),
+                "--db",
+                str(tmp_path / "d.sqlite"),
+                "--fields",
+                str(REPO / "fields"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+    assert res.returncode == 1 and res.stdout == ""
+    assert res.stderr.strip() == f"error: cannot listen on 127.0.0.1:{port}: Address already in use"
+
+
+def test_serve_refuses_an_unknown_field(tmp_path):
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rowpilot",
+            "serve",
+            "--field",
+            "nowhere",
+            "--db",
+            str(tmp_path / "d.sqlite"),
+            "--fields",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert (
+        res.returncode == 1
+        and res.stderr.strip() == f"error: {tmp_path / 'nowhere'}: is not a field folder"
+    )
