@@ -21,13 +21,13 @@ from dataclasses import dataclass
 from typing import Literal
 
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission
-from rowpilot.sensors.fix import FixQuality
-from rowpilot.vehicle.kinematics import STOP, crab_and_turn
+from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 
 Generator = Literal["paper", "smooth"]
@@ -206,19 +206,11 @@ class FollowHeadlandPath(Behaviour):
             return Motion(STOP)
         proj = self._projector.project(pose.x, pose.y, pose.heading)
         self.projection = proj
-        good = sensed.gnss_quality is FixQuality.RTK_FIXED
-        e_lat = proj.lateral_error_m if good else 0.0
-        e_head = proj.heading_error_rad if good else 0.0
-        crab = self._lat.update(e_lat)
-        turn = self._head.update(e_head)
+        feedforward = 0.0
         if self._curvature:
             k = self._curvature[min(proj.segment, len(self._curvature) - 1)]
             # Opposite steering that makes the robot middle run on curvature k.
-            turn = max(
-                -math.pi / 2, min(math.pi / 2, turn + math.atan(0.5 * k * self.vehicle.wheelbase_m))
-            )
-        return Motion(
-            crab_and_turn(self.speed_mps, crab, turn),
-            proj.lateral_error_m,
-            proj.heading_error_rad,
+            feedforward = math.atan(0.5 * k * self.vehicle.wheelbase_m)
+        return track(
+            proj, sensed.gnss_quality, self._lat, self._head, self._dt, self.speed_mps, feedforward
         )

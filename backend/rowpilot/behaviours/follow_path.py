@@ -13,11 +13,10 @@ import math
 from dataclasses import dataclass
 
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning.mission import Mission
-from rowpilot.sensors.fix import FixQuality
-from rowpilot.vehicle.kinematics import crab_and_turn
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -92,13 +91,4 @@ class FollowPath(Behaviour):
         x, y = sensed.pose.transform(*self._hoe)
         proj = self._projector.project(x, y, sensed.pose.heading)
         self.projection = proj
-        good = sensed.gnss_quality is FixQuality.RTK_FIXED
-        e_lat = proj.lateral_error_m if good else 0.0
-        e_head = proj.heading_error_rad if good else 0.0
-        crab = self._lat.update(e_lat, self._dt)
-        turn = self._head.update(e_head, self._dt)
-        return Motion(
-            crab_and_turn(self.speed_mps, crab, turn),
-            proj.lateral_error_m,
-            proj.heading_error_rad,
-        )
+        return track(proj, sensed.gnss_quality, self._lat, self._head, self._dt, self.speed_mps)
