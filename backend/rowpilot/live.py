@@ -63,7 +63,8 @@ class LiveRun:
 
 
 class ControlLoop:
-    """Runs the navigation system at the GNSS rate against the embedded simulator."""
+    """Runs the navigation system at the GNSS rate on a robot (by default the embedded
+    simulator; the composition root passes its factory)."""
 
     def __init__(
         self,
@@ -105,7 +106,8 @@ class ControlLoop:
     # --- set-up --------------------------------------------------------------------------
 
     def _place(self, field_: Field, mission: Mission | None) -> None:
-        """A fresh simulated robot on a field, at the start of its first pass."""
+        """The robot at the start of a field's first pass (placed there if it can be, else a
+        new one in the field's frame), and a navigator for the mission (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
         start = plan_mission.start_pose(self.vehicle)
         robot = getattr(self, "robot", None)
@@ -124,7 +126,11 @@ class ControlLoop:
             # The emergency state belongs to the robot, not to a run: carry it over.
             self.navigator.stop_emergency.active = old.stop_emergency.active
         self._field = field_
-        self._events_seen = 0
+
+    def _take_events(self) -> list[Event]:
+        """The navigator's events since the last call (so the list does not grow for ever)."""
+        events, self.navigator.events = self.navigator.events, []
+        return events
 
     def _sim_robot(self, frame: FieldFrame, pose: Pose) -> Robot:
         """The embedded simulator, standing at ``pose`` (the default robot)."""
@@ -180,8 +186,7 @@ class ControlLoop:
             act = self.navigator.tick(sensed, self.robot.hitch_height_m)
             self.robot.actuate(act)
             frame = self._telemetry(sensed, act)
-            events = self.navigator.events[self._events_seen :]
-            self._events_seen = len(self.navigator.events)
+            events = self._take_events()
             self._record(sensed, act, frame, events)
             self.last_frame = frame
         self.publish(frame)
@@ -356,8 +361,7 @@ class ControlLoop:
                 speed_setpoint_mps=0.0,
             )
             self.last_frame = frame
-            events = self.navigator.events[self._events_seen :]
-            self._events_seen = len(self.navigator.events)
+            events = self._take_events()
             if self.run is not None and self.writer is not None:
                 for e in events:
                     self.writer.add_event(self.run.id, e)
