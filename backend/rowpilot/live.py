@@ -101,6 +101,7 @@ class ControlLoop:
         self._reading_cond = threading.Condition(self.lock)
         self._field = field_
         self._last_sensed: Sensed | None = None
+        self._ending: threading.Thread | None = None
         self._place(field_, None)
 
     # --- set-up --------------------------------------------------------------------------
@@ -150,6 +151,9 @@ class ControlLoop:
         with self.lock:
             if self.run is not None:
                 self._finish("aborted", "server stopped")
+            ending = self._ending
+        if ending is not None:
+            ending.join(timeout=30.0)  # the run's end is stored before the store closes
 
     # --- the loop ------------------------------------------------------------------------
 
@@ -303,12 +307,7 @@ class ControlLoop:
         if run is None:
             return
         run.status = status
-        passes, turns = pass_and_turn_stats(
-            run.samples, run.mission.pass_count, run.settings["speed_mps"]
-        )
-        stats = {
-            "passes": passes,
-            "turns": turns,
+        summary = {
             "passes_completed": run.mission.completed,
             "pass_count": run.mission.pass_count,
             "stopped_outside_field": self.navigator.stop_outside.engaged,
@@ -321,25 +320,31 @@ class ControlLoop:
             self.writer.add_event(run.id, event)
         if self.store is not None:
             # The status write happens off the loop: the control loop never waits for SQLite.
-            threading.Thread(
+            # So are the statistics: over an hour-long run they take a noticeable time.
+            self._ending = threading.Thread(
                 target=self._store_status,
-                args=(run.id, status, outcome, stats, time.time()),
+                args=(run, status, outcome, summary, time.time()),
                 name=f"run-{run.id}-end",
                 daemon=True,
-            ).start()
+            )
+            self._ending.start()
         self.remote.autonomous = False
         self.navigator.set_mission(None)
         self.run = None
 
     def _store_status(
-        self, run_id: int, status: str, outcome: str, stats: dict[str, Any], ended_at: float
+        self, run: LiveRun, status: str, outcome: str, summary: dict[str, Any], ended_at: float
     ) -> None:
         try:
+            passes, turns = pass_and_turn_stats(
+                run.samples, run.mission.pass_count, run.settings["speed_mps"]
+            )
+            stats = {"passes": passes, "turns": turns, **summary}
             if self.writer is not None:
                 self.writer.flush(timeout_s=10.0)
-            self.store.set_status(run_id, status, outcome=outcome, stats=stats, ended_at=ended_at)
+            self.store.set_status(run.id, status, outcome=outcome, stats=stats, ended_at=ended_at)
         except Exception:
-            log.exception("could not store the end of run %s", run_id)
+            log.exception("could not store the end of run %s", run.id)
 
     # --- commands (any thread) -----------------------------------------------------------
 
@@ -446,10 +451,14 @@ class ControlLoop:
             self.store.set_status(run.id, "running")
 
     def stop_run(self, reason: str = "stopped by the operator") -> None:
-        """End the run; the robot stands still in manual mode."""
+        """End the run; the robot stands still in manual mode. Returns once the run's end
+        (status, statistics) is stored."""
         with self.lock:
             self._current()
             self._finish("stopped", reason)
+            ending = self._ending
+        if ending is not None:
+            ending.join(timeout=30.0)
 
     def _current(self) -> LiveRun:
         if self.run is None:
