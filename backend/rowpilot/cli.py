@@ -182,6 +182,7 @@ def _serve(args: argparse.Namespace) -> int:
         surveys_dir=Path(args.surveys),
         allowed_origins=tuple(args.allow_origin or ()),
         seed=args.seed,
+        viewer_port=(args.port + 1 if args.viewer_port is None else args.viewer_port) or None,
     )
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
@@ -193,6 +194,8 @@ def _serve(args: argparse.Namespace) -> int:
     host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
     where = "given with --token" if args.token else f"kept in {settings.resolved_token_path}"
     print(f"Rowpilot on http://{host}:{args.port}/  (API docs: http://{host}:{args.port}/docs)")
+    if system.viewer is not None:
+        print(f"3D view on http://{host}:{system.viewer.port}/")
     print(f"operator token: {system.token}  ({where})", flush=True)
     server.run()
     return 0
@@ -273,6 +276,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="a browser origin allowed on the WebSocket besides the server's own",
     )
     p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    p.add_argument(
+        "--viewer-port",
+        type=int,
+        help="port of the viser 3D view (default: --port + 1; 0: no 3D view)",
+    )
     p.set_defaults(func=_serve)
 
     survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(

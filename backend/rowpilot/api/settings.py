@@ -20,6 +20,7 @@ class ServerSettings:
         allowed_origins: browser origins allowed on the WebSocket besides the server's own.
         seed: the embedded simulator's seed.
         link_timeout_s: no operator heartbeat this long in autonomous mode stops the robot.
+        viewer_port: port of the viser 3D view; None: no 3D view.
     """
 
     host: str = "127.0.0.1"
@@ -33,6 +34,7 @@ class ServerSettings:
     allowed_origins: tuple[str, ...] = ()
     seed: int = 0
     link_timeout_s: float = 1.0
+    viewer_port: int | None = None
 
     @property
     def resolved_token_path(self) -> Path:

@@ -6,10 +6,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rowpilot.api.auth import load_or_create_token
 from rowpilot.api.hub import TelemetryHub
 from rowpilot.api.settings import ServerSettings
+from rowpilot.api.viewer import Viewer3D
 from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.io import read_definition
@@ -38,6 +40,7 @@ class System:
     surveys: SurveyStore
     fields: dict[int, Field] = field(default_factory=dict)
     default_field_id: int = 0
+    viewer: Viewer3D | None = None
 
     def field(self, field_id: int) -> Field | None:
         """A stored field, checked and projected (cached)."""
@@ -63,10 +66,12 @@ class System:
         self.loop.start()
 
     def close(self) -> None:
-        """Stop the loop, flush and close the store."""
+        """Stop the loop, flush and close the store, stop the 3D view."""
         self.loop.stop()
         self.writer.close()
         self.store.close()
+        if self.viewer is not None:
+            self.viewer.stop()
 
 
 def _initial_field(settings: ServerSettings) -> FieldDefinition:
@@ -99,11 +104,20 @@ def build_system(settings: ServerSettings) -> System:
         # NMEA 0183 and CAN implements the same Robot protocol and is chosen here).
         return SimRobot(vehicle, frame, default_gnss(), pose, seed=settings.seed)
 
+    viewer = None
+    publish = hub.publish
+    if settings.viewer_port is not None:
+        view = viewer = Viewer3D(built, settings.host, settings.viewer_port, vehicle)
+
+        def publish(frame: dict[str, Any]) -> None:
+            hub.publish(frame)  # consoles first: the 3D view must not delay them
+            view.update(frame)
+
     loop = ControlLoop(
         built,
         vehicle=vehicle,
         robot_factory=robot_factory,
-        publish=hub.publish,
+        publish=publish,
         store=store,
         writer=writer,
         seed=settings.seed,
@@ -118,6 +132,7 @@ def build_system(settings: ServerSettings) -> System:
         loop=loop,
         surveys=SurveyStore(settings.surveys_dir),
         default_field_id=field_id,
+        viewer=viewer,
     )
     system.fields[field_id] = built
     return system

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from rowpilot import __version__
 from rowpilot.api.deps import Sys
@@ -38,11 +38,17 @@ def state(system: Sys) -> dict[str, Any]:
 
 
 @root_router.get("/", include_in_schema=False)
-def root() -> dict[str, Any]:
-    """Until the operator console is built (frontend/), the root points at the API."""
+def root(request: Request, system: Sys) -> dict[str, Any]:
+    """Until the operator console is built (frontend/), the root points at the API and the 3D
+    view."""
+    viewer = None
+    if system.viewer is not None:
+        host = request.url.hostname or "127.0.0.1"
+        viewer = f"http://{host}:{system.viewer.port}/"
     return {
         "name": "Rowpilot",
         "console": "not built yet: the browser console lands in frontend/",
         "api_docs": "/docs",
         "telemetry": "/ws/telemetry",
+        "viewer_3d": viewer,
     }

@@ -46,6 +46,8 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     }
     # The run row is written outside the loop's lock: the control loop never waits for SQLite.
     run_id = system.store.create_run(body.field_id, settings, time.time())
+    if system.viewer is not None:
+        system.viewer.set_field(field)
     try:
         loop.start_run(run_id, body.field_id, field, turn, speed, body.passes)
     except ControlError as exc:
