@@ -206,3 +206,23 @@ def test_simulate_a_wrong_first_turn_stops_outside_field(tmp_path):
     r = json.loads(report.read_text())
     assert r["stopped_outside_field"] is True and r["passes_completed"] == 1
     assert "StopOutsideField events: 1" in res.stdout
+
+
+def test_openapi_schema_names_the_fixed_paths(tmp_path):
+    out = tmp_path / "openapi.json"
+    res = run("openapi", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    schema = json.loads(out.read_text())
+    for path in (
+        "/api/health",
+        "/api/fields",
+        "/api/fields/{field_id}",
+        "/api/runs",
+        "/api/runs/{run_id}/samples",
+        "/api/estop",
+        "/api/estop/reset",
+        "/api/control/drive",
+        "/api/surveys/{name}/points/{label}",
+    ):
+        assert path in schema["paths"], path
+    assert set(schema["paths"]["/api/runs"]) == {"get", "post"}

@@ -201,6 +201,24 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _openapi(args: argparse.Namespace) -> int:
+    # The schema without a running system: the routes are the same.
+    from fastapi import FastAPI
+
+    from rowpilot.api.app import ROUTERS
+
+    app = FastAPI(title="Rowpilot", version=__version__)
+    for router in ROUTERS:
+        app.include_router(router)
+    text = json.dumps(app.openapi(), indent=2) + "\n"
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
@@ -282,6 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="port of the viser 3D view (default: --port + 1; 0: no 3D view)",
     )
     p.set_defaults(func=_serve)
+
+    p = sub.add_parser("openapi", help="print the server's OpenAPI schema (for generated clients)")
+    p.add_argument("--out", help="write it to this file instead of standard output")
+    p.set_defaults(func=_openapi)
 
     survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(
         dest="survey_command", required=True

@@ -14,6 +14,16 @@ from rowpilot import __version__
 from rowpilot.api.routes import control, fields, health, runs, surveys, telemetry
 from rowpilot.api.system import System
 
+#: Every router of the API, in the order they are mounted.
+ROUTERS = (
+    health.router,
+    fields.router,
+    surveys.router,
+    runs.router,
+    control.router,
+    telemetry.router,
+)
+
 
 def _validation_detail(exc: RequestValidationError) -> str:
     parts = []
@@ -48,6 +58,6 @@ def create_app(system: System) -> FastAPI:
         return JSONResponse({"detail": _validation_detail(exc)}, status_code=422)
 
     app.include_router(health.root_router)
-    for module in (health, fields, surveys, runs, control, telemetry):
-        app.include_router(module.router)
+    for router in ROUTERS:
+        app.include_router(router)
     return app
