@@ -1,11 +1,12 @@
-# Rowpilot: one-command set-up. `make run` installs into .venv/ and runs the main job;
-# `make test` installs and runs every check. Both work on a fresh machine with python3 >= 3.11.
+# Rowpilot: one-command set-up. `make run` installs into .venv/ (and node_modules/), builds the
+# console and runs the server; `make test` installs and runs every check. Both work on a fresh
+# machine with python3 >= 3.11 and Node.js with npm; the browser test needs Debian's chromium.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 EXAMPLE_FIELD := fields/wageningen-2008
 
-.PHONY: install run demo test lint bench clean
+.PHONY: install console run demo test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,7 +18,16 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 
 install: $(VENV)/.installed
 
-run: install
+node_modules/.installed: package.json package-lock.json
+	npm ci --no-audit --no-fund
+	touch $@
+
+frontend/dist/index.html: node_modules/.installed vite.config.ts frontend/index.html frontend/tsconfig.json $(wildcard frontend/src/*)
+	npm run build
+
+console: frontend/dist/index.html
+
+run: install console
 	$(BIN)/rowpilot serve --field $(EXAMPLE_FIELD)
 
 demo: install
@@ -29,8 +39,9 @@ lint: install
 	$(BIN)/ruff format --check backend tests bench
 	$(BIN)/mypy
 
-test: lint
+test: lint console
 	$(BIN)/pytest
+	npm test
 
 bench: install
 	$(BIN)/python bench/bench_field.py
@@ -38,4 +49,4 @@ bench: install
 	$(BIN)/python bench/bench_server.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache node_modules frontend/dist

@@ -8,6 +8,7 @@ import logging
 import socket
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -184,6 +185,8 @@ def _serve(args: argparse.Namespace) -> int:
         seed=args.seed,
         viewer_port=(args.port + 1 if args.viewer_port is None else args.viewer_port) or None,
     )
+    if args.console:
+        settings = replace(settings, console_dir=Path(args.console))
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )

@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from rowpilot import __version__
 from rowpilot.api.routes import control, fields, health, runs, surveys, telemetry
@@ -57,7 +58,12 @@ def create_app(system: System) -> FastAPI:
     async def invalid_request(request: Request, exc: RequestValidationError) -> JSONResponse:
         return JSONResponse({"detail": _validation_detail(exc)}, status_code=422)
 
-    app.include_router(health.root_router)
     for router in ROUTERS:
         app.include_router(router)
+    console = system.settings.console_dir
+    if (console / "index.html").is_file():
+        # The built operator console; the API and the WebSocket are matched first.
+        app.mount("/", StaticFiles(directory=console, html=True), name="console")
+    else:
+        app.include_router(health.root_router)
     return app

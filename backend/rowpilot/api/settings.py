@@ -21,6 +21,7 @@ class ServerSettings:
         seed: the embedded simulator's seed.
         link_timeout_s: no operator heartbeat this long in autonomous mode stops the robot.
         viewer_port: port of the viser 3D view; None: no 3D view.
+        console_dir: the built operator console (``npm run build``), served at ``/``.
     """
 
     host: str = "127.0.0.1"
@@ -35,6 +36,7 @@ class ServerSettings:
     seed: int = 0
     link_timeout_s: float = 1.0
     viewer_port: int | None = None
+    console_dir: Path = Path(__file__).resolve().parents[3] / "frontend" / "dist"
 
     @property
     def resolved_token_path(self) -> Path:

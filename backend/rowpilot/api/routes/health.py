@@ -47,7 +47,7 @@ def root(request: Request, system: Sys) -> dict[str, Any]:
         viewer = f"http://{host}:{system.viewer.port}/"
     return {
         "name": "Rowpilot",
-        "console": "not built yet: the browser console lands in frontend/",
+        "console": "not built: run `npm run build` (make run does) to serve it here",
         "api_docs": "/docs",
         "telemetry": "/ws/telemetry",
         "viewer_3d": viewer,
