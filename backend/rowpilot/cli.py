@@ -297,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a browser origin allowed on the WebSocket besides the server's own",
     )
     p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    p.add_argument("--console", help="the built console to serve at / (default: frontend/dist)")
     p.add_argument(
         "--viewer-port",
         type=int,
