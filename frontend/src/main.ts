@@ -1,5 +1,7 @@
 // Rowpilot operator console: map, mission panel, emergency stop, live status.
 import "./style.css";
+import "uplot/dist/uPlot.min.css";
+import uPlot from "uplot";
 
 type Pose = { x: number; y: number; heading: number; lat?: number; lon?: number };
 type Wheel = { angle_rad: number | null; angle_setpoint_rad: number };
@@ -161,7 +163,34 @@ function onFrame(f: Frame) {
     if (!last || Math.hypot(p.x - last.x, p.y - last.y) > 0.05) state.track.push({ x: p.x, y: p.y, e: f.lateral_error_m ?? 0 });
   }
   if (p && $<HTMLInputElement>("follow").checked) { state.view.cx = p.x; state.view.cy = p.y; }
+  if (f.run_id != null) plotFrame(f);
 }
+
+// --- scrolling plots of the lateral and heading error (like the paper's Figs 5, 6, 8, 9) ----
+const PLOT_SECONDS = 60;
+const series = { t: [] as number[], lat: [] as number[], head: [] as number[] };
+function makePlot(id: string, label: string, scale: number): uPlot {
+  return new uPlot(
+    { title: label, width: 320, height: 150, legend: { show: false },
+      scales: { x: { time: false } },
+      axes: [{ label: "t (s)" }, {}],
+      series: [{}, { stroke: "#d03020", scale: "y", value: (_u, v) => (v == null ? "–" : (v * scale).toFixed(2)) }] },
+    [[], []],
+    $(id),
+  );
+}
+const plots = {
+  lateral: makePlot("plot-lateral", "lateral error (m)", 1),
+  heading: makePlot("plot-heading", "heading error (rad)", 1),
+};
+function plotFrame(f: Frame) {
+  if (f.lateral_error_m == null || f.heading_error_rad == null) return;
+  series.t.push(f.t); series.lat.push(f.lateral_error_m); series.head.push(f.heading_error_rad);
+  while (series.t.length && series.t[0] < f.t - PLOT_SECONDS) { series.t.shift(); series.lat.shift(); series.head.shift(); }
+  plots.lateral.setData([series.t, series.lat]);
+  plots.heading.setData([series.t, series.head]);
+}
+(window as unknown as { rowpilot: unknown }).rowpilot = { plots, series };
 
 // --- map: a local metric grid and the field geometry, drawn on a canvas (works offline) -------
 const canvas = $<HTMLCanvasElement>("map");

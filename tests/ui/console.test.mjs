@@ -61,6 +61,12 @@ test("console connects, shows the field and the behaviours, and its e-stop stops
   const followPath = await page.textContent("#behaviours tbody");
   assert.match(followPath, /FollowPath/);
 
+  // The error plots scroll with the run (a few seconds of samples by now).
+  await page.waitForFunction(() => window.rowpilot.series.t.length >= 10);
+  assert.equal(await page.locator(".uplot").count(), 2);
+  const lateral = await page.evaluate(() => window.rowpilot.series.lat);
+  assert.ok(lateral.every((e) => Math.abs(e) < 0.1), "lateral errors of a few cm on the first pass");
+
   await page.keyboard.press("Space");
   await page.waitForFunction(() => document.getElementById("estop").dataset.active === "true");
   const state = await (await fetch(`${base}/api/estop`)).json();
