@@ -31,6 +31,7 @@ from rowpilot.planning.passes import plan_passes
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
+from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.report import pass_and_turn_stats
 from rowpilot.sim.robot import Robot, RobotFactory, SimRobot
 from rowpilot.sim.simulation import Samples, default_gnss
@@ -78,6 +79,7 @@ class ControlLoop:
         writer: Any = None,
         seed: int = 0,
         link_timeout_s: float = 1.0,
+        clock: Clock | None = None,
     ) -> None:
         self.vehicle = v = vehicle or VehicleParams()
         self.camera = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
@@ -87,6 +89,8 @@ class ControlLoop:
         self.seed = seed
         self.robot_factory = robot_factory or self._sim_robot
         self.link_timeout_s = link_timeout_s
+        # The operator's clock: heartbeats and joystick commands age on it (tests inject one).
+        self.clock: Clock = clock or WallClock()
         self.lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -176,7 +180,7 @@ class ControlLoop:
     def tick(self) -> dict[str, Any]:
         """One control period: dynamics, perception, the navigation tick, telemetry, storage."""
         with self.lock:
-            wall = time.monotonic()
+            wall = self.clock.now()
             self.robot.advance_period()
             if not self.remote.autonomous and wall - self._joystick_wall > JOYSTICK_TIMEOUT_S:
                 self.remote.speed_mps = 0.0
@@ -351,7 +355,7 @@ class ControlLoop:
     def heartbeat(self) -> None:
         """An operator is there."""
         with self.lock:
-            self._heartbeat_wall = time.monotonic()
+            self._heartbeat_wall = self.clock.now()
 
     def estop(self, source: str, reason: str) -> dict[str, Any]:
         """Engage the emergency stop now, not at the next tick."""
@@ -384,7 +388,7 @@ class ControlLoop:
                 still = sorted(self.navigator.stop_emergency.active)
             else:
                 link_age = (
-                    time.monotonic() - self._heartbeat_wall if self.remote.autonomous else 0.0
+                    self.clock.now() - self._heartbeat_wall if self.remote.autonomous else 0.0
                 )
                 still = self.navigator.stop_emergency.reset(replace(last, link_age_s=link_age))
         return {"estop": bool(still), "sources": still}
@@ -397,7 +401,7 @@ class ControlLoop:
             self.remote.speed_mps = speed_mps
             self.remote.steer_rad = steer_rad
             self.remote.mode = mode
-            self._joystick_wall = time.monotonic()
+            self._joystick_wall = self.clock.now()
             self._heartbeat_wall = self._joystick_wall
 
     def start_run(
@@ -429,7 +433,7 @@ class ControlLoop:
             self.run = LiveRun(run_id, field_id, field_, mission, settings, self.robot.now())
             self.remote.autonomous = True
             self.remote.speed_mps = 0.0
-            self._heartbeat_wall = time.monotonic()
+            self._heartbeat_wall = self.clock.now()
             return self.run
 
     def pause(self) -> None:
