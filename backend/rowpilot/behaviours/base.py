@@ -18,6 +18,11 @@ from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode
 
+#: Hysteresis band of the Check behaviours along the main field's boundary: 5 cm, over three
+#: times the RTK noise, so their flags do not flicker while a point crosses it (the
+#: point-in-polygon test itself is §3.6's).
+HYSTERESIS_M = 0.05
+
 
 @dataclass(slots=True)
 class RemoteControl:

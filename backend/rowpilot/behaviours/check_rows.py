@@ -5,12 +5,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import Behaviour, Sensed
+from rowpilot.behaviours.base import HYSTERESIS_M, Behaviour, Sensed
 from rowpilot.geometry.polygon import inside_with_hysteresis
-
-#: Hysteresis band along the boundary: 5 cm, over three times the RTK noise, so the flag
-#: does not flicker while the point crosses it (the point-in-polygon test itself is §3.6's).
-HYSTERESIS_M = 0.05
 
 
 class CheckRowsInViewOfCam(Behaviour):
