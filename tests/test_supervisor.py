@@ -155,3 +155,24 @@ def test_stop_on_emergency_wins_in_manual_mode_too():
 def test_missing_behaviours_are_refused():
     with pytest.raises(ValueError, match="behaviours missing: FollowPath"):
         Supervisor({n: Dummy(n) for n in BEHAVIOURS if n != "FollowPath"})
+
+
+def test_the_state_bitmask_puts_released_at_bit_2i_and_suppressed_at_2i_plus_1():
+    from rowpilot.supervisor import decode_state, encode_state
+
+    state = {name: {"released": False, "suppressed": False} for name in BEHAVIOURS}
+    assert encode_state(state) == 0
+    state["FollowPath"] = {"released": True, "suppressed": False}  # behaviour 0
+    state["FollowHeadlandPath"] = {"released": True, "suppressed": True}  # behaviour 1
+    state["OperateLamp"] = {"released": False, "suppressed": True}  # the last
+    last = len(BEHAVIOURS) - 1
+    assert BEHAVIOURS[:2] == ("FollowPath", "FollowHeadlandPath")
+    assert BEHAVIOURS[last] == "OperateLamp"
+    mask = encode_state(state)
+    assert mask == 0b1 | 0b1100 | 1 << (2 * last + 1)
+    assert decode_state(mask) == state
+    # Every combination of every behaviour survives the round trip.
+    for a, b, c in itertools.product((False, True), repeat=3):
+        decided = {n: {"released": r, "suppressed": s} for n, (r, s) in decide(a, b, c).items()}
+        assert decode_state(encode_state(decided)) == decided
+    assert mask < 2**63, "fits SQLite's INTEGER"

@@ -28,6 +28,7 @@ from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
+from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
@@ -35,6 +36,7 @@ from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.report import pass_and_turn_stats
 from rowpilot.sim.robot import Robot, RobotFactory, SimRobot
 from rowpilot.sim.simulation import Samples, default_gnss
+from rowpilot.supervisor import encode_state
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.kinematics import SteeringMode
 from rowpilot.vehicle.params import VehicleParams
@@ -294,6 +296,11 @@ class ControlLoop:
                     "rows_in_view": nav.check_rows.rows_in_view,
                     "mode": frame["mode"],
                     "estop": frame["estop"],
+                    "behaviours": encode_state(frame["behaviours"]),
+                    **{
+                        column: w["angle_rad"]
+                        for column, w in zip(WHEEL_ANGLE_COLUMNS, frame["wheels"], strict=True)
+                    },
                 },
             )
             for e in events:
@@ -423,9 +430,8 @@ class ControlLoop:
                     + ", ".join(sorted(self.navigator.stop_emergency.active))
                     + "): reset it first"
                 )
-            turn = first_turn or field_.first_turn
-            count = passes if passes is not None else len(plan_passes(field_).passes)
-            mission = Mission.create(field_, plan_passes(field_, turn), turn, count)
+            mission = Mission.for_run(field_, first_turn, passes)
+            turn, count = mission.first_turn, mission.pass_count
             self._place(field_, mission)
             self.navigator.follow_path.speed_mps = speed_mps
             self.navigator.follow_headland.speed_mps = speed_mps
@@ -463,6 +469,24 @@ class ControlLoop:
             ending = self._ending
         if ending is not None:
             ending.join(timeout=30.0)
+
+    def place_robot(self, pose: Pose) -> None:
+        """Put the simulated robot at a pose (the simulator's teleport, for demos and tests).
+
+        Raises:
+            ControlError: the robot is not the simulator, a run is in progress, or the robot
+                is in autonomous mode.
+        """
+        with self.lock:
+            if not isinstance(self.robot, SimRobot):
+                raise ControlError("the robot is not simulated")
+            if self.run is not None:
+                raise ControlError(f"run {self.run.id} is in progress: stop it first")
+            if self.remote.autonomous:
+                raise ControlError("the robot is in autonomous mode: stop the run first")
+            self.robot.place(pose)
+            # A joystick command from before must not drive it off from its new place.
+            self.remote.speed_mps = 0.0
 
     def _current(self) -> LiveRun:
         if self.run is None:

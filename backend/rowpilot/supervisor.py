@@ -76,6 +76,32 @@ WHEEL_SETPOINT_BEHAVIOURS = (
 STOP_BEHAVIOURS = ("StopOnEmergency", "StopOutsideField")
 
 
+def encode_state(state: Mapping[str, Mapping[str, bool]]) -> int:
+    """A :meth:`Supervisor.state` as a bitmask: for behaviour i of :data:`BEHAVIOURS`, bit 2i is
+    released and bit 2i + 1 suppressed (behaviours missing from ``state`` count as neither)."""
+    mask = 0
+    for i, name in enumerate(BEHAVIOURS):
+        s = state.get(name)
+        if s is None:
+            continue
+        if s.get("released"):
+            mask |= 1 << (2 * i)
+        if s.get("suppressed"):
+            mask |= 1 << (2 * i + 1)
+    return mask
+
+
+def decode_state(mask: int) -> dict[str, dict[str, bool]]:
+    """The inverse of :func:`encode_state`: released and suppressed per behaviour."""
+    return {
+        name: {
+            "released": bool(mask >> (2 * i) & 1),
+            "suppressed": bool(mask >> (2 * i + 1) & 1),
+        }
+        for i, name in enumerate(BEHAVIOURS)
+    }
+
+
 def decide(
     autonomous: bool, act_in_mid_field: bool, rows_in_view: bool
 ) -> dict[str, tuple[bool, bool]]:

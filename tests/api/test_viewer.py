@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import math
+import threading
+import time
+from contextlib import contextmanager
 
 import httpx
 import pytest
+import uvicorn
 
+from rowpilot.api.app import create_app
 from rowpilot.api.settings import ServerSettings
 from rowpilot.api.system import build_system
 
@@ -64,3 +69,116 @@ def test_headland_paths_are_drawn(system):
     )
     assert viewer.headland_path is not None
     assert viewer.headland_path.points.shape == (2, 2, 3)
+
+
+def _stored_run(system, ticks: int = 30) -> int:
+    """A short run driven by ticking the loop by hand, stored."""
+    loop = system.loop
+    field = system.field(system.default_field_id)
+    run_id = system.store.create_run(system.default_field_id, {}, 0.0)
+    loop.start_run(run_id, system.default_field_id, field, None, 0.5)
+    for _ in range(ticks):
+        loop.heartbeat()
+        loop.tick()
+    loop.stop_run()
+    system.writer.flush()
+    return run_id
+
+
+@contextmanager
+def _serve(system):
+    """A uvicorn server over the system without its lifespan: the loop stays ticked by hand."""
+    port = free_port()
+    config = uvicorn.Config(
+        create_app(system), host="127.0.0.1", port=port, log_level="warning", lifespan="off"
+    )
+    uv = uvicorn.Server(config)
+    thread = threading.Thread(target=uv.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 10
+    while not uv.started:
+        assert time.monotonic() < deadline, "server did not start"
+        time.sleep(0.02)
+    try:
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as client:
+            yield client
+    finally:
+        uv.should_exit = True
+        thread.join(timeout=10)
+
+
+def test_a_stored_run_is_replayed_in_the_3d_view(system, monkeypatch):
+    viewer = system.viewer
+    run_id = _stored_run(system)
+    with _serve(system) as client:
+        _replay(system, viewer, run_id, client, monkeypatch)
+
+
+def _replay(system, viewer, run_id, client, monkeypatch):
+    info = client.get("/api/viewer").json()
+    assert info == {"enabled": True, "port": viewer.port, "replay_run_id": None}
+
+    samples = system.store.samples(run_id)
+    mid = samples[len(samples) // 2]
+    r = client.put("/api/viewer/replay", json={"run_id": run_id, "t": mid["t"] + 0.01})
+    assert r.status_code == 200, r.text
+    shown = r.json()
+    wheels = [mid[c] for c in ("wheel_fl_rad", "wheel_fr_rad", "wheel_rl_rad", "wheel_rr_rad")]
+    assert shown == {
+        "run_id": run_id,
+        "field_id": system.default_field_id,
+        "t": mid["t"],
+        "x": mid["x"],
+        "y": mid["y"],
+        "heading": mid["heading"],
+        "wheel_angles_rad": wheels,
+        "track_points": sum(s["x"] is not None for s in samples),
+    }
+    assert viewer.replay_robot.visible
+    assert tuple(viewer.replay_robot.position) == pytest.approx((mid["x"], mid["y"], 0.0))
+    w, _, _, qz = viewer.replay_robot.wxyz
+    assert 2.0 * math.atan2(qz, w) == pytest.approx(mid["heading"], abs=1e-9)
+    for handle, angle in zip(viewer.replay_wheels, wheels, strict=True):
+        hw, _, _, hz = handle.wxyz
+        assert 2.0 * math.atan2(hz, hw) == pytest.approx(angle, abs=1e-9)
+    assert viewer.replay_track.points.shape == (shown["track_points"] - 1, 2, 3)
+    assert client.get("/api/viewer").json()["replay_run_id"] == run_id
+
+    # Scrubbing: the track is not read again, and each call is cheap.
+    def no_reread(*args, **kwargs):
+        raise AssertionError("the track was read again")
+
+    monkeypatch.setattr(system.store, "samples", no_reread)
+    start = time.monotonic()
+    for i in range(50):
+        t = samples[i % len(samples)]["t"]
+        r = client.put("/api/viewer/replay", json={"run_id": run_id, "t": t})
+        assert r.status_code == 200 and r.json()["t"] == t
+    assert (time.monotonic() - start) / 50 < 0.05
+    monkeypatch.undo()
+
+    assert client.put("/api/viewer/replay", json={"run_id": 999, "t": 0.0}).json() == {
+        "detail": "no run 999"
+    }
+    bad = client.put("/api/viewer/replay", json={"run_id": run_id, "t": "1"})
+    assert bad.status_code == 422 and bad.json()["detail"].startswith("t: ")
+    empty = system.store.create_run(None, {}, 0.0)
+    r = client.put("/api/viewer/replay", json={"run_id": empty, "t": 0.0})
+    assert r.status_code == 409
+    assert r.json() == {"detail": f"run {empty} has no samples with a position"}
+
+    assert client.delete("/api/viewer/replay").status_code == 204
+    assert not viewer.replay_robot.visible and viewer.replay_track is None
+    assert client.get("/api/viewer").json()["replay_run_id"] is None
+
+
+def test_replay_needs_the_3d_view(server):
+    assert server.http.get("/api/viewer").json() == {
+        "enabled": False,
+        "port": None,
+        "replay_run_id": None,
+    }
+    r = server.http.put("/api/viewer/replay", json={"run_id": 1, "t": 0.0})
+    assert r.status_code == 409
+    assert r.json() == {"detail": "the 3D view is off (start the server with a viewer port)"}
+    assert server.http.delete("/api/viewer/replay").status_code == 409

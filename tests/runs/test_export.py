@@ -35,6 +35,12 @@ def _sample(i: int) -> dict[str, object]:
         "rows_in_view": True,
         "mode": "autonomous",
         "estop": False,
+        # v2; some samples from before v2 (NULL)
+        "behaviours": None if i < 10 else 0b0110_1001,
+        "wheel_fl_rad": None if i < 10 else 0.001 * i,
+        "wheel_fr_rad": None if i < 10 else 0.002 * i,
+        "wheel_rl_rad": None if i < 10 else -0.001 * i,
+        "wheel_rr_rad": None if i < 10 else -0.002 * i,
     }
 
 
@@ -125,6 +131,8 @@ def test_csv_has_a_header_and_every_sample(stored: tuple[RunStore, int]) -> None
         assert row["act_in_mid_field"] == ("1" if expected["act_in_mid_field"] else "0")
         assert row["lat"] == ("" if expected["lat"] is None else repr(expected["lat"]))
         assert row["behaviour"] == "FollowPath"
+        assert row["behaviours"] == ("" if i < 10 else str(0b0110_1001))
+        assert row["wheel_rr_rad"] == ("" if i < 10 else repr(-0.002 * i))
     with pytest.raises(NotFoundError):
         run_csv(store, 999)
 
@@ -143,6 +151,10 @@ def test_mcap_reads_back_with_every_sample_and_event(stored: tuple[RunStore, int
         assert schema.encoding == "jsonschema"
         json.loads(schema.data)
     assert summary.schemas[topics["/location"].schema_id].name == "foxglove.LocationFix"
+    telemetry_schema = json.loads(summary.schemas[topics["/telemetry"].schema_id].data)
+    props = telemetry_schema["properties"]
+    assert props["behaviours"]["type"] == ["integer", "null"]
+    assert props["wheel_fl_rad"]["type"] == ["number", "null"]
 
     samples = store.samples(run_id)
     telemetry = list(reader.iter_messages(topics=["/telemetry"]))

@@ -69,6 +69,11 @@ def sample(t: float, **changes: object) -> dict[str, object]:
         "rows_in_view": False,
         "mode": "autonomous",
         "estop": False,
+        "behaviours": 0b1001,
+        "wheel_fl_rad": 0.02,
+        "wheel_fr_rad": 0.019,
+        "wheel_rl_rad": -0.02,
+        "wheel_rr_rad": -0.019,
     }
     base.update(changes)
     return base
@@ -87,8 +92,8 @@ def bulk_insert(db: Path, run_id: int, ts: list[float]) -> None:
 
 def test_a_fresh_file_is_migrated_and_in_wal_mode(db: Path) -> None:
     store = RunStore(db)
-    assert store.migrated == [1]
-    assert store.schema_version() == len(MIGRATIONS) == 1
+    assert store.migrated == [1, 2]
+    assert store.schema_version() == len(MIGRATIONS) == 2
     store.close()
 
     raw = sqlite3.connect(db)
@@ -108,7 +113,7 @@ def test_a_fresh_file_is_migrated_and_in_wal_mode(db: Path) -> None:
     assert RunStore(db).migrated == [], "reopening a current file applies nothing"
 
 
-def _v2(conn: sqlite3.Connection) -> None:
+def _extra(conn: sqlite3.Connection) -> None:
     conn.execute("ALTER TABLE runs ADD COLUMN operator TEXT")
     conn.execute("CREATE TABLE weeds (run_id INTEGER, t REAL)")
 
@@ -118,18 +123,19 @@ def test_an_old_file_gets_only_the_new_migrations(db: Path) -> None:
     run_id = old.create_run(None, {"speed_mps": 0.5}, 10.0)
     old.close()
 
-    def v1_again(conn: sqlite3.Connection) -> None:
-        raise AssertionError("v1 applied twice")
+    def applied_again(conn: sqlite3.Connection) -> None:
+        raise AssertionError("a migration applied twice")
 
-    new = RunStore(db, migrations=(v1_again, _v2))
-    assert new.migrated == [2]
-    assert new.schema_version() == 2
+    history = (applied_again, applied_again, _extra)
+    new = RunStore(db, migrations=history)
+    assert new.migrated == [3]
+    assert new.schema_version() == 3
     run = new.get_run(run_id)
     assert run is not None
     assert run["operator"] is None
     assert run["settings"] == {"speed_mps": 0.5}
     # The writer opens with the same history and finds nothing to do.
-    RunWriter(db, migrations=(v1_again, _v2)).close()
+    RunWriter(db, migrations=history).close()
 
 
 def test_a_failed_migration_leaves_the_previous_version(db: Path) -> None:
@@ -142,15 +148,65 @@ def test_a_failed_migration_leaves_the_previous_version(db: Path) -> None:
     with pytest.raises(RuntimeError, match="step failed"):
         RunStore(db, migrations=(*MIGRATIONS, broken))
     raw = sqlite3.connect(db)
-    assert raw.execute("PRAGMA user_version").fetchone()[0] == 1
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == len(MIGRATIONS)
     assert raw.execute("SELECT name FROM sqlite_master WHERE name = 'half_done'").fetchone() is None
     raw.close()
 
 
 def test_a_newer_file_is_refused(db: Path) -> None:
-    RunStore(db, migrations=(*MIGRATIONS, _v2)).close()
-    with pytest.raises(StoreError, match="version 2 is newer than this code"):
+    RunStore(db, migrations=(*MIGRATIONS, _extra)).close()
+    with pytest.raises(StoreError, match=f"version {len(MIGRATIONS) + 1} is newer than this code"):
         RunStore(db)
+
+
+V1_SAMPLE_COLUMNS = SAMPLE_COLUMNS[: SAMPLE_COLUMNS.index("behaviours")]
+
+
+def test_a_version_1_file_with_runs_migrates_to_version_2(db: Path) -> None:
+    old = RunStore(db, migrations=MIGRATIONS[:1])
+    assert old.schema_version() == 1
+    run_id = old.create_run(None, {"speed_mps": 0.3}, 10.0)
+    old.close()
+    # A sample as the version-1 server wrote it (only the v1 columns exist).
+    raw = connect(db)
+    v1 = {k: v for k, v in sample(1.0).items() if k in V1_SAMPLE_COLUMNS}
+    raw.execute(
+        f"INSERT INTO samples (run_id, {', '.join(v1)}) VALUES ({', '.join('?' * (len(v1) + 1))})",
+        (run_id, *v1.values()),
+    )
+    raw.close()
+
+    store = RunStore(db)
+    assert store.migrated == [2] and store.schema_version() == 2
+    raw = connect(db)
+    assert [r[1] for r in raw.execute("PRAGMA table_info(samples)")] == ["run_id", *SAMPLE_COLUMNS]
+    raw.close()
+    (got,) = store.samples(run_id)
+    assert got == {**sample(1.0), "behaviours": None, **dict.fromkeys(SAMPLE_COLUMNS[-4:])}
+    # New samples of the old run carry the new columns.
+    with RunWriter(db) as writer:
+        writer.add_sample(run_id, sample(2.0))
+    assert store.samples(run_id)[-1] == sample(2.0)
+    assert [s["t"] for s in store.samples(run_id, max_points=2)] == [1.0, 2.0]
+    store.close()
+
+
+def test_the_sample_nearest_a_time_comes_from_two_index_lookups(store: RunStore, db: Path) -> None:
+    run_id = store.create_run(None, {}, 0.0)
+    bulk_insert(db, run_id, [0.0, 1.0, 2.0, 3.0])
+    assert store.sample_near(run_id, 1.4) == sample(1.0)
+    assert store.sample_near(run_id, 1.6) == sample(2.0)
+    assert store.sample_near(run_id, 1.5)["t"] == 1.0, "the earlier one on a tie"
+    assert store.sample_near(run_id, -5.0)["t"] == 0.0
+    assert store.sample_near(run_id, 99.0)["t"] == 3.0
+    # Samples without a position are skipped unless asked for.
+    conn = connect(db)
+    with transaction(conn):
+        insert_rows(conn, "samples", [sample_params(run_id, sample(4.0, x=None))])
+    conn.close()
+    assert store.sample_near(run_id, 4.0)["t"] == 3.0
+    assert store.sample_near(run_id, 4.0, with_position=False)["t"] == 4.0
+    assert store.sample_near(store.create_run(None, {}, 0.0), 1.0) is None
 
 
 # --- fields and runs ----------------------------------------------------------------------------

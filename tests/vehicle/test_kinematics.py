@@ -206,3 +206,21 @@ def test_stop_is_all_zero():
     assert (STOP.speed_mps, STOP.front_angle_rad, STOP.rear_angle_rad) == (0.0, 0.0, 0.0)
     sp = wheel_setpoints(STOP, P)
     assert sp.angles_rad == (0.0,) * 4 and sp.speeds_mps == (0.0,) * 4
+
+
+def test_the_wheel_order_is_front_left_front_right_rear_left_rear_right():
+    """The order of WHEELS, of wheel_positions, of the wheel setpoints and of the telemetry's
+    'wheels' (and the stored wheel_fl/fr/rl/rr_rad columns): x forward, y left."""
+    from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS
+    from rowpilot.vehicle.kinematics import DriveCommand, wheel_setpoints
+    from rowpilot.vehicle.params import WHEELS, VehicleParams
+
+    v = VehicleParams()
+    assert WHEELS == ("front_left", "front_right", "rear_left", "rear_right")
+    assert WHEEL_ANGLE_COLUMNS == ("wheel_fl_rad", "wheel_fr_rad", "wheel_rl_rad", "wheel_rr_rad")
+    (fl, fr, rl, rr) = v.wheel_positions
+    assert fl[0] > 0 and fl[1] > 0 and fr[0] > 0 and fr[1] < 0
+    assert rl[0] < 0 and rl[1] > 0 and rr[0] < 0 and rr[1] < 0
+    # A left turn with front steering: the inner (left) front wheel steers more than the right.
+    a = wheel_setpoints(DriveCommand(0.5, 0.3, 0.0), v).angles_rad
+    assert a[0] > a[1] > 0.0 and a[2] == pytest.approx(0.0) and a[3] == pytest.approx(0.0)

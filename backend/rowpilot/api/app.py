@@ -12,7 +12,18 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from rowpilot import __version__
-from rowpilot.api.routes import control, fields, health, runs, surveys, telemetry
+from rowpilot.api.routes import (
+    control,
+    fields,
+    health,
+    planning,
+    robot,
+    runs,
+    sim,
+    surveys,
+    telemetry,
+    viewer,
+)
 from rowpilot.api.system import System
 
 #: Every router of the API, in the order they are mounted.
@@ -23,6 +34,10 @@ ROUTERS = (
     runs.router,
     control.router,
     telemetry.router,
+    planning.router,
+    robot.router,
+    sim.router,
+    viewer.router,
 )
 
 

@@ -1,6 +1,9 @@
 """The 3D view (viser): the field, the passes, the headland paths, and the robot — chassis,
 wheels at their angles, hitch and hoe, camera frustum — updated with every telemetry frame.
 
+Replay mode adds a stored run's field, its driven track and a second, translucent robot at a
+sample of the run (with its stored wheel angles), moved as the console scrubs through the run.
+
 viser serves its own self-contained web client (it works offline), on a port of its own; the
 server's root page links to it.
 """
@@ -9,11 +12,16 @@ from __future__ import annotations
 
 import math
 import threading
+import time
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from rowpilot.field.model import Field, polygon_xy
+from rowpilot.geometry import Pose
 from rowpilot.planning import plan_passes
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.vehicle.params import VehicleParams
@@ -22,6 +30,11 @@ FIELD_COLOUR = (40, 140, 40)
 HEADLAND_COLOUR = (170, 140, 60)
 PASS_COLOUR = (60, 90, 200)
 PATH_COLOUR = (220, 60, 40)
+REPLAY_COLOUR = (60, 170, 230)
+#: How long the track of a run still in progress is reused before it is read again (s).
+ACTIVE_TRACK_TTL_S = 1.0
+#: Replayed runs whose tracks are kept.
+REPLAY_CACHE_RUNS = 8
 
 
 def _yaw(angle: float) -> tuple[float, float, float, float]:
@@ -35,8 +48,31 @@ def _ring_segments(xy: np.ndarray, z: float) -> np.ndarray:
     return np.stack([a, np.roll(a, -1, axis=0)], axis=1).astype(np.float32)
 
 
+@dataclass(frozen=True)
+class ReplayRun:
+    """A stored run as the replay mode draws it.
+
+    Attributes:
+        run_id: the run.
+        field_id: its field (None if the field was deleted).
+        field: the field, checked and projected (None if deleted).
+        track: the driven track, decimated: shape (N, 2), field-frame x and y in metres.
+        complete: whether the run had ended when it was read (else it is read again after
+            :data:`ACTIVE_TRACK_TTL_S`).
+        loaded_at: when it was read (``time.monotonic``).
+    """
+
+    run_id: int
+    field_id: int | None
+    field: Field | None
+    track: np.ndarray
+    complete: bool
+    loaded_at: float
+
+
 class Viewer3D:
-    """A viser scene of the field and the robot."""
+    """A viser scene of the field and the robot, and in replay mode a stored run's track with a
+    second robot."""
 
     def __init__(
         self,
@@ -56,51 +92,81 @@ class Viewer3D:
         self.updates = 0
         self.field: Field | None = None
         self.headland_path: Any = None
-        scene = self.server.scene
-        self.robot = scene.add_frame("/robot", show_axes=False)
-        length = v.front_x_m - v.rear_x_m
-        scene.add_box(
-            "/robot/chassis",
-            color=(230, 230, 230),
-            dimensions=(length, 2 * v.half_width_m, 0.08),
-            position=((v.front_x_m + v.rear_x_m) / 2.0, 0.0, 0.55),
-            opacity=0.6,
-        )
-        self.wheels = []
-        for i, (x, y) in enumerate(v.wheel_positions):
-            self.wheels.append(
-                scene.add_box(
-                    f"/robot/wheel{i}",
-                    color=(30, 30, 30),
-                    dimensions=(2 * v.wheel_radius_m, v.wheel_width_m, 2 * v.wheel_radius_m),
-                    position=(x, y, v.wheel_radius_m),
-                )
-            )
-        scene.add_box(
-            "/robot/hitch",
-            color=(120, 120, 120),
-            dimensions=(0.12, 1.5, 0.12),
-            position=(v.hoe_x_m, 0.0, v.hitch_max_m),
-        )
-        self.hoe = scene.add_box(
-            "/robot/hoe",
-            color=(200, 40, 40),
-            dimensions=(0.06, 0.06, 0.3),
-            position=(v.hoe_x_m, v.hoe_y_m, 0.15),
-        )
+        self.robot, self.wheels, self.hoe = self._add_robot("/robot", None, (230, 230, 230))
         cam = self.camera
         apex = np.array([cam.x_m, cam.y_m, cam.height_m], dtype=np.float32)
         corners = [np.array([x, y, 0.0], dtype=np.float32) for x, y in cam.footprint()]
         frustum = [(apex, c) for c in corners] + [
             (corners[i], corners[(i + 1) % 4]) for i in range(4)
         ]
-        scene.add_line_segments(
+        self.server.scene.add_line_segments(
             "/robot/camera", np.array(frustum, dtype=np.float32), (250, 200, 0), thickness=0.02
         )
+        # Replay mode: hidden until a run is replayed.
+        self.live_field: Field | None = None
+        self.replay: ReplayRun | None = None
+        self.replay_updates = 0
+        self._replay_cache: OrderedDict[int, ReplayRun] = OrderedDict()
+        self.replay_robot, self.replay_wheels, _ = self._add_robot(
+            "/replay/robot", 0.35, REPLAY_COLOUR, visible=False
+        )
+        self.replay_track: Any = None
         self.set_field(field)
 
+    def _add_robot(
+        self,
+        prefix: str,
+        opacity: float | None,
+        chassis_colour: tuple[int, int, int],
+        visible: bool = True,
+    ) -> tuple[Any, list[Any], Any]:
+        """Chassis, wheels, hitch and hoe under a frame; returns the frame, the wheels (in the
+        vehicle's wheel order) and the hoe."""
+        v = self.vehicle
+        scene = self.server.scene
+        frame = scene.add_frame(prefix, show_axes=False, visible=visible)
+        length = v.front_x_m - v.rear_x_m
+        scene.add_box(
+            f"{prefix}/chassis",
+            color=chassis_colour,
+            dimensions=(length, 2 * v.half_width_m, 0.08),
+            position=((v.front_x_m + v.rear_x_m) / 2.0, 0.0, 0.55),
+            opacity=0.6 if opacity is None else opacity,
+        )
+        wheels = []
+        for i, (x, y) in enumerate(v.wheel_positions):
+            wheels.append(
+                scene.add_box(
+                    f"{prefix}/wheel{i}",
+                    color=(30, 30, 30),
+                    dimensions=(2 * v.wheel_radius_m, v.wheel_width_m, 2 * v.wheel_radius_m),
+                    position=(x, y, v.wheel_radius_m),
+                    opacity=opacity,
+                )
+            )
+        scene.add_box(
+            f"{prefix}/hitch",
+            color=(120, 120, 120),
+            dimensions=(0.12, 1.5, 0.12),
+            position=(v.hoe_x_m, 0.0, v.hitch_max_m),
+            opacity=opacity,
+        )
+        hoe = scene.add_box(
+            f"{prefix}/hoe",
+            color=(200, 40, 40),
+            dimensions=(0.06, 0.06, 0.3),
+            position=(v.hoe_x_m, v.hoe_y_m, 0.15),
+            opacity=opacity,
+        )
+        return frame, wheels, hoe
+
     def set_field(self, field: Field) -> None:
-        """Draw a field: its main area, headlands, surveyed rows and passes."""
+        """Draw a field: its main area, headlands, surveyed rows and passes (the live field,
+        which the view returns to when a replay is hidden)."""
+        self.live_field = field
+        self._draw_field(field)
+
+    def _draw_field(self, field: Field) -> None:
         if field is self.field:
             return
         self.field = field
@@ -163,6 +229,67 @@ class Viewer3D:
             )
             for name, (x, y) in (data.get("points") or {}).items():
                 self.server.scene.add_label(f"/headland_points/{name}", name, position=(x, y, 0.3))
+
+    # --- replay ----------------------------------------------------------------------------
+
+    def cached_replay(self, run_id: int) -> ReplayRun | None:
+        """A run's replay data if read before and still fresh (a run in progress is read again
+        after :data:`ACTIVE_TRACK_TTL_S`)."""
+        with self._lock:
+            run = self._replay_cache.get(run_id)
+            if run is None:
+                return None
+            if not run.complete and time.monotonic() - run.loaded_at > ACTIVE_TRACK_TTL_S:
+                del self._replay_cache[run_id]
+                return None
+            self._replay_cache.move_to_end(run_id)
+            return run
+
+    def cache_replay(self, run: ReplayRun) -> None:
+        """Keep a run's replay data (the last :data:`REPLAY_CACHE_RUNS` runs)."""
+        with self._lock:
+            self._replay_cache[run.run_id] = run
+            self._replay_cache.move_to_end(run.run_id)
+            while len(self._replay_cache) > REPLAY_CACHE_RUNS:
+                self._replay_cache.popitem(last=False)
+
+    def show_replay(self, run: ReplayRun, pose: Pose, wheel_angles: Sequence[float | None]) -> None:
+        """Show a run's field and track, and the replay robot at a pose with its wheel angles
+        (None: straight). Only the robot moves when the run is already shown."""
+        if run.field is not None and run.field is not self.field:
+            self._draw_field(run.field)
+        with self._lock, self.server.atomic():
+            if self.replay is not run:
+                if self.replay_track is not None:
+                    self.replay_track.remove()
+                    self.replay_track = None
+                pts = run.track
+                if len(pts) >= 2:
+                    xyz = np.column_stack([pts, np.full(len(pts), 0.04)]).astype(np.float32)
+                    self.replay_track = self.server.scene.add_line_segments(
+                        "/replay/track",
+                        np.stack([xyz[:-1], xyz[1:]], axis=1),
+                        REPLAY_COLOUR,
+                        thickness=0.05,
+                    )
+                self.replay = run
+            self.replay_robot.position = (pose.x, pose.y, 0.0)
+            self.replay_robot.wxyz = _yaw(pose.heading)
+            for handle, angle in zip(self.replay_wheels, wheel_angles, strict=False):
+                handle.wxyz = _yaw(angle if angle is not None else 0.0)
+            self.replay_robot.visible = True
+            self.replay_updates += 1
+
+    def hide_replay(self) -> None:
+        """Hide the replay robot and track; the live field is drawn again."""
+        with self._lock:
+            self.replay_robot.visible = False
+            if self.replay_track is not None:
+                self.replay_track.remove()
+                self.replay_track = None
+            self.replay = None
+        if self.live_field is not None:
+            self._draw_field(self.live_field)
 
     def stop(self) -> None:
         """Shut the viser server down."""

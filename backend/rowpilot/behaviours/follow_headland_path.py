@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -26,7 +27,7 @@ from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning import headland
-from rowpilot.planning.mission import Mission
+from rowpilot.planning.mission import Mission, PassLine
 from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 
@@ -54,6 +55,100 @@ class HeadlandParams:
     generator: Generator = "paper"
     max_crab_rad: float = math.radians(45.0)
     max_turn_rad: float = math.radians(80.0)
+
+
+@dataclass(frozen=True, slots=True)
+class HeadlandTurn:
+    """A generated headland turn.
+
+    Attributes:
+        points: the construction points a–f (for ``smooth``, from the anchored start).
+        path: the robot middle's path, from a to d.
+        curvature: for ``smooth``, the discrete curvature at each interior path point (the
+            feed-forward); empty for ``paper``.
+    """
+
+    points: headland.HeadlandPoints
+    path: list[tuple[float, float]]
+    curvature: list[float]
+
+
+def generate_turn(
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    working_width_m: float,
+    a: tuple[float, float],
+    heading_rad: float,
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+) -> HeadlandTurn:
+    """The headland turn at the end of a pass, as FollowHeadlandPath generates it (§3.4).
+
+    Args:
+        line: the pass being driven (its turn gives the side).
+        boundary: the main-field edge the pass ends at (``Mission.boundary_ahead``).
+        working_width_m: the offset to the next pass.
+        a: the robot middle where the path starts (field frame, m).
+        heading_rad: the robot's heading there (CCW from east).
+        params: the behaviour's settings (generator, overshoot, extension).
+        limits: the curvature limits for ``smooth`` (:func:`headland.turn_limits`).
+
+    Returns:
+        The construction points, the path and, for ``smooth``, its curvature.
+
+    Raises:
+        ValueError: a pass line that does not cross the boundary ahead, or a smooth turn that
+            does not fit.
+    """
+    if params.generator == "smooth":
+        # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
+        # start from the robot middle's foot on the current pass, along the pass, so the
+        # turn ends exactly on the next pass, heading along it.
+        ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
+        along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
+        a = (line.start[0] + along * ux, line.start[1] + along * uy)
+        heading_rad = line.heading_rad
+    pts = headland.headland_points(
+        a,
+        heading_rad,
+        boundary,
+        working_width_m,
+        line.turn,
+        params.overshoot_m,
+        params.extension_m,
+    )
+    if params.generator == "smooth":
+        path = headland.smooth_headland_path(
+            a,
+            heading_rad,
+            boundary,
+            working_width_m,
+            line.turn,
+            limits,
+            overshoot_m=params.overshoot_m,
+            extension_m=params.extension_m,
+        )
+        return HeadlandTurn(pts, path, headland.path_curvature(path))
+    return HeadlandTurn(pts, headland.paper_headland_path(pts), [])
+
+
+def ideal_turn_start(
+    line: PassLine, boundary: Sequence[tuple[float, float]], params: HeadlandParams
+) -> tuple[tuple[float, float], float] | None:
+    """Where a robot driving the pass exactly generates its turn: the robot middle on the pass
+    line, heading along it, ``generate_within_m`` before the boundary ahead (or at the pass
+    start if the pass is shorter than that).
+
+    Returns:
+        The position and heading, or None when the pass line does not cross the boundary ahead.
+    """
+    heading = line.heading_rad
+    d = headland.distance_to_boundary(line.start, heading, boundary)
+    if d is None:
+        return None
+    along = max(0.0, d - params.generate_within_m)
+    ux, uy = math.cos(heading), math.sin(heading)
+    return (line.start[0] + along * ux, line.start[1] + along * uy), heading
 
 
 class FollowHeadlandPath(Behaviour):
@@ -127,37 +222,20 @@ class FollowHeadlandPath(Behaviour):
     ) -> None:
         p = self.params
         line = mission.line(mission.current)
-        boundary = mission.boundary_ahead()
-        width = mission.plan.working_width_m
-        if p.generator == "smooth":
-            # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
-            # start from the robot middle's foot on the current pass, along the pass, so the
-            # turn ends exactly on the next pass, heading along it.
-            ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
-            along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
-            a = (line.start[0] + along * ux, line.start[1] + along * uy)
-            heading = line.heading_rad
-        pts = headland.headland_points(
-            a, heading, boundary, width, line.turn, p.overshoot_m, p.extension_m
+        turn = generate_turn(
+            line,
+            mission.boundary_ahead(),
+            mission.plan.working_width_m,
+            a,
+            heading,
+            p,
+            self._limits,
         )
-        if p.generator == "smooth":
-            path = headland.smooth_headland_path(
-                a,
-                heading,
-                boundary,
-                width,
-                line.turn,
-                self._limits,
-                overshoot_m=p.overshoot_m,
-                extension_m=p.extension_m,
-            )
-            curv = headland.path_curvature(path)
-            self._curvature = [curv[0] if curv else 0.0, *curv, curv[-1] if curv else 0.0]
-        else:
-            path = headland.paper_headland_path(pts)
-            self._curvature = []
+        path = turn.path
+        curv = turn.curvature
+        self._curvature = [curv[0], *curv, curv[-1]] if curv else []
         self.generation += 1
-        self.points = pts
+        self.points = pts = turn.points
         self.path = path
         self._projector = PathProjector(path)
         self.events.append(

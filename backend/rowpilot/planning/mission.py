@@ -18,7 +18,7 @@ from shapely.geometry import LineString
 
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
-from rowpilot.planning.passes import PassPlan, opposite
+from rowpilot.planning.passes import PassPlan, opposite, plan_passes
 from rowpilot.vehicle.params import VehicleParams
 
 #: Headland edges are those main-field edges within this distance of a headland.
@@ -119,6 +119,19 @@ class Mission:
         if count < 1:
             raise ValueError("a mission needs at least one pass")
         return cls(field, plan, first_turn or plan.first_turn, count)
+
+    @classmethod
+    def for_run(
+        cls, field: Field, first_turn: TurnDirection | None = None, passes: int | None = None
+    ) -> Mission:
+        """The mission of an autonomous run, as the operator starts it: the passes planned for
+        the turning direction (default: the field's), and as many passes as the field's own
+        plan has unless ``passes`` says otherwise. A first turn towards the outside plans fewer
+        passes; the mission drives the count all the same, beyond the plan (see :meth:`line`).
+        """
+        turn = first_turn or field.first_turn
+        count = passes if passes is not None else len(plan_passes(field).passes)
+        return cls.create(field, plan_passes(field, turn), turn, count)
 
     def line(self, k: int) -> PassLine:
         """Pass k, from the plan or continued beyond it one working width at a time."""

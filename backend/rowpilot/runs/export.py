@@ -24,7 +24,7 @@ from rowpilot.runs.store import (
 )
 
 _TEXT_SAMPLE_COLUMNS = frozenset({"gps_quality", "behaviour", "mode"})
-_INT_SAMPLE_COLUMNS = frozenset({"pass_index"})
+_INT_SAMPLE_COLUMNS = frozenset({"pass_index", "behaviours"})
 
 CSV_COLUMNS: tuple[str, ...] = ("run_id", *SAMPLE_COLUMNS)
 """The CSV header: the columns of the ``samples`` table."""

@@ -79,8 +79,27 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
     "rows_in_view",
     "mode",
     "estop",
+    # v2
+    "behaviours",
+    "wheel_fl_rad",
+    "wheel_fr_rad",
+    "wheel_rl_rad",
+    "wheel_rr_rad",
 )
-"""Columns of a sample, in table order (after ``run_id``); also the keys a sample dict may have."""
+"""Columns of a sample, in table order (after ``run_id``); also the keys a sample dict may have.
+
+``behaviours`` is the supervisor's state as a bitmask (:func:`rowpilot.supervisor.encode_state`:
+bit 2i released, bit 2i + 1 suppressed, for behaviour i of ``supervisor.BEHAVIOURS``);
+``wheel_*_rad`` are the measured wheel angles, front left, front right, rear left, rear right
+(NULL for a silent wheel module)."""
+
+WHEEL_ANGLE_COLUMNS: tuple[str, ...] = (
+    "wheel_fl_rad",
+    "wheel_fr_rad",
+    "wheel_rl_rad",
+    "wheel_rr_rad",
+)
+"""The measured wheel angle columns, in the vehicle's wheel order (``vehicle.params.WHEELS``)."""
 
 BOOL_SAMPLE_COLUMNS = frozenset({"act_in_mid_field", "rows_in_view", "estop"})
 """Sample columns stored as 0/1 and read back as ``bool``."""
@@ -179,7 +198,23 @@ def _v1(conn: sqlite3.Connection) -> None:
         conn.execute(statement)
 
 
-MIGRATIONS: tuple[Migration, ...] = (_v1,)
+_V2 = (
+    "ALTER TABLE samples ADD COLUMN behaviours INTEGER",
+    "ALTER TABLE samples ADD COLUMN wheel_fl_rad REAL",
+    "ALTER TABLE samples ADD COLUMN wheel_fr_rad REAL",
+    "ALTER TABLE samples ADD COLUMN wheel_rl_rad REAL",
+    "ALTER TABLE samples ADD COLUMN wheel_rr_rad REAL",
+)
+
+
+def _v2(conn: sqlite3.Connection) -> None:
+    """Version 2: samples get the behaviour bitmask and the four measured wheel angles (NULL in
+    the samples of older runs). Frozen."""
+    for statement in _V2:
+        conn.execute(statement)
+
+
+MIGRATIONS: tuple[Migration, ...] = (_v1, _v2)
 """The schema's history: ``MIGRATIONS[i]`` takes a database from version ``i`` to ``i + 1``.
 Append new steps; never edit a released one."""
 
@@ -770,6 +805,41 @@ class RunStore:
                 f"SELECT {cols} FROM samples WHERE {where} ORDER BY t, rowid", params
             ).fetchall()
         return _sample_dicts(rows)
+
+    def sample_near(
+        self, run_id: int, t: float, with_position: bool = True
+    ) -> dict[str, Any] | None:
+        """The sample of a run nearest in time to ``t`` (the earlier one on a tie): two lookups
+        on the ``(run_id, t)`` index, cheap at any run length.
+
+        Args:
+            run_id: the run.
+            t: the time (s).
+            with_position: only samples with ``x``, ``y`` and ``heading``.
+
+        Returns:
+            The sample as :meth:`samples` gives it, or None if the run has none.
+        """
+        cond = (
+            " AND x IS NOT NULL AND y IS NOT NULL AND heading IS NOT NULL" if with_position else ""
+        )
+        cols = ", ".join(SAMPLE_COLUMNS)
+        with self._read() as conn:
+            before = conn.execute(
+                f"SELECT {cols} FROM samples WHERE run_id = ? AND t <= ?{cond} "
+                "ORDER BY t DESC, rowid DESC LIMIT 1",
+                (run_id, t),
+            ).fetchone()
+            after = conn.execute(
+                f"SELECT {cols} FROM samples WHERE run_id = ? AND t > ?{cond} "
+                "ORDER BY t, rowid LIMIT 1",
+                (run_id, t),
+            ).fetchone()
+        found = [r for r in (before, after) if r is not None]
+        if not found:
+            return None
+        best = min(found, key=lambda r: abs(r["t"] - t))
+        return _sample_dicts([best])[0]
 
     def events(
         self,

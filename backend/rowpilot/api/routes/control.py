@@ -13,6 +13,7 @@ from typing import Any, Literal
 from fastapi import APIRouter, HTTPException, Request
 from pydantic import Field as PydField
 
+from rowpilot.api import schemas
 from rowpilot.api.deps import Operator, Strict, Sys
 from rowpilot.live import ControlError
 from rowpilot.vehicle.kinematics import SteeringMode
@@ -36,7 +37,7 @@ class EStop(Strict):
     reason: str = PydField(default="", max_length=200)
 
 
-@router.post("/control/drive")
+@router.post("/control/drive", response_model=schemas.Ok)
 def drive(body: Drive, system: Sys, _: Operator) -> dict[str, Any]:
     """Drive manually: joystick speed and steering in a steering mode (front, rear, opposite,
     parallel). Taken back to zero unless repeated within 0.5 s."""
@@ -47,21 +48,21 @@ def drive(body: Drive, system: Sys, _: Operator) -> dict[str, Any]:
     return {"ok": True}
 
 
-@router.post("/heartbeat")
+@router.post("/heartbeat", response_model=schemas.Ok)
 def heartbeat(system: Sys, _: Operator) -> dict[str, Any]:
     """An operator is watching; without one for 1 s an autonomous robot stops."""
     system.loop.heartbeat()
     return {"ok": True}
 
 
-@router.get("/estop")
+@router.get("/estop", response_model=schemas.EStopState)
 def estop_state(system: Sys) -> dict[str, Any]:
     """The active emergency sources."""
     active = system.loop.navigator.stop_emergency.active
     return {"estop": bool(active), "sources": dict(active)}
 
 
-@router.post("/estop")
+@router.post("/estop", response_model=schemas.EStopResult)
 def estop(request: Request, system: Sys, body: EStop | None = None) -> dict[str, Any]:
     """Engage the emergency stop at once. No token needed."""
     b = body or EStop()
@@ -73,7 +74,7 @@ def estop(request: Request, system: Sys, body: EStop | None = None) -> dict[str,
     return system.loop.estop(b.source, reason)
 
 
-@router.post("/estop/reset")
+@router.post("/estop/reset", response_model=schemas.EStopResult)
 def estop_reset(system: Sys, _: Operator) -> dict[str, Any]:
     """Release the emergency sources whose cause is gone; lists those still active."""
     return system.loop.estop_reset()

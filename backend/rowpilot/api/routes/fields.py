@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, File, Form, HTTPException, UploadFile
 
+from rowpilot.api import schemas
 from rowpilot.api.deps import FieldId, Operator, Sys
 from rowpilot.field import FieldError
 from rowpilot.field.errors import Where
@@ -77,6 +78,8 @@ def field_detail(field_id: int, field: Field) -> dict[str, Any]:
             "origin": summary["origin"],
             "lat0_deg": field.frame.lat0_deg,
             "lon0_deg": field.frame.lon0_deg,
+            "x0_m": field.frame.x0_m,
+            "y0_m": field.frame.y0_m,
             "main": polygon_xy(field.main).tolist(),
             "headlands": [polygon_xy(h).tolist() for h in field.headlands],
             "rows": [[list(r.start), list(r.end)] for r in field.rows],
@@ -88,7 +91,7 @@ def _geojson(field: Field) -> dict[str, Any]:
     return json.loads(to_geojson(field.definition))
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, response_model=schemas.FieldCreated)
 async def upload_field(
     system: Sys,
     _: Operator,
@@ -112,13 +115,13 @@ async def upload_field(
     return {"id": field_id, "name": field.name, "passes": len(plan_passes(field).passes)}
 
 
-@router.get("")
+@router.get("", response_model=list[schemas.FieldListItem])
 def list_fields(system: Sys) -> list[dict[str, Any]]:
     """Stored fields."""
     return system.store.list_fields()
 
 
-@router.get("/{field_id}")
+@router.get("/{field_id}", response_model=schemas.FieldDetail)
 def get_field(field_id: FieldId, system: Sys) -> dict[str, Any]:
     """A field's geometry and pass plan."""
     field = system.field(field_id)

@@ -7,6 +7,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 
 from rowpilot import __version__
+from rowpilot.api import schemas
 from rowpilot.api.deps import Sys
 from rowpilot.api.hub import clean
 
@@ -14,7 +15,7 @@ router = APIRouter(prefix="/api", tags=["health"])
 root_router = APIRouter()
 
 
-@router.get("/health")
+@router.get("/health", response_model=schemas.Health)
 def health(system: Sys) -> dict[str, Any]:
     """Whether the server and its control loop are alive."""
     loop = system.loop
@@ -31,7 +32,7 @@ def health(system: Sys) -> dict[str, Any]:
     }
 
 
-@router.get("/state")
+@router.get("/state", response_model=schemas.TelemetryFrame, response_model_exclude_unset=True)
 def state(system: Sys) -> dict[str, Any]:
     """The latest telemetry frame (what the WebSocket last sent)."""
     return clean(system.loop.last_frame or {})

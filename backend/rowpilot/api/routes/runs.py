@@ -9,6 +9,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, Response
 from pydantic import Field as PydField
 
+from rowpilot.api import schemas
 from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.field.model import TurnDirection
 from rowpilot.live import ControlError
@@ -26,7 +27,7 @@ class NewRun(Strict):
     passes: int | None = PydField(default=None, ge=1, le=1000)
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, response_model=schemas.RunStarted)
 def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     """Put the robot at the first pass of the field and drive it autonomously."""
     field = system.field(body.field_id)
@@ -79,25 +80,25 @@ def _control(system: Any, run_id: int, action: str) -> dict[str, Any]:
     return {"id": run_id, "action": action}
 
 
-@router.post("/{run_id}/stop")
+@router.post("/{run_id}/stop", response_model=schemas.RunControlResult)
 def stop_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """End the run; the robot stands still in manual mode."""
     return _control(system, run_id, "stop_run")
 
 
-@router.post("/{run_id}/pause")
+@router.post("/{run_id}/pause", response_model=schemas.RunControlResult)
 def pause_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Hold the robot where it is."""
     return _control(system, run_id, "pause")
 
 
-@router.post("/{run_id}/resume")
+@router.post("/{run_id}/resume", response_model=schemas.RunControlResult)
 def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Go on after a pause."""
     return _control(system, run_id, "resume")
 
 
-@router.get("")
+@router.get("", response_model=list[schemas.Run])
 def list_runs(system: Sys) -> list[dict[str, Any]]:
     """Stored runs, newest first."""
     return system.store.list_runs()
@@ -110,13 +111,13 @@ def _run(system: Any, run_id: int) -> dict[str, Any]:
     return run
 
 
-@router.get("/{run_id}")
+@router.get("/{run_id}", response_model=schemas.RunDetail)
 def get_run(run_id: RunId, system: Sys) -> dict[str, Any]:
     """Settings, status, outcome and paper-style statistics of a run."""
     return _run(system, run_id)
 
 
-@router.get("/{run_id}/samples")
+@router.get("/{run_id}/samples", response_model=list[schemas.Sample])
 def get_samples(
     run_id: RunId,
     system: Sys,
@@ -129,7 +130,7 @@ def get_samples(
     return system.store.samples(run_id, t_from, t_to, max_points)
 
 
-@router.get("/{run_id}/events")
+@router.get("/{run_id}/events", response_model=list[schemas.RunEvent])
 def get_events(
     run_id: RunId,
     system: Sys,
@@ -141,14 +142,23 @@ def get_events(
     return system.store.events(run_id, t_from, t_to)
 
 
-@router.get("/{run_id}/export.geojson")
+@router.get("/{run_id}/export.geojson", response_model=schemas.GeoJsonFeatureCollection)
 def export_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
     """The driven track as GeoJSON."""
     _run(system, run_id)
     return export.run_geojson(system.store, run_id)
 
 
-@router.get("/{run_id}/export.csv")
+@router.get(
+    "/{run_id}/export.csv",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "every sample, one row each, with a header row",
+            "content": {"text/csv": {"schema": {"type": "string"}}},
+        }
+    },
+)
 def export_csv(run_id: RunId, system: Sys) -> Response:
     """Every sample as CSV."""
     _run(system, run_id)
@@ -159,7 +169,18 @@ def export_csv(run_id: RunId, system: Sys) -> Response:
     )
 
 
-@router.get("/{run_id}/export.mcap")
+@router.get(
+    "/{run_id}/export.mcap",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "an MCAP file",
+            "content": {
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
+            },
+        }
+    },
+)
 def export_mcap(run_id: RunId, system: Sys) -> Response:
     """The run as MCAP (JSON channels /telemetry and /events; opens in Foxglove)."""
     _run(system, run_id)

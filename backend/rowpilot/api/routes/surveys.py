@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 from pydantic import Field as PydField
 
+from rowpilot.api import schemas
 from rowpilot.api.deps import Operator, Strict, Sys
 from rowpilot.field import FieldError
 from rowpilot.field.model import FieldSettings, TurnDirection
@@ -63,7 +64,7 @@ def _load(system: Any, name: str) -> Survey:
         raise HTTPException(404, detail=str(exc)) from None
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, response_model=schemas.SurveyView)
 def create_survey(body: NewSurvey, system: Sys, _: Operator) -> dict[str, Any]:
     """Start a survey."""
     try:
@@ -82,13 +83,13 @@ def list_surveys(system: Sys) -> list[str]:
     return system.surveys.names()
 
 
-@router.get("/{name}")
+@router.get("/{name}", response_model=schemas.SurveyView)
 def get_survey(name: str, system: Sys) -> dict[str, Any]:
     """A survey's points and what is missing."""
     return _view(_load(system, name))
 
 
-@router.post("/{name}/points/{label}")
+@router.post("/{name}/points/{label}", response_model=schemas.SurveyView)
 async def capture_point(
     name: str, label: str, body: Capture, system: Sys, _: Operator
 ) -> dict[str, Any]:
@@ -108,7 +109,7 @@ async def capture_point(
     return _view(survey)
 
 
-@router.delete("/{name}/points/{label}")
+@router.delete("/{name}/points/{label}", response_model=schemas.SurveyView)
 def delete_point(name: str, label: str, system: Sys, _: Operator) -> dict[str, Any]:
     """Delete a captured point (to capture it again)."""
     survey = _load(system, name)
@@ -120,7 +121,7 @@ def delete_point(name: str, label: str, system: Sys, _: Operator) -> dict[str, A
     return _view(survey)
 
 
-@router.post("/{name}/field", status_code=201)
+@router.post("/{name}/field", status_code=201, response_model=schemas.FieldCreated)
 def survey_to_field(name: str, system: Sys, _: Operator) -> dict[str, Any]:
     """Turn a complete survey into a stored field."""
     survey = _load(system, name)

@@ -1,0 +1,63 @@
+"""Simulator tools: put the simulated robot somewhere (a teleport, as in Gazebo), for demos and
+for the browser tests of the survey wizard. Refused for a real robot."""
+
+from __future__ import annotations
+
+import math
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel
+from pydantic import Field as PydField
+
+from rowpilot.api.deps import Operator, Strict, Sys
+from rowpilot.geometry import GeoPoint, Pose, normalize_angle
+from rowpilot.live import ControlError
+
+router = APIRouter(prefix="/api/sim", tags=["simulator"])
+
+#: The simulator works in the field's local frame: farther than this from its origin is refused.
+MAX_DISTANCE_M = 10_000.0
+
+
+class SimPlace(Strict):
+    """Where to put the simulated robot."""
+
+    lat: float = PydField(ge=-90.0, le=90.0, description="WGS 84 latitude, degrees")
+    lon: float = PydField(ge=-180.0, le=180.0, description="WGS 84 longitude, degrees")
+    heading_rad: float = PydField(
+        ge=-2.0 * math.pi,
+        le=2.0 * math.pi,
+        description="field-frame heading: radians counter-clockwise from east",
+    )
+
+
+class SimPlaced(BaseModel):
+    """Where the simulated robot now stands."""
+
+    x: float = PydField(description="field frame, metres east of the origin")
+    y: float = PydField(description="field frame, metres north of the origin")
+    heading: float = PydField(description="radians CCW from east, in [-π, π)")
+    lat: float
+    lon: float
+
+
+@router.post("/place")
+def place(body: SimPlace, system: Sys, _: Operator) -> SimPlaced:
+    """Put the simulated robot at a position and heading (manual mode, no run in progress).
+    The next telemetry frames show it there."""
+    loop = system.loop
+    frame = loop.robot.frame
+    x, y = frame.point_to_local(GeoPoint(body.lat, body.lon))
+    if not (math.isfinite(x) and math.isfinite(y)) or math.hypot(x, y) > MAX_DISTANCE_M:
+        distance = math.hypot(x, y) if math.isfinite(x) and math.isfinite(y) else math.inf
+        raise HTTPException(
+            422,
+            detail=f"({body.lat}, {body.lon}) is {distance:.0f} m from the field's origin: the "
+            f"simulator places the robot within {MAX_DISTANCE_M:.0f} m of it",
+        )
+    heading = normalize_angle(body.heading_rad)
+    try:
+        loop.place_robot(Pose(x, y, heading))
+    except ControlError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
+    return SimPlaced(x=x, y=y, heading=heading, lat=body.lat, lon=body.lon)
