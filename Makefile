@@ -22,7 +22,7 @@ node_modules/.installed: package.json package-lock.json
 	npm ci --no-audit --no-fund
 	touch $@
 
-frontend/dist/index.html: node_modules/.installed vite.config.ts frontend/index.html frontend/tsconfig.json $(wildcard frontend/src/*)
+frontend/dist/index.html: node_modules/.installed vite.config.ts frontend/index.html frontend/tsconfig.json $(wildcard frontend/src/* frontend/src/api/*)
 	npm run build
 
 console: frontend/dist/index.html

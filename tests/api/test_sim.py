@@ -16,6 +16,8 @@ def _place(server, body, auth=True):
 
 
 def test_the_robot_is_where_it_was_put(server):
+    """The position antenna (above the hoe, 1.40 m behind the middle) lands on the place given,
+    so a survey capture there records that place."""
     frame = server.system.loop.robot.frame
     target = frame.point_to_wgs84(20.0, 15.0)
     body = {"lat": target.lat, "lon": target.lon, "heading_rad": 3 * math.pi / 2}
@@ -23,18 +25,21 @@ def test_the_robot_is_where_it_was_put(server):
     r = _place(server, body)
     assert r.status_code == 200, r.text
     placed = r.json()
-    assert (placed["x"], placed["y"]) == pytest.approx((20.0, 15.0), abs=1e-6)
+    # Heading south: the middle stands 1.40 m south of the antenna.
+    assert (placed["x"], placed["y"]) == pytest.approx((20.0, 13.6), abs=1e-6)
     assert placed["heading"] == pytest.approx(-math.pi / 2)
     assert (placed["lat"], placed["lon"]) == (target.lat, target.lon)
     with server.ws() as ws:
         frames = server.frames(ws, 5)
     last = frames[-1]
-    assert (last["true_pose"]["x"], last["true_pose"]["y"]) == pytest.approx((20.0, 15.0), abs=0.01)
+    assert (last["true_pose"]["x"], last["true_pose"]["y"]) == pytest.approx((20.0, 13.6), abs=0.01)
     # The GNSS-measured pose follows at once (RTK noise of a few cm).
     pose = last["pose"]
-    assert (pose["x"], pose["y"]) == pytest.approx((20.0, 15.0), abs=0.1)
+    assert (pose["x"], pose["y"]) == pytest.approx((20.0, 13.6), abs=0.1)
     assert pose["heading"] == pytest.approx(-math.pi / 2, abs=0.05)
-    assert (pose["lat"], pose["lon"]) == pytest.approx((target.lat, target.lon), abs=1e-6)
+    captured = server.system.loop.capture(10)
+    x, y = frame.point_to_local(GeoPoint(captured.lat, captured.lon))
+    assert math.hypot(x - 20.0, y - 15.0) < 0.05
 
 
 def test_placing_is_refused_during_a_run(server):

@@ -1,9 +1,10 @@
 // The operator console in a real browser (Debian's chromium, driven by playwright-core) against
-// a real `rowpilot serve` on a free loopback port.
+// a real `rowpilot serve` on free loopback ports, with its 3D view. The tests run in order and
+// build on each other: survey → import → run → replay. Screenshots go to test-artifacts/ui/.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
-import { mkdtempSync } from "node:fs";
+import { mkdirSync, mkdtempSync } from "node:fs";
 import { createServer } from "node:net";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
@@ -11,25 +12,44 @@ import { chromium } from "playwright-core";
 
 const TOKEN = "ui-test-token";
 const REPO = new URL("../..", import.meta.url).pathname;
-let server, browser, base;
+const SHOTS = join(REPO, "test-artifacts", "ui");
+let server, browser, page, base;
+
+// The example field's surveyed positions (fields/wageningen-2008), as an operator would drive
+// to them: P1–P8 the headland and main-field corners, A–D the two rows.
+const POINTS = {
+  P1: [51.987345224, 5.6609235337], P2: [51.9873150969, 5.6610834441], P3: [51.9874999113, 5.6609999986],
+  P4: [51.9874696974, 5.6611603088], P5: [51.9878867333, 5.6611918287], P6: [51.987856559, 5.6613515081],
+  P7: [51.988041352, 5.6612681191], P8: [51.9880111833, 5.6614279828],
+  A: [51.9875120276, 5.6610363306], B: [51.9878642691, 5.6612106802], C: [51.9875079086, 5.6610570833], D: [51.9878604887, 5.6612318258],
+};
 
 const freePort = () => new Promise((resolve) => {
   const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
 });
 
 async function waitUp(url) {
-  for (let i = 0; i < 200; i++) {
+  for (let i = 0; i < 300; i++) {
     try { if ((await fetch(url)).ok) return; } catch { /* not yet */ }
     await new Promise((r) => setTimeout(r, 100));
   }
   throw new Error(`server did not come up at ${url}`);
 }
 
+const api = async (path, init = {}) => {
+  const r = await fetch(base + path, { ...init, headers: { Authorization: `Bearer ${TOKEN}`, "Content-Type": "application/json", ...(init.headers ?? {}) } });
+  return r.headers.get("content-type")?.includes("json") ? r.json() : r;
+};
+const frame = () => page.evaluate(() => window.rowpilot.app.frame);
+const shot = (name) => page.screenshot({ path: join(SHOTS, `${name}.png`) });
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
 before(async () => {
-  const port = await freePort();
+  mkdirSync(SHOTS, { recursive: true });
+  const [port, viewerPort] = [await freePort(), await freePort()];
   const dir = mkdtempSync(join(tmpdir(), "rowpilot-ui-"));
   server = spawn(join(REPO, ".venv/bin/rowpilot"), ["serve", "--port", String(port), "--db", join(dir, "r.sqlite"),
-    "--token", TOKEN, "--fields", join(REPO, "fields"), "--surveys", join(dir, "surveys"), "--viewer-port", "0"],
+    "--token", TOKEN, "--fields", join(REPO, "fields"), "--surveys", join(dir, "surveys"), "--viewer-port", String(viewerPort)],
     { stdio: "ignore" });
   base = `http://127.0.0.1:${port}`;
   await waitUp(`${base}/api/health`);
@@ -38,6 +58,12 @@ before(async () => {
     args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
       "--disable-background-networking", "--disable-component-update", "--disable-sync"],
   });
+  page = await browser.newPage({ viewport: { width: 1440, height: 900 } });
+  page.on("dialog", (d) => void d.accept());
+  await page.goto(base + "/");
+  await page.fill("#token", TOKEN);
+  await page.dispatchEvent("#token", "change");
+  await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
 });
 
 after(async () => {
@@ -45,34 +71,212 @@ after(async () => {
   server?.kill("SIGTERM");
 });
 
-test("console connects, shows the field and the behaviours, and its e-stop stops the robot", async () => {
-  const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-  await page.goto(base + "/");
-  await page.fill("#token", TOKEN);
-  await page.dispatchEvent("#token", "change");
-  await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
+test("the console shows the field, the lamps and Table 1 live", async () => {
   await page.waitForFunction(() => document.querySelectorAll("#behaviours tbody tr").length === 12);
   assert.equal(await page.textContent("#field option"), "wageningen-2008");
   assert.equal(await page.textContent("#mode"), "manual");
+  assert.equal(await page.locator("#lamps span").count(), 5);
+  assert.equal(await page.locator("#lamps span.on[data-lamp=manual]").count(), 1);
+  // The cursor readout in field and WGS84 coordinates.
+  await page.mouse.move(500, 450);
+  assert.match(await page.textContent("#cursor"), /field x -?\d+\.\d\d m, y -?\d+\.\d\d m · WGS84 51\.98\d+°, 5\.66\d+°/);
+});
 
+test("survey wizard: drive, capture P1–P8 and A–D, fix a wrong point, save the field", async () => {
+  await page.click("nav.tabs button[data-tab=survey]");
+  await page.fill("#survey-name", "ui-survey");
+  await page.fill("#survey-width", "1.5");
+  await page.selectOption("#survey-turn", "right");
+  await page.click("#survey-new button[type=submit]");
+  await page.waitForFunction(() => document.getElementById("target").textContent.includes("P1"));
+  assert.equal(await page.locator("#diagram g.target[data-label=P1]").count(), 1);
+
+  // Manual driving: the keyboard, then the on-screen joystick, both move the robot.
+  const p0 = (await frame()).true_pose;
+  await page.keyboard.down("ArrowUp"); await sleep(1500); await page.keyboard.up("ArrowUp");
+  await sleep(300);
+  const p1 = (await frame()).true_pose;
+  const keyed = Math.hypot(p1.x - p0.x, p1.y - p0.y);
+  assert.ok(keyed > 0.3, `the arrow key drove the robot ${keyed.toFixed(2)} m`);
+  const pad = await page.locator("#joypad").boundingBox();
+  await page.selectOption("#steering", "parallel");
+  await page.mouse.move(pad.x + pad.width / 2, pad.y + pad.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(pad.x + pad.width / 2, pad.y + 4, { steps: 4 });
+  await sleep(1500);
+  await page.mouse.up();
+  await sleep(300);
+  const p2 = (await frame()).true_pose;
+  const sticked = Math.hypot(p2.x - p1.x, p2.y - p1.y);
+  assert.ok(sticked > 0.3, `the joystick drove the robot ${sticked.toFixed(2)} m`);
+  await sleep(600);
+  assert.ok(Math.abs((await frame()).speed_mps) < 0.05, "the robot stops when the stick is let go");
+
+  await page.click("details.sim summary");
+  await page.fill("#samples", "5");
+  const placeAt = async ([lat, lon]) => {
+    await page.fill("#place-lat", String(lat));
+    await page.fill("#place-lon", String(lon));
+    await page.click("#place");
+    await page.waitForFunction(([la, lo]) => {
+      const p = window.rowpilot.app.frame?.pose;
+      return p && Math.abs(p.lat - la) < 5e-5 && Math.abs(p.lon - lo) < 5e-5;
+    }, [lat, lon]);
+    await sleep(200);
+  };
+  const capture = async (label) => {
+    assert.equal(await page.textContent("#capture"), (await page.locator(`#points tr[data-label=${label}]`).count()) ? `capture ${label} again` : `capture ${label}`);
+    await page.click("#capture");
+    await page.waitForFunction((l) => document.getElementById("capturing").textContent.startsWith(`${l}: rtk_fixed, 5 samples`), label);
+  };
+  // P3 first at a wrong place (2 m off), to fix it later.
+  for (const label of Object.keys(POINTS)) {
+    const [lat, lon] = POINTS[label];
+    await placeAt(label === "P3" ? [lat + 2e-5, lon] : [lat, lon]);
+    await capture(label);
+  }
+  await page.waitForFunction(() => document.getElementById("survey-missing").textContent === "complete");
+  await shot("survey-wrong-point");
+  // Fix P3: choose it, drive there, capture it again.
+  await page.click("#points button[data-redo=P3]");
+  assert.equal(await page.textContent("#capture"), "capture P3 again");
+  await placeAt(POINTS.P3);
+  await capture("P3");
+  const survey = await api("/api/surveys/ui-survey");
+  for (const [label, [lat, lon]] of Object.entries(POINTS)) {
+    const p = survey.points[label];
+    const err = Math.hypot((p.lat - lat) * 111_200, (p.lon - lon) * 68_500);
+    assert.ok(err < 0.05, `${label} captured ${(err * 100).toFixed(1)} cm from where the robot was`);
+    assert.equal(p.fix, "rtk_fixed");
+    assert.equal(p.samples, 5);
+  }
+  // The polygons formed on the map from the captured points.
+  assert.equal(await page.evaluate(() => Object.keys(window.rowpilot.app.map.survey.points).length), 12);
+  await shot("survey-complete");
+
+  await page.click("#survey-save");
+  await page.waitForFunction(() => /field ui-survey saved \(id \d+, 6 passes\)/.test(document.getElementById("message").textContent));
+  const fields = await api("/api/fields");
+  assert.ok(fields.some((f) => f.name === "ui-survey"), "the surveyed field is stored");
+  assert.ok(await page.locator("#field option", { hasText: "ui-survey" }).count() === 1, "and listed in the mission panel");
+});
+
+test("field import by drag and drop shows the server's validation message next to the file", async () => {
+  await page.click("nav.tabs button[data-tab=import]");
+  const drop = async (name, text) => {
+    const dt = await page.evaluateHandle(([n, t]) => {
+      const d = new DataTransfer();
+      d.items.add(new File([t], n, { type: "application/octet-stream" }));
+      return d;
+    }, [name, text]);
+    await page.dispatchEvent("#dropzone", "drop", { dataTransfer: dt });
+  };
+  await drop("broken.geojson", '{"type": "FeatureCollection", "features": [');
+  await page.waitForSelector("#import-log li.bad");
+  const bad = await page.textContent("#import-log li.bad");
+  assert.match(bad, /broken\.geojson/);
+  assert.match(bad, /broken\.geojson.*(JSON|line)/s, "the server's message names the file and the problem");
+  const detail = (await api("/api/fields/1")).geojson;
+  await drop("imported.geojson", JSON.stringify(detail));
+  await page.waitForSelector("#import-log li.ok");
+  assert.match(await page.textContent("#import-log li.ok"), /imported\.geojson imported as field wageningen-2008 \(id \d+, 6 passes\)/);
+  await shot("import");
+});
+
+test("a run from the console: first turn drawn before the start, the robot moves, the e-stop button stops it", async () => {
+  await page.click("nav.tabs button[data-tab=mission]");
+  await page.selectOption("#field", { label: "wageningen-2008" });
+  await page.selectOption("#turn", "right");
+  await page.waitForFunction(() => document.getElementById("preview").textContent.startsWith("first turn: right, 6 passes"));
+  const preview = await page.evaluate(() => window.rowpilot.app.map.preview);
+  assert.equal(preview.path.length, 159, "the paper's path: a, the 157-point spline, d");
+  assert.deepEqual(Object.keys(preview.points).sort(), ["a", "b", "c", "d", "e", "f"]);
+  await shot("mission-before-start");
+  await page.selectOption("#turn", "left");
+  await page.waitForFunction(() => document.getElementById("preview").className === "warn");
+  await page.selectOption("#turn", "right");
+  await page.waitForFunction(() => document.getElementById("preview").className === "");
+
+  await page.fill("#speed", "1.0");
   await page.click("#start");
   await page.waitForFunction(() => document.getElementById("run").textContent.startsWith("run 1, pass 1"));
   await page.waitForFunction(() => document.getElementById("mode").textContent === "autonomous");
-  const followPath = await page.textContent("#behaviours tbody");
-  assert.match(followPath, /FollowPath/);
-
-  // The error plots scroll with the run (a few seconds of samples by now).
+  assert.match(await page.textContent("#behaviours tbody tr.active"), /FollowPath/);
+  // The robot moves on the map (its drawn position, in the map's frame).
+  const a = await page.evaluate(() => ({ ...window.rowpilot.app.map.robot }));
+  await sleep(2500);
+  const b = await page.evaluate(() => ({ ...window.rowpilot.app.map.robot }));
+  const moved = Math.hypot(b.x - a.x, b.y - a.y);
+  assert.ok(moved > 1.0, `the robot moved ${moved.toFixed(2)} m on the map in 2.5 s at 1 m/s`);
+  assert.ok(await page.evaluate(() => window.rowpilot.app.map.track.length) > 5, "its track is drawn");
+  // The error plots scroll with the run and hold errors of a few centimetres.
   await page.waitForFunction(() => window.rowpilot.series.t.length >= 10);
-  assert.equal(await page.locator(".uplot").count(), 2);
   const lateral = await page.evaluate(() => window.rowpilot.series.lat);
   assert.ok(lateral.every((e) => Math.abs(e) < 0.1), "lateral errors of a few cm on the first pass");
+  await sleep(3000);
+  await shot("mission-running");
 
-  await page.keyboard.press("Space");
+  await page.click("#estop");
   await page.waitForFunction(() => document.getElementById("estop").dataset.active === "true");
-  const state = await (await fetch(`${base}/api/estop`)).json();
-  assert.equal(state.estop, true);
-  assert.match(state.sources.console, /emergency stop from the console/);
-  const frame = await (await fetch(`${base}/api/state`)).json();
-  assert.equal(frame.speed_setpoint_mps, 0);
-  await page.screenshot({ path: join(tmpdir(), "rowpilot-console.png") });
+  await page.waitForFunction(() => Math.abs(window.rowpilot.app.frame.speed_mps) < 0.005, null, { timeout: 5000 });
+  const state = await (await fetch(`${base}/api/state`)).json();
+  assert.equal(state.speed_setpoint_mps, 0);
+  assert.ok(Math.abs(state.speed_mps) < 0.005, `telemetry speed ${state.speed_mps}`);
+  const estop = await (await fetch(`${base}/api/estop`)).json();
+  assert.match(estop.sources.console, /emergency stop from the console/);
+  await shot("mission-estop");
+  // Space stops it too (it already is): the state stays engaged; then a deliberate reset.
+  await page.keyboard.press("Space");
+  await page.click("#reset");
+  await page.waitForFunction(() => document.getElementById("estop").dataset.active === "false");
+  await page.click("#stop");
+  await page.waitForFunction(() => document.getElementById("run").textContent === "no run");
+});
+
+test("a stored run replays with the scrubber, its statistics and exports; the 3D view follows", async () => {
+  await page.click("nav.tabs button[data-tab=replay]");
+  await page.waitForSelector("#runs button[data-open='1']");
+  await page.waitForFunction(async () => (await (await fetch("/api/runs/1")).json()).stats !== null);
+  await page.click("#runs button[data-open='1']");
+  await page.waitForSelector("#replay-body:not([hidden])");
+  assert.match(await page.textContent("#replay-title"), /run 1: stopped/);
+  assert.match(await page.textContent("#replay-stats"), /of 6 passes completed/);
+  const [t0, t1] = await page.evaluate(() => [Number(document.getElementById("scrub").min), Number(document.getElementById("scrub").max)]);
+  assert.ok(t1 - t0 > 5, `the run lasted ${t1 - t0} s`);
+  const tm = (t0 + t1) / 2;
+  await page.locator("#scrub").fill(String(tm));
+  await page.waitForFunction((t) => Math.abs(window.rowpilot.replay.t - t) < 0.2, tm);
+  // The map's robot is at the stored sample at the cursor.
+  await page.waitForFunction(() => window.rowpilot.replay.detail !== null);
+  const at = await page.evaluate(() => {
+    const r = window.rowpilot.replay, s = r.sampleAt(r.t), m = window.rowpilot.app.map.robot;
+    return { dx: m.x - s.x, dy: m.y - s.y };
+  });
+  assert.ok(Math.hypot(at.dx, at.dy) < 1e-9);
+  const rows = await page.$$eval("#replay-behaviours tbody tr", (trs) => trs.map((tr) => tr.textContent));
+  assert.equal(rows.length, 12);
+  assert.ok(rows.some((r) => /^FollowPath ◀10$/.test(r)), `FollowPath released and transmitting: ${rows.join(" | ")}`);
+  await shot("replay");
+  // Play advances the cursor.
+  await page.locator("#scrub").fill(String(t0));
+  await page.click("#play");
+  await sleep(1000);
+  await page.click("#play");
+  const played = await page.evaluate(() => window.rowpilot.replay.t);
+  assert.ok(played > t0 + 2, `5× replay moved ${(played - t0).toFixed(1)} s in 1 s`);
+  for (const fmt of ["geojson", "csv", "mcap"]) {
+    const href = await page.getAttribute(`#export-${fmt}`, "href");
+    const r = await fetch(base + href);
+    assert.equal(r.status, 200, `${fmt} export`);
+    assert.ok((await r.arrayBuffer()).byteLength > 100);
+  }
+  // The 3D view: one click away, embedded, and showing the replayed run.
+  await page.click("#view-3d");
+  await page.waitForFunction(() => document.getElementById("viewer").src.startsWith("http"));
+  const viewer = await api("/api/viewer");
+  assert.equal(viewer.enabled, true);
+  assert.equal(viewer.replay_run_id, 1);
+  await sleep(2000);
+  await shot("replay-3d");
+  await page.click("#view-map");
 });

@@ -197,6 +197,12 @@ class Viewer3D:
                 section_size=10.0,
                 position=(float(centre[0]), float(centre[1]), 0.0),
             )
+            # New browsers open looking at the field from its south side, about 30° down.
+            span = float(max(hi - lo))
+            cam = self.server.initial_camera
+            cam.up = (0.0, 0.0, 1.0)
+            cam.look_at = (float(centre[0]), float(centre[1]), 0.0)
+            cam.position = (float(centre[0]), float(centre[1]) - 0.9 * span, 0.5 * span)
 
     def update(self, frame: dict[str, Any]) -> None:
         """Follow a telemetry frame (robot pose and wheel angles) or an event frame (headland

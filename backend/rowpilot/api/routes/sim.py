@@ -20,7 +20,8 @@ MAX_DISTANCE_M = 10_000.0
 
 
 class SimPlace(Strict):
-    """Where to put the simulated robot."""
+    """Where to put the simulated robot: its position antenna (above the hoe, the point a survey
+    captures) at ``lat``, ``lon``, the robot heading ``heading_rad``."""
 
     lat: float = PydField(ge=-90.0, le=90.0, description="WGS 84 latitude, degrees")
     lon: float = PydField(ge=-180.0, le=180.0, description="WGS 84 longitude, degrees")
@@ -34,17 +35,18 @@ class SimPlace(Strict):
 class SimPlaced(BaseModel):
     """Where the simulated robot now stands."""
 
-    x: float = PydField(description="field frame, metres east of the origin")
-    y: float = PydField(description="field frame, metres north of the origin")
+    x: float = PydField(description="robot middle, field frame, metres east of the origin")
+    y: float = PydField(description="robot middle, field frame, metres north of the origin")
     heading: float = PydField(description="radians CCW from east, in [-π, π)")
-    lat: float
-    lon: float
+    lat: float = PydField(description="the position antenna's latitude, degrees")
+    lon: float = PydField(description="the position antenna's longitude, degrees")
 
 
 @router.post("/place")
 def place(body: SimPlace, system: Sys, _: Operator) -> SimPlaced:
-    """Put the simulated robot at a position and heading (manual mode, no run in progress).
-    The next telemetry frames show it there."""
+    """Put the simulated robot's position antenna (above the hoe: the point a survey captures)
+    at a position, the robot at a heading (manual mode, no run in progress). The next telemetry
+    frames show it there."""
     loop = system.loop
     frame = loop.robot.frame
     x, y = frame.point_to_local(GeoPoint(body.lat, body.lon))
@@ -56,6 +58,9 @@ def place(body: SimPlace, system: Sys, _: Operator) -> SimPlaced:
             f"simulator places the robot within {MAX_DISTANCE_M:.0f} m of it",
         )
     heading = normalize_angle(body.heading_rad)
+    ax, ay, _z = loop.vehicle.antenna1
+    c, s = math.cos(heading), math.sin(heading)
+    x, y = x - (c * ax - s * ay), y - (s * ax + c * ay)  # the robot middle
     try:
         loop.place_robot(Pose(x, y, heading))
     except ControlError as exc:

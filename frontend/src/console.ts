@@ -1,0 +1,309 @@
+// The console: one object that owns the REST client, the map, the tabs and the live state, and
+// hands them to the survey wizard, the importer and the replay.
+import { createApiClient, unwrap, type ApiClient } from "./api/client";
+import { FieldFrame } from "./geo";
+import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
+import { MapView, type FieldShape, type RobotShape, type TurnShape, type XY } from "./map";
+import { ErrorPlots, Scrolling } from "./plots";
+import type { FieldDetail, FirstTurn, Frame, RobotGeometry } from "./types";
+
+const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
+export type Tab = "mission" | "survey" | "import" | "replay";
+
+export class Console {
+  readonly api: ApiClient;
+  readonly map: MapView;
+  readonly telemetry: Telemetry;
+  readonly plots: ErrorPlots;
+  readonly series = new Scrolling(60);
+  tab: Tab = "mission";
+  field: FieldDetail | null = null;
+  frame: Frame | null = null;
+  /** While replaying, live frames do not move the map's robot. */
+  replaying = false;
+  onTab: (tab: Tab) => void = () => {};
+  onFrame: (f: Frame) => void = () => {};
+  private liveRun: number | null = null;
+  private previewSeq = 0;
+
+  constructor() {
+    const tokenInput = $<HTMLInputElement>("token");
+    tokenInput.value = localStorage.getItem("rowpilot-token") ?? "";
+    this.api = createApiClient({ token: () => this.token() });
+    this.map = new MapView($<HTMLCanvasElement>("map"));
+    this.map.tileUrl = localStorage.getItem("rowpilot-tiles") ?? "";
+    $<HTMLInputElement>("tiles").value = this.map.tileUrl;
+    $("tiles").addEventListener("change", (e) => {
+      this.map.tileUrl = (e.target as HTMLInputElement).value.trim();
+      localStorage.setItem("rowpilot-tiles", this.map.tileUrl);
+      this.map.changed();
+    });
+    this.map.onCursor = (x, y) => {
+      const geo = this.map.frame?.toWgs84(x, y);
+      $("cursor").textContent = `field x ${x.toFixed(2)} m, y ${y.toFixed(2)} m` +
+        (geo ? ` · WGS84 ${geo[0].toFixed(8)}°, ${geo[1].toFixed(8)}°` : "");
+    };
+    $<HTMLInputElement>("follow").addEventListener("change", (e) => { this.map.follow = (e.target as HTMLInputElement).checked; });
+    $("fit").addEventListener("click", () => this.fitField());
+    this.plots = new ErrorPlots($("plot-lateral"), $("plot-heading"));
+    this.telemetry = new Telemetry(() => this.token(), (f) => this.live(f), (e) => this.event(e),
+      (up) => setPill("conn", up ? "connected" : "offline", up));
+    tokenInput.addEventListener("change", () => {
+      localStorage.setItem("rowpilot-token", this.token());
+      this.telemetry.connect();
+    });
+    this.wireEstop();
+    this.wireMission();
+    this.wireTabs();
+    this.wireView();
+    // A frame older than 2 s: the link is as good as gone.
+    setInterval(() => {
+      if (this.telemetry.connected && performance.now() - this.telemetry.lastFrameWall > 2000) setPill("conn", "no telemetry", false);
+    }, 500);
+  }
+
+  token(): string { return $<HTMLInputElement>("token").value.trim(); }
+
+  /** Await a typed REST call; throw the server's `detail` text on a 4xx. */
+  must<D>(call: Promise<{ data?: D; error?: unknown; response: Response }>): Promise<D> { return unwrap(call); }
+
+  say(text: string, good = false) {
+    const el = $("message");
+    el.textContent = text;
+    el.className = "message" + (good ? " good" : "");
+  }
+
+  /** Run an action, showing its error (the server's words) in the message line. */
+  async act(action: () => Promise<unknown>) {
+    try { this.say(""); await action(); } catch (e) { this.say((e as Error).message); }
+  }
+
+  start() {
+    this.telemetry.connect();
+    void this.act(async () => {
+      const geometry = await this.must(this.api.GET("/api/robot"));
+      this.map.robotShape = robotShape(geometry);
+      await this.loadFields();
+    });
+  }
+
+  // --- fields ----------------------------------------------------------------------------
+
+  async loadFields(select?: number) {
+    const fields = await this.must(this.api.GET("/api/fields"));
+    const sel = $<HTMLSelectElement>("field");
+    sel.innerHTML = fields.map((f) => `<option value="${f.id}">${escapeHtml(f.name)}</option>`).join("");
+    const id = select ?? (this.field && fields.some((f) => f.id === this.field!.id) ? this.field.id : fields[0]?.id);
+    if (id != null) { sel.value = String(id); await this.showField(id); }
+  }
+
+  async showField(id: number, fit = true) {
+    const detail = await this.must(this.api.GET("/api/fields/{field_id}", { params: { path: { field_id: id } } }));
+    this.field = detail;
+    const fr = detail.frame;
+    this.map.frame = new FieldFrame(fr.lat0_deg, fr.lon0_deg, fr.x0_m, fr.y0_m);
+    this.map.field = fieldShape(detail);
+    $<HTMLSelectElement>("field").value = String(id);
+    const s = detail.summary;
+    $("field-summary").textContent = `${s.passes} passes · working width ${s.working_width_m} m · first turn ${s.first_turn}`;
+    if (fit) this.fitField();
+    await this.preview();
+  }
+
+  fitField() {
+    const f = this.map.field;
+    if (!f) return;
+    $<HTMLInputElement>("follow").checked = this.map.follow = false;
+    this.map.fit([...f.main, ...f.headlands.flat()]);
+  }
+
+  /** The first turn the run will make with the chosen direction, drawn before the start. */
+  async preview() {
+    const seq = ++this.previewSeq;
+    if (!this.field || this.liveRun != null) return;
+    const turn = $<HTMLSelectElement>("turn").value;
+    const r = await this.must(this.api.GET("/api/fields/{field_id}/first-turn", {
+      params: { path: { field_id: this.field.id }, query: turn ? { first_turn: turn as "left" | "right" } : {} },
+    }));
+    if (seq !== this.previewSeq) return;
+    this.applyPreview(r);
+  }
+
+  private applyPreview(r: FirstTurn) {
+    if (this.map.field) this.map.field.passes = r.passes.map((p) => ({ start: p.start as XY, end: p.end as XY }));
+    this.map.preview = r.turn ? turnShape(r.turn) : null;
+    $("preview").textContent = r.turn
+      ? `first turn: ${r.first_turn}, ${r.pass_count} passes` + (r.warning ? ` — ${r.warning}` : "")
+      : `${r.pass_count} pass${r.pass_count === 1 ? "" : "es"}, no turn` + (r.warning ? ` — ${r.warning}` : "");
+    $("preview").className = r.warning ? "warn" : "";
+    this.map.changed();
+  }
+
+  // --- emergency stop, on every screen ----------------------------------------------------
+
+  private wireEstop() {
+    const estop = async () => {
+      // No token, no typed wrapper: nothing may stand between the button and the request.
+      await fetch("/api/estop", { method: "POST", headers: { "Content-Type": "application/json" },
+        body: JSON.stringify({ source: "console", reason: "console button" }) });
+    };
+    $("estop").addEventListener("click", () => void estop());
+    document.addEventListener("keydown", (ev) => {
+      if (ev.code === "Space" && !(ev.target instanceof HTMLInputElement || ev.target instanceof HTMLSelectElement || ev.target instanceof HTMLTextAreaElement)) {
+        ev.preventDefault();
+        void estop();
+      }
+    });
+    $("reset").addEventListener("click", () => {
+      if (!confirm("Release the emergency stop? Check that the robot and the field are safe: the robot may move again.")) return;
+      void this.act(async () => {
+        const r = await this.must(this.api.POST("/api/estop/reset"));
+        if (r.estop) this.say(`still active: ${r.sources.join(", ")}`);
+      });
+    });
+  }
+
+  // --- mission panel ------------------------------------------------------------------------
+
+  private wireMission() {
+    $<HTMLSelectElement>("field").addEventListener("change", (ev) =>
+      void this.act(() => this.showField(Number((ev.target as HTMLSelectElement).value))));
+    $<HTMLSelectElement>("turn").addEventListener("change", () => void this.act(() => this.preview()));
+    $("start").addEventListener("click", () => void this.act(async () => {
+      const turn = $<HTMLSelectElement>("turn").value;
+      const r = await this.must(this.api.POST("/api/runs", { body: {
+        field_id: Number($<HTMLSelectElement>("field").value),
+        speed_mps: Number($<HTMLInputElement>("speed").value),
+        ...(turn ? { first_turn: turn as "left" | "right" } : {}),
+      } }));
+      this.map.track = []; this.map.turns = []; this.series.clear();
+      $<HTMLInputElement>("follow").checked = this.map.follow = true;
+      this.say(`run ${r.id} started`, true);
+    }));
+    for (const action of ["pause", "resume", "stop"] as const) {
+      $(action).addEventListener("click", () => void this.act(async () => {
+        const id = this.frame?.run_id;
+        if (id == null) throw new Error("no run in progress");
+        const path = `/api/runs/{run_id}/${action}` as const;
+        await this.must(this.api.POST(path, { params: { path: { run_id: id } } }));
+      }));
+    }
+  }
+
+  private wireTabs() {
+    document.querySelectorAll<HTMLButtonElement>("nav.tabs button").forEach((b) => b.addEventListener("click", () => this.setTab(b.dataset.tab as Tab)));
+  }
+
+  setTab(tab: Tab) {
+    this.tab = tab;
+    document.querySelectorAll<HTMLButtonElement>("nav.tabs button").forEach((b) => b.classList.toggle("on", b.dataset.tab === tab));
+    document.querySelectorAll<HTMLElement>("aside section[data-tab]").forEach((s) => { s.hidden = s.dataset.tab !== tab; });
+    this.onTab(tab);
+  }
+
+  /** Map or 3D view in the main area. */
+  private wireView() {
+    const show3d = async (on: boolean) => {
+      $("view-map").classList.toggle("on", !on); $("view-3d").classList.toggle("on", on);
+      $("map-pane").hidden = on; $("pane-3d").hidden = !on;
+      if (on) {
+        const frame = $<HTMLIFrameElement>("viewer");
+        const v = await this.must(this.api.GET("/api/viewer"));
+        if (!v.enabled || v.port == null) { $("viewer-off").hidden = false; frame.hidden = true; return; }
+        const url = `${location.protocol}//${location.hostname}:${v.port}/`;
+        $<HTMLAnchorElement>("viewer-link").href = url;
+        if (frame.src !== url) frame.src = url;
+        $("viewer-off").hidden = true; frame.hidden = false;
+      }
+    };
+    $("view-map").addEventListener("click", () => void this.act(() => show3d(false)));
+    $("view-3d").addEventListener("click", () => void this.act(() => show3d(true)));
+  }
+
+  // --- live telemetry ---------------------------------------------------------------------
+
+  private live(f: Frame) {
+    this.frame = f;
+    setPill("mode", f.mode ?? "–", null);
+    setPill("gps", `GPS ${f.gps_quality ?? "–"}`, f.gps_quality === "rtk_fixed");
+    const hitch = f.hitch;
+    setPill("hitch", hitch ? `hitch ${(hitch.height_m * 100).toFixed(0)} cm` : "hitch –", null);
+    setPill("run", f.run_id == null ? "no run" : `run ${f.run_id}, pass ${f.pass}${f.paused ? " (paused)" : ""}`, null);
+    setPill("active", `active: ${f.transmitted ?? "none"}`, null);
+    $("estop").classList.toggle("active", !!f.estop);
+    $("estop").dataset.active = String(!!f.estop);
+    document.body.classList.toggle("estopped", !!f.estop);
+    renderLamps($("lamps"), f.lamps ?? {});
+    $("errors").textContent = errorText(f);
+    renderBehaviours($("behaviours").querySelector("tbody")!, f.behaviours ?? {}, f.transmitted);
+    if (f.run_id !== this.liveRun) {
+      const started = f.run_id != null;
+      this.liveRun = f.run_id ?? null;
+      if (started) {
+        this.map.preview = null;
+        this.plots.offset = f.t ?? 0;
+        this.series.clear();
+        if (this.map.follow) this.map.view.scale = Math.max(this.map.view.scale, 25);
+        if (f.field_id != null && f.field_id !== this.field?.id) void this.act(() => this.showField(f.field_id!, false));
+      } else void this.act(() => this.preview());
+    }
+    const p = this.posOf(f);
+    if (!this.replaying) {
+      this.map.setRobot(p ? { ...p, wheels: (f.wheels ?? []).map((w) => w.angle_rad ?? null), estop: !!f.estop } : null);
+      if (p && f.run_id != null) {
+        const last = this.map.track[this.map.track.length - 1];
+        if (!last || Math.hypot(p.x - last.x, p.y - last.y) > 0.05) this.map.track.push({ x: p.x, y: p.y, e: f.lateral_error_m ?? 0 });
+      }
+    }
+    if (f.run_id != null && f.t != null && f.lateral_error_m != null && f.heading_error_rad != null) {
+      this.series.push(f.t, f.lateral_error_m, f.heading_error_rad);
+      this.plots.set(this.series);
+    }
+    this.onFrame(f);
+  }
+
+  /** The robot's position in the map's frame (from WGS84, so any field's frame works). */
+  posOf(f: Frame): { x: number; y: number; heading: number } | null {
+    const p = f.pose;
+    if (!p) return null;
+    if (this.map.frame && p.lat != null && p.lon != null) {
+      const [x, y] = this.map.frame.toLocal(p.lat, p.lon);
+      return { x, y, heading: p.heading };
+    }
+    return { x: p.x, y: p.y, heading: p.heading };
+  }
+
+  private event(e: { kind: string; t: number; data?: Record<string, unknown> }) {
+    if (e.kind === "headland_path" && e.data && !this.replaying) {
+      this.map.turns.push(turnShape(e.data as { points?: Record<string, number[]>; path?: number[][] }));
+      this.map.changed();
+    }
+  }
+}
+
+export function fieldShape(d: FieldDetail): FieldShape {
+  return {
+    main: d.frame.main as XY[],
+    headlands: d.frame.headlands as XY[][],
+    rows: d.frame.rows as XY[][],
+    passes: d.pass_plan.map((p) => ({ start: p.start as XY, end: p.end as XY })),
+  };
+}
+
+export function turnShape(t: { points?: Record<string, number[]> | null; path?: number[][] | null }): TurnShape {
+  const points: Record<string, XY> = {};
+  for (const [k, v] of Object.entries(t.points ?? {})) points[k] = [v[0], v[1]];
+  return { points, path: (t.path ?? []).map((p) => [p[0], p[1]] as XY) };
+}
+
+function robotShape(g: RobotGeometry): RobotShape {
+  const xy = (p: number[]) => [p[0], p[1]] as XY;
+  return {
+    contour: g.contour.map(xy), wheels: g.wheels.map((w) => [w.x, w.y] as XY), wheelRadius: g.wheel_radius_m,
+    wheelWidth: g.wheel_width_m, hoe: xy(g.hoe), antennas: g.antennas.map((a) => [a.x, a.y] as XY), camera: g.camera.footprint.map(xy),
+  };
+}
+
+export function escapeHtml(s: string): string {
+  return s.replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]!);
+}

@@ -1,0 +1,303 @@
+// The map: a canvas in the field's local metric frame (x east, y north, metres) with a metric
+// grid, the field geometry, paths, the GPS track and the robot to scale. It works offline; a
+// web-mercator tile layer is drawn underneath only when the operator configures a tile URL.
+import type { FieldFrame } from "./geo";
+
+export type XY = [number, number];
+export type TrackPoint = { x: number; y: number; e: number };
+export type RobotShape = {
+  contour: XY[];
+  wheels: XY[];
+  wheelRadius: number;
+  wheelWidth: number;
+  hoe: XY;
+  antennas: XY[];
+  camera: XY[];
+};
+export type RobotPose = { x: number; y: number; heading: number; wheels: (number | null)[]; estop: boolean };
+export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: { start: XY; end: XY }[] };
+export type TurnShape = { points: Record<string, XY>; path: XY[] };
+
+/** The robot as the paper gives it (§2.1), until the server's /api/robot geometry arrives. */
+export const DEFAULT_ROBOT: RobotShape = {
+  contour: [[1.33, 0.875], [-1.47, 0.875], [-1.47, -0.875], [1.33, -0.875]],
+  wheels: [[0.955, 0.75], [0.955, -0.75], [-0.955, 0.75], [-0.955, -0.75]],
+  wheelRadius: 0.375, wheelWidth: 0.16, hoe: [-1.4, 0], antennas: [[-1.4, 0], [0.6, 0]],
+  camera: [],
+};
+
+const ERROR_FULL_SCALE_M = 0.06; // the paper's 6 cm limit: red at and beyond it
+
+/** Green (0) to red (>= 6 cm) for a lateral error. */
+export function errorColour(e: number): string {
+  const k = Math.min(1, Math.abs(e) / ERROR_FULL_SCALE_M);
+  return `rgb(${Math.round(40 + 200 * k)}, ${Math.round(170 * (1 - k) + 30)}, 40)`;
+}
+
+export class MapView {
+  readonly canvas: HTMLCanvasElement;
+  private readonly ctx: CanvasRenderingContext2D;
+  view = { cx: 0, cy: 0, scale: 12 };
+  follow = true;
+  frame: FieldFrame | null = null;
+  field: FieldShape | null = null;
+  /** The first turn the mission will make, drawn before the start. */
+  preview: TurnShape | null = null;
+  /** Headland paths generated during the run (live or replayed). */
+  turns: TurnShape[] = [];
+  track: TrackPoint[] = [];
+  /** In replay: the driven track after the cursor, drawn faint. */
+  trackAhead: TrackPoint[] = [];
+  plannedPath: XY[] = [];
+  mappedRows: XY[][] = [];
+  survey: { points: Record<string, XY>; next: string | null } | null = null;
+  robot: RobotPose | null = null;
+  robotShape: RobotShape = DEFAULT_ROBOT;
+  tileUrl = "";
+  onCursor: (x: number, y: number) => void = () => {};
+  onPick: (x: number, y: number) => void = () => {};
+  private tiles = new Map<string, HTMLImageElement>();
+  private dirty = true;
+
+  constructor(canvas: HTMLCanvasElement) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d")!;
+    let drag: [number, number] | null = null;
+    let moved = 0;
+    canvas.addEventListener("pointerdown", (e) => {
+      drag = [e.offsetX, e.offsetY]; moved = 0; canvas.setPointerCapture(e.pointerId);
+    });
+    canvas.addEventListener("pointerup", (e) => {
+      if (drag && moved < 4 && e.shiftKey) this.onPick(...this.toField(e.offsetX, e.offsetY));
+      drag = null;
+    });
+    canvas.addEventListener("pointermove", (e) => {
+      if (drag) {
+        const dx = e.offsetX - drag[0], dy = e.offsetY - drag[1];
+        moved += Math.abs(dx) + Math.abs(dy);
+        if (moved >= 4) {
+          this.follow = false;
+          this.view.cx -= dx / this.view.scale; this.view.cy += dy / this.view.scale;
+          drag = [e.offsetX, e.offsetY];
+          this.changed();
+        }
+      }
+      this.onCursor(...this.toField(e.offsetX, e.offsetY));
+    });
+    canvas.addEventListener("wheel", (e) => {
+      e.preventDefault();
+      const [fx, fy] = this.toField(e.offsetX, e.offsetY);
+      const k = e.deltaY < 0 ? 1.2 : 1 / 1.2;
+      this.view.scale = Math.min(400, Math.max(0.5, this.view.scale * k));
+      if (!this.follow) { // zoom about the cursor
+        const [gx, gy] = this.toField(e.offsetX, e.offsetY);
+        this.view.cx += fx - gx; this.view.cy += fy - gy;
+      }
+      this.changed();
+    }, { passive: false });
+    const loop = () => { if (this.dirty) this.draw(); requestAnimationFrame(loop); };
+    requestAnimationFrame(loop);
+  }
+
+  changed() { this.dirty = true; }
+
+  /** Centre and zoom on a set of points. */
+  fit(points: XY[], margin = 1.15) {
+    if (!points.length) return;
+    const xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
+    const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
+    this.view.cx = (x0 + x1) / 2; this.view.cy = (y0 + y1) / 2;
+    const r = this.canvas.getBoundingClientRect();
+    const w = Math.max(1, r.width), h = Math.max(1, r.height);
+    this.view.scale = Math.max(0.5, Math.min(400, Math.min(w / ((x1 - x0 || 1) * margin), h / ((y1 - y0 || 1) * margin))));
+    this.changed();
+  }
+
+  toScreen(x: number, y: number): XY {
+    const { cx, cy, scale } = this.view;
+    return [this.canvas.width / 2 + (x - cx) * scale, this.canvas.height / 2 - (y - cy) * scale];
+  }
+
+  toField(sx: number, sy: number): XY {
+    const { cx, cy, scale } = this.view;
+    return [cx + (sx - this.canvas.width / 2) / scale, cy - (sy - this.canvas.height / 2) / scale];
+  }
+
+  setRobot(pose: RobotPose | null) {
+    this.robot = pose;
+    if (pose && this.follow) { this.view.cx = pose.x; this.view.cy = pose.y; }
+    this.changed();
+  }
+
+  private path(points: XY[], close: boolean) {
+    const ctx = this.ctx;
+    ctx.beginPath();
+    points.forEach(([x, y], i) => { const [sx, sy] = this.toScreen(x, y); if (i) ctx.lineTo(sx, sy); else ctx.moveTo(sx, sy); });
+    if (close) ctx.closePath();
+  }
+
+  private poly(points: XY[], stroke: string, fill?: string, close = true, width = 1) {
+    if (points.length < 2) return;
+    this.path(points, close);
+    if (fill) { this.ctx.fillStyle = fill; this.ctx.fill(); }
+    this.ctx.lineWidth = width; this.ctx.strokeStyle = stroke; this.ctx.stroke();
+    this.ctx.lineWidth = 1;
+  }
+
+  private dot(p: XY, r: number, fill: string, label?: string) {
+    const ctx = this.ctx, [sx, sy] = this.toScreen(...p);
+    ctx.fillStyle = fill; ctx.beginPath(); ctx.arc(sx, sy, r, 0, 2 * Math.PI); ctx.fill();
+    if (label) {
+      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
+      ctx.strokeText(label, sx + r + 2, sy - r - 2); ctx.fillStyle = "#222"; ctx.fillText(label, sx + r + 2, sy - r - 2);
+      ctx.lineWidth = 1;
+    }
+  }
+
+  draw() {
+    this.dirty = false;
+    const canvas = this.canvas, ctx = this.ctx;
+    const r = canvas.getBoundingClientRect();
+    if (canvas.width !== Math.round(r.width) || canvas.height !== Math.round(r.height)) {
+      canvas.width = Math.round(r.width); canvas.height = Math.round(r.height);
+    }
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    if (this.tileUrl && this.frame) this.drawTiles();
+    this.drawGrid();
+    const f = this.field;
+    if (f) {
+      f.headlands.forEach((h) => this.poly(h, "#8a6a30", this.tileUrl ? "rgba(233,220,192,0.35)" : "#ece1c6"));
+      this.poly(f.main, "#2f7a2f", this.tileUrl ? "rgba(212,236,208,0.35)" : "#d9eed5", true, 2);
+      this.ctx.setLineDash([2, 3]);
+      f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
+      this.ctx.setLineDash([8, 5]);
+      f.passes.forEach((p) => this.poly([p.start, p.end], "#3657c0", undefined, false, 1.5));
+      this.ctx.setLineDash([]);
+      f.passes.forEach((p, i) => this.dot(p.start, 3, "#3657c0", `${i + 1}`));
+    }
+    if (this.plannedPath.length) {
+      this.ctx.setLineDash([4, 4]);
+      this.poly(this.plannedPath, "#3657c0", undefined, false, 2);
+      this.ctx.setLineDash([]);
+    }
+    if (this.preview) this.drawTurn(this.preview, "#c0392b", true);
+    this.turns.forEach((t) => this.drawTurn(t, "#e0662a", false));
+    this.mappedRows.forEach((row) => this.poly(row, "#0a7d3c", undefined, false, 2.5));
+    this.drawTrack(this.trackAhead, 0.25);
+    this.drawTrack(this.track, 1);
+    if (this.survey) this.drawSurvey(this.survey.points, this.survey.next);
+    if (this.robot) this.drawRobot(this.robot);
+    this.drawScale();
+  }
+
+  private drawGrid() {
+    const ctx = this.ctx, canvas = this.canvas;
+    const [x0, y1] = this.toField(0, 0), [x1, y0] = this.toField(canvas.width, canvas.height);
+    for (const [step, colour] of [[1, "rgba(0,0,0,0.06)"], [10, "rgba(0,0,0,0.16)"], [100, "rgba(0,0,0,0.3)"]] as [number, string][]) {
+      if (step * this.view.scale < 6) continue;
+      ctx.strokeStyle = colour; ctx.beginPath();
+      for (let x = Math.floor(x0 / step) * step; x <= x1; x += step) { const [sx] = this.toScreen(x, 0); ctx.moveTo(sx, 0); ctx.lineTo(sx, canvas.height); }
+      for (let y = Math.floor(y0 / step) * step; y <= y1; y += step) { const [, sy] = this.toScreen(0, y); ctx.moveTo(0, sy); ctx.lineTo(canvas.width, sy); }
+      ctx.stroke();
+    }
+  }
+
+  private drawScale() {
+    // A scale bar: the largest of 1-2-5 × 10^k metres that fits in 120 px.
+    const ctx = this.ctx, px = 120 / this.view.scale;
+    const k = Math.pow(10, Math.floor(Math.log10(px)));
+    const m = [5, 2, 1].map((s) => s * k).find((v) => v <= px) ?? k;
+    const w = m * this.view.scale, x = this.canvas.width - w - 16, y = this.canvas.height - 16;
+    ctx.fillStyle = "rgba(255,255,255,0.8)"; ctx.fillRect(x - 6, y - 18, w + 12, 24);
+    ctx.strokeStyle = "#222"; ctx.lineWidth = 2; ctx.beginPath();
+    ctx.moveTo(x, y - 5); ctx.lineTo(x, y); ctx.lineTo(x + w, y); ctx.lineTo(x + w, y - 5); ctx.stroke(); ctx.lineWidth = 1;
+    ctx.fillStyle = "#222"; ctx.font = "12px system-ui, sans-serif";
+    ctx.fillText(m >= 1 ? `${m} m` : `${Math.round(m * 100)} cm`, x + w / 2 - 12, y - 7);
+  }
+
+  private drawTurn(t: TurnShape, colour: string, labelled: boolean) {
+    this.poly(t.path, colour, undefined, false, labelled ? 2.5 : 2);
+    for (const [name, p] of Object.entries(t.points)) this.dot(p, labelled ? 4 : 2.5, colour, labelled ? name : undefined);
+  }
+
+  private drawTrack(track: TrackPoint[], alpha: number) {
+    const ctx = this.ctx;
+    ctx.globalAlpha = alpha; ctx.lineWidth = 2.5;
+    for (let i = 1; i < track.length; i++) {
+      const a = track[i - 1], b = track[i];
+      if (Math.hypot(b.x - a.x, b.y - a.y) > 5) continue; // a jump (robot placed elsewhere)
+      ctx.strokeStyle = errorColour(b.e);
+      ctx.beginPath(); ctx.moveTo(...this.toScreen(a.x, a.y)); ctx.lineTo(...this.toScreen(b.x, b.y)); ctx.stroke();
+    }
+    ctx.globalAlpha = 1; ctx.lineWidth = 1;
+  }
+
+  private drawSurvey(points: Record<string, XY>, next: string | null) {
+    const get = (labels: string[]) => labels.map((l) => points[l]).filter((p): p is XY => !!p);
+    const rings: [string[], string, string][] = [
+      [["P1", "P2", "P4", "P3"], "#8a6a30", "rgba(236,225,198,0.6)"],
+      [["P3", "P4", "P6", "P5"], "#2f7a2f", "rgba(217,238,213,0.6)"],
+      [["P5", "P6", "P8", "P7"], "#8a6a30", "rgba(236,225,198,0.6)"],
+    ];
+    for (const [labels, stroke, fill] of rings) {
+      const ring = get(labels);
+      this.poly(ring, stroke, ring.length === 4 ? fill : undefined, ring.length === 4, 2);
+    }
+    for (const pair of [["A", "B"], ["C", "D"]]) this.poly(get(pair), "#3657c0", undefined, false, 2);
+    for (const [label, p] of Object.entries(points)) this.dot(p, 5, label === next ? "#e08a00" : "#7a1fa2", label);
+  }
+
+  private drawRobot(r: RobotPose) {
+    const shape = this.robotShape, c = Math.cos(r.heading), s = Math.sin(r.heading);
+    const at = ([vx, vy]: XY): XY => [r.x + c * vx - s * vy, r.y + s * vx + c * vy];
+    if (shape.camera.length) this.poly(shape.camera.map(at), "rgba(30,90,200,0.7)", "rgba(60,120,230,0.15)");
+    this.poly(shape.contour.map(at), r.estop ? "#c00" : "#1c1c1c", r.estop ? "rgba(255,200,200,0.7)" : "rgba(255,255,255,0.7)", true, 2);
+    shape.wheels.forEach((w, i) => {
+      const a = r.heading + (r.wheels[i] ?? 0);
+      const [wx, wy] = at(w);
+      const dx = Math.cos(a) * shape.wheelRadius, dy = Math.sin(a) * shape.wheelRadius;
+      this.poly([[wx - dx, wy - dy], [wx + dx, wy + dy]], "#111", undefined, false, Math.max(3, shape.wheelWidth * this.view.scale));
+    });
+    // the heading: a line from the middle to the front
+    this.poly([at([0, 0]), at([1.0, 0])], "#1c1c1c", undefined, false, 1.5);
+    this.dot(at(shape.hoe), Math.max(3, 0.12 * this.view.scale), "#c0392b");
+  }
+
+  // --- the optional tile layer (web mercator XYZ tiles under the field frame) -------------
+  private drawTiles() {
+    const frame = this.frame!, ctx = this.ctx;
+    const [lat, lon] = frame.toWgs84(this.view.cx, this.view.cy);
+    const mpp = 1 / this.view.scale; // metres per screen pixel
+    const z = Math.max(0, Math.min(21, Math.round(Math.log2(156543.034 * Math.cos((lat * Math.PI) / 180) / mpp))));
+    const n = 2 ** z;
+    const tx = (lo: number) => ((lo + 180) / 360) * n;
+    const ty = (la: number) => { const r = (la * Math.PI) / 180; return ((1 - Math.log(Math.tan(r) + 1 / Math.cos(r)) / Math.PI) / 2) * n; };
+    const lonOf = (x: number) => (x / n) * 360 - 180;
+    const latOf = (y: number) => (Math.atan(Math.sinh(Math.PI * (1 - (2 * y) / n))) * 180) / Math.PI;
+    const [la0, lo0] = frame.toWgs84(...this.toField(0, this.canvas.height));
+    const [la1, lo1] = frame.toWgs84(...this.toField(this.canvas.width, 0));
+    const x0 = Math.floor(tx(Math.min(lo0, lo1))), x1 = Math.floor(tx(Math.max(lo0, lo1)));
+    const y0 = Math.floor(ty(Math.max(la0, la1))), y1 = Math.floor(ty(Math.min(la0, la1)));
+    if ((x1 - x0 + 1) * (y1 - y0 + 1) > 64) return;
+    for (let x = x0; x <= x1; x++) {
+      for (let y = y0; y <= y1; y++) {
+        const url = this.tileUrl.replace("{z}", String(z)).replace("{x}", String(((x % n) + n) % n)).replace("{y}", String(y));
+        let img = this.tiles.get(url);
+        if (!img) {
+          img = new Image(); img.crossOrigin = "anonymous"; img.onload = () => this.changed(); img.src = url;
+          this.tiles.set(url, img);
+          if (this.tiles.size > 400) this.tiles.delete(this.tiles.keys().next().value!);
+        }
+        if (!img.complete || !img.naturalWidth) continue;
+        // Three tile corners in screen space give the affine transform of the image.
+        const corner = (cx: number, cy: number) => this.toScreen(...frame.toLocal(latOf(cy), lonOf(cx)));
+        const [ax, ay] = corner(x, y), [bx, by] = corner(x + 1, y), [cx, cy] = corner(x, y + 1);
+        const size = img.naturalWidth;
+        ctx.save();
+        ctx.setTransform((bx - ax) / size, (by - ay) / size, (cx - ax) / size, (cy - ay) / size, ax, ay);
+        ctx.drawImage(img, 0, 0);
+        ctx.restore();
+      }
+    }
+  }
+}

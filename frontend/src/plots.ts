@@ -1,0 +1,59 @@
+// Error plots (uPlot), like the paper's Figs 5, 6, 8 and 9: lateral error in cm and heading
+// error in rad against time. Live, they scroll over the last minute; in replay they show the
+// whole run with a vertical line at the replay cursor.
+import uPlot from "uplot";
+
+export type Series = { t: number[]; lat: number[]; head: number[] };
+
+export class ErrorPlots {
+  readonly lateral: uPlot;
+  readonly heading: uPlot;
+  /** The replay cursor (s), drawn as a vertical line; null live. */
+  cursor: number | null = null;
+  /** Times are shown from this one (the run's start), so the axis reads seconds into the run. */
+  offset = 0;
+
+  constructor(latEl: HTMLElement, headEl: HTMLElement, width = 330) {
+    const marker = (u: uPlot) => {
+      if (this.cursor == null) return;
+      const x = u.valToPos(this.cursor - this.offset, "x", true), ctx = u.ctx;
+      ctx.save(); ctx.strokeStyle = "#1f4fd1"; ctx.lineWidth = 2;
+      ctx.beginPath(); ctx.moveTo(x, u.bbox.top); ctx.lineTo(x, u.bbox.top + u.bbox.height); ctx.stroke(); ctx.restore();
+    };
+    const make = (el: HTMLElement, title: string, digits: number, colour: string) => new uPlot({
+      title, width, height: 150, legend: { show: false },
+      scales: { x: { time: false } },
+      axes: [{ label: "t into the run (s)", size: 36 }, { size: 48 }],
+      hooks: { draw: [marker] },
+      series: [{}, { stroke: colour, width: 1.5, value: (_u, v) => (v == null ? "–" : v.toFixed(digits)) }],
+    }, [[], []], el);
+    this.lateral = make(latEl, "lateral error (cm)", 1, "#c0392b");
+    this.heading = make(headEl, "heading error (rad)", 3, "#1f6fb2");
+  }
+
+  set(s: Series) {
+    const t = s.t.map((v) => v - this.offset);
+    this.lateral.setData([t, s.lat.map((v) => v * 100)]);
+    this.heading.setData([t, s.head]);
+  }
+
+  setCursor(t: number | null) {
+    this.cursor = t;
+    this.lateral.redraw(false, false);
+    this.heading.redraw(false, false);
+  }
+}
+
+/** A time series that keeps only its last `seconds`. */
+export class Scrolling implements Series {
+  t: number[] = []; lat: number[] = []; head: number[] = [];
+  constructor(private seconds: number) {}
+  push(t: number, lat: number, head: number) {
+    if (this.t.length && t < this.t[this.t.length - 1]) this.clear(); // a new run or clock
+    this.t.push(t); this.lat.push(lat); this.head.push(head);
+    let drop = 0;
+    while (drop < this.t.length && this.t[drop] < t - this.seconds) drop++;
+    if (drop) { this.t.splice(0, drop); this.lat.splice(0, drop); this.head.splice(0, drop); }
+  }
+  clear() { this.t = []; this.lat = []; this.head = []; }
+}

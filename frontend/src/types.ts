@@ -1,0 +1,12 @@
+// Names for the generated schema types the console uses (see api/schema.d.ts, generated from
+// the server's OpenAPI schema by `npm run gen:api`; never written by hand).
+import type { components } from "./api/client";
+
+type S = components["schemas"];
+export type Frame = S["TelemetryFrame"];
+export type FieldDetail = S["FieldDetail"];
+export type FirstTurn = S["FirstTurnPlan"];
+export type RobotGeometry = S["RobotGeometry"];
+export type Survey = S["SurveyView"];
+export type RunInfo = S["Run"];
+export type Sample = S["Sample"];
