@@ -5,7 +5,7 @@ import { FieldFrame } from "./geo";
 import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
 import { MapView, type FieldShape, type RobotShape, type TurnShape, type XY } from "./map";
 import { ErrorPlots, Scrolling } from "./plots";
-import type { FieldDetail, FirstTurn, Frame, RobotGeometry } from "./types";
+import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RunEvent } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 export type Tab = "mission" | "survey" | "import" | "replay";
@@ -273,7 +273,7 @@ export class Console {
     return { x: p.x, y: p.y, heading: p.heading };
   }
 
-  private event(e: { kind: string; t: number; data?: Record<string, unknown> }) {
+  private event(e: RunEvent) {
     if (e.kind === "headland_path" && e.data && !this.replaying) {
       this.map.turns.push(turnShape(e.data as { points?: Record<string, number[]>; path?: number[][] }));
       this.map.changed();

@@ -1,6 +1,6 @@
 // Live status: the telemetry WebSocket (with the console's heartbeats), the header pills, the
 // five-lamp stack, Table 1 as it happens and the scrolling error plots.
-import type { Frame } from "./types";
+import type { Frame, RunEvent } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 
@@ -41,7 +41,9 @@ export function errorText(f: { estop?: boolean | null; emergency_sources?: Recor
   return `lateral ${cm} cm · heading ${rad} rad · speed ${(f.speed_mps ?? 0).toFixed(2)} / ${(f.speed_setpoint_mps ?? 0).toFixed(2)} m/s`;
 }
 
-/** The telemetry socket. Reconnects by itself; sends heartbeats while it has the token. */
+/** The telemetry socket. Reconnects by itself; sends heartbeats while it has the token.
+ * Its frames have the generated types of the REST API: a telemetry frame is what
+ * GET /api/state returns (TelemetryFrame), an event frame a stored run's event (RunEvent). */
 export class Telemetry {
   private ws: WebSocket | null = null;
   private heartbeat: number | undefined;
@@ -51,7 +53,7 @@ export class Telemetry {
   constructor(
     private token: () => string,
     private onFrame: (f: Frame) => void,
-    private onEvent: (e: { kind: string; t: number; data?: Record<string, unknown> }) => void,
+    private onEvent: (e: RunEvent) => void,
     private onConnection: (up: boolean) => void,
   ) {}
 
@@ -73,7 +75,7 @@ export class Telemetry {
       const f = JSON.parse(msg.data as string);
       this.lastFrameWall = performance.now();
       if (f.type === "telemetry") this.onFrame(f as Frame);
-      else if (f.type === "event") this.onEvent(f);
+      else if (f.type === "event") this.onEvent(f as RunEvent);
     };
     clearInterval(this.heartbeat);
     this.heartbeat = window.setInterval(() => {

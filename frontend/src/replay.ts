@@ -203,7 +203,7 @@ export class Replay {
   }
 
   private renderStats() {
-    const st = (this.run?.stats ?? null) as Stats | null;
+    const st = this.run?.stats ?? null;
     const n = (v: number | null | undefined, d = 1) => (v == null || Number.isNaN(v) ? "–" : v.toFixed(d));
     if (!st) { $("replay-stats").innerHTML = "<p>No statistics stored (the run did not end normally).</p>"; return; }
     const passes = (st.passes ?? []).map((p) =>
@@ -219,14 +219,6 @@ export class Replay {
       `<table><thead><tr><th>turn</th><th>start cm</th><th>max cm</th><th>max rad</th><th>exit cm</th><th>exit rad</th></tr></thead><tbody>${turns || `<tr><td colspan="6">no headland turn</td></tr>`}</tbody></table>`;
   }
 }
-
-type Stat = { std?: number; mean?: number; min?: number; max?: number };
-type Stats = {
-  passes?: { pass: number; samples: number; t_start_s: number; t_end_s: number; lateral_error_cm?: Stat; heading_error_rad?: Stat }[];
-  turns?: { from_pass: number; t_start_s: number; t_end_s: number; start_lateral_error_cm?: number; max_lateral_error_cm?: number;
-    max_heading_error_rad?: number; exit_lateral_error_cm?: number; exit_heading_error_rad?: number }[];
-  passes_completed?: number; pass_count?: number; stopped_outside_field?: boolean;
-};
 
 /** Index of the first sample later than t (binary search). */
 function upper(a: { t: number }[], t: number): number {

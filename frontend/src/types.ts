@@ -10,3 +10,4 @@ export type RobotGeometry = S["RobotGeometry"];
 export type Survey = S["SurveyView"];
 export type RunInfo = S["Run"];
 export type Sample = S["Sample"];
+export type RunEvent = S["RunEvent"];

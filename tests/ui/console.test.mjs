@@ -6,6 +6,7 @@ import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
 import { mkdirSync, mkdtempSync } from "node:fs";
 import { createServer } from "node:net";
+import { createServer as createHttpServer } from "node:http";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
@@ -80,6 +81,39 @@ test("the console shows the field, the lamps and Table 1 live", async () => {
   // The cursor readout in field and WGS84 coordinates.
   await page.mouse.move(500, 450);
   assert.match(await page.textContent("#cursor"), /field x -?\d+\.\d\d m, y -?\d+\.\d\d m · WGS84 51\.98\d+°, 5\.66\d+°/);
+  await shot("console");
+});
+
+test("an optional tile layer loads the web-mercator tiles under the field", async () => {
+  // A local XYZ tile server (there is no internet here): one green pixel per tile.
+  const png = Buffer.from("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg==", "base64");
+  const requested = [];
+  const tiles = createHttpServer((req, res) => {
+    requested.push(req.url);
+    res.writeHead(200, { "Content-Type": "image/png", "Access-Control-Allow-Origin": "*" });
+    res.end(png);
+  });
+  await new Promise((r) => tiles.listen(0, "127.0.0.1", r));
+  try {
+    await page.click("#fit");
+    await page.fill("#tiles", `http://127.0.0.1:${tiles.address().port}/{z}/{x}/{y}.png`);
+    await page.dispatchEvent("#tiles", "change");
+    for (let i = 0; i < 50 && requested.length < 2; i++) await sleep(100);
+    assert.ok(requested.length >= 2, `tiles requested: ${requested.length}`);
+    const [z, x, y] = requested[0].match(/^\/(\d+)\/(\d+)\/(\d+)\.png$/).slice(1).map(Number);
+    // The field (51.9877° N, 5.6612° E) is tens of metres long: zoom 17–20, and the tiles
+    // requested are those around it.
+    assert.ok(z >= 17 && z <= 20, `zoom ${z}`);
+    const n = 2 ** z, lat = (51.9877 * Math.PI) / 180;
+    const fx = ((5.6612 + 180) / 360) * n, fy = ((1 - Math.log(Math.tan(lat) + 1 / Math.cos(lat)) / Math.PI) / 2) * n;
+    const all = requested.map((u) => u.match(/^\/(\d+)\/(\d+)\/(\d+)\.png$/).slice(1).map(Number)).filter((t) => t[0] === z);
+    assert.ok(all.some(([, tx, ty]) => tx === Math.floor(fx) && ty === Math.floor(fy)), `the field's tile ${Math.floor(fx)}/${Math.floor(fy)} among ${JSON.stringify(all)}`);
+    assert.ok(Math.abs(x - fx) < 4 && Math.abs(y - fy) < 4);
+  } finally {
+    await page.fill("#tiles", "");
+    await page.dispatchEvent("#tiles", "change");
+    tiles.close();
+  }
 });
 
 test("survey wizard: drive, capture P1–P8 and A–D, fix a wrong point, save the field", async () => {

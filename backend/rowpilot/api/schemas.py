@@ -339,6 +339,70 @@ class RunSettings(ResponseModel):
     field_name: str = Field(description="the field's name when the run started")
 
 
+class ErrorStats(ResponseModel):
+    """Standard deviation, mean, minimum and maximum of an error; null without samples."""
+
+    std: float | None = None
+    mean: float | None = None
+    min: float | None = None
+    max: float | None = None
+
+
+class PassStats(ResponseModel):
+    """The errors over one pass in the main field (FollowPath transmitting), as Figs 5 and 6."""
+
+    model_config = ConfigDict(populate_by_name=True, extra="allow")
+
+    pass_: int = Field(alias="pass", description="the pass (1-based)")
+    samples: int
+    t_start_s: float
+    t_end_s: float
+    lateral_error_cm: ErrorStats
+    heading_error_rad: ErrorStats
+    true_lateral_error_cm: ErrorStats | None = Field(
+        default=None, description="against the simulator's true pose; null on a real robot"
+    )
+    true_heading_error_rad: ErrorStats | None = None
+
+
+class TurnStats(ResponseModel):
+    """The errors over one headland turn (FollowHeadlandPath transmitting), as Figs 8 and 9."""
+
+    model_config = ConfigDict(extra="allow")
+
+    from_pass: int = Field(description="the pass the turn starts from (1-based)")
+    t_start_s: float
+    t_end_s: float
+    start_lateral_error_cm: float | None = None
+    start_heading_error_rad: float | None = None
+    max_lateral_error_cm: float | None = None
+    max_heading_error_rad: float | None = None
+    true_max_lateral_error_cm: float | None = None
+    exit_t_s: float | None = Field(default=None, description="when the hoe left the headland")
+    exit_lateral_error_cm: float | None = Field(
+        default=None, description="averaged over 0.3 m of hoe travel either side of the exit"
+    )
+    exit_heading_error_rad: float | None = None
+    exit_sample_lateral_error_cm: float | None = None
+    exit_sample_heading_error_rad: float | None = None
+    true_exit_lateral_error_cm: float | None = None
+
+
+class RunStats(ResponseModel):
+    """A run's paper-style statistics, stored when it ends."""
+
+    model_config = ConfigDict(extra="allow")
+
+    passes: list[PassStats] = Field(default_factory=list)
+    turns: list[TurnStats] = Field(default_factory=list)
+    passes_completed: int | None = None
+    pass_count: int | None = None
+    stopped_outside_field: bool | None = None
+    emergency: dict[str, str] = Field(
+        default_factory=dict, description="emergency sources active at the end"
+    )
+
+
 class Run(ResponseModel):
     """A stored run."""
 
@@ -350,9 +414,7 @@ class Run(ResponseModel):
     status: RunStatus
     settings: RunSettings
     outcome: str | None = Field(description="how it ended, in words")
-    stats: dict[str, Any] | None = Field(
-        description="paper-style statistics (passes, turns, ...) once it ended"
-    )
+    stats: RunStats | None = Field(description="paper-style statistics once it ended")
 
 
 class RunDetail(Run):

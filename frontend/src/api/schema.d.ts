@@ -743,6 +743,20 @@ export interface components {
             };
         };
         /**
+         * ErrorStats
+         * @description Standard deviation, mean, minimum and maximum of an error; null without samples.
+         */
+        ErrorStats: {
+            /** Std */
+            std: number | null;
+            /** Mean */
+            mean: number | null;
+            /** Min */
+            min: number | null;
+            /** Max */
+            max: number | null;
+        };
+        /**
          * EventKind
          * @description What happened.
          * @enum {string}
@@ -1203,6 +1217,30 @@ export interface components {
             ok: boolean;
         };
         /**
+         * PassStats
+         * @description The errors over one pass in the main field (FollowPath transmitting), as Figs 5 and 6.
+         */
+        PassStats: {
+            /**
+             * Pass
+             * @description the pass (1-based)
+             */
+            pass: number;
+            /** Samples */
+            samples: number;
+            /** T Start S */
+            t_start_s: number;
+            /** T End S */
+            t_end_s: number;
+            lateral_error_cm: components["schemas"]["ErrorStats"];
+            heading_error_rad: components["schemas"]["ErrorStats"];
+            /** @description against the simulator's true pose; null on a real robot */
+            true_lateral_error_cm: components["schemas"]["ErrorStats"] | null;
+            true_heading_error_rad: components["schemas"]["ErrorStats"] | null;
+        } & {
+            [key: string]: unknown;
+        };
+        /**
          * Perception
          * @description The supervisor's perception flags (the paper's names).
          */
@@ -1466,13 +1504,8 @@ export interface components {
              * @description how it ended, in words
              */
             outcome: string | null;
-            /**
-             * Stats
-             * @description paper-style statistics (passes, turns, ...) once it ended
-             */
-            stats: {
-                [key: string]: unknown;
-            } | null;
+            /** @description paper-style statistics once it ended */
+            stats: components["schemas"]["RunStats"] | null;
         };
         /**
          * RunControlResult
@@ -1521,13 +1554,8 @@ export interface components {
              * @description how it ended, in words
              */
             outcome: string | null;
-            /**
-             * Stats
-             * @description paper-style statistics (passes, turns, ...) once it ended
-             */
-            stats: {
-                [key: string]: unknown;
-            } | null;
+            /** @description paper-style statistics once it ended */
+            stats: components["schemas"]["RunStats"] | null;
             /** Sample Count */
             sample_count: number;
             /** Event Count */
@@ -1649,6 +1677,31 @@ export interface components {
         RunStarted: {
             /** Id */
             id: number;
+        };
+        /**
+         * RunStats
+         * @description A run's paper-style statistics, stored when it ends.
+         */
+        RunStats: {
+            /** Passes */
+            passes: components["schemas"]["PassStats"][];
+            /** Turns */
+            turns: components["schemas"]["TurnStats"][];
+            /** Passes Completed */
+            passes_completed: number | null;
+            /** Pass Count */
+            pass_count: number | null;
+            /** Stopped Outside Field */
+            stopped_outside_field: boolean | null;
+            /**
+             * Emergency
+             * @description emergency sources active at the end
+             */
+            emergency: {
+                [key: string]: string;
+            };
+        } & {
+            [key: string]: unknown;
         };
         /**
          * RunStatus
@@ -2086,6 +2139,51 @@ export interface components {
                 number,
                 number
             ];
+        };
+        /**
+         * TurnStats
+         * @description The errors over one headland turn (FollowHeadlandPath transmitting), as Figs 8 and 9.
+         */
+        TurnStats: {
+            /**
+             * From Pass
+             * @description the pass the turn starts from (1-based)
+             */
+            from_pass: number;
+            /** T Start S */
+            t_start_s: number;
+            /** T End S */
+            t_end_s: number;
+            /** Start Lateral Error Cm */
+            start_lateral_error_cm: number | null;
+            /** Start Heading Error Rad */
+            start_heading_error_rad: number | null;
+            /** Max Lateral Error Cm */
+            max_lateral_error_cm: number | null;
+            /** Max Heading Error Rad */
+            max_heading_error_rad: number | null;
+            /** True Max Lateral Error Cm */
+            true_max_lateral_error_cm: number | null;
+            /**
+             * Exit T S
+             * @description when the hoe left the headland
+             */
+            exit_t_s: number | null;
+            /**
+             * Exit Lateral Error Cm
+             * @description averaged over 0.3 m of hoe travel either side of the exit
+             */
+            exit_lateral_error_cm: number | null;
+            /** Exit Heading Error Rad */
+            exit_heading_error_rad: number | null;
+            /** Exit Sample Lateral Error Cm */
+            exit_sample_lateral_error_cm: number | null;
+            /** Exit Sample Heading Error Rad */
+            exit_sample_heading_error_rad: number | null;
+            /** True Exit Lateral Error Cm */
+            true_exit_lateral_error_cm: number | null;
+        } & {
+            [key: string]: unknown;
         };
         /** ValidationError */
         ValidationError: {
