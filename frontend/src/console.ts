@@ -195,6 +195,7 @@ export class Console {
   }
 
   setTab(tab: Tab) {
+    if (tab !== this.tab) this.say("");
     this.tab = tab;
     document.querySelectorAll<HTMLButtonElement>("nav.tabs button").forEach((b) => b.classList.toggle("on", b.dataset.tab === tab));
     document.querySelectorAll<HTMLElement>("aside section[data-tab]").forEach((s) => { s.hidden = s.dataset.tab !== tab; });

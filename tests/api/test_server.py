@@ -42,6 +42,7 @@ def test_upload_a_folder_and_each_kind_of_file(server, tmp_path):
     )
     assert r.status_code == 201, r.text
     assert r.json()["passes"] == 6
+    assert r.json()["name"] == "copy", "the upload's name wins over field.toml's"
     from rowpilot.field.io import read_definition, render
 
     defn = read_definition(EXAMPLE)
@@ -49,13 +50,33 @@ def test_upload_a_folder_and_each_kind_of_file(server, tmp_path):
         body = render(defn, fmt)
         assert isinstance(body, str)
         r = server.http.post(
-            "/api/fields", files=[("files", (fname, body.encode()))], headers=server.auth
+            "/api/fields",
+            files=[("files", (fname, body.encode()))],
+            data={"name": fmt},
+            headers=server.auth,
         )
         assert r.status_code == 201, (fname, r.text)
     assert len(server.http.get("/api/fields").json()) == 5
     fid = r.json()["id"]
     assert server.http.delete(f"/api/fields/{fid}", headers=server.auth).status_code == 204
     assert server.http.get(f"/api/fields/{fid}").status_code == 404
+
+
+def test_a_field_name_taken_already_is_a_conflict_and_stores_nothing(server):
+    from rowpilot.field.io import read_definition, render
+
+    body = render(read_definition(EXAMPLE), "geojson")
+    assert isinstance(body, str)
+    before = server.http.get("/api/fields").json()
+    r = server.http.post(
+        "/api/fields", files=[("files", ("again.geojson", body.encode()))], headers=server.auth
+    )
+    assert r.status_code == 409
+    assert r.json() == {
+        "detail": "a field named 'wageningen-2008' exists already (id 1): give the new one "
+        "another name, or delete the old one first"
+    }
+    assert server.http.get("/api/fields").json() == before
 
 
 @pytest.mark.parametrize(

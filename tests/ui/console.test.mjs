@@ -210,10 +210,16 @@ test("field import by drag and drop shows the server's validation message next t
   const bad = await page.textContent("#import-log li.bad");
   assert.match(bad, /broken\.geojson/);
   assert.match(bad, /broken\.geojson.*(JSON|line)/s, "the server's message names the file and the problem");
+  // A field by a name already stored is refused (409), and imported under another name.
   const detail = (await api("/api/fields/1")).geojson;
-  await drop("imported.geojson", JSON.stringify(detail));
+  await drop("same.geojson", JSON.stringify(detail));
+  await page.waitForFunction(() => document.querySelector("#import-log li")?.textContent.includes("exists already"));
+  assert.match(await page.textContent("#import-log li"), /same\.geojson a field named 'wageningen-2008' exists already \(id 1\)/);
+  await page.fill("#import-name", "imported");
+  await drop("same.geojson", JSON.stringify(detail));
   await page.waitForSelector("#import-log li.ok");
-  assert.match(await page.textContent("#import-log li.ok"), /imported\.geojson imported as field wageningen-2008 \(id \d+, 6 passes\)/);
+  assert.match(await page.textContent("#import-log li.ok"), /same\.geojson imported as field imported \(id \d+, 6 passes\)/);
+  await page.fill("#import-name", "");
   await shot("import");
 });
 

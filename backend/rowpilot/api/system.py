@@ -18,7 +18,7 @@ from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlLoop
-from rowpilot.runs.store import RunStore, RunWriter
+from rowpilot.runs.store import ConflictError, RunStore, RunWriter
 from rowpilot.sim.robot import Robot, SimRobot
 from rowpilot.sim.simulation import default_gnss
 from rowpilot.survey import SurveyStore
@@ -55,8 +55,20 @@ class System:
         return built
 
     def add_field(self, defn: FieldDefinition) -> tuple[int, Field]:
-        """Check and store a field definition."""
+        """Check and store a field definition.
+
+        Raises:
+            FieldError: the definition is invalid.
+            ConflictError: a stored field already has its name (names pick fields in the
+                console and the CLI, so they stay unique).
+        """
         built = build_field(defn)
+        same = [f["id"] for f in self.store.list_fields() if f["name"] == defn.name]
+        if same:
+            raise ConflictError(
+                f"a field named {defn.name!r} exists already (id {same[0]}): give the new one "
+                "another name, or delete the old one first"
+            )
         field_id = self.store.add_field(defn.name, to_geojson(defn))
         self.fields[field_id] = built
         return field_id, built

@@ -61,7 +61,10 @@ def _definition(files: list[tuple[str, bytes]], name: str | None) -> FieldDefini
             texts[fname] = data.decode("utf-8-sig")
         except UnicodeDecodeError as exc:
             raise FieldError(Where(fname), f"not UTF-8 text ({exc.reason})") from None
-    return definition_from_texts(texts, name or "field")
+    defn = definition_from_texts(texts, name or "field")
+    if name and defn.name != name:  # the upload's name wins over field.toml's
+        defn = FieldDefinition(name, defn.boundary, defn.headlands, defn.rows, defn.settings)
+    return defn
 
 
 def field_detail(field_id: int, field: Field) -> dict[str, Any]:
@@ -112,6 +115,8 @@ async def upload_field(
         field_id, field = system.add_field(defn)
     except FieldError as exc:
         raise HTTPException(422, detail=str(exc)) from None
+    except ConflictError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
     return {"id": field_id, "name": field.name, "passes": len(plan_passes(field).passes)}
 
 

@@ -13,6 +13,7 @@ from rowpilot.api.deps import Operator, Strict, Sys
 from rowpilot.field import FieldError
 from rowpilot.field.model import FieldSettings, TurnDirection
 from rowpilot.live import ControlError
+from rowpilot.runs.store import ConflictError
 from rowpilot.planning import plan_passes
 from rowpilot.survey import LABEL_MEANING, LABELS, Survey, SurveyError
 
@@ -131,4 +132,6 @@ def survey_to_field(name: str, system: Sys, _: Operator) -> dict[str, Any]:
         raise HTTPException(409, detail=str(exc)) from None
     except FieldError as exc:
         raise HTTPException(422, detail=str(exc)) from None
+    except ConflictError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
     return {"id": field_id, "name": field.name, "passes": len(plan_passes(field).passes)}
