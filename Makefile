@@ -43,10 +43,11 @@ test: lint console
 	$(BIN)/pytest
 	npm test
 
-bench: install
+bench: install console
 	$(BIN)/python bench/bench_field.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_server.py
+	node bench/bench_replay.mjs
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache node_modules frontend/dist

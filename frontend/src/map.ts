@@ -46,8 +46,8 @@ export class MapView {
   /** Headland paths generated during the run (live or replayed). */
   turns: TurnShape[] = [];
   track: TrackPoint[] = [];
-  /** In replay: the driven track after the cursor, drawn faint. */
-  trackAhead: TrackPoint[] = [];
+  /** In replay: the track is drawn up to this index, and faint after it (null: all of it). */
+  trackCursor: number | null = null;
   plannedPath: XY[] = [];
   mappedRows: XY[][] = [];
   survey: { points: Record<string, XY>; next: string | null } | null = null;
@@ -183,8 +183,12 @@ export class MapView {
     if (this.preview) this.drawTurn(this.preview, "#c0392b", true);
     this.turns.forEach((t) => this.drawTurn(t, "#e0662a", false));
     this.mappedRows.forEach((row) => this.poly(row, "#0a7d3c", undefined, false, 2.5));
-    this.drawTrack(this.trackAhead, 0.25);
-    this.drawTrack(this.track, 1);
+    if (this.trackCursor == null) this.drawTrack(this.track, 1);
+    else {
+      const i = Math.min(this.track.length, this.trackCursor);
+      this.drawTrack(this.track, 0.25, Math.max(0, i - 1));
+      this.drawTrack(this.track, 1, 0, i);
+    }
     if (this.survey) this.drawSurvey(this.survey.points, this.survey.next);
     if (this.robot) this.drawRobot(this.robot);
     this.drawScale();
@@ -220,15 +224,19 @@ export class MapView {
     for (const [name, p] of Object.entries(t.points)) this.dot(p, labelled ? 4 : 2.5, colour, labelled ? name : undefined);
   }
 
-  private drawTrack(track: TrackPoint[], alpha: number) {
+  private drawTrack(track: TrackPoint[], alpha: number, from = 0, to = track.length) {
+    // One path per colour band: a long track is a few strokes, not one per segment.
+    const BANDS = 12, paths: Path2D[] = [];
+    for (let i = Math.max(1, from); i < to; i++) {
+      const a = track[i - 1], b = track[i];
+      if (Math.abs(b.x - a.x) + Math.abs(b.y - a.y) > 5) continue; // a jump (robot placed elsewhere)
+      const band = Math.min(BANDS - 1, Math.floor((Math.abs(b.e) / ERROR_FULL_SCALE_M) * (BANDS - 1) + 0.5));
+      const path = (paths[band] ??= new Path2D());
+      path.moveTo(...this.toScreen(a.x, a.y)); path.lineTo(...this.toScreen(b.x, b.y));
+    }
     const ctx = this.ctx;
     ctx.globalAlpha = alpha; ctx.lineWidth = 2.5;
-    for (let i = 1; i < track.length; i++) {
-      const a = track[i - 1], b = track[i];
-      if (Math.hypot(b.x - a.x, b.y - a.y) > 5) continue; // a jump (robot placed elsewhere)
-      ctx.strokeStyle = errorColour(b.e);
-      ctx.beginPath(); ctx.moveTo(...this.toScreen(a.x, a.y)); ctx.lineTo(...this.toScreen(b.x, b.y)); ctx.stroke();
-    }
+    paths.forEach((path, band) => { ctx.strokeStyle = errorColour((band / (BANDS - 1)) * ERROR_FULL_SCALE_M); ctx.stroke(path); });
     ctx.globalAlpha = 1; ctx.lineWidth = 1;
   }
 

@@ -29,6 +29,11 @@ export class Replay {
   private viewerAt = 0;
   private viewerTimer: number | undefined;
   private lastWall = 0;
+  /** The overview's driven track (samples with a position) and its times, built once. */
+  private track: TrackPoint[] = [];
+  private trackT: number[] = [];
+  private detailSeq = 0;
+  private viewerOn = false;
 
   constructor(private app: Console) {
     this.plots = new ErrorPlots($("replay-lateral"), $("replay-heading"));
@@ -63,6 +68,10 @@ export class Replay {
     ]);
     if (!overview.length) throw new Error(`run ${id} has no samples to replay`);
     this.run = run; this.overview = overview; this.detail = null; this.names = behaviours.names;
+    const located = overview.filter((q) => q.x != null && q.y != null);
+    this.track = located.map((q) => ({ x: q.x!, y: q.y!, e: q.lateral_error_m ?? 0 }));
+    this.trackT = located.map((q) => q.t);
+    this.viewerOn = (await must(api.GET("/api/viewer"))).enabled;
     this.turns = events.filter((e) => e.kind === "headland_path" && e.data)
       .map((e) => ({ t: e.t, shape: turnShape(e.data as { points?: Record<string, number[]>; path?: number[][] }) }));
     this.app.replaying = true;
@@ -98,7 +107,7 @@ export class Replay {
     this.run = null; this.overview = []; this.detail = null;
     this.app.replaying = false;
     const map = this.app.map;
-    map.track = []; map.trackAhead = []; map.turns = [];
+    map.track = []; map.trackCursor = null; map.turns = [];
     $("replay-body").hidden = true;
     await fetch("/api/viewer/replay", { method: "DELETE" }).catch(() => undefined);
     await this.app.preview();
@@ -138,11 +147,8 @@ export class Replay {
     $("replay-time").textContent = `${fmtTime(t - t0)} / ${fmtTime(this.end() - t0)}`;
     const s = this.sampleAt(t);
     const map = this.app.map;
-    const i = upper(this.overview, t);
-    const track = (a: Sample[]): TrackPoint[] => a.filter((q) => q.x != null && q.y != null).map((q) => ({ x: q.x!, y: q.y!, e: q.lateral_error_m ?? 0 }));
-    map.track = track(this.overview.slice(0, i));
-    map.trackAhead = track(this.overview.slice(Math.max(0, i - 1)));
-    if (s.x != null && s.y != null) map.track.push({ x: s.x, y: s.y, e: s.lateral_error_m ?? 0 });
+    map.track = this.track;
+    map.trackCursor = upperOf(this.trackT, t);
     map.turns = this.turns.filter((q) => q.t <= t).map((q) => q.shape);
     map.setRobot(s.x != null && s.y != null && s.heading != null
       ? { x: s.x, y: s.y, heading: s.heading, wheels: [s.wheel_fl_rad ?? null, s.wheel_fr_rad ?? null, s.wheel_rl_rad ?? null, s.wheel_rr_rad ?? null], estop: !!s.estop }
@@ -183,18 +189,18 @@ export class Replay {
     if (!run) return;
     const d = this.detail;
     if (d && d.from <= t - 2 && t + 2 <= d.to) return;
-    const from = t - DETAIL_S, to = t + DETAIL_S;
+    const from = t - DETAIL_S, to = t + DETAIL_S, seq = ++this.detailSeq;
     const samples = await this.app.must(this.app.api.GET("/api/runs/{run_id}/samples", {
       params: { path: { run_id: run.id }, query: { from, to, max: 1000 } },
     }));
-    if (this.run !== run) return;
+    if (this.run !== run || seq !== this.detailSeq) return; // a newer window was asked for
     this.detail = { from, to, samples };
     if (Math.abs(this.t - t) < 1e-9) this.seek(t, true);
   }
 
   private syncViewer() {
     const run = this.run;
-    if (!run) return;
+    if (!run || !this.viewerOn) return;
     const wait = this.viewerAt + VIEWER_MS - performance.now();
     clearTimeout(this.viewerTimer);
     if (wait > 0) { this.viewerTimer = window.setTimeout(() => this.syncViewer(), wait); return; }
@@ -224,6 +230,12 @@ export class Replay {
 function upper(a: { t: number }[], t: number): number {
   let lo = 0, hi = a.length;
   while (lo < hi) { const mid = (lo + hi) >> 1; if (a[mid].t <= t) lo = mid + 1; else hi = mid; }
+  return lo;
+}
+
+function upperOf(ts: number[], t: number): number {
+  let lo = 0, hi = ts.length;
+  while (lo < hi) { const mid = (lo + hi) >> 1; if (ts[mid] <= t) lo = mid + 1; else hi = mid; }
   return lo;
 }
 
