@@ -45,6 +45,9 @@ export class Console {
     };
     $<HTMLInputElement>("follow").addEventListener("change", (e) => { this.map.follow = (e.target as HTMLInputElement).checked; });
     $("fit").addEventListener("click", () => this.fitField());
+    // Buttons as well as the wheel: a tablet at the field edge has no wheel.
+    $("zoom-in").addEventListener("click", () => this.map.zoom(1.5));
+    $("zoom-out").addEventListener("click", () => this.map.zoom(1 / 1.5));
     this.plots = new ErrorPlots($("plot-lateral"), $("plot-heading"));
     this.telemetry = new Telemetry(() => this.token(), (f) => this.live(f), (e) => this.event(e),
       (up) => setPill("conn", up ? "connected" : "offline", up));

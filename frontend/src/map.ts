@@ -64,14 +64,29 @@ export class MapView {
     this.ctx = canvas.getContext("2d")!;
     let drag: [number, number] | null = null;
     let moved = 0;
+    // Two fingers on a tablet pinch-zoom: the ratio of their distances is the zoom factor.
+    const touches = new Map<number, XY>();
+    let pinch = 0;
+    const spread = () => { const [a, b] = [...touches.values()]; return Math.hypot(a[0] - b[0], a[1] - b[1]); };
     canvas.addEventListener("pointerdown", (e) => {
       drag = [e.offsetX, e.offsetY]; moved = 0; canvas.setPointerCapture(e.pointerId);
+      touches.set(e.pointerId, [e.offsetX, e.offsetY]);
+      if (touches.size === 2) { pinch = spread(); drag = null; }
     });
+    const lift = (e: PointerEvent) => { touches.delete(e.pointerId); if (touches.size < 2) pinch = 0; };
+    canvas.addEventListener("pointercancel", (e) => { lift(e); drag = null; });
     canvas.addEventListener("pointerup", (e) => {
+      lift(e);
       if (drag && moved < 4 && e.shiftKey) this.onPick(...this.toField(e.offsetX, e.offsetY));
       drag = null;
     });
     canvas.addEventListener("pointermove", (e) => {
+      if (touches.has(e.pointerId)) touches.set(e.pointerId, [e.offsetX, e.offsetY]);
+      if (pinch && touches.size === 2) {
+        const now = spread();
+        if (now > 0) { this.zoom(now / pinch); pinch = now; }
+        return;
+      }
       if (drag) {
         const dx = e.offsetX - drag[0], dy = e.offsetY - drag[1];
         moved += Math.abs(dx) + Math.abs(dy);
@@ -100,6 +115,12 @@ export class MapView {
   }
 
   changed() { this.dirty = true; }
+
+  /** Zoom about the centre of the view. */
+  zoom(factor: number) {
+    this.view.scale = Math.min(400, Math.max(0.5, this.view.scale * factor));
+    this.changed();
+  }
 
   /** Centre and zoom on a set of points. */
   fit(points: XY[], margin = 1.15) {
