@@ -1,0 +1,18 @@
+"""The protocols of the real robot (paper §2.2): NMEA 0183 from the dual-antenna receiver and
+the ISO 11783-style CAN bus of the wheel modules, hitch and lamps.
+
+Pure codecs and the I/O around them are kept apart:
+
+* :mod:`rowpilot.hw.nmea` — NMEA 0183 sentences both ways and the streaming reader (pure);
+* :mod:`rowpilot.hw.streams` — byte streams: serial port, TCP client, UDP, file; URLs;
+* :mod:`rowpilot.hw.gnss` — :class:`~rowpilot.hw.gnss.NmeaGnssSource`, a
+  :class:`~rowpilot.sensors.gnss.GnssSource` over a stream, :func:`~rowpilot.hw.gnss.open_gnss`,
+  and the simulated receiver's side: :class:`~rowpilot.hw.gnss.SimNmeaReceiver`,
+  :class:`~rowpilot.hw.gnss.NmeaTcpServer`, :class:`~rowpilot.hw.gnss.NmeaLoopbackSource`;
+* :mod:`rowpilot.hw.can_bus` — the CAN message set: identifiers and payloads (pure);
+* :mod:`rowpilot.hw.can_nodes` — python-can nodes: the navigation computer's adapters
+  (:class:`~rowpilot.hw.can_nodes.CanWheelModules`, :class:`~rowpilot.hw.can_nodes.CanImplements`)
+  and the simulated wheel-module, hitch and lamp controllers.
+
+See docs/hardware.md.
+"""
