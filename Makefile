@@ -46,6 +46,7 @@ test: lint console
 bench: install console
 	$(BIN)/python bench/bench_field.py
 	$(BIN)/python bench/bench_sim.py
+	$(BIN)/python bench/bench_vision.py
 	$(BIN)/python bench/bench_server.py
 	node bench/bench_replay.mjs
 

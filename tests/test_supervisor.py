@@ -176,3 +176,81 @@ def test_the_state_bitmask_puts_released_at_bit_2i_and_suppressed_at_2i_plus_1()
         decided = {n: {"released": r, "suppressed": s} for n, (r, s) in decide(a, b, c).items()}
         assert decode_state(encode_state(decided)) == decided
     assert mask < 2**63, "fits SQLite's INTEGER"
+
+
+# --- missions: Table 1's variants ----------------------------------------------------------
+
+
+# The follow-rows variant transcribed from docs/navigation.md: (Act, Rows, RowFitted) ->
+# (Rel, Sup) of the three path behaviours; everything else as in Table 1.
+def _follow_rows_cells(act: bool, rows: bool, fit: bool) -> dict[str, tuple[int, int]]:
+    in_field = act or rows  # the hoe in the main field, or the camera's view already in it
+    return {
+        "FollowPath": (1, 1 if not in_field or fit else 0),
+        "FollowHeadlandPath": (1, 1 if in_field else 0),
+        "FollowRow": (1, 0 if in_field and fit else 1),
+    }
+
+
+def test_gps_and_map_rows_are_table_1_and_only_map_rows_has_the_camera():
+    from rowpilot.supervisor import MISSIONS
+
+    assert MISSIONS["gps"].table is TABLE_1 and MISSIONS["map-rows"].table is TABLE_1
+    assert not MISSIONS["gps"].camera and not MISSIONS["gps"].map_rows
+    assert MISSIONS["map-rows"].camera and MISSIONS["map-rows"].map_rows
+    assert not MISSIONS["gps"].uses_row_fitted and not MISSIONS["map-rows"].uses_row_fitted
+    # RowFitted changes nothing under Table 1 (FollowRow's outputs stay suppressed).
+    for a, b, c in itertools.product((False, True), repeat=3):
+        assert decide(a, b, c, True) == decide(a, b, c, False) == decide(a, b, c)
+
+
+@pytest.mark.parametrize("act,rows,fit", list(itertools.product((False, True), repeat=3)))
+def test_the_follow_rows_table(act, rows, fit):
+    from rowpilot.supervisor import MISSIONS, TABLE_FOLLOW_ROWS
+
+    spec = MISSIONS["follow-rows"]
+    assert spec.table is TABLE_FOLLOW_ROWS and spec.camera and spec.uses_row_fitted
+    d = decide(True, act, rows, fit, TABLE_FOLLOW_ROWS)
+    cells = _follow_rows_cells(act, rows, fit)
+    for name, cell in cells.items():
+        assert d[name] == tuple(map(bool, cell)), name
+    paper = decide(True, act, rows)
+    for name in BEHAVIOURS:
+        if name not in cells:
+            assert d[name] == paper[name], name
+    active = [n for n in cells if d[n] == (True, False)]
+    assert len(active) == 1, active  # one path behaviour transmits in every case
+    manual = decide(False, act, rows, fit, TABLE_FOLLOW_ROWS)
+    assert manual == decide(False, act, rows)
+
+
+def test_the_variant_names_the_same_behaviours_in_the_same_bit_order():
+    from rowpilot.supervisor import TABLE_FOLLOW_ROWS
+
+    assert tuple(dict.fromkeys(r.behaviour for r in TABLE_FOLLOW_ROWS)) == BEHAVIOURS
+
+
+def test_row_fitted_is_a_perception_only_of_the_follow_rows_mission():
+    from rowpilot.supervisor import MISSIONS
+
+    bs = {n: Dummy(n) for n in BEHAVIOURS}
+    sup = Supervisor(bs, MISSIONS["follow-rows"])
+    sup.update(0.0, True, True, True, False)
+    assert bs["FollowPath"].suppressed is False and bs["FollowRow"].suppressed is True
+    events = sup.update(0.1, True, True, True, True)
+    assert events[0].kind is EventKind.PERCEPTION and events[0].reason == "RowFitted 0→1"
+    assert events[0].data == {
+        "Autonomous": 1,
+        "ActInMidField": 1,
+        "RowsInViewOfCam": 1,
+        "RowFitted": 1,
+    }
+    assert [(e.behaviour, e.kind) for e in events[1:]] == [
+        ("FollowPath", EventKind.SUPPRESSED),
+        ("FollowRow", EventKind.UNSUPPRESSED),
+    ]
+    assert "the follow-rows table with" in events[1].reason and "RowFitted=1" in events[1].reason
+    # Under Table 1 the fourth perception is not read, and not reported.
+    sup1, _ = _supervisor()
+    events = sup1.update(0.0, True, True, True, True)
+    assert "RowFitted" not in events[0].data and sup1.row_fitted is False

@@ -11,13 +11,18 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rowpilot import __version__
 from rowpilot.field import FieldError, FieldSettings
 from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
 from rowpilot.planning import plan_passes
 from rowpilot.planning.summary import summarize, summary_lines
+from rowpilot.sensors.camera import CameraParams
 from rowpilot.survey import LABEL_MEANING, LABELS, FixQuality, SurveyError, SurveyPoint, SurveyStore
+
+if TYPE_CHECKING:
+    import numpy as np
 
 EXIT_ERROR = 1
 
@@ -118,6 +123,7 @@ def _resolve_field(name: str) -> Path:
 
 def _simulate(args: argparse.Namespace) -> int:
     # Imported here: the simulator is heavier than the field tools.
+    from rowpilot.sensors.row_camera import RowCameraParams, vision_available
     from rowpilot.sim.report import build_report, report_lines
     from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
 
@@ -129,7 +135,19 @@ def _simulate(args: argparse.Namespace) -> int:
         noise_correlation_s=args.rtk_correlation,
         correlated_fraction=args.rtk_correlated_fraction,
     )
+    if args.mission != "gps" and args.vision == "real" and not vision_available():
+        print(
+            "error: the real row detector is not installed; use --vision geometric",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
+    if not args.camera_rate > 0.0:
+        print("error: --camera-rate must be positive", file=sys.stderr)
+        return EXIT_ERROR
     config = SimConfig(
+        mission=args.mission,
+        vision=args.vision,
+        row_camera=RowCameraParams(rate_hz=args.camera_rate),
         seed=args.seed,
         speed_mps=args.speed if args.speed is not None else field.settings.speed_mps,
         first_turn=args.first_turn,
@@ -144,12 +162,136 @@ def _simulate(args: argparse.Namespace) -> int:
     print(
         f"field: {field.name}, speed {config.speed_mps:.2f} m/s, seed {config.seed}, "
         f"{args.generator} headland paths"
+        + (f", mission {args.mission} ({args.vision} vision)" if args.mission != "gps" else "")
     )
     print("\n".join(report_lines(report)))
     if args.report:
         Path(args.report).write_text(
             json.dumps(report, indent=2, allow_nan=False, default=_nan_none) + "\n"
         )
+    if args.rows_geojson:
+        from rowpilot.runs.export import group_mapped_rows, mapped_rows_collection
+
+        rows = []
+        for m in result.mapped_rows:
+            geo = field.frame.point_to_wgs84(m.point.x, m.point.y)
+            rows.append(
+                {"t": m.point.t_s, "x": m.point.x, "y": m.point.y, "lat": geo.lat, "lon": geo.lon}
+            )
+        lines = group_mapped_rows(rows, [m.pass_index for m in result.mapped_rows])
+        Path(args.rows_geojson).write_text(
+            json.dumps(mapped_rows_collection(lines), allow_nan=False) + "\n"
+        )
+    return 0
+
+
+def _camera(args: argparse.Namespace) -> CameraParams:
+    """The camera of ``--camera FILE``, else the paper's (§2.2)."""
+    from rowpilot.vision.camera_config import load_camera
+
+    return load_camera(Path(args.camera)) if args.camera else CameraParams()
+
+
+def _read_image(name: str) -> np.ndarray | None:
+    """A BGR image from a file, or None when it cannot be decoded (OSError if unreadable)."""
+    import cv2
+    import numpy as np
+
+    data = np.frombuffer(Path(name).read_bytes(), dtype=np.uint8)
+    return cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+
+
+def _vision_detect(args: argparse.Namespace) -> int:
+    from rowpilot.vision.detect import DetectorParams, RowDetector
+
+    camera = _camera(args)
+    detector = RowDetector(camera, DetectorParams(row_spacing_m=args.row_spacing))
+    status = 0
+    for name in args.images:
+        try:
+            image = _read_image(name)
+        except OSError as exc:
+            print(f"error: {name}: {exc.strerror or exc}", file=sys.stderr)
+            status = EXIT_ERROR
+            continue
+        if image is None:
+            print(f"error: {name}: not an image file OpenCV can read", file=sys.stderr)
+            status = EXIT_ERROR
+            continue
+        h, w = image.shape[:2]
+        if (w, h) != (camera.width_px, camera.height_px):
+            print(
+                f"error: {name}: the image is {w}×{h} px, the camera's are "
+                f"{camera.width_px}×{camera.height_px} (see --camera)",
+                file=sys.stderr,
+            )
+            status = EXIT_ERROR
+            continue
+        det = detector(image)
+        if args.json:
+            found = det.rows_found
+            record = {
+                "file": name,
+                "rows_found": found,
+                "offset_m": round(det.offset_m, 5) if found else None,
+                "heading_rad": round(det.heading_rad, 5) if found else None,
+                "ms": round(det.ms, 3),
+                "confidence": round(det.confidence, 3),
+            }
+            print(json.dumps(record), flush=True)
+        elif det.rows_found:
+            side = "right" if det.offset_m >= 0 else "left"
+            print(
+                f"{name}: rows, offset {det.offset_m:+.3f} m (row to the {side}), heading "
+                f"{det.heading_rad:+.4f} rad, confidence {det.confidence:.2f}, {det.ms:.1f} ms",
+                flush=True,
+            )
+        else:
+            print(f"{name}: no rows (confidence {det.confidence:.2f}), {det.ms:.1f} ms", flush=True)
+    return status
+
+
+def _vision_render(args: argparse.Namespace) -> int:
+    import csv
+
+    import cv2
+
+    from rowpilot.vision.crop import CropField, CropParams
+    from rowpilot.vision.render import CameraRenderer, poses_along_first_pass
+
+    field = load_field(_resolve_field(args.field))
+    camera = _camera(args)
+    crop = CropField.for_field(
+        field, CropParams(row_spacing_m=field.settings.row_spacing_m), seed=args.seed
+    )
+    renderer = CameraRenderer(camera, crop, seed=args.seed)
+    shots = poses_along_first_pass(field, camera, args.count, seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "truth.csv").open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(
+            ["file", "t_s", "x_m", "y_m", "pose_heading_rad", "offset_m", "heading_rad"]
+        )
+        for k, (t_s, pose) in enumerate(shots):
+            name = f"frame_{k:04d}.png"
+            if not cv2.imwrite(str(out / name), renderer.render(pose, t_s)):
+                raise OSError(0, "cannot write the image", str(out / name))
+            offset, heading = renderer.render_truth(pose)
+            writer.writerow(
+                [
+                    name,
+                    f"{t_s:.3f}",
+                    f"{pose.x:.4f}",
+                    f"{pose.y:.4f}",
+                    f"{pose.heading:.6f}",
+                    f"{offset:.5f}",
+                    f"{heading:.6f}",
+                ]
+            )
+    print(
+        f"wrote {len(shots)} images and truth.csv to {out} (field {field.name}, seed {args.seed})"
+    )
     return 0
 
 
@@ -222,6 +364,34 @@ def _openapi(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Exit status of ``rowpilot gnss read`` when the log cannot be read.
+EXIT_UNREADABLE = 2
+
+
+def _gnss_read(args: argparse.Namespace) -> int:
+    from collections.abc import Iterator
+    from typing import BinaryIO
+
+    from rowpilot.hw.nmea import summarize_nmea
+
+    def chunks(f: BinaryIO) -> Iterator[bytes]:
+        while block := f.read(1 << 16):
+            yield block
+
+    try:
+        with open(args.file, "rb") as f:
+            summary = summarize_nmea(chunks(f))
+    except OSError as exc:
+        print(f"error: {args.file}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_UNREADABLE
+    if args.json:
+        print(json.dumps(summary.to_json()))
+    else:
+        print(f"file: {args.file}")
+        print("\n".join(summary.lines()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
@@ -277,7 +447,48 @@ def build_parser() -> argparse.ArgumentParser:
         help="share of the RTK noise variance that is correlated (default 0.6)",
     )
     p.add_argument("--roll", type=float, default=0.0, help="terrain roll in degrees")
+    p.add_argument(
+        "--mission",
+        choices=("gps", "map-rows", "follow-rows"),
+        default="gps",
+        help="gps (default): path following by RTK-GPS; map-rows: the same while mapping the "
+        "crop rows by camera (the paper's mission); follow-rows: the hoe follows the rows by "
+        "camera, GPS for the headland turns",
+    )
+    p.add_argument(
+        "--vision",
+        choices=("real", "geometric"),
+        default="real",
+        help="with the camera: render and detect (default), or the geometric stand-in (fast)",
+    )
+    p.add_argument(
+        "--camera-rate", type=float, default=5.0, help="row camera images per second (default 5)"
+    )
+    p.add_argument(
+        "--rows-geojson",
+        metavar="FILE",
+        help="write the mapped crop rows as GeoJSON (as GET /api/runs/{id}/export.rows.geojson)",
+    )
     p.set_defaults(func=_simulate)
+
+    vision = sub.add_parser("vision", help="crop row detection in camera images").add_subparsers(
+        dest="vision_command", required=True
+    )
+    p = vision.add_parser("detect", help="find the crop rows in image files (εδ_img, εθ_img)")
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files from the row camera")
+    p.add_argument("--camera", help="the camera's camera.toml (default: the paper's camera)")
+    p.add_argument(
+        "--row-spacing", type=float, default=0.5, help="distance between rows in m (default 0.5)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object per image")
+    p.set_defaults(func=_vision_detect)
+    p = vision.add_parser("render", help="render camera images along a field's first pass")
+    p.add_argument("field", help="a field folder or file, or the name of one under fields/")
+    p.add_argument("--out", required=True, help="folder for the PNG images and truth.csv")
+    p.add_argument("--count", type=int, default=20, help="number of images (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the crop and the light (default 0)")
+    p.add_argument("--camera", help="the camera's camera.toml (default: the paper's camera)")
+    p.set_defaults(func=_vision_render)
 
     p = sub.add_parser("serve", help="run the server with the embedded simulator")
     p.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1)")
@@ -308,6 +519,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("openapi", help="print the server's OpenAPI schema (for generated clients)")
     p.add_argument("--out", help="write it to this file instead of standard output")
     p.set_defaults(func=_openapi)
+
+    gnss = sub.add_parser("gnss", help="GNSS receiver tools (NMEA 0183)").add_subparsers(
+        dest="gnss_command", required=True
+    )
+    p = gnss.add_parser("read", help="summarise an NMEA log: sentences, checksums, fixes, times")
+    p.add_argument("file", help="an NMEA 0183 log (as the receiver sent it)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_gnss_read)
 
     survey = sub.add_parser("survey", help="surveys: captured P1..P8 and A..D").add_subparsers(
         dest="survey_command", required=True

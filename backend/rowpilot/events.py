@@ -26,6 +26,7 @@ class EventKind(StrEnum):
     PASS_STARTED = "pass_started"
     PASS_COMPLETED = "pass_completed"
     MISSION_COMPLETE = "mission_complete"
+    MAPPED_ROWS = "mapped_rows"
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,6 +5,12 @@ Requests never wait for the loop and the loop never waits for requests: commands
 lock around plain state changes; the tick (a fraction of a millisecond) holds the same lock. The
 emergency stop does not wait for the next tick: it engages StopOnEmergency, puts every valve in
 neutral and publishes a telemetry frame at once.
+
+A run's mission (``gps``, ``map-rows``, ``follow-rows``) chooses the supervisor's table; with the
+camera the embedded simulator gets a row camera on the run's field (the same ``RowCamera``
+path as ``rowpilot simulate``), its detections computed on a worker thread so the control tick
+stays short. The rows FollowRow maps are stored with the run (``mapped_rows``) and published
+as ``mapped_rows`` event frames.
 """
 
 from __future__ import annotations
@@ -32,11 +38,20 @@ from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
+from rowpilot.sensors.row_camera import (
+    RowCameraParams,
+    RowCameraSource,
+    ThreadedRowCamera,
+    Vision,
+    camera_rng,
+    make_detector,
+    vision_available,
+)
 from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.report import pass_and_turn_stats
 from rowpilot.sim.robot import Robot, RobotFactory, SimRobot
 from rowpilot.sim.simulation import Samples, default_gnss
-from rowpilot.supervisor import encode_state
+from rowpilot.supervisor import MISSIONS, MissionKind, encode_state
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.kinematics import SteeringMode
 from rowpilot.vehicle.params import VehicleParams
@@ -63,6 +78,8 @@ class LiveRun:
     started_t: float
     samples: Samples = dc_field(default_factory=Samples)
     status: str = "running"
+    mission_kind: MissionKind = "gps"
+    mapped_points: int = 0
 
 
 class ControlLoop:
@@ -82,6 +99,8 @@ class ControlLoop:
         seed: int = 0,
         link_timeout_s: float = 1.0,
         clock: Clock | None = None,
+        vision: Vision | None = None,
+        row_camera: RowCameraParams | None = None,
     ) -> None:
         self.vehicle = v = vehicle or VehicleParams()
         self.camera = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
@@ -108,13 +127,25 @@ class ControlLoop:
         self._field = field_
         self._last_sensed: Sensed | None = None
         self._ending: threading.Thread | None = None
+        # The simulated row camera: the real pipeline when it is installed (default).
+        self.vision: Vision = vision or ("real" if vision_available() else "geometric")
+        self.row_camera_params = row_camera or RowCameraParams()
+        self.row_camera: RowCameraSource | None = None
+        self.crop: Any = None
         self._place(field_, None)
 
     # --- set-up --------------------------------------------------------------------------
 
-    def _place(self, field_: Field, mission: Mission | None) -> None:
+    def _place(
+        self,
+        field_: Field,
+        mission: Mission | None,
+        kind: MissionKind = "gps",
+        camera: tuple[ThreadedRowCamera, Any] | None = None,
+    ) -> None:
         """The robot at the start of a field's first pass (placed there if it can be, else a
-        new one in the field's frame), and a navigator for the mission (or none)."""
+        new one in the field's frame), a navigator for the mission (or none) of that kind, and
+        the row camera for it (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
         start = plan_mission.start_pose(self.vehicle)
         robot = getattr(self, "robot", None)
@@ -125,6 +156,7 @@ class ControlLoop:
         self.control_dt = self.robot.control_dt
         params = NavigatorParams(
             speed_mps=field_.settings.speed_mps,
+            mission=kind,
             emergency=EmergencyParams(link_timeout_s=self.link_timeout_s),
         )
         old = getattr(self, "navigator", None)
@@ -133,6 +165,37 @@ class ControlLoop:
             # The emergency state belongs to the robot, not to a run: carry it over.
             self.navigator.stop_emergency.active = old.stop_emergency.active
         self._field = field_
+        self._set_camera(camera)
+
+    def _new_camera(self, field_: Field) -> tuple[ThreadedRowCamera, Any]:
+        """A row camera on a field's simulated crop, and the crop. Slow (the renderer's
+        textures take most of a second): built outside the loop's lock."""
+        # Imported here: only the camera missions need the crop.
+        from rowpilot.vision.crop import CropField, CropParams
+
+        crop = CropField.for_field(
+            field_, CropParams(row_spacing_m=field_.settings.row_spacing_m), self.seed
+        )
+        p = self.row_camera_params
+        detector = make_detector(self.vision, self.camera, crop, p, self.seed)
+        return ThreadedRowCamera(detector, p, camera_rng(self.seed)), crop
+
+    def _set_camera(self, camera: tuple[ThreadedRowCamera, Any] | None) -> None:
+        """Give the embedded simulator a row camera (or take it away); a hardware robot brings
+        its own camera."""
+        old = self.row_camera
+        if isinstance(old, ThreadedRowCamera):
+            old.close()
+        self.row_camera = None
+        self.crop = None
+        robot = self.robot
+        if not isinstance(robot, SimRobot):
+            if camera is not None:
+                camera[0].close()
+            return
+        if camera is not None:
+            self.row_camera, self.crop = camera
+        robot.row_camera = self.row_camera
 
     def _take_events(self) -> list[Event]:
         """The navigator's events since the last call (so the list does not grow for ever)."""
@@ -160,6 +223,8 @@ class ControlLoop:
             ending = self._ending
         if ending is not None:
             ending.join(timeout=30.0)  # the run's end is stored before the store closes
+        with self.lock:
+            self._set_camera(None)
 
     # --- the loop ------------------------------------------------------------------------
 
@@ -197,12 +262,44 @@ class ControlLoop:
             self.robot.actuate(act)
             frame = self._telemetry(sensed, act)
             events = self._take_events()
+            mapped = self._mapped_rows(sensed.t_s)
             self._record(sensed, act, frame, events)
             self.last_frame = frame
         self.publish(frame)
         for e in events:
             self.publish({"type": "event", **e.to_json()})
+        if mapped is not None:
+            self.publish({"type": "event", **mapped.to_json()})
         return frame
+
+    def _mapped_rows(self, t_s: float) -> Event | None:
+        """Store the row positions mapped this tick with the run, and the event that shows them
+        (not stored as an event: the positions are in ``mapped_rows``)."""
+        points = self.navigator.take_mapped_rows()
+        run = self.run
+        if not points or run is None:
+            return None
+        frame = self.robot.frame
+        if self.writer is not None:
+            for m in points:
+                geo = frame.point_to_wgs84(m.point.x, m.point.y)
+                self.writer.add_mapped_row(
+                    run.id, m.point.t_s, m.point.x, m.point.y, float(geo.lat), float(geo.lon)
+                )
+        run.mapped_points += len(points)
+        k = points[0].pass_index
+        return Event(
+            t_s,
+            EventKind.MAPPED_ROWS,
+            f"{len(points)} crop row positions mapped on pass {k + 1}",
+            "FollowRow",
+            {
+                "pass": k + 1,
+                "points": [[m.point.x, m.point.y] for m in points],
+                "front": [m.point.front for m in points],
+                "t": [m.point.t_s for m in points],
+            },
+        )
 
     # --- telemetry and storage -----------------------------------------------------------
 
@@ -225,9 +322,25 @@ class ControlLoop:
         auto, act_mid, rows = nav.supervisor.perception
         wheels = sensed.wheels
         run = self.run
+        fr = nav.follow_row
+        line = fr.line
+        vision: dict[str, Any] | None = None
+        if nav.mission_spec.camera and run is not None:
+            vision = {
+                "images": fr.images_seen,
+                "images_added": fr.images_added,
+                "points": len(fr.points),
+                "reg_points": line.points if line else 0,
+                "row_fitted": line is not None,
+                "line": ({"x": line.x, "y": line.y, "heading": line.heading_rad} if line else None),
+                "row_lateral_error_m": line.lateral_error_m if line else None,
+                "row_heading_error_rad": line.heading_error_rad if line else None,
+            }
         return {
             "type": "telemetry",
             "t": sensed.t_s,
+            "mission": run.mission_kind if run else None,
+            "vision": vision,
             "mode": "autonomous" if self.remote.autonomous else "manual",
             "estop": nav.stop_emergency.engaged,
             "emergency_sources": dict(nav.stop_emergency.active),
@@ -318,12 +431,21 @@ class ControlLoop:
         if run is None:
             return
         run.status = status
-        summary = {
+        summary: dict[str, Any] = {
             "passes_completed": run.mission.completed,
             "pass_count": run.mission.pass_count,
             "stopped_outside_field": self.navigator.stop_outside.engaged,
             "emergency": dict(self.navigator.stop_emergency.active),
         }
+        if self.navigator.mission_spec.camera:
+            fr = self.navigator.follow_row
+            summary["vision"] = {
+                "mission": run.mission_kind,
+                "detector": self.vision,
+                "images": fr.images_seen,
+                "images_added": fr.images_added,
+                "mapped_points": run.mapped_points,
+            }
         end_t = self.robot.now()
         event = Event(end_t, EventKind.MODE, f"run {status}: {outcome}", None, {"status": status})
         self.navigator.events.append(event)
@@ -341,6 +463,7 @@ class ControlLoop:
             self._ending.start()
         self.remote.autonomous = False
         self.navigator.set_mission(None)
+        self._set_camera(None)
         self.run = None
 
     def _store_status(
@@ -419,8 +542,35 @@ class ControlLoop:
         first_turn: TurnDirection | None,
         speed_mps: float,
         passes: int | None = None,
+        mission: MissionKind = "gps",
     ) -> LiveRun:
-        """Put the robot at the first pass of a field and start driving it autonomously."""
+        """Put the robot at the first pass of a field and start driving it autonomously on a
+        mission (``gps``, ``map-rows`` or ``follow-rows``)."""
+        if mission not in MISSIONS:
+            raise ControlError(f"unknown mission {mission!r}")
+        camera = None
+        if MISSIONS[mission].camera and isinstance(self.robot, SimRobot):
+            camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
+        try:
+            return self._start_run(
+                run_id, field_id, field_, first_turn, speed_mps, passes, mission, camera
+            )
+        except BaseException:
+            if camera is not None and camera[0] is not self.row_camera:
+                camera[0].close()
+            raise
+
+    def _start_run(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        first_turn: TurnDirection | None,
+        speed_mps: float,
+        passes: int | None,
+        mission: MissionKind,
+        camera: tuple[ThreadedRowCamera, Any] | None,
+    ) -> LiveRun:
         with self.lock:
             if self.run is not None:
                 raise ControlError(f"run {self.run.id} is in progress: stop it first")
@@ -430,13 +580,21 @@ class ControlLoop:
                     + ", ".join(sorted(self.navigator.stop_emergency.active))
                     + "): reset it first"
                 )
-            mission = Mission.for_run(field_, first_turn, passes)
-            turn, count = mission.first_turn, mission.pass_count
-            self._place(field_, mission)
+            plan = Mission.for_run(field_, first_turn, passes)
+            turn, count = plan.first_turn, plan.pass_count
+            self._place(field_, plan, mission, camera)
             self.navigator.follow_path.speed_mps = speed_mps
             self.navigator.follow_headland.speed_mps = speed_mps
-            settings = {"first_turn": turn, "speed_mps": speed_mps, "passes": count}
-            self.run = LiveRun(run_id, field_id, field_, mission, settings, self.robot.now())
+            self.navigator.follow_row.speed_mps = speed_mps
+            settings = {
+                "first_turn": turn,
+                "speed_mps": speed_mps,
+                "passes": count,
+                "mission": mission,
+            }
+            self.run = LiveRun(
+                run_id, field_id, field_, plan, settings, self.robot.now(), mission_kind=mission
+            )
             self.remote.autonomous = True
             self.remote.speed_mps = 0.0
             self._heartbeat_wall = self.clock.now()

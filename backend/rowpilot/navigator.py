@@ -1,7 +1,9 @@
 """One control tick of the navigation system: the reactive layer's behaviours, coordinated by
 the supervisor (Table 1), on the mission of the deliberate layer.
 
-Order within a tick: the Check behaviours perceive; the supervisor releases and suppresses;
+Order within a tick: the Check behaviours perceive, and FollowRow takes in the camera's new images
+(its line m, RowFitted, is a perception of the ``follow-rows`` mission); the supervisor releases
+and suppresses by the mission's table;
 the mission notes passes begun and completed; the released behaviours step; the supervisor
 arbitrates the wheel setpoints; the vehicle model maps them to four wheels; WheelAngleControl,
 WheelSpeedControl, OperateHitch and OperateLamp act. No behaviour calls another.
@@ -20,7 +22,7 @@ from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
 from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
 from rowpilot.behaviours.follow_path import FollowPath, FollowPathParams
-from rowpilot.behaviours.follow_row import FollowRow
+from rowpilot.behaviours.follow_row import FollowRow, FollowRowParams, RowPoint
 from rowpilot.behaviours.listen_remote import Listen2RemoteControl
 from rowpilot.behaviours.operate_hitch import OperateHitch
 from rowpilot.behaviours.operate_lamp import OperateLamp
@@ -32,7 +34,7 @@ from rowpilot.field.model import polygon_xy
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.camera import CameraParams
-from rowpilot.supervisor import Supervisor
+from rowpilot.supervisor import MISSIONS, MissionKind, MissionSpec, Supervisor
 from rowpilot.vehicle.kinematics import STOP, DriveCommand, WheelSetpoints, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
@@ -43,15 +45,28 @@ class NavigatorParams:
 
     Attributes:
         speed_mps: speed setpoint of the autonomous run (0.3 m/s in the paper).
+        mission: ``gps``, ``map-rows`` or ``follow-rows`` (``supervisor.MISSIONS``).
         follow_path: FollowPath settings.
         headland: FollowHeadlandPath settings.
+        follow_row: FollowRow settings.
         emergency: StopOnEmergency timeouts.
     """
 
     speed_mps: float = 0.3
+    mission: MissionKind = "gps"
     follow_path: FollowPathParams = field(default_factory=FollowPathParams)
     headland: HeadlandParams = field(default_factory=HeadlandParams)
+    follow_row: FollowRowParams = field(default_factory=FollowRowParams)
     emergency: EmergencyParams = field(default_factory=EmergencyParams)
+
+
+@dataclass(frozen=True, slots=True)
+class MappedRowPoint:
+    """A row position FollowRow added to C, with the pass it was mapped on (the mapped rows of
+    the ``map-rows`` and ``follow-rows`` missions)."""
+
+    pass_index: int
+    point: RowPoint
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,7 +130,8 @@ class Navigator:
         self.check_rows = CheckRowsInViewOfCam(main_ring, camera.footprint())
         self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
         self.follow_headland = FollowHeadlandPath(mission, vehicle, dt_s, p.speed_mps, p.headland)
-        self.follow_row = FollowRow()
+        self.mission_spec: MissionSpec = MISSIONS[p.mission]
+        self.follow_row = FollowRow(vehicle, camera, dt_s, p.speed_mps, p.follow_row)
         self.remote = Listen2RemoteControl()
         self.stop_outside = StopOutsideField(rings, vehicle)
         self.stop_emergency = StopOnEmergency(p.emergency)
@@ -137,13 +153,19 @@ class Navigator:
             self.wheel_speed,
             self.wheel_angle,
         ]
-        self.supervisor = Supervisor({b.name: b for b in behaviours})
+        self.supervisor = Supervisor({b.name: b for b in behaviours}, self.mission_spec)
         self._behaviours = behaviours
         self.events: list[Event] = []
         self._entered_current = False
         self._prev_angles = (0.0, 0.0, 0.0, 0.0)
         self.mission_complete_reported = False
         self.paused = False
+        self._mapped: list[MappedRowPoint] = []
+
+    def take_mapped_rows(self) -> list[MappedRowPoint]:
+        """The row positions mapped since the last call (empty unless the mission maps rows)."""
+        out, self._mapped = self._mapped, []
+        return out
 
     def set_mission(self, mission: Mission | None) -> None:
         """Take on a new mission (or none): the field-dependent behaviours follow it."""
@@ -183,9 +205,15 @@ class Navigator:
                     )
                 )
         elif prev_act and not act and self._entered_current:
-            proj = self.follow_path.projection
             line = m.line(m.current)
-            if proj is not None and proj.along_m >= 0.5 * math.dist(line.start, line.end):
+            # How far along its pass the hoe left the main field, from the hoe itself: FollowPath
+            # does not project while suppressed (in the follow-rows mission FollowRow drives).
+            along = -math.inf
+            if sensed.pose is not None:
+                hx, hy = sensed.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+                h = line.heading_rad
+                along = (hx - line.start[0]) * math.cos(h) + (hy - line.start[1]) * math.sin(h)
+            if along >= 0.5 * math.dist(line.start, line.end):
                 self._entered_current = False
                 m.completed += 1
                 self.events.append(
@@ -223,10 +251,19 @@ class Navigator:
         self.stop_emergency.autonomous = autonomous
         if autonomous != prev_auto:
             # A mode change first releases the perception behaviours of the new mode (Table 1).
-            self.events.extend(sup.update(sensed.t_s, autonomous, prev_act, prev_rows))
+            self.events.extend(
+                sup.update(sensed.t_s, autonomous, prev_act, prev_rows, sup.row_fitted)
+            )
         act = self.check_actuator.step(sensed) if self.check_actuator.released else False
         rows = self.check_rows.step(sensed) if self.check_rows.released else False
-        self.events.extend(sup.update(sensed.t_s, autonomous, act, rows))
+        fitted = False
+        if self.mission_spec.camera and self.follow_row.released:
+            fitted = self.follow_row.perceive(sensed, rows)
+            new = self.follow_row.take_new_points()
+            if new and self.mission_spec.map_rows and self.mission is not None:
+                k = self.mission.current
+                self._mapped.extend(MappedRowPoint(k, q) for q in new)
+        self.events.extend(sup.update(sensed.t_s, autonomous, act, rows, fitted))
         if autonomous and self.mission is not None:
             self._mission_bookkeeping(self.mission, sensed, act, prev_act and prev_auto)
         outputs: dict[str, Motion | None] = {}

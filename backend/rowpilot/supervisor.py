@@ -5,12 +5,19 @@ the perceived conditions Autonomous, ActInMidField and RowsInViewOfCam.
 value). A behaviour with no matching row is not released. StopOutsideField and StopOnEmergency
 can always suppress every behaviour acting on the wheel setpoints: ``arbitrate`` transmits their
 zero setpoints when they are engaged. Every change is an Event with its reason.
+
+Missions (§3.2: "from the deliberate layer the supervisory layer knows the robot's mission") are
+variants of the table, declared next to it in ``MISSIONS``: ``gps`` and ``map-rows`` are the
+paper's Table 1 (FollowRow released, its outputs always suppressed; ``map-rows`` runs the camera
+and keeps the rows FollowRow maps), ``follow-rows`` is ``TABLE_FOLLOW_ROWS``, which needs a fourth
+perception, RowFitted: FollowRow has a line m through enough row positions near the hoe.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal
 
 from rowpilot.behaviours.base import Behaviour, Motion
 from rowpilot.events import Event, EventKind
@@ -18,7 +25,11 @@ from rowpilot.events import Event, EventKind
 
 @dataclass(frozen=True, slots=True)
 class Rule:
-    """One row of Table 1: under these perceptions, this behaviour is released/suppressed."""
+    """One row of Table 1: under these perceptions, this behaviour is released/suppressed.
+
+    ``row_fitted`` is the fourth perception of the ``follow-rows`` variant (FollowRow has a line
+    m); the paper's table leaves it out, which is the same as a blank cell.
+    """
 
     autonomous: int | None
     act_in_mid_field: int | None
@@ -26,13 +37,15 @@ class Rule:
     behaviour: str
     released: int
     suppressed: int
+    row_fitted: int | None = None
 
-    def matches(self, autonomous: bool, act: bool, rows: bool) -> bool:
+    def matches(self, autonomous: bool, act: bool, rows: bool, fitted: bool = False) -> bool:
         """Whether the perceptions match this row (None matches anything)."""
         return (
             (self.autonomous is None or self.autonomous == autonomous)
             and (self.act_in_mid_field is None or self.act_in_mid_field == act)
             and (self.rows_in_view is None or self.rows_in_view == rows)
+            and (self.row_fitted is None or self.row_fitted == fitted)
         )
 
 
@@ -61,6 +74,76 @@ TABLE_1: tuple[Rule, ...] = (
     Rule(_,    _,   _,    "OperateLamp",              1,   0),
 )
 # fmt: on
+
+# fmt: off
+#: Beyond the paper (§4.3's unfinished goal, §5): vision-guided row following. As Table 1, but in
+#: the main field (the hoe in it, or the camera's view already in it at a pass's start) FollowRow
+#: is not suppressed and suppresses FollowPath as soon as it has a line m (RowFitted); while it
+#: has none, FollowPath drives on GPS. The headland turns are FollowHeadlandPath's, as in Table 1.
+#: The fourth column is RowFitted (blank: any value).
+TABLE_FOLLOW_ROWS: tuple[Rule, ...] = (
+    #     Auto  Act  Rows  Name                       Rel  Sup  Fit
+    Rule(1,    0,   0,    "FollowPath",               1,   1),
+    Rule(1,    0,   1,    "FollowPath",               1,   0,   0),
+    Rule(1,    0,   1,    "FollowPath",               1,   1,   1),
+    Rule(1,    1,   _,    "FollowPath",               1,   0,   0),
+    Rule(1,    1,   _,    "FollowPath",               1,   1,   1),
+    Rule(1,    0,   0,    "FollowHeadlandPath",       1,   0),
+    Rule(1,    0,   1,    "FollowHeadlandPath",       1,   1),
+    Rule(1,    1,   0,    "FollowHeadlandPath",       1,   1),
+    Rule(1,    1,   1,    "FollowHeadlandPath",       1,   1),
+    Rule(1,    0,   0,    "FollowRow",                1,   1),
+    Rule(1,    0,   1,    "FollowRow",                1,   1,   0),
+    Rule(1,    0,   1,    "FollowRow",                1,   0,   1),
+    Rule(1,    1,   _,    "FollowRow",                1,   1,   0),
+    Rule(1,    1,   _,    "FollowRow",                1,   0,   1),
+    Rule(1,    _,   _,    "StopOutsideField",         1,   0),
+    Rule(1,    _,   _,    "CheckActuatorInMidField",  1,   0),
+    Rule(1,    _,   _,    "CheckRowsInViewOfCam",     1,   0),
+    Rule(0,    _,   _,    "Listen2RemoteControl",     1,   0),
+    Rule(_,    _,   _,    "StopOnEmergency",          1,   0),
+    Rule(_,    _,   _,    "WheelSpeedControl",        1,   0),
+    Rule(_,    _,   _,    "WheelAngleControl",        1,   0),
+    Rule(_,    _,   _,    "OperateHitch",             1,   0),
+    Rule(_,    _,   _,    "OperateLamp",              1,   0),
+)
+# fmt: on
+
+MissionKind = Literal["gps", "map-rows", "follow-rows"]
+"""The missions the deliberate layer can give (``rowpilot simulate --mission``, ``POST
+/api/runs``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class MissionSpec:
+    """A mission as the supervisory layer knows it.
+
+    Attributes:
+        name: the mission.
+        table: its release/suppression table.
+        camera: the row camera runs and FollowRow perceives rows (builds C, fits m).
+        map_rows: the row positions FollowRow adds to C are kept with the run (mapped rows).
+    """
+
+    name: MissionKind
+    table: tuple[Rule, ...]
+    camera: bool
+    map_rows: bool
+
+    @property
+    def uses_row_fitted(self) -> bool:
+        """Whether the table reads the RowFitted perception."""
+        return any(r.row_fitted is not None for r in self.table)
+
+
+#: The missions, next to Table 1. ``gps`` is the navigation core's mission: Table 1 without a
+#: camera (FollowRow is released and suppressed but sees no images). ``map-rows`` is the paper's
+#: mission of §3.2/§4.3, GPS path following while mapping crop rows: Table 1 with the camera.
+MISSIONS: dict[str, MissionSpec] = {
+    "gps": MissionSpec("gps", TABLE_1, camera=False, map_rows=False),
+    "map-rows": MissionSpec("map-rows", TABLE_1, camera=True, map_rows=True),
+    "follow-rows": MissionSpec("follow-rows", TABLE_FOLLOW_ROWS, camera=True, map_rows=True),
+}
 
 BEHAVIOURS: tuple[str, ...] = tuple(dict.fromkeys(r.behaviour for r in TABLE_1))
 #: Behaviours whose outputs are wheel angle and wheel speed setpoints, in order of precedence
@@ -103,47 +186,75 @@ def decode_state(mask: int) -> dict[str, dict[str, bool]]:
 
 
 def decide(
-    autonomous: bool, act_in_mid_field: bool, rows_in_view: bool
+    autonomous: bool,
+    act_in_mid_field: bool,
+    rows_in_view: bool,
+    row_fitted: bool = False,
+    table: tuple[Rule, ...] = TABLE_1,
 ) -> dict[str, tuple[bool, bool]]:
-    """(released, suppressed) of every behaviour under the given perceptions."""
+    """(released, suppressed) of every behaviour under the given perceptions: the first
+    matching row of ``table`` for each behaviour (Table 1 by default)."""
     out: dict[str, tuple[bool, bool]] = {name: (False, False) for name in BEHAVIOURS}
     for name in BEHAVIOURS:
-        for rule in TABLE_1:
-            if rule.behaviour == name and rule.matches(autonomous, act_in_mid_field, rows_in_view):
+        for rule in table:
+            if rule.behaviour == name and rule.matches(
+                autonomous, act_in_mid_field, rows_in_view, row_fitted
+            ):
                 out[name] = (bool(rule.released), bool(rule.suppressed))
                 break
     return out
 
 
-def _perception_words(autonomous: bool, act: bool, rows: bool) -> str:
-    return f"Autonomous={int(autonomous)} ActInMidField={int(act)} RowsInViewOfCam={int(rows)}"
+_PERCEPTIONS = ("Autonomous", "ActInMidField", "RowsInViewOfCam", "RowFitted")
+
+
+def _perception_words(perception: tuple[bool, ...]) -> str:
+    return " ".join(f"{n}={int(v)}" for n, v in zip(_PERCEPTIONS, perception, strict=False))
 
 
 class Supervisor:
-    """Applies Table 1 to the behaviours and arbitrates their wheel setpoints."""
+    """Applies a mission's table (Table 1 by default) to the behaviours and arbitrates their
+    wheel setpoints."""
 
-    def __init__(self, behaviours: Mapping[str, Behaviour]) -> None:
+    def __init__(
+        self, behaviours: Mapping[str, Behaviour], mission: MissionSpec | None = None
+    ) -> None:
         missing = [n for n in BEHAVIOURS if n not in behaviours]
         if missing:
             raise ValueError(f"behaviours missing: {', '.join(missing)}")
+        self.mission = spec = mission or MISSIONS["gps"]
+        unknown = {r.behaviour for r in spec.table} - set(BEHAVIOURS)
+        if unknown:
+            raise ValueError(f"unknown behaviours in the {spec.name} table: {sorted(unknown)}")
         self.behaviours = dict(behaviours)
         self.perception = (False, False, False)
+        #: RowFitted, the fourth perception (read only when the mission's table uses it).
+        self.row_fitted = False
         self.transmitted: str | None = None
         self.overridden_by: dict[str, str] = {}
+        self._uses_fit = spec.uses_row_fitted
+        fits = (False, True) if self._uses_fit else (False,)
         self._decisions = {
-            (a, b, c): decide(a, b, c)
+            (a, b, c, f): decide(a, b, c, f, spec.table)
             for a in (False, True)
             for b in (False, True)
             for c in (False, True)
+            for f in fits
         }
 
-    def update(self, t_s: float, autonomous: bool, act: bool, rows: bool) -> list[Event]:
-        """Release and suppress per Table 1; one event per change, with the perception."""
+    def update(
+        self, t_s: float, autonomous: bool, act: bool, rows: bool, row_fitted: bool = False
+    ) -> list[Event]:
+        """Release and suppress per the mission's table; one event per change, with the
+        perception (RowFitted only for a table that reads it)."""
         events: list[Event] = []
-        old = self.perception
-        new = (autonomous, act, rows)
+        fitted = row_fitted and self._uses_fit
+        old: tuple[bool, ...] = self.perception
+        new: tuple[bool, ...] = (autonomous, act, rows)
+        if self._uses_fit:
+            old, new = (*old, self.row_fitted), (*new, fitted)
         if new != old:
-            names = ("Autonomous", "ActInMidField", "RowsInViewOfCam")
+            names = _PERCEPTIONS[: len(new)]
             changed = ", ".join(
                 f"{n} {int(o)}→{int(v)}" for n, o, v in zip(names, old, new, strict=True) if o != v
             )
@@ -156,16 +267,21 @@ class Supervisor:
                     dict(zip(names, map(int, new), strict=True)),
                 )
             )
-            self.perception = new
-        why = _perception_words(autonomous, act, rows)
-        for name, (released, suppressed) in self._decisions[new].items():
+            self.perception = (autonomous, act, rows)
+            self.row_fitted = fitted
+        spec = self.mission
+        table = "Table 1" if spec.table is TABLE_1 else f"the {spec.name} table"
+        why = f"{table} with {_perception_words(new)}"
+        for name, (released, suppressed) in self._decisions[
+            (autonomous, act, rows, fitted)
+        ].items():
             b = self.behaviours[name]
             if b.released != released:
                 kind = EventKind.RELEASED if released else EventKind.UNRELEASED
-                events.append(Event(t_s, kind, f"Table 1 with {why}", name))
+                events.append(Event(t_s, kind, why, name))
             if b.suppressed != suppressed:
                 kind = EventKind.SUPPRESSED if suppressed else EventKind.UNSUPPRESSED
-                events.append(Event(t_s, kind, f"Table 1 with {why}", name))
+                events.append(Event(t_s, kind, why, name))
             b.set_state(released, suppressed)
         return events
 

@@ -1,12 +1,11 @@
-"""Listen2RemoteControl, OperateHitch, OperateLamp, WheelSpeedControl, WheelAngleControl and
-FollowRow (paper §3.5–3.6), each on its own."""
+"""Listen2RemoteControl, OperateHitch, OperateLamp, WheelSpeedControl and WheelAngleControl
+(paper §3.6), each on its own (FollowRow: test_follow_row.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from rowpilot.behaviours.base import RemoteControl
-from rowpilot.behaviours.follow_row import FollowRow
 from rowpilot.behaviours.listen_remote import Listen2RemoteControl
 from rowpilot.behaviours.operate_hitch import HITCH_DEADBAND_M, OperateHitch
 from rowpilot.behaviours.operate_lamp import LAMPS, OperateLamp
@@ -177,21 +176,3 @@ def test_angle_control_silent_wheel_does_not_accumulate_commands():
     # Back on the bus: it acts like a fresh controller.
     live = _wheels(silent=-1)
     assert b.step(SETPOINTS, live)[1] == pytest.approx(ref.step(SETPOINTS, live)[1])
-
-
-# --- FollowRow ------------------------------------------------------------------------------
-
-
-def test_follow_row_clears_its_row_array_on_release_and_gives_no_output():
-    b = FollowRow()
-    b.row_positions.extend([(1.0, 2.0), (1.1, 2.5)])
-    b.set_state(True, True)
-    assert b.row_positions == []
-    b.row_positions.append((3.0, 4.0))
-    assert b.step(sensed(POSE)) is None
-    b.set_state(True, False)  # unsuppressing is no release: C stays
-    assert b.row_positions == [(3.0, 4.0)]
-    assert b.step(sensed(POSE)) is None
-    b.set_state(False, False)
-    b.set_state(True, False)
-    assert b.row_positions == []

@@ -176,3 +176,37 @@ def test_mcap_reads_back_with_every_sample_and_event(stored: tuple[RunStore, int
     assert json.loads(metadata.metadata["settings"]) == {"speed_mps": 0.5}
     with pytest.raises(NotFoundError):
         run_mcap(store, 999)
+
+
+def test_mapped_rows_geojson_is_one_line_per_pass_ordered_along_the_row(tmp_path: Path) -> None:
+    from rowpilot.runs.export import mapped_rows_geojson
+
+    db = tmp_path / "runs.sqlite"
+    store = RunStore(db)
+    run_id = store.create_run(None, {"mission": "map-rows"}, 0.0)
+    assert mapped_rows_geojson(store, run_id) == {"type": "FeatureCollection", "features": []}
+    with RunWriter(db) as writer:
+        for i in range(20):  # pass 0 until t = 10, pass 1 after
+            writer.add_sample(run_id, {"t": float(i), "pass_index": 0 if i < 10 else 1})
+        # c1 (far) and c2 (near) of each image interleave: far ahead, then near behind
+        for i in range(8):
+            t = 1.0 + i
+            writer.add_mapped_row(run_id, t, 2.5 + 0.3 * i, 0.0, 52.0, 5.0 + 1e-6 * (2.5 + 0.3 * i))
+            writer.add_mapped_row(run_id, t, 0.3 * i, 0.01, 52.0, 5.0 + 1e-6 * 0.3 * i)
+        # pass 1 runs back towards x = 0
+        for i in range(3):
+            writer.add_mapped_row(run_id, 12.0 + i, 5.0 - 0.3 * i, 1.5, 52.00001, 5.0)
+        writer.add_mapped_row(run_id, 16.0, 4.0, 1.5)  # no WGS 84: left out
+    collection = mapped_rows_geojson(store, run_id)
+    json.dumps(collection, allow_nan=False)
+    first, second = collection["features"]
+    assert first["properties"]["pass"] == 1 and first["properties"]["points"] == 16
+    xs = first["properties"]["x"]
+    assert xs == sorted(xs)  # along the row, not in the order they were mapped
+    assert first["geometry"]["type"] == "LineString"
+    assert first["geometry"]["coordinates"][0] == [5.0, 52.0]
+    assert second["properties"]["pass"] == 2 and second["properties"]["points"] == 3
+    assert second["properties"]["x"] == [5.0, 4.7, 4.4]  # the way it was driven
+    with pytest.raises(NotFoundError):
+        mapped_rows_geojson(store, run_id + 1)
+    store.close()

@@ -21,6 +21,7 @@ from rowpilot.events import EventKind
 from rowpilot.field.model import TurnDirection
 from rowpilot.runs.store import RunStatus
 from rowpilot.sensors.fix import FixQuality
+from rowpilot.supervisor import MissionKind
 
 Point = tuple[float, float]
 """A field-frame point ``[x, y]`` (m)."""
@@ -123,6 +124,31 @@ class Hitch(ResponseModel):
     target_m: float = Field(description="height OperateHitch drives it to")
 
 
+class RowLine(ResponseModel):
+    """FollowRow's line m through the row positions near the hoe (field frame)."""
+
+    x: float = Field(description="the hoe's foot on the line, east (m)")
+    y: float = Field(description="the hoe's foot on the line, north (m)")
+    heading: float = Field(description="the line's direction (rad), counter-clockwise from east")
+
+
+class VisionTelemetry(ResponseModel):
+    """The row camera and FollowRow (missions with the camera)."""
+
+    images: int = Field(description="camera images FollowRow received in this run")
+    images_added: int = Field(description="images whose row positions were added to C")
+    points: int = Field(description="row positions in C")
+    reg_points: int = Field(description="positions in C_reg (within 1.5 m of the hoe)")
+    row_fitted: bool = Field(description="FollowRow has a line m (RowFitted)")
+    line: RowLine | None = Field(description="the line m; null without one")
+    row_lateral_error_m: float | None = Field(
+        description="εδ, the hoe's lateral error to m (positive left); null without m"
+    )
+    row_heading_error_rad: float | None = Field(
+        description="εθ, the hoe's heading error to m (positive left); null without m"
+    )
+
+
 class TelemetryFrame(BaseModel):
     """A telemetry frame, as the WebSocket sends it at the control rate.
 
@@ -147,6 +173,12 @@ class TelemetryFrame(BaseModel):
         default=None, alias="pass", description="the pass being driven (1-based), or null"
     )
     field_id: int | None = Field(default=None, description="the field of the run, or null")
+    mission: MissionKind | None = Field(
+        default=None, description="the run's mission (gps, map-rows, follow-rows), or null"
+    )
+    vision: VisionTelemetry | None = Field(
+        default=None, description="the row camera and FollowRow; null without the camera"
+    )
     pose: TelemetryPose | None = Field(default=None, description="null without a GNSS position")
     true_pose: TruePose | None = Field(
         default=None, description="the simulator's truth; null on hardware"
@@ -337,6 +369,9 @@ class RunSettings(ResponseModel):
     speed_mps: float
     passes: int | None = Field(description="passes to drive; null for every pass of the plan")
     field_name: str = Field(description="the field's name when the run started")
+    mission: MissionKind = Field(
+        default="gps", description="the mission (runs stored before missions existed: gps)"
+    )
 
 
 class ErrorStats(ResponseModel):

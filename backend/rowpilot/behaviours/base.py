@@ -15,6 +15,7 @@ from typing import ClassVar
 from rowpilot.events import Event
 from rowpilot.geometry import Pose
 from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.row_camera import RowImage
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode
 
@@ -56,6 +57,8 @@ class Sensed:
         link_age_s: time since the operator link was last heard (0 when no link is supervised).
         safety_switch: the safety officer's remote switch.
         console_estop: the emergency stop of the operator console.
+        row_images: the row camera's images processed since the last tick, oldest first (each
+            with its row detection, capture time and processing time; empty without a camera).
     """
 
     t_s: float
@@ -68,6 +71,7 @@ class Sensed:
     link_age_s: float = 0.0
     safety_switch: bool = False
     console_estop: bool = False
+    row_images: tuple[RowImage, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,4 +1,5 @@
-"""Exports of a stored run: GeoJSON for maps and GIS, CSV for spreadsheets, MCAP for Foxglove.
+"""Exports of a stored run: GeoJSON for maps and GIS (the run, and its mapped crop rows), CSV for
+spreadsheets, MCAP for Foxglove.
 
 Each export reads the run back through :class:`~rowpilot.runs.store.RunStore` — the same rows
 the console replays — and returns plain data (a dict, text or bytes); the API decides how to
@@ -13,6 +14,7 @@ import io
 import json
 from typing import Any
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from rowpilot.runs.store import (
@@ -126,6 +128,111 @@ def run_geojson(store: RunStore, run_id: int, max_points: int | None = None) -> 
             }
         )
     return {"type": "FeatureCollection", "features": features}
+
+
+def mapped_row_lines(store: RunStore, run_id: int) -> list[dict[str, Any]]:
+    """A run's mapped crop-row positions grouped into rows: one per pass, the pass being the
+    one driven when the position's image was taken (from the samples), ordered along the row.
+
+    Returns:
+        See :func:`group_mapped_rows`.
+
+    Raises:
+        NotFoundError: no such run.
+    """
+    _run(store, run_id)
+    rows = store.mapped_rows(run_id)
+    if not rows:
+        return []
+    samples = [s for s in store.samples(run_id) if s["pass_index"] is not None]
+    times = [s["t"] for s in samples]
+    passes = []
+    for r in rows:
+        i = bisect.bisect_right(times, r["t"]) - 1
+        passes.append(samples[max(i, 0)]["pass_index"] if samples else None)
+    return group_mapped_rows(rows, passes)
+
+
+def group_mapped_rows(rows: list[dict[str, Any]], passes: list[int | None]) -> list[dict[str, Any]]:
+    """Mapped positions (dicts with ``t``, ``x``, ``y``, ``lat``, ``lon``) grouped by the pass
+    (0-based) each was mapped on, each group ordered along its row (its principal direction,
+    the way it was driven).
+
+    Returns:
+        Dicts with ``pass`` (1-based, or None) and the lists ``t``, ``x``, ``y``, ``lat``,
+        ``lon`` in row order, by pass.
+    """
+    groups: dict[int | None, list[dict[str, Any]]] = {}
+    for r, k in zip(rows, passes, strict=True):
+        groups.setdefault(k, []).append(r)
+    out = []
+    for k, members in sorted(groups.items(), key=lambda g: (g[0] is None, g[0] or 0)):
+        xy = np.array([[m["x"], m["y"]] for m in members], dtype=float)
+        if len(members) > 1 and np.isfinite(xy).all():
+            centred = xy - xy.mean(axis=0)
+            axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+            along = centred @ axis
+            t = np.array([m["t"] for m in members], dtype=float)
+            if float(np.dot(along, t - t.mean())) < 0.0:  # point it the way it was driven
+                along = -along
+            members = [members[j] for j in np.argsort(along, kind="stable")]
+        out.append(
+            {
+                "pass": None if k is None else k + 1,
+                **{c: [m[c] for m in members] for c in ("t", "x", "y", "lat", "lon")},
+            }
+        )
+    return out
+
+
+def mapped_rows_collection(
+    lines: list[dict[str, Any]], run_id: int | None = None
+) -> dict[str, Any]:
+    """Mapped crop rows (:func:`group_mapped_rows`) as a GeoJSON FeatureCollection (RFC 7946,
+    ``[lon, lat]``): one ``mapped_row`` LineString per pass (a Point for a single position),
+    with ``run_id``, ``pass``, ``points``, and per vertex ``t`` and the field-frame ``x``,
+    ``y``; positions without WGS 84 coordinates are left out."""
+    features = []
+    for row in lines:
+        keep = [
+            i
+            for i, (lat, lon) in enumerate(zip(row["lat"], row["lon"], strict=True))
+            if lat is not None and lon is not None
+        ]
+        if not keep:
+            continue
+        coords = [[row["lon"][i], row["lat"][i]] for i in keep]
+        geometry = (
+            {"type": "LineString", "coordinates": coords}
+            if len(coords) >= 2
+            else {"type": "Point", "coordinates": coords[0]}
+        )
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": geometry,
+                "properties": {
+                    "feature": "mapped_row",
+                    "run_id": run_id,
+                    "pass": row["pass"],
+                    "points": len(keep),
+                    "t": [row["t"][i] for i in keep],
+                    "x": [row["x"][i] for i in keep],
+                    "y": [row["y"][i] for i in keep],
+                },
+            }
+        )
+    return {"type": "FeatureCollection", "features": features}
+
+
+def mapped_rows_geojson(store: RunStore, run_id: int) -> dict[str, Any]:
+    """A run's mapped crop rows as GeoJSON (:func:`mapped_rows_collection`); no mapped rows:
+    no features.
+
+    Raises:
+        NotFoundError: no such run.
+    """
+    return mapped_rows_collection(mapped_row_lines(store, run_id), run_id)
 
 
 # --- CSV -----------------------------------------------------------------------------------

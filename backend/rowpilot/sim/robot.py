@@ -20,6 +20,7 @@ from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading, GnssSim, GnssSimParams, pose_from_reading
+from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.clock import SimClock
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
@@ -82,7 +83,9 @@ RobotFactory = Callable[[FieldFrame, Pose], Robot]
 
 
 class SimRobot:
-    """The simulated platform: truth, four hydraulic wheel modules, the hitch, the GNSS."""
+    """The simulated platform: truth, four hydraulic wheel modules, the hitch, the GNSS and,
+    if given one, the row camera (it takes its images from the true pose on the dynamics
+    steps; its detections reach navigation with the next ``sense``)."""
 
     def __init__(
         self,
@@ -95,8 +98,10 @@ class SimRobot:
         dynamics_dt_s: float = 0.02,
         roll_deg: float = 0.0,
         wheel_faults: Mapping[int, WheelModuleFaults] | None = None,
+        row_camera: RowCameraSource | None = None,
     ) -> None:
         self.vehicle = vehicle
+        self.row_camera = row_camera
         self.frame = frame
         period = 1.0 / gnss.rate_hz
         # The largest step no longer than dynamics_dt_s that divides the GNSS period, so
@@ -161,6 +166,9 @@ class SimRobot:
             t = self.clock.advance()
             if t >= self.gnss.next_epoch_s - 1e-9:
                 self.gnss.sample(self.gnss.next_epoch_s, self.pose, self.roll_rad, 0.0)
+            cam = self.row_camera
+            if cam is not None and t >= cam.next_capture_s - 1e-9:
+                cam.capture(t, self.pose)
 
     def advance_period(self) -> None:
         """Move the dynamics on by one control period with the valves held."""
@@ -209,6 +217,7 @@ class SimRobot:
             remote=remote,
             link_age_s=link_age_s,
             console_estop=console_estop,
+            row_images=self.row_camera.poll(t) if self.row_camera is not None else (),
         )
 
     def actuate(self, act: Actuation) -> None:

@@ -5,6 +5,10 @@ terrain's roll. Dynamics advance on a fine fixed step; the navigation system tic
 rate, when a reading arrives (the epoch plus the receiver's latency), as the paper's control
 loop did. Everything random draws from generators seeded from one seed: the same seed gives the
 same run.
+
+Missions with the camera (``map-rows``, ``follow-rows``) add the true crop (``vision.crop``,
+seeded) and the row camera (``sensors.row_camera``: the real render-and-detect pipeline, or the
+geometric stand-in); the truth of the hoe against the true rows is recorded with every tick.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_headland_path import HeadlandParams
@@ -20,13 +24,22 @@ from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
+from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import PathProjector
-from rowpilot.navigator import Actuation, Navigator, NavigatorParams
+from rowpilot.navigator import Actuation, MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams
+from rowpilot.sensors.row_camera import (
+    RowCamera,
+    RowCameraParams,
+    Vision,
+    camera_rng,
+    make_detector,
+)
 from rowpilot.sim.robot import SimRobot
+from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.hydraulics import WheelModuleFaults
 from rowpilot.vehicle.params import VehicleParams
 
@@ -65,6 +78,11 @@ class SimConfig:
         start_inside_m: the hoe starts this far into the main field on the first pass.
         max_time_s: give up after this long (default: from the plan's length).
         wheel_faults: faults per wheel module (index → faults), from the start.
+        mission: ``gps`` (the default: Table 1 without the camera), ``map-rows`` or
+            ``follow-rows``.
+        vision: with the camera, ``real`` (render and detect) or ``geometric`` (truth + noise).
+        row_camera: the simulated row camera.
+        crop_seed: seeds the true crop (default: ``seed``).
     """
 
     seed: int = 0
@@ -78,6 +96,10 @@ class SimConfig:
     start_inside_m: float = 0.2
     max_time_s: float | None = None
     wheel_faults: dict[int, WheelModuleFaults] = field(default_factory=dict)
+    mission: MissionKind = "gps"
+    vision: Vision = "real"
+    row_camera: RowCameraParams = field(default_factory=RowCameraParams)
+    crop_seed: int | None = None
 
 
 @dataclass
@@ -102,6 +124,13 @@ class Samples:
     true_heading_error: list[float] = field(default_factory=list)
     gnss_quality: list[str] = field(default_factory=list)
     turning: list[bool] = field(default_factory=list)
+    # FollowRow's errors to its line m (nan without one), whether it has one, and the hoe's
+    # errors to the true crop row (nan without a simulated crop).
+    row_lateral_error: list[float] = field(default_factory=list)
+    row_heading_error: list[float] = field(default_factory=list)
+    row_fitted: list[bool] = field(default_factory=list)
+    true_row_lateral_error: list[float] = field(default_factory=list)
+    true_row_heading_error: list[float] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -114,6 +143,7 @@ class Samples:
         truth: Pose,
         speed_mps: float,
         true_errors: tuple[float, float] = (math.nan, math.nan),
+        true_row_errors: tuple[float, float] = (math.nan, math.nan),
     ) -> None:
         """Append one control tick."""
         est = sensed.pose
@@ -137,6 +167,12 @@ class Samples:
         self.true_heading_error.append(true_errors[1])
         self.gnss_quality.append(sensed.gnss_quality.value)
         self.turning.append(navigator.follow_headland.path is not None)
+        line = navigator.follow_row.line
+        self.row_lateral_error.append(line.lateral_error_m if line else math.nan)
+        self.row_heading_error.append(line.heading_error_rad if line else math.nan)
+        self.row_fitted.append(line is not None)
+        self.true_row_lateral_error.append(true_row_errors[0])
+        self.true_row_heading_error.append(true_row_errors[1])
 
 
 @dataclass
@@ -154,6 +190,30 @@ class SimResult:
     sim_time_s: float
     wall_time_s: float
     headland_paths: list[dict[str, object]]
+    mapped_rows: list[MappedRowPoint] = field(default_factory=list)
+    vision: VisionRecord | None = None
+
+
+@dataclass
+class VisionRecord:
+    """What the camera missions leave for the report.
+
+    Attributes:
+        mission, vision: the mission and the detector (``real`` or ``geometric``).
+        crop: the true crop (``vision.crop.CropField``).
+        camera: the row camera (its captures and the detector's measured ms).
+        images_added: images FollowRow added to C.
+        geometry: FollowRow's image geometry (to map the images again from the true pose).
+        pass_headings: the driving direction of each pass (rad).
+    """
+
+    mission: str
+    vision: str
+    crop: Any
+    camera: RowCamera
+    images_added: int
+    geometry: Any
+    pass_headings: list[float]
 
 
 class Simulation:
@@ -175,9 +235,21 @@ class Simulation:
         self.mission = Mission.create(field_, plan_passes(field_, turn), turn, count)
         nav_params = NavigatorParams(
             speed_mps=c.speed_mps,
+            mission=c.mission,
             headland=HeadlandParams(generator=c.generator),
             emergency=EmergencyParams(link_timeout_s=None),
         )
+        self.crop: Any = None
+        self.row_camera: RowCamera | None = None
+        if MISSIONS[c.mission].camera:
+            # Imported here: the gps mission needs no crop.
+            from rowpilot.vision.crop import CropField, CropParams
+
+            seed = c.seed if c.crop_seed is None else c.crop_seed
+            crop_params = CropParams(row_spacing_m=field_.settings.row_spacing_m)
+            self.crop = CropField.for_field(field_, crop_params, seed)
+            detector = make_detector(c.vision, cam, self.crop, c.row_camera, c.seed)
+            self.row_camera = RowCamera(detector, c.row_camera, camera_rng(c.seed), record=True)
 
         start = self.mission.start_pose(v, c.start_inside_m)
         self.robot = SimRobot(
@@ -189,12 +261,14 @@ class Simulation:
             dynamics_dt_s=c.dynamics_dt_s,
             roll_deg=c.roll_deg,
             wheel_faults=c.wheel_faults,
+            row_camera=self.row_camera,
         )
         self.control_dt = self.robot.control_dt
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
         self.remote = RemoteControl(autonomous=True)
         self.samples = Samples()
         self._true_projectors: dict[object, PathProjector] = {}
+        self.mapped_rows: list[MappedRowPoint] = []
 
     @property
     def pose(self) -> Pose:
@@ -224,14 +298,35 @@ class Simulation:
         p = proj.project(x, y, self.pose.heading)
         return p.lateral_error_m, p.heading_error_rad
 
+    def _true_row_errors(self) -> tuple[float, float]:
+        """The hoe's true errors to the nearest true crop row: lateral positive when the hoe is
+        left of the row looking along the robot's heading, heading positive to the left."""
+        crop = self.crop
+        if crop is None:
+            return (math.nan, math.nan)
+        pose = self.pose
+        hx, hy = pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+        _, lateral, row_heading = crop.nearest_row(hx, hy)
+        if math.cos(pose.heading - row_heading) >= 0.0:
+            return (-lateral, normalize_angle(pose.heading - row_heading))
+        return (lateral, normalize_angle(pose.heading - row_heading - math.pi))
+
     def tick(self) -> Actuation:
         """Sense, run the navigation system, hold its commands, and record a sample."""
         sensed = self.robot.sense(self.remote)
         act = self.navigator.tick(sensed, self.robot.hitch_height_m)
         self.robot.actuate(act)
         self.samples.record(
-            sensed, act, self.navigator, self.pose, self.speed_mps, self._true_errors(act)
+            sensed,
+            act,
+            self.navigator,
+            self.pose,
+            self.speed_mps,
+            self._true_errors(act),
+            self._true_row_errors(),
         )
+        if self.crop is not None:
+            self.mapped_rows.extend(self.navigator.take_mapped_rows())
         return act
 
     def run(self) -> SimResult:
@@ -268,4 +363,18 @@ class Simulation:
             sim_time_s=self.robot.now(),
             wall_time_s=time.perf_counter() - wall0,
             headland_paths=[e.data for e in events if e.kind is EventKind.HEADLAND_PATH],
+            mapped_rows=list(self.mapped_rows),
+            vision=(
+                VisionRecord(
+                    c.mission,
+                    c.vision,
+                    self.crop,
+                    self.row_camera,
+                    nav.follow_row.images_added,
+                    nav.follow_row.geometry,
+                    [self.mission.line(k).heading_rad for k in range(self.mission.pass_count)],
+                )
+                if self.row_camera is not None
+                else None
+            ),
         )

@@ -345,6 +345,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/export.rows.geojson": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Rows Geojson
+         * @description The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: one
+         *     LineString per pass, along the row.
+         */
+        get: operations["export_rows_geojson_api_runs__run_id__export_rows_geojson_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/export.csv": {
         parameters: {
             query?: never;
@@ -761,7 +782,7 @@ export interface components {
          * @description What happened.
          * @enum {string}
          */
-        EventKind: "released" | "unreleased" | "suppressed" | "unsuppressed" | "perception" | "headland_path" | "stop_outside_field" | "emergency" | "emergency_cleared" | "mode" | "pass_started" | "pass_completed" | "mission_complete";
+        EventKind: "released" | "unreleased" | "suppressed" | "unsuppressed" | "perception" | "headland_path" | "stop_outside_field" | "emergency" | "emergency_cleared" | "mode" | "pass_started" | "pass_completed" | "mission_complete" | "mapped_rows";
         /**
          * FieldCreated
          * @description A field just stored (from an upload or a survey).
@@ -1195,6 +1216,11 @@ export interface components {
             speed_mps?: number | null;
             /** Passes */
             passes?: number | null;
+            /**
+             * Mission
+             * @description gps (the default): path following by RTK-GPS; map-rows: the same while mapping the crop rows by camera (the paper's mission); follow-rows: the hoe follows the rows by camera, GPS for the headland turns
+             */
+            mission?: ("gps" | "map-rows" | "follow-rows") | null;
         };
         /**
          * NewSurvey
@@ -1471,6 +1497,27 @@ export interface components {
             y: number;
         };
         /**
+         * RowLine
+         * @description FollowRow's line m through the row positions near the hoe (field frame).
+         */
+        RowLine: {
+            /**
+             * X
+             * @description the hoe's foot on the line, east (m)
+             */
+            x: number;
+            /**
+             * Y
+             * @description the hoe's foot on the line, north (m)
+             */
+            y: number;
+            /**
+             * Heading
+             * @description the line's direction (rad), counter-clockwise from east
+             */
+            heading: number;
+        };
+        /**
          * Run
          * @description A stored run.
          */
@@ -1669,6 +1716,13 @@ export interface components {
              * @description the field's name when the run started
              */
             field_name: string;
+            /**
+             * Mission
+             * @description the mission (runs stored before missions existed: gps)
+             * @default gps
+             * @enum {string}
+             */
+            mission: "gps" | "map-rows" | "follow-rows";
         };
         /**
          * RunStarted
@@ -2002,6 +2056,13 @@ export interface components {
              * @description the field of the run, or null
              */
             field_id?: number | null;
+            /**
+             * Mission
+             * @description the run's mission (gps, map-rows, follow-rows), or null
+             */
+            mission?: ("gps" | "map-rows" | "follow-rows") | null;
+            /** @description the row camera and FollowRow; null without the camera */
+            vision?: components["schemas"]["VisionTelemetry"] | null;
             /** @description null without a GNSS position */
             pose?: components["schemas"]["TelemetryPose"] | null;
             /** @description the simulator's truth; null on hardware */
@@ -2213,6 +2274,49 @@ export interface components {
              * @description the run being replayed, or null
              */
             replay_run_id: number | null;
+        };
+        /**
+         * VisionTelemetry
+         * @description The row camera and FollowRow (missions with the camera).
+         */
+        VisionTelemetry: {
+            /**
+             * Images
+             * @description camera images FollowRow received in this run
+             */
+            images: number;
+            /**
+             * Images Added
+             * @description images whose row positions were added to C
+             */
+            images_added: number;
+            /**
+             * Points
+             * @description row positions in C
+             */
+            points: number;
+            /**
+             * Reg Points
+             * @description positions in C_reg (within 1.5 m of the hoe)
+             */
+            reg_points: number;
+            /**
+             * Row Fitted
+             * @description FollowRow has a line m (RowFitted)
+             */
+            row_fitted: boolean;
+            /** @description the line m; null without one */
+            line: components["schemas"]["RowLine"] | null;
+            /**
+             * Row Lateral Error M
+             * @description εδ, the hoe's lateral error to m (positive left); null without m
+             */
+            row_lateral_error_m: number | null;
+            /**
+             * Row Heading Error Rad
+             * @description εθ, the hoe's heading error to m (positive left); null without m
+             */
+            row_heading_error_rad: number | null;
         };
         /**
          * WheelTelemetry
@@ -2834,6 +2938,38 @@ export interface operations {
         };
     };
     export_geojson_api_runs__run_id__export_geojson_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["GeoJsonFeatureCollection"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    export_rows_geojson_api_runs__run_id__export_rows_geojson_get: {
         parameters: {
             query?: never;
             header?: never;

@@ -14,6 +14,7 @@ from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.field.model import TurnDirection
 from rowpilot.live import ControlError
 from rowpilot.runs import export
+from rowpilot.supervisor import MissionKind
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -25,6 +26,12 @@ class NewRun(Strict):
     first_turn: TurnDirection | None = None
     speed_mps: float | None = PydField(default=None, gt=0.0, le=2.0)
     passes: int | None = PydField(default=None, ge=1, le=1000)
+    mission: MissionKind | None = PydField(
+        default=None,
+        description="gps (the default): path following by RTK-GPS; map-rows: the same while "
+        "mapping the crop rows by camera (the paper's mission); follow-rows: the hoe follows the "
+        "rows by camera, GPS for the headland turns",
+    )
 
 
 @router.post("", status_code=201, response_model=schemas.RunStarted)
@@ -35,6 +42,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         raise HTTPException(404, detail=f"no field {body.field_id}")
     speed = body.speed_mps if body.speed_mps is not None else field.settings.speed_mps
     turn = body.first_turn or field.first_turn
+    mission: MissionKind = body.mission or "gps"
     loop = system.loop
     busy = _busy(loop)
     if busy:
@@ -44,13 +52,14 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "speed_mps": speed,
         "passes": body.passes,
         "field_name": field.name,
+        "mission": mission,
     }
     # The run row is written outside the loop's lock: the control loop never waits for SQLite.
     run_id = system.store.create_run(body.field_id, settings, time.time())
     if system.viewer is not None:
         system.viewer.set_field(field)
     try:
-        loop.start_run(run_id, body.field_id, field, turn, speed, body.passes)
+        loop.start_run(run_id, body.field_id, field, turn, speed, body.passes, mission)
     except ControlError as exc:
         system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())
         raise HTTPException(409, detail=str(exc)) from None
@@ -147,6 +156,14 @@ def export_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
     """The driven track as GeoJSON."""
     _run(system, run_id)
     return export.run_geojson(system.store, run_id)
+
+
+@router.get("/{run_id}/export.rows.geojson", response_model=schemas.GeoJsonFeatureCollection)
+def export_rows_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
+    """The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: one
+    LineString per pass, along the row."""
+    _run(system, run_id)
+    return export.mapped_rows_geojson(system.store, run_id)
 
 
 @router.get(

@@ -13,8 +13,8 @@ from rowpilot.api.deps import Operator, Strict, Sys
 from rowpilot.field import FieldError
 from rowpilot.field.model import FieldSettings, TurnDirection
 from rowpilot.live import ControlError
-from rowpilot.runs.store import ConflictError
 from rowpilot.planning import plan_passes
+from rowpilot.runs.store import ConflictError
 from rowpilot.survey import LABEL_MEANING, LABELS, Survey, SurveyError
 
 router = APIRouter(prefix="/api/surveys", tags=["surveys"])

@@ -1,0 +1,400 @@
+"""The row camera as a sensor (paper §2.2, §3.5): at the camera rate it takes an image from where
+the robot really is and, Δt_image_proc later, delivers the row detection for it.
+
+Two ways for the simulator to see:
+
+* ``real``: the image of the simulated crop is rendered (``vision.render``) and the rows are
+  detected in it (``vision.detect``) — the pipeline a real camera feeds;
+* ``geometric``: the truth from the crop field (the nearest row where the image's near and far
+  borders cross it) plus Gaussian noise — a fast stand-in for tests.
+
+Determinism: the processing time navigation is told (Δt_image_proc, which FollowRow uses to
+find ξ(t − Δt)) is modelled and seeded, so the same seed gives the same run; the detector's
+wall-clock milliseconds are reported alongside (``measured_ms``) and used for nothing else.
+
+:class:`RowCamera` computes each detection at once, when the image is taken, and holds it back
+for the modelled Δt (the headless simulation). :class:`ThreadedRowCamera` runs the detection on
+a worker thread, as a camera computer next to the control loop would, and delivers each result
+with its capture time and the processing time it really took on the robot's clock (the live
+server).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal, Protocol
+
+if TYPE_CHECKING:
+    from rowpilot.geometry import Pose
+    from rowpilot.sensors.camera import CameraParams
+
+Vision = Literal["real", "geometric"]
+
+
+@dataclass(frozen=True, slots=True)
+class RowImage:
+    """One processed camera image, as navigation receives it.
+
+    Attributes:
+        seq: the image's number, from 0.
+        t_s: when the detection became available to navigation.
+        processing_s: Δt_image_proc, from taking the image to its detection: the image shows
+            the field at ``t_s − processing_s``.
+        rows_found: whether rows were detected (the other values are nan when not).
+        offset_m: εδ_img, the ground distance from the camera's centre line (the vehicle x axis
+            through the camera) to the nearest row at the image border nearest the robot,
+            positive when the row lies to the right.
+        heading_rad: εθ_img, the row's direction relative to the camera's forward axis,
+            positive counter-clockwise.
+        confidence: the detector's confidence in [0, 1].
+        measured_ms: the detector's wall-clock time (nan for the geometric model); reported,
+            never used for navigation.
+    """
+
+    seq: int
+    t_s: float
+    processing_s: float
+    rows_found: bool
+    offset_m: float
+    heading_rad: float
+    confidence: float
+    measured_ms: float = math.nan
+
+    @property
+    def capture_t_s(self) -> float:
+        """When the image was taken."""
+        return self.t_s - self.processing_s
+
+
+@dataclass(frozen=True, slots=True)
+class RowCameraParams:
+    """The simulated row camera (assumptions: the paper gives the camera, not its frame rate).
+
+    Attributes:
+        rate_hz: images per second processed for row detection.
+        processing_s: mean modelled Δt_image_proc (exposure, transfer and detection).
+        processing_jitter_s: the modelled Δt is uniform within ± this of the mean.
+        offset_sigma_m, heading_sigma_rad: noise of the geometric model's εδ_img and εθ_img
+            (about the real detector's on rendered images: median |error| 0.2 cm, 0.001 rad).
+    """
+
+    rate_hz: float = 5.0
+    processing_s: float = 0.08
+    processing_jitter_s: float = 0.02
+    offset_sigma_m: float = 0.003
+    heading_sigma_rad: float = 0.002
+
+    def __post_init__(self) -> None:
+        if not self.rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
+        if not 0.0 <= self.processing_jitter_s <= self.processing_s:
+            raise ValueError("processing_jitter_s must be within [0, processing_s]")
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """What a detector says about one image (the fields of ``vision.detect.RowDetection``)."""
+
+    rows_found: bool
+    offset_m: float
+    heading_rad: float
+    confidence: float
+    ms: float = math.nan
+
+
+#: Looks at the field from a true robot-middle pose at a time and detects the rows.
+Detector = Callable[["Pose", float], Detection]
+
+NO_ROWS = Detection(False, math.nan, math.nan, 0.0)
+
+
+class RowCameraSource(Protocol):
+    """What the simulated robot needs of a row camera: take an image now and then, hand over
+    the finished detections."""
+
+    @property
+    def next_capture_s(self) -> float:
+        """When the next image is due."""
+        ...
+
+    def capture(self, t_s: float, pose: Pose) -> None:
+        """Take an image at ``t_s`` from the true robot-middle pose."""
+        ...
+
+    def poll(self, t_s: float) -> tuple[RowImage, ...]:
+        """The detections finished by ``t_s`` and not handed over yet, oldest first."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Capture:
+    """An image as the simulator took it: its number, time, the true robot-middle pose it was
+    taken from and the detection (kept for the report's truth comparisons)."""
+
+    seq: int
+    t_s: float
+    pose: Pose
+    detection: Detection
+
+
+class RowCamera:
+    """A row camera whose detections are computed when the image is taken and delivered a
+    modelled, seeded Δt_image_proc later (deterministic)."""
+
+    def __init__(
+        self,
+        detector: Detector,
+        params: RowCameraParams,
+        rng: random.Random,
+        *,
+        record: bool = False,
+    ) -> None:
+        self.detector = detector
+        self.params = params
+        self._rng = rng
+        self._period = 1.0 / params.rate_hz
+        self._k = 0
+        self._seq = 0
+        self._pending: deque[RowImage] = deque()
+        self.measured_ms: list[float] = []
+        #: Every image taken, when ``record``.
+        self.captures: list[Capture] | None = [] if record else None
+
+    @property
+    def next_capture_s(self) -> float:
+        """When the next image is due (on the camera's own clock: k / rate)."""
+        return self._k * self._period
+
+    def _delay(self) -> float:
+        p = self.params
+        return p.processing_s + p.processing_jitter_s * (2.0 * self._rng.random() - 1.0)
+
+    def capture(self, t_s: float, pose: Pose) -> None:
+        """Take an image and detect its rows; the result waits for its processing time."""
+        self._k = math.floor(t_s / self._period + 1e-9) + 1
+        det = self.detector(pose, t_s)
+        delay = self._delay()
+        if not math.isnan(det.ms):
+            self.measured_ms.append(det.ms)
+        if self.captures is not None:
+            self.captures.append(Capture(self._seq, t_s, pose, det))
+        self._pending.append(_image(self._seq, t_s + delay, delay, det))
+        self._seq += 1
+
+    def poll(self, t_s: float) -> tuple[RowImage, ...]:
+        """The detections due by ``t_s``."""
+        out = []
+        while self._pending and self._pending[0].t_s <= t_s + 1e-9:
+            out.append(self._pending.popleft())
+        return tuple(out)
+
+
+class ThreadedRowCamera:
+    """A row camera whose detections run on a worker thread, like a camera computer beside the
+    control loop: an image is taken only while the worker is free (a frame is dropped while it
+    is busy), and each result is delivered with its capture time and the processing time it
+    really took on the robot's clock (at least the modelled minimum)."""
+
+    def __init__(self, detector: Detector, params: RowCameraParams, rng: random.Random) -> None:
+        self.detector = detector
+        self.params = params
+        self._rng = rng
+        self._period = 1.0 / params.rate_hz
+        self._k = 0
+        self._seq = 0
+        self._lock = threading.Lock()
+        self._job: tuple[int, float, float, Pose] | None = None
+        self._done: deque[tuple[int, float, float, Detection]] = deque()
+        self._wake = threading.Condition(self._lock)
+        self._closed = False
+        self.measured_ms: deque[float] = deque(maxlen=10_000)
+        self.dropped = 0
+        self._thread = threading.Thread(target=self._work, name="row-camera", daemon=True)
+        self._thread.start()
+
+    @property
+    def next_capture_s(self) -> float:
+        """When the next image is due."""
+        return self._k * self._period
+
+    def capture(self, t_s: float, pose: Pose) -> None:
+        """Hand the image to the worker, unless it is still busy with the previous one."""
+        self._k = math.floor(t_s / self._period + 1e-9) + 1
+        p = self.params
+        minimum = p.processing_s + p.processing_jitter_s * (2.0 * self._rng.random() - 1.0)
+        with self._lock:
+            if self._job is not None:
+                self.dropped += 1
+                return
+            self._job = (self._seq, t_s, minimum, pose)
+            self._seq += 1
+            self._wake.notify()
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while self._job is None and not self._closed:
+                    self._wake.wait()
+                if self._closed:
+                    return
+                assert self._job is not None
+                seq, t_s, minimum, pose = self._job
+            t0 = time.perf_counter()
+            try:
+                det = self.detector(pose, t_s)
+            except Exception:  # a failed image is an image without rows, not a dead camera
+                det = NO_ROWS
+            ms = det.ms if not math.isnan(det.ms) else (time.perf_counter() - t0) * 1e3
+            with self._lock:
+                self.measured_ms.append(ms)
+                self._done.append((seq, t_s, minimum, det))
+                self._job = None
+
+    def poll(self, t_s: float) -> tuple[RowImage, ...]:
+        """The finished detections whose modelled minimum processing time has passed."""
+        out = []
+        with self._lock:
+            while self._done and self._done[0][1] + self._done[0][2] <= t_s + 1e-9:
+                seq, t_cap, _, det = self._done.popleft()
+                out.append(_image(seq, t_s, t_s - t_cap, det))
+        return tuple(out)
+
+    def close(self) -> None:
+        """Stop the worker."""
+        with self._lock:
+            self._closed = True
+            self._wake.notify()
+        self._thread.join(timeout=5.0)
+
+
+def _image(seq: int, t_s: float, processing_s: float, det: Detection) -> RowImage:
+    return RowImage(
+        seq,
+        t_s,
+        processing_s,
+        det.rows_found,
+        det.offset_m if det.rows_found else math.nan,
+        det.heading_rad if det.rows_found else math.nan,
+        det.confidence,
+        det.ms,
+    )
+
+
+# --- detectors -------------------------------------------------------------------------------
+
+
+def image_borders(camera: CameraParams) -> tuple[float, float]:
+    """x (vehicle frame) of the image's near and far borders on the ground: the bottom and the
+    top pixel rows (an untilted-in-roll pinhole sees each pixel row as a line across x_v)."""
+    fp = camera.footprint()
+    return fp[0][0], fp[1][0]
+
+
+def _border_crossing(crop: Any, k: int, pose: Pose, x_v: float, y_v: float) -> float:
+    """y (vehicle frame) where row ``k`` crosses the image border x = ``x_v``, from a first
+    guess ``y_v``: a few fixed-point steps along the border (the row's wander turns it by
+    hundredths of a radian, so three steps leave micrometres)."""
+    c, s = math.cos(pose.heading), math.sin(pose.heading)
+    # moving left along the border moves this much to the left of the row direction A→B
+    cos_psi = math.cos(pose.heading - crop.heading_rad)
+    if abs(cos_psi) < 0.2:
+        return math.nan  # the row runs nearly along the border: no crossing to speak of
+    for _ in range(3):
+        x = pose.x + c * x_v - s * y_v
+        y = pose.y + s * x_v + c * y_v
+        y_v += crop.true_row_lateral(k, x, y) / cos_psi
+    return y_v
+
+
+def true_row_in_image(camera: CameraParams, crop: Any, pose: Pose) -> tuple[float, float] | None:
+    """The truth a row detector should find from a robot-middle pose: (εδ_img, εθ_img) of the
+    crop row nearest the camera's centre line at the image's near border — the offset where the
+    row crosses the near border, the heading of the chord between its near- and far-border
+    crossings (rows taken as extended beyond the field). None without rows."""
+    if not crop.rows:
+        return None
+    near, far = image_borders(camera)
+    c, s = math.cos(pose.heading), math.sin(pose.heading)
+    px = pose.x + c * near - s * camera.y_m
+    py = pose.y + s * near + c * camera.y_m
+    k = crop.nearest_row(px, py)[0]
+    y_near = _border_crossing(crop, k, pose, near, camera.y_m)
+    y_far = _border_crossing(crop, k, pose, far, y_near)
+    if not (math.isfinite(y_near) and math.isfinite(y_far)):
+        return None
+    return camera.y_m - y_near, math.atan2(y_far - y_near, far - near)
+
+
+def geometric_detector(
+    camera: CameraParams, crop: Any, params: RowCameraParams, rng: random.Random
+) -> Detector:
+    """The fast stand-in: the truth (:func:`true_row_in_image`) plus Gaussian noise."""
+
+    def detect(pose: Pose, t_s: float) -> Detection:
+        truth = true_row_in_image(camera, crop, pose)
+        if truth is None:
+            return NO_ROWS
+        return Detection(
+            True,
+            truth[0] + rng.gauss(0.0, params.offset_sigma_m),
+            truth[1] + rng.gauss(0.0, params.heading_sigma_rad),
+            1.0,
+        )
+
+    return detect
+
+
+def real_detector(camera: CameraParams, crop: Any, seed: int) -> Detector:
+    """Render the camera's image of the simulated crop and detect the rows in it."""
+    # Imported here: OpenCV and the renderer are only needed when this pipeline runs.
+    from rowpilot.vision.detect import RowDetector
+    from rowpilot.vision.render import CameraRenderer
+
+    renderer = CameraRenderer(camera, crop, seed)
+    detector = RowDetector(camera)
+
+    def detect(pose: Pose, t_s: float) -> Detection:
+        image = renderer.render(pose, t_s)
+        d = detector(image)
+        return Detection(
+            bool(d.rows_found),
+            float(d.offset_m),
+            float(d.heading_rad),
+            float(d.confidence),
+            float(d.ms),
+        )
+
+    return detect
+
+
+def make_detector(
+    vision: Vision, camera: CameraParams, crop: Any, params: RowCameraParams, seed: int
+) -> Detector:
+    """The detector of a vision mode, its randomness seeded from ``seed``."""
+    if vision == "geometric":
+        return geometric_detector(camera, crop, params, random.Random(f"row-detector-{seed}"))
+    return real_detector(camera, crop, seed)
+
+
+def vision_available() -> bool:
+    """Whether the real render-and-detect pipeline is installed."""
+    import importlib.util
+
+    try:
+        return all(
+            importlib.util.find_spec(m) is not None
+            for m in ("rowpilot.vision.detect", "rowpilot.vision.render", "cv2")
+        )
+    except ImportError:
+        return False
+
+
+def camera_rng(seed: int) -> random.Random:
+    """The generator of the modelled processing times, independent of every other stream."""
+    return random.Random(f"row-camera-{seed}")
