@@ -177,9 +177,10 @@ export class Console {
       const r = await this.must(this.api.POST("/api/runs", { body: {
         field_id: Number($<HTMLSelectElement>("field").value),
         speed_mps: Number($<HTMLInputElement>("speed").value),
+        mission: $<HTMLSelectElement>("mission").value as "gps" | "map-rows" | "follow-rows",
         ...(turn ? { first_turn: turn as "left" | "right" } : {}),
       } }));
-      this.map.track = []; this.map.turns = []; this.series.clear();
+      this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
       $<HTMLInputElement>("follow").checked = this.map.follow = true;
       this.say(`run ${r.id} started`, true);
     }));
@@ -278,8 +279,13 @@ export class Console {
   }
 
   private event(e: RunEvent) {
-    if (e.kind === "headland_path" && e.data && !this.replaying) {
+    if (this.replaying || !e.data) return;
+    if (e.kind === "headland_path") {
       this.map.turns.push(turnShape(e.data as { points?: Record<string, number[]>; path?: number[][] }));
+      this.map.changed();
+    } else if (e.kind === "mapped_rows") {
+      // FollowRow's c1 and c2 of each image, in the run's field frame (= the map's in a run).
+      for (const p of (e.data as { points?: number[][] }).points ?? []) this.map.mappedPoints.push([p[0], p[1]]);
       this.map.changed();
     }
   }

@@ -49,7 +49,9 @@ export class MapView {
   /** In replay: the track is drawn up to this index, and faint after it (null: all of it). */
   trackCursor: number | null = null;
   plannedPath: XY[] = [];
+  /** The row map: fused mapped crop rows (replay), and the positions as mapped (c1, c2). */
   mappedRows: XY[][] = [];
+  mappedPoints: XY[] = [];
   survey: { points: Record<string, XY>; next: string | null } | null = null;
   robot: RobotPose | null = null;
   robotShape: RobotShape = DEFAULT_ROBOT;
@@ -204,6 +206,13 @@ export class MapView {
     if (this.preview) this.drawTurn(this.preview, "#c0392b", true);
     this.turns.forEach((t) => this.drawTurn(t, "#e0662a", false));
     this.mappedRows.forEach((row) => this.poly(row, "#0a7d3c", undefined, false, 2.5));
+    if (this.mappedPoints.length) {
+      const ctx = this.ctx, r = Math.max(1, Math.min(3, 0.02 * this.view.scale));
+      ctx.fillStyle = "rgba(10,125,60,0.55)";
+      ctx.beginPath();
+      for (const p of this.mappedPoints) { const [sx, sy] = this.toScreen(...p); ctx.rect(sx - r, sy - r, 2 * r, 2 * r); }
+      ctx.fill();
+    }
     if (this.trackCursor == null) this.drawTrack(this.track, 1);
     else {
       const i = Math.min(this.track.length, this.trackCursor);

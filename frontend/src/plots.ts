@@ -20,15 +20,16 @@ export class ErrorPlots {
       ctx.save(); ctx.strokeStyle = "#1f4fd1"; ctx.lineWidth = 2;
       ctx.beginPath(); ctx.moveTo(x, u.bbox.top); ctx.lineTo(x, u.bbox.top + u.bbox.height); ctx.stroke(); ctx.restore();
     };
-    const make = (el: HTMLElement, title: string, digits: number, colour: string) => new uPlot({
+    // At least ±span on the y axis, so centimetre noise is not blown up to fill the plot.
+    const make = (el: HTMLElement, title: string, digits: number, colour: string, span: number) => new uPlot({
       title, width, height: 150, legend: { show: false },
-      scales: { x: { time: false } },
+      scales: { x: { time: false }, y: { range: (_u, lo, hi) => [Math.min(lo ?? 0, -span), Math.max(hi ?? 0, span)] } },
       axes: [{ label: "t into the run (s)", size: 36 }, { size: 48 }],
       hooks: { draw: [marker] },
       series: [{}, { stroke: colour, width: 1.5, value: (_u, v) => (v == null ? "–" : v.toFixed(digits)) }],
     }, [[], []], el);
-    this.lateral = make(latEl, "lateral error (cm)", 1, "#c0392b");
-    this.heading = make(headEl, "heading error (rad)", 3, "#1f6fb2");
+    this.lateral = make(latEl, "lateral error (cm)", 1, "#c0392b", 6);
+    this.heading = make(headEl, "heading error (rad)", 3, "#1f6fb2", 0.03);
   }
 
   set(s: Series) {

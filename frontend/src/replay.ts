@@ -33,6 +33,8 @@ export class Replay {
   private track: TrackPoint[] = [];
   private trackT: number[] = [];
   private detailSeq = 0;
+  private rowLines: XY[][] = [];
+  private rowPoints: { t: number; p: XY }[] = [];
   private viewerOn = false;
 
   constructor(private app: Console) {
@@ -72,6 +74,17 @@ export class Replay {
     this.track = located.map((q) => ({ x: q.x!, y: q.y!, e: q.lateral_error_m ?? 0 }));
     this.trackT = located.map((q) => q.t);
     this.viewerOn = (await must(api.GET("/api/viewer"))).enabled;
+    // The row map of a mapping run: the fused rows, and the positions as mapped.
+    const rows = await must(api.GET("/api/runs/{run_id}/export.rows.geojson", path));
+    const xy = (p: Record<string, unknown>) => {
+      const xs = (p.x as number[] | undefined) ?? [], ys = (p.y as number[] | undefined) ?? [];
+      return xs.map((x, i) => [x, ys[i]] as XY);
+    };
+    this.rowLines = rows.features.filter((f) => f.properties.feature === "mapped_row").map((f) => xy(f.properties));
+    this.rowPoints = rows.features.filter((f) => f.properties.feature === "mapped_row_points").flatMap((f) => {
+      const ts = (f.properties.t as number[] | undefined) ?? [];
+      return xy(f.properties).map((p, i) => ({ t: ts[i] ?? 0, p }));
+    }).sort((a, b) => a.t - b.t);
     this.turns = events.filter((e) => e.kind === "headland_path" && e.data)
       .map((e) => ({ t: e.t, shape: turnShape(e.data as { points?: Record<string, number[]>; path?: number[][] }) }));
     this.app.replaying = true;
@@ -107,7 +120,7 @@ export class Replay {
     this.run = null; this.overview = []; this.detail = null;
     this.app.replaying = false;
     const map = this.app.map;
-    map.track = []; map.trackCursor = null; map.turns = [];
+    map.track = []; map.trackCursor = null; map.turns = []; map.mappedRows = []; map.mappedPoints = [];
     $("replay-body").hidden = true;
     await fetch("/api/viewer/replay", { method: "DELETE" }).catch(() => undefined);
     await this.app.preview();
@@ -150,6 +163,8 @@ export class Replay {
     map.track = this.track;
     map.trackCursor = upperOf(this.trackT, t);
     map.turns = this.turns.filter((q) => q.t <= t).map((q) => q.shape);
+    map.mappedRows = this.rowLines;
+    map.mappedPoints = this.rowPoints.slice(0, upper(this.rowPoints, t)).map((q) => q.p);
     map.setRobot(s.x != null && s.y != null && s.heading != null
       ? { x: s.x, y: s.y, heading: s.heading, wheels: [s.wheel_fl_rad ?? null, s.wheel_fr_rad ?? null, s.wheel_rl_rad ?? null, s.wheel_rr_rad ?? null], estop: !!s.estop }
       : null);

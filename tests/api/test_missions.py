@@ -58,8 +58,10 @@ def test_the_live_loop_maps_rows_into_the_store(tmp_path):
     assert run["stats"]["vision"]["mapped_points"] == len(points)
     # mapped rows are not stored as events: they have their table
     assert not [e for e in store.events(run_id) if e["kind"] == "mapped_rows"]
-    (line,) = mapped_rows_geojson(store, run_id)["features"]
+    line, points = mapped_rows_geojson(store, run_id)["features"]
     assert line["geometry"]["type"] == "LineString" and line["properties"]["pass"] == 1
+    assert points["properties"]["feature"] == "mapped_row_points"
+    assert points["properties"]["points"] == len(rows)
     json.dumps(line, allow_nan=False)
     store.close()
 
@@ -105,8 +107,9 @@ def test_a_map_rows_run_through_the_api(server):
     assert run["settings"]["mission"] == "map-rows"
     rows = server.http.get(f"/api/runs/{run_id}/export.rows.geojson")
     assert rows.status_code == 200
-    (line,) = rows.json()["features"]
+    line, points = rows.json()["features"]
     assert line["properties"]["feature"] == "mapped_row" and line["properties"]["points"] >= 4
+    assert points["geometry"]["type"] == "MultiPoint"
     assert server.http.get("/api/runs/999/export.rows.geojson").status_code == 404
 
 

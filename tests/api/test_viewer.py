@@ -182,3 +182,46 @@ def test_replay_needs_the_3d_view(server):
     assert r.status_code == 409
     assert r.json() == {"detail": "the 3D view is off (start the server with a viewer port)"}
     assert server.http.delete("/api/viewer/replay").status_code == 409
+
+
+def test_mapped_rows_are_drawn_live_and_in_replay(system):
+    viewer = system.viewer
+    assert viewer is not None
+    # Live: mapped_rows event frames (c1 and c2 of each image) become points on the soil.
+    for i in range(15):
+        viewer.update(
+            {
+                "type": "event",
+                "kind": "mapped_rows",
+                "data": {"pass": 1, "points": [[2.0, 10.0 + 0.1 * i], [2.01, 12.4 + 0.1 * i]]},
+            }
+        )
+    assert len(viewer.mapped) == 30
+    assert viewer.mapped_cloud is not None
+    assert viewer.mapped_cloud.points.shape == (20, 3)  # redrawn every 20 new positions
+    assert viewer.mapped_cloud.points.dtype.name == "float32"
+    # A new run clears them.
+    viewer.set_field(system.field(system.default_field_id))
+    assert viewer.mapped == [] and viewer.mapped_cloud is None
+
+    # Replay: the stored positions of a mapping run, fused into one line per pass.
+    run_id = _stored_run(system, ticks=5)
+    from rowpilot.runs.store import RunWriter
+
+    with RunWriter(system.settings.db_path) as writer:
+        for i in range(60):
+            writer.add_mapped_row(run_id, 0.1 * i, 3.0 + 0.005 * (i % 2), 5.0 + 0.1 * i, 52.0, 5.66)
+    from rowpilot.api.routes.viewer import _load
+
+    run = _load(system, run_id)
+    (line,) = run.mapped_rows
+    assert len(line) >= 50
+    assert line[:, 0] == pytest.approx(3.0025, abs=0.002)
+    samples = system.store.samples(run_id)
+    from rowpilot.geometry import Pose
+
+    viewer.show_replay(run, Pose(samples[0]["x"], samples[0]["y"], samples[0]["heading"]), [])
+    assert viewer.replay_rows is not None
+    assert viewer.replay_rows.points.shape == (len(line) - 1, 2, 3)
+    viewer.hide_replay()
+    assert viewer.replay_rows is None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -199,14 +200,34 @@ def test_mapped_rows_geojson_is_one_line_per_pass_ordered_along_the_row(tmp_path
         writer.add_mapped_row(run_id, 16.0, 4.0, 1.5)  # no WGS 84: left out
     collection = mapped_rows_geojson(store, run_id)
     json.dumps(collection, allow_nan=False)
-    first, second = collection["features"]
-    assert first["properties"]["pass"] == 1 and first["properties"]["points"] == 16
-    xs = first["properties"]["x"]
-    assert xs == sorted(xs)  # along the row, not in the order they were mapped
-    assert first["geometry"]["type"] == "LineString"
-    assert first["geometry"]["coordinates"][0] == [5.0, 52.0]
-    assert second["properties"]["pass"] == 2 and second["properties"]["points"] == 3
-    assert second["properties"]["x"] == [5.0, 4.7, 4.4]  # the way it was driven
+    line1, points1, line2, points2 = collection["features"]
+    assert [f["properties"]["feature"] for f in collection["features"]] == [
+        "mapped_row",
+        "mapped_row_points",
+    ] * 2
+    # Pass 1: the row map, its 16 positions fused into vertices every 10 cm along x: at
+    # y = 0.01 where the near positions lie (x < 2.2), at 0 where the far ones do (x > 2.4).
+    assert line1["properties"]["pass"] == 1 and line1["properties"]["points"] == 16
+    assert line1["properties"]["fused"] is True and line1["geometry"]["type"] == "LineString"
+    xs, ys = line1["properties"]["x"], line1["properties"]["y"]
+    assert xs == sorted(xs) and xs[0] == pytest.approx(0.0, abs=1e-6) and len(xs) >= 40
+    assert all(-1e-3 <= y <= 0.011 for y in ys)
+    assert ys[0] == pytest.approx(0.01, abs=1e-3) and ys[-1] == pytest.approx(0.0, abs=1e-3)
+    # WGS 84 of a vertex from the nearest position: 10 cm east at 52° N is 1.46e-6° of lon.
+    lon0, lat0 = line1["geometry"]["coordinates"][0]
+    lon1, _ = line1["geometry"]["coordinates"][1]
+    assert (lon0, lat0) == pytest.approx((5.0, 52.0), abs=1e-9)
+    assert lon1 - lon0 == pytest.approx(
+        0.1 / (6_394_209 * math.cos(math.radians(52.0))) * 180 / math.pi, rel=0.02
+    )
+    # The positions themselves, ordered along the row, not in the order they were mapped.
+    assert points1["geometry"]["type"] == "MultiPoint" and points1["properties"]["points"] == 16
+    assert points1["properties"]["x"] == sorted(points1["properties"]["x"])
+    assert points1["geometry"]["coordinates"][0] == [5.0, 52.0]
+    # Pass 2 has three positions: too few to fuse, so the line is the positions, as driven.
+    assert line2["properties"]["pass"] == 2 and line2["properties"]["fused"] is False
+    assert line2["properties"]["x"] == [5.0, 4.7, 4.4]  # the way it was driven
+    assert points2["properties"]["x"] == [5.0, 4.7, 4.4]
     with pytest.raises(NotFoundError):
         mapped_rows_geojson(store, run_id + 1)
     store.close()

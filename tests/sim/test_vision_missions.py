@@ -73,6 +73,10 @@ def test_map_rows_through_the_cli_reports_the_mapped_rows_and_writes_geojson(tmp
     assert true_pose["rms_cm"] <= 1.0 and abs(true_pose["mean_cm"]) <= 0.2
     # With the GNSS's errors (σ 1.5 cm, heading 0.3° at 2.7–5.1 m lever arms) as budgeted.
     assert mapped["overall"]["rms_cm"] <= 3.5
+    # The row map, each pass's positions fused: within the 2 cm RMS of the true rows.
+    assert mapped["fused"]["rms_cm"] <= 2.0 and abs(mapped["fused"]["mean_cm"]) <= 1.0
+    assert mapped["fused"]["points"] >= 2 * 400  # a vertex every 10 cm over two 45 m rows
+    assert all(p["fused"]["rms_cm"] <= 2.5 for p in mapped["passes"])
     assert mapped["rear_c2"]["rms_cm"] < mapped["front_c1"]["rms_cm"]
     # GPS path following, measured against the true (wandering) rows.
     assert v["row_following"]["behaviour"] == "FollowPath"
@@ -80,12 +84,22 @@ def test_map_rows_through_the_cli_reports_the_mapped_rows_and_writes_geojson(tmp
 
     collection = json.loads(rows.read_text())
     assert collection["type"] == "FeatureCollection"
-    lines = collection["features"]
+    lines = [f for f in collection["features"] if f["properties"]["feature"] == "mapped_row"]
+    points = [
+        f for f in collection["features"] if f["properties"]["feature"] == "mapped_row_points"
+    ]
     assert [f["properties"]["pass"] for f in lines] == [1, 2]
+    assert [f["properties"]["pass"] for f in points] == [1, 2]
     corners = [example.frame.point_to_wgs84(x, y) for x, y in example.main.exterior.coords]
     area = Polygon([(g.lon, g.lat) for g in corners]).buffer(1e-7)
     for f in lines:
-        assert f["geometry"]["type"] == "LineString"
+        # the row map: fused, a vertex every 10 cm
+        assert f["geometry"]["type"] == "LineString" and f["properties"]["fused"]
+        coords = f["geometry"]["coordinates"]
+        assert len(coords) == len(f["properties"]["x"]) >= 400
+        assert all(area.contains(Point(lon, lat)) for lon, lat in coords)
+    for f in points:
+        assert f["geometry"]["type"] == "MultiPoint"
         coords = f["geometry"]["coordinates"]
         assert len(coords) == f["properties"]["points"] > 500
         assert all(area.contains(Point(lon, lat)) for lon, lat in coords)

@@ -98,7 +98,11 @@ test("an optional tile layer loads the web-mercator tiles under the field", asyn
     await page.click("#fit");
     await page.fill("#tiles", `http://127.0.0.1:${tiles.address().port}/{z}/{x}/{y}.png`);
     await page.dispatchEvent("#tiles", "change");
-    for (let i = 0; i < 50 && requested.length < 2; i++) await sleep(100);
+    // Wait until the requests for the view have all come in (the count stops growing).
+    for (let i = 0, last = -1; i < 50 && (requested.length < 2 || requested.length !== last); i++) {
+      last = requested.length;
+      await sleep(300);
+    }
     assert.ok(requested.length >= 2, `tiles requested: ${requested.length}`);
     const [z, x, y] = requested[0].match(/^\/(\d+)\/(\d+)\/(\d+)\.png$/).slice(1).map(Number);
     // The field (51.9877° N, 5.6612° E) is tens of metres long: zoom 17–20, and the tiles
@@ -319,4 +323,34 @@ test("a stored run replays with the scrubber, its statistics and exports; the 3D
   await sleep(2000);
   await shot("replay-3d");
   await page.click("#view-map");
+});
+
+test("a row-mapping run draws the mapped rows live, and its replay the row map", async () => {
+  await page.click("nav.tabs button[data-tab=mission]");
+  await page.selectOption("#field", { label: "wageningen-2008" });
+  await page.selectOption("#mission", "map-rows");
+  await page.fill("#speed", "1.0");
+  await page.click("#start");
+  await page.waitForFunction(() => /^run 2, pass 1/.test(document.getElementById("run").textContent));
+  // FollowRow maps the rows while FollowPath drives (Table 1: released, suppressed).
+  await page.waitForFunction(() => window.rowpilot.app.map.mappedPoints.length > 60, null, { timeout: 30000 });
+  const follow = await page.$$eval("#behaviours tbody tr", (trs) => trs.map((tr) => tr.textContent).find((t) => t.startsWith("FollowRow")));
+  assert.equal(follow, "FollowRow11");
+  await sleep(4000);
+  await shot("mapping-live");
+  await page.click("#stop");
+  await page.waitForFunction(() => document.getElementById("run").textContent === "no run");
+  await page.click("nav.tabs button[data-tab=replay]");
+  await page.waitForSelector("#runs button[data-open='2']");
+  await page.waitForFunction(async () => (await (await fetch("/api/runs/2")).json()).stats !== null);
+  await page.click("#runs button[data-open='2']");
+  await page.waitForFunction(() => window.rowpilot.replay.run?.id === 2 && window.rowpilot.app.map.mappedRows.length === 1);
+  const line = await page.evaluate(() => window.rowpilot.app.map.mappedRows[0]);
+  assert.ok(line.length > 20, `the row map has ${line.length} vertices`);
+  const steps = line.slice(1).map((p, i) => Math.hypot(p[0] - line[i][0], p[1] - line[i][1]));
+  assert.ok(steps.every((d) => Math.abs(d - 0.1) < 0.02), "a vertex every 10 cm");
+  await page.locator("#scrub").fill(await page.evaluate(() => document.getElementById("scrub").max));
+  await sleep(300);
+  await shot("mapping-replay");
+  await page.click("#replay-close");
 });

@@ -31,6 +31,9 @@ HEADLAND_COLOUR = (170, 140, 60)
 PASS_COLOUR = (60, 90, 200)
 PATH_COLOUR = (220, 60, 40)
 REPLAY_COLOUR = (60, 170, 230)
+MAPPED_COLOUR = (10, 125, 60)
+#: Live mapped-row positions are redrawn every this many new positions (not every image).
+MAPPED_REDRAW_EVERY = 20
 #: How long the track of a run still in progress is reused before it is read again (s).
 ACTIVE_TRACK_TTL_S = 1.0
 #: Replayed runs whose tracks are kept.
@@ -57,6 +60,7 @@ class ReplayRun:
         field_id: its field (None if the field was deleted).
         field: the field, checked and projected (None if deleted).
         track: the driven track, decimated: shape (N, 2), field-frame x and y in metres.
+        mapped_rows: the row map of a mapping run, one fused line (M, 2) per pass.
         complete: whether the run had ended when it was read (else it is read again after
             :data:`ACTIVE_TRACK_TTL_S`).
         loaded_at: when it was read (``time.monotonic``).
@@ -68,6 +72,7 @@ class ReplayRun:
     track: np.ndarray
     complete: bool
     loaded_at: float
+    mapped_rows: tuple[np.ndarray, ...] = ()
 
 
 class Viewer3D:
@@ -111,6 +116,11 @@ class Viewer3D:
             "/replay/robot", 0.35, REPLAY_COLOUR, visible=False
         )
         self.replay_track: Any = None
+        self.replay_rows: Any = None
+        # Crop-row positions mapped by the run in progress (FollowRow's c1 and c2).
+        self.mapped: list[tuple[float, float]] = []
+        self._mapped_drawn = 0
+        self.mapped_cloud: Any = None
         self.set_field(field)
 
     def _add_robot(
@@ -162,8 +172,15 @@ class Viewer3D:
 
     def set_field(self, field: Field) -> None:
         """Draw a field: its main area, headlands, surveyed rows and passes (the live field,
-        which the view returns to when a replay is hidden)."""
+        which the view returns to when a replay is hidden). A new run starts here, so the
+        mapped rows of the last one go."""
         self.live_field = field
+        with self._lock:
+            self.mapped = []
+            self._mapped_drawn = 0
+            if self.mapped_cloud is not None:
+                self.mapped_cloud.remove()
+                self.mapped_cloud = None
         self._draw_field(field)
 
     def _draw_field(self, field: Field) -> None:
@@ -210,6 +227,8 @@ class Viewer3D:
         if frame.get("type") == "event":
             if frame.get("kind") == "headland_path":
                 self._draw_headland_path(frame.get("data") or {})
+            elif frame.get("kind") == "mapped_rows":
+                self._add_mapped((frame.get("data") or {}).get("points") or [])
             return
         pose = frame.get("true_pose") or frame.get("pose")
         if not pose:
@@ -235,6 +254,24 @@ class Viewer3D:
             )
             for name, (x, y) in (data.get("points") or {}).items():
                 self.server.scene.add_label(f"/headland_points/{name}", name, position=(x, y, 0.3))
+
+    def _add_mapped(self, points: Sequence[Sequence[float]]) -> None:
+        """Mapped crop-row positions of the run in progress, as green points on the soil."""
+        with self._lock:
+            self.mapped.extend((float(p[0]), float(p[1])) for p in points if len(p) >= 2)
+            if len(self.mapped) - self._mapped_drawn < MAPPED_REDRAW_EVERY:
+                return
+            self._mapped_drawn = len(self.mapped)
+            xyz = np.column_stack(
+                [np.array(self.mapped, dtype=np.float32), np.full(len(self.mapped), 0.02)]
+            ).astype(np.float32)
+            self.mapped_cloud = self.server.scene.add_point_cloud(
+                "/mapped_rows",
+                points=xyz,
+                colors=MAPPED_COLOUR,
+                point_size=0.04,
+                precision="float32",
+            )
 
     # --- replay ----------------------------------------------------------------------------
 
@@ -278,6 +315,23 @@ class Viewer3D:
                         REPLAY_COLOUR,
                         thickness=0.05,
                     )
+                if self.replay_rows is not None:
+                    self.replay_rows.remove()
+                    self.replay_rows = None
+                segs = [
+                    np.stack([line[:-1], line[1:]], axis=1)
+                    for line in run.mapped_rows
+                    if len(line) >= 2
+                ]
+                if segs:
+                    xy = np.concatenate(segs)  # (K, 2, 2)
+                    z = np.full((*xy.shape[:2], 1), 0.03)
+                    self.replay_rows = self.server.scene.add_line_segments(
+                        "/replay/mapped_rows",
+                        np.concatenate([xy, z], axis=2).astype(np.float32),
+                        MAPPED_COLOUR,
+                        thickness=0.05,
+                    )
                 self.replay = run
             self.replay_robot.position = (pose.x, pose.y, 0.0)
             self.replay_robot.wxyz = _yaw(pose.heading)
@@ -293,6 +347,9 @@ class Viewer3D:
             if self.replay_track is not None:
                 self.replay_track.remove()
                 self.replay_track = None
+            if self.replay_rows is not None:
+                self.replay_rows.remove()
+                self.replay_rows = None
             self.replay = None
         if self.live_field is not None:
             self._draw_field(self.live_field)

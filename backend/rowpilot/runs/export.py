@@ -24,6 +24,7 @@ from rowpilot.runs.store import (
     RunStore,
     to_json,
 )
+from rowpilot.vision.rowmap import fuse_row, near_wgs84
 
 _TEXT_SAMPLE_COLUMNS = frozenset({"gps_quality", "behaviour", "mode"})
 _INT_SAMPLE_COLUMNS = frozenset({"pass_index", "behaviours"})
@@ -189,9 +190,18 @@ def mapped_rows_collection(
     lines: list[dict[str, Any]], run_id: int | None = None
 ) -> dict[str, Any]:
     """Mapped crop rows (:func:`group_mapped_rows`) as a GeoJSON FeatureCollection (RFC 7946,
-    ``[lon, lat]``): one ``mapped_row`` LineString per pass (a Point for a single position),
-    with ``run_id``, ``pass``, ``points``, and per vertex ``t`` and the field-frame ``x``,
-    ``y``; positions without WGS 84 coordinates are left out."""
+    ``[lon, lat]``). Per pass, in this order:
+
+    * ``mapped_row``: the row map, a LineString of the pass's positions fused
+      (:func:`rowpilot.vision.rowmap.fuse_row`, vertices every 10 cm), with ``run_id``,
+      ``pass``, ``points`` (positions fused), ``fused`` (true) and per vertex the field-frame
+      ``x``, ``y``. With too few positions to fuse, the positions themselves in row order
+      (``fused`` false; a Point for a single position).
+    * ``mapped_row_points``: the positions as mapped (FollowRow's c1 and c2), a MultiPoint with
+      per position ``t``, ``x``, ``y``.
+
+    Positions without WGS 84 coordinates are left out.
+    """
     features = []
     for row in lines:
         keep = [
@@ -201,24 +211,49 @@ def mapped_rows_collection(
         ]
         if not keep:
             continue
-        coords = [[row["lon"][i], row["lat"][i]] for i in keep]
-        geometry = (
-            {"type": "LineString", "coordinates": coords}
-            if len(coords) >= 2
-            else {"type": "Point", "coordinates": coords[0]}
-        )
+        x = np.array([row["x"][i] for i in keep], dtype=float)
+        y = np.array([row["y"][i] for i in keep], dtype=float)
+        lat = np.array([row["lat"][i] for i in keep], dtype=float)
+        lon = np.array([row["lon"][i] for i in keep], dtype=float)
+        t = np.array([row["t"][i] for i in keep], dtype=float)
+        fused = fuse_row(x, y, t) if np.isfinite(x).all() and np.isfinite(y).all() else None
+        props: dict[str, Any] = {"feature": "mapped_row", "run_id": run_id, "pass": row["pass"]}
+        if fused is not None and len(fused) >= 2:
+            flat, flon = near_wgs84(fused[:, 0], fused[:, 1], x, y, lat, lon)
+            geometry: dict[str, Any] = {
+                "type": "LineString",
+                "coordinates": [[float(a), float(b)] for a, b in zip(flon, flat, strict=True)],
+            }
+            props |= {
+                "points": len(keep),
+                "fused": True,
+                "x": [round(float(v), 4) for v in fused[:, 0]],
+                "y": [round(float(v), 4) for v in fused[:, 1]],
+            }
+        else:
+            coords = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
+            geometry = (
+                {"type": "LineString", "coordinates": coords}
+                if len(coords) >= 2
+                else {"type": "Point", "coordinates": coords[0]}
+            )
+            props |= {"points": len(keep), "fused": False, "x": x.tolist(), "y": y.tolist()}
+        features.append({"type": "Feature", "geometry": geometry, "properties": props})
         features.append(
             {
                 "type": "Feature",
-                "geometry": geometry,
+                "geometry": {
+                    "type": "MultiPoint",
+                    "coordinates": [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)],
+                },
                 "properties": {
-                    "feature": "mapped_row",
+                    "feature": "mapped_row_points",
                     "run_id": run_id,
                     "pass": row["pass"],
                     "points": len(keep),
-                    "t": [row["t"][i] for i in keep],
-                    "x": [row["x"][i] for i in keep],
-                    "y": [row["y"][i] for i in keep],
+                    "t": t.tolist(),
+                    "x": x.tolist(),
+                    "y": y.tolist(),
                 },
             }
         )

@@ -16,6 +16,7 @@ import numpy as np
 
 from rowpilot.geometry import Pose
 from rowpilot.sim.simulation import Samples, SimResult, VisionRecord
+from rowpilot.vision.rowmap import fuse_row
 
 #: Exit errors are averaged over this much hoe travel either side of the headland boundary.
 EXIT_WINDOW_M = 0.3
@@ -181,10 +182,19 @@ def _mapped_rows(result: SimResult, v: VisionRecord) -> dict[str, Any]:
     ok = np.isfinite(txa)
     true_err = _signed_row_errors(v, txa[ok], tya[ok], passes[ok])
     per_pass = []
+    fused_err = []
     for k in sorted(set(passes.tolist())):
         sel = passes == k
-        per_pass.append({"pass": k + 1, **_mapped_stats(err[sel])})
+        ts = np.array([m.point.t_s for m in pts])[sel]
+        line = fuse_row(xs[sel], ys[sel], ts)
+        e = _signed_row_errors(v, line[:, 0], line[:, 1], np.full(len(line), k))
+        fused_err.append(e)
+        per_pass.append({"pass": k + 1, **_mapped_stats(err[sel]), "fused": _mapped_stats(e)})
+    fused = np.concatenate(fused_err) if fused_err else np.zeros(0)
     return {
+        # The row map: each pass's positions fused into one line (vision/rowmap.py), its
+        # vertices (every 10 cm) against the true rows. The acceptance figure.
+        "fused": _mapped_stats(fused),
         "overall": _mapped_stats(err),
         "front_c1": _mapped_stats(err[front]),
         "rear_c2": _mapped_stats(err[~front]),
@@ -360,14 +370,16 @@ def vision_lines(v: dict[str, Any]) -> list[str]:
         f"{v['camera_rate_hz']:g} Hz, {v['images_with_rows']} with rows, "
         f"{v['images_added']} added to C"
         + (f"; detector {ms['p50']:.2f} ms p50, {ms['p95']:.2f} ms p95 (wall clock)" if ms else ""),
-        "Mapped rows: lateral distance of the positions in C to the nearest true row (cm)",
-        f"{'':>14} {'points':>6} {'rms':>7} {'mean':>7} {'max':>7}",
+        "Mapped rows: lateral distance to the nearest true row (cm) of the positions in C, and of"
+        " the row map (each pass's positions fused, vertices every 10 cm)",
+        f"{'':>14} {'points':>6} {'rms':>7} {'mean':>7} {'max':>7}   "
+        f"{'vertices':>8} {'rms':>7} {'mean':>7} {'max':>7}",
     ]
     mr = v["mapped_rows"]
     for p in mr["passes"]:
-        lines.append(f"{'pass ' + str(p['pass']):>14} {_m(p)}")
+        lines.append(f"{'pass ' + str(p['pass']):>14} {_m(p)}   {_m(p['fused']):>32}")
     lines += [
-        f"{'all':>14} {_m(mr['overall'])}",
+        f"{'all':>14} {_m(mr['overall'])}   {_m(mr['fused']):>32}",
         f"{'front c1':>14} {_m(mr['front_c1'])}",
         f"{'rear c2':>14} {_m(mr['rear_c2'])}",
         f"{'true pose':>14} {_m(mr['from_true_pose'])}",

@@ -354,8 +354,9 @@ export interface paths {
         };
         /**
          * Export Rows Geojson
-         * @description The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: one
-         *     LineString per pass, along the row.
+         * @description The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: per
+         *     pass the row map (``mapped_row``: a LineString of the positions fused, vertices every
+         *     10 cm) and the positions as mapped (``mapped_row_points``: a MultiPoint).
          */
         get: operations["export_rows_geojson_api_runs__run_id__export_rows_geojson_get"];
         put?: never;

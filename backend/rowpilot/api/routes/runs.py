@@ -160,8 +160,9 @@ def export_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
 
 @router.get("/{run_id}/export.rows.geojson", response_model=schemas.GeoJsonFeatureCollection)
 def export_rows_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
-    """The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: one
-    LineString per pass, along the row."""
+    """The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: per
+    pass the row map (``mapped_row``: a LineString of the positions fused, vertices every
+    10 cm) and the positions as mapped (``mapped_row_points``: a MultiPoint)."""
     _run(system, run_id)
     return export.mapped_rows_geojson(system.store, run_id)
 

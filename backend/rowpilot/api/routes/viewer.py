@@ -19,7 +19,9 @@ from rowpilot.api.system import System
 from rowpilot.api.viewer import ReplayRun, Viewer3D
 from rowpilot.field import FieldError
 from rowpilot.geometry import Pose
+from rowpilot.runs import export
 from rowpilot.runs.store import ACTIVE_STATUSES, WHEEL_ANGLE_COLUMNS
+from rowpilot.vision.rowmap import fuse_row
 
 router = APIRouter(prefix="/api/viewer", tags=["viewer"])
 
@@ -86,7 +88,21 @@ def _load(system: System, run_id: int) -> ReplayRun:
         track=np.asarray(xy, dtype=float).reshape(-1, 2),
         complete=row["status"] not in ACTIVE_STATUSES,
         loaded_at=time.monotonic(),
+        mapped_rows=_row_map(system, run_id),
     )
+
+
+def _row_map(system: System, run_id: int) -> tuple[np.ndarray, ...]:
+    """The run's row map (each pass's mapped positions fused), field frame; none without."""
+    lines = export.mapped_row_lines(system.store, run_id)
+    out = []
+    for line in lines:
+        x = np.array([np.nan if v is None else v for v in line["x"]], dtype=float)
+        y = np.array([np.nan if v is None else v for v in line["y"]], dtype=float)
+        fused = fuse_row(x, y, np.array(line["t"], dtype=float))
+        if len(fused) >= 2:
+            out.append(fused)
+    return tuple(out)
 
 
 @router.get("")
