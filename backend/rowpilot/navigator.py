@@ -300,7 +300,9 @@ class Navigator:
         hitch = self.hitch.step(act, hitch_height_m)
         lamps = self.lamp.step(
             self.follow_headland.suppressed,
-            sensed.remote.emergency,
+            # The paper's red lamp shows the remote's emergency button; it shows every active
+            # emergency source here, so people at the robot see any emergency stop.
+            sensed.remote.emergency or self.stop_emergency.engaged,
             sensed.gnss_quality,
             autonomous,
         )

@@ -211,6 +211,8 @@ def test_run_telemetry_estop_reset_and_replay(server):
         assert f["speed_setpoint_mps"] == 0.0 and "console" in f["emergency_sources"]
         after = server.frames(ws, 5)
         assert all(x["estop"] and x["speed_setpoint_mps"] == 0.0 for x in after)
+        assert last["lamps"]["emergency"] is False
+        assert all(x["lamps"]["emergency"] for x in after), "the red lamp shows the e-stop"
         assert (
             server.http.get("/api/estop")
             .json()["sources"]["console"]

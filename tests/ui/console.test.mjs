@@ -268,6 +268,7 @@ test("a run from the console: first turn drawn before the start, the robot moves
   assert.ok(Math.abs(state.speed_mps) < 0.005, `telemetry speed ${state.speed_mps}`);
   const estop = await (await fetch(`${base}/api/estop`)).json();
   assert.match(estop.sources.console, /emergency stop from the console/);
+  await page.waitForSelector("#lamps span.on[data-lamp=emergency]");
   await shot("mission-estop");
   // Space stops it too (it already is): the state stays engaged; then a deliberate reset.
   await page.keyboard.press("Space");

@@ -1,6 +1,7 @@
 """OperateLamp (paper §3.6): the five lamps of the signal tower show whether
-FollowHeadlandPath is suppressed, whether the remote's emergency button is pressed, whether the
-GPS has an accurate (RTK fixed) position, and whether the robot is in manual or autonomous mode.
+FollowHeadlandPath is suppressed, whether the remote's emergency button is pressed (here: whether
+any emergency stop is active, the remote's button among them), whether the GPS has an accurate
+(RTK fixed) position, and whether the robot is in manual or autonomous mode.
 """
 
 from __future__ import annotations
