@@ -155,8 +155,8 @@ export class SurveyWizard {
     const s = this.survey;
     if (!s) return;
     const r = await this.app.must(this.app.api.POST("/api/surveys/{name}/field", { params: { path: { name: s.name } } }));
-    this.app.say(`field ${r.name} saved (id ${r.id}, ${r.passes} passes)`, true);
     await this.app.loadFields(r.id);
+    this.app.say(`field ${r.name} saved (id ${r.id}, ${r.passes} passes)`, true);
   }
 
   /** Simulator only: put the simulated robot's hoe at the given position. */

@@ -196,7 +196,7 @@ test("survey wizard: drive, capture P1–P8 and A–D, fix a wrong point, save t
   await page.waitForFunction(() => /field ui-survey saved \(id \d+, 6 passes\)/.test(document.getElementById("message").textContent));
   const fields = await api("/api/fields");
   assert.ok(fields.some((f) => f.name === "ui-survey"), "the surveyed field is stored");
-  assert.ok(await page.locator("#field option", { hasText: "ui-survey" }).count() === 1, "and listed in the mission panel");
+  await page.waitForFunction(() => [...document.querySelectorAll("#field option")].some((o) => o.textContent === "ui-survey"));
 });
 
 test("field import by drag and drop shows the server's validation message next to the file", async () => {
