@@ -3,7 +3,10 @@ telemetry latency with 50 WebSocket clients (the loop's publish until each clien
 frame), and the control loop's period jitter.
 
 Run: make bench  (or .venv/bin/python bench/bench_server.py). Starts a real uvicorn server on a
-free loopback port with the embedded simulator; prints figures, asserts nothing.
+free loopback port with the embedded simulator (its wheel modules on python-can's virtual bus,
+the default robot); prints figures, asserts nothing. Then the control loop's tick and jitter per
+robot (``--can direct``, ``--can sim``, and ``--can sim`` reading its own NMEA over TCP), 20 s of
+a run each; ``--robots`` runs only that part.
 """
 
 from __future__ import annotations
@@ -35,15 +38,78 @@ def pct(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
-def main() -> None:
-    import logging
+def free_port() -> int:
     import socket
-
-    logging.getLogger("rowpilot").setLevel(logging.ERROR)  # the e-stops are logged as warnings
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+        return int(s.getsockname()[1])
+
+
+def loop_figures(label: str, seconds: float = 20.0, **overrides: object) -> None:
+    """One run on a robot, a heartbeat, and the loop's jitter and tick work."""
+    port = free_port()
+    tmp = Path(tempfile.mkdtemp())
+    settings = ServerSettings(
+        port=port,
+        db_path=tmp / "b.sqlite",
+        token=TOKEN,
+        fields_dir=REPO / "fields",
+        surveys_dir=tmp / "surveys",
+        viewer_port=None,
+        **overrides,  # type: ignore[arg-type]
+    )
+    system = build_system(settings)
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(system), host="127.0.0.1", port=port, log_level="warning")
+    )
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.02)
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", headers=auth) as http:
+        assert http.post("/api/runs", json={"field_id": 1}).status_code == 201
+        system.loop.jitter_s.clear()
+        system.loop.tick_s.clear()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            http.post("/api/heartbeat")
+            time.sleep(0.2)
+        frame = http.get("/api/state").json()
+    jitter = [abs(j) * 1e3 for j in list(system.loop.jitter_s)[5:]]
+    ticks = [t * 1e3 for t in list(system.loop.tick_s)[5:]]
+    print(
+        f"{label}: {len(jitter)} periods, jitter p50 {pct(jitter, 0.5):.2f} ms, "
+        f"p99 {pct(jitter, 0.99):.2f} ms; tick p50 {pct(ticks, 0.5):.2f} ms, "
+        f"p99 {pct(ticks, 0.99):.2f} ms; speed {frame['speed_mps']:.2f} m/s, "
+        f"estop {frame['estop']}"
+    )
+    server.should_exit = True
+    thread.join(timeout=10)
+
+
+def robots() -> None:
+    loop_figures("--can direct (no bus)         ", can="direct")
+    loop_figures("--can sim (virtual bus)       ", can="sim")
+    port = free_port()
+    loop_figures(
+        "--can sim, own NMEA over TCP  ",
+        gnss_sim_port=port,
+        gnss_url=f"tcp://127.0.0.1:{port}",
+    )
+
+
+def main() -> None:
+    import logging
+    import sys
+
+    logging.getLogger("rowpilot").setLevel(logging.ERROR)  # the e-stops are logged as warnings
+    if "--robots" in sys.argv:
+        robots()
+        return
+
+    port = free_port()
     tmp = Path(tempfile.mkdtemp())
     settings = ServerSettings(
         port=port,
@@ -133,6 +199,7 @@ def main() -> None:
     )
     server.should_exit = True
     thread.join(timeout=10)
+    robots()
 
 
 if __name__ == "__main__":

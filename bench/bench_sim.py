@@ -2,6 +2,9 @@
 
 Run: make bench  (or .venv/bin/python bench/bench_sim.py). Prints figures, asserts nothing.
 "With the turn" is the whole field (six passes, five headland turns); "without" is one pass.
+The protocol paths (``--gnss-nmea``: NMEA bytes and back; ``--can``: python-can's virtual bus)
+are measured on one pass, three runs each (``--can`` costs: the virtual bus deep-copies every
+frame for every node on the channel). ``--quick`` runs only those.
 """
 
 from __future__ import annotations
@@ -33,6 +36,22 @@ def rtf(config: SimConfig, repeat: int = 5) -> tuple[float, float, float]:
 
 
 def main() -> None:
+    import sys
+
+    for label, cfg in (
+        ("one pass, direct         ", SimConfig(seed=0, passes=1)),
+        ("one pass, --gnss-nmea    ", SimConfig(seed=0, passes=1, gnss_nmea=True)),
+        ("one pass, --can          ", SimConfig(seed=0, passes=1, can=True)),
+        ("one pass, both           ", SimConfig(seed=0, passes=1, can=True, gnss_nmea=True)),
+        ("one pass, 5° slope       ", SimConfig(seed=0, passes=1, slope_deg=5.0)),
+    ):
+        best, median, sim_s = rtf(cfg, repeat=3)
+        print(
+            f"{label}: best {best:5.0f}x, median {median:5.0f}x real time "
+            f"({sim_s:7.1f} simulated s)"
+        )
+    if "--quick" in sys.argv:
+        return
     for label, cfg in (
         ("one pass, no turn        ", SimConfig(seed=0, passes=1)),
         ("whole field, paper turns ", SimConfig(seed=0)),

@@ -155,7 +155,16 @@ def _simulate(args: argparse.Namespace) -> int:
         gnss=gnss,
         generator=args.generator,
         roll_deg=args.roll,
+        slope_deg=args.slope_deg,
+        roll_compensation=not args.no_roll_compensation,
+        gnss_nmea=args.gnss_nmea,
+        can=args.can,
+        gnss_timeout_s=args.gnss_timeout_s,
+        gnss_position_timeout_s=args.gnss_position_timeout_s,
     )
+    if not (args.gnss_timeout_s > 0.0 and args.gnss_position_timeout_s > 0.0):
+        print("error: the GNSS timeouts must be positive", file=sys.stderr)
+        return EXIT_ERROR
     result = Simulation(field, config).run()
     report = build_report(result)
     report["field"] = field.name
@@ -163,6 +172,10 @@ def _simulate(args: argparse.Namespace) -> int:
         f"field: {field.name}, speed {config.speed_mps:.2f} m/s, seed {config.seed}, "
         f"{args.generator} headland paths"
         + (f", mission {args.mission} ({args.vision} vision)" if args.mission != "gps" else "")
+        + (f", {args.slope_deg:g}° side slope" if args.slope_deg else "")
+        + (", no roll compensation" if args.no_roll_compensation else "")
+        + (", GNSS through NMEA" if args.gnss_nmea else "")
+        + (", wheel modules on a virtual CAN bus" if args.can else "")
     )
     print("\n".join(report_lines(report)))
     if args.report:
@@ -326,13 +339,27 @@ def _serve(args: argparse.Namespace) -> int:
         allowed_origins=tuple(args.allow_origin or ()),
         seed=args.seed,
         viewer_port=(args.port + 1 if args.viewer_port is None else args.viewer_port) or None,
+        gnss_url=args.gnss,
+        gnss_sim_port=args.gnss_sim_port,
+        can=args.can,
+        camera_device=args.camera_device,
+        gnss_timeout_s=args.gnss_timeout_s,
+        gnss_position_timeout_s=args.gnss_position_timeout_s,
+        roll_compensation=not args.no_roll_compensation,
     )
     if args.console:
         settings = replace(settings, console_dir=Path(args.console))
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
-    system = build_system(settings)
+    try:
+        system = build_system(settings)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except Exception as exc:  # python-can's and pyserial's errors: one line, no traceback
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
     app = create_app(system)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning")
     server = uvicorn.Server(config)
@@ -341,6 +368,9 @@ def _serve(args: argparse.Namespace) -> int:
     print(f"Rowpilot on http://{host}:{args.port}/  (API docs: http://{host}:{args.port}/docs)")
     if system.viewer is not None:
         print(f"3D view on http://{host}:{system.viewer.port}/")
+    print(f"robot: {system.robot_description}")
+    if system.nmea_server is not None:
+        print(f"simulated GNSS NMEA on {system.nmea_server.url}")
     print(f"operator token: {system.token}  ({where})", flush=True)
     server.run()
     return 0
@@ -390,6 +420,23 @@ def _gnss_read(args: argparse.Namespace) -> int:
         print(f"file: {args.file}")
         print("\n".join(summary.lines()))
     return 0
+
+
+def _gnss_timeouts(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--gnss-timeout-s",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="in autonomous mode a fix below RTK fixed this long stops the robot (default 5)",
+    )
+    p.add_argument(
+        "--gnss-position-timeout-s",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="in autonomous mode no GNSS position this long stops the robot (default 1)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -446,7 +493,29 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.6,
         help="share of the RTK noise variance that is correlated (default 0.6)",
     )
-    p.add_argument("--roll", type=float, default=0.0, help="terrain roll in degrees")
+    p.add_argument("--roll", type=float, default=0.0, help="constant roll of the robot in degrees")
+    p.add_argument(
+        "--slope-deg",
+        type=float,
+        default=0.0,
+        help="the field's side slope in degrees, falling to the right of the first pass",
+    )
+    p.add_argument(
+        "--no-roll-compensation",
+        action="store_true",
+        help="use the antenna positions as measured, uncorrected for roll (the paper's robot)",
+    )
+    p.add_argument(
+        "--gnss-nmea",
+        action="store_true",
+        help="navigation reads the simulated receiver through NMEA 0183 bytes",
+    )
+    p.add_argument(
+        "--can",
+        action="store_true",
+        help="the simulated wheel modules, hitch, lamps and IMU on a virtual CAN bus",
+    )
+    _gnss_timeouts(p)
     p.add_argument(
         "--mission",
         choices=("gps", "map-rows", "follow-rows"),
@@ -490,7 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", help="the camera's camera.toml (default: the paper's camera)")
     p.set_defaults(func=_vision_render)
 
-    p = sub.add_parser("serve", help="run the server with the embedded simulator")
+    p = sub.add_parser(
+        "serve", help="run the server on the embedded simulator or the real robot (CAN, NMEA)"
+    )
     p.add_argument("--host", default="127.0.0.1", help="listen address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     p.add_argument(
@@ -514,6 +585,38 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         help="port of the viser 3D view (default: --port + 1; 0: no 3D view)",
     )
+    p.add_argument(
+        "--gnss",
+        metavar="URL",
+        help="the GNSS receiver's NMEA: tcp://HOST:PORT, serial:///dev/ttyUSB0?baud=115200, "
+        "udp://:PORT, file:///log.nmea (default: the embedded simulator's receiver)",
+    )
+    p.add_argument(
+        "--gnss-sim-port",
+        type=int,
+        metavar="PORT",
+        help="serve the embedded simulator's GNSS as NMEA on this loopback TCP port (0: any)",
+    )
+    p.add_argument(
+        "--can",
+        default="sim",
+        metavar="BUS",
+        help="INTERFACE:CHANNEL of the CAN bus (socketcan:can0: the real robot); sim "
+        "(default): the embedded simulator on a virtual bus; virtual:NAME: the same on a "
+        "named channel; direct: the embedded simulator without a bus",
+    )
+    p.add_argument(
+        "--camera-device",
+        metavar="DEVICE",
+        help="the row camera: a V4L2 device (/dev/video0) or a video file (default: the "
+        "embedded simulator's rendered camera)",
+    )
+    p.add_argument(
+        "--no-roll-compensation",
+        action="store_true",
+        help="use the antenna positions as measured, uncorrected for roll",
+    )
+    _gnss_timeouts(p)
     p.set_defaults(func=_serve)
 
     p = sub.add_parser("openapi", help="print the server's OpenAPI schema (for generated clients)")

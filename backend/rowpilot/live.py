@@ -49,7 +49,7 @@ from rowpilot.sensors.row_camera import (
 )
 from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.report import pass_and_turn_stats
-from rowpilot.sim.robot import Robot, RobotFactory, SimRobot
+from rowpilot.sim.robot import Robot, RobotFactory, SimRobot, SimulatedRobot
 from rowpilot.sim.simulation import Samples, default_gnss
 from rowpilot.supervisor import MISSIONS, MissionKind, encode_state
 from rowpilot.survey.survey import SurveyPoint, average_samples
@@ -101,6 +101,7 @@ class ControlLoop:
         clock: Clock | None = None,
         vision: Vision | None = None,
         row_camera: RowCameraParams | None = None,
+        emergency: EmergencyParams | None = None,
     ) -> None:
         self.vehicle = v = vehicle or VehicleParams()
         self.camera = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
@@ -110,6 +111,8 @@ class ControlLoop:
         self.seed = seed
         self.robot_factory = robot_factory or self._sim_robot
         self.link_timeout_s = link_timeout_s
+        # StopOnEmergency's timeouts; the operator link's is ``link_timeout_s``.
+        self.emergency = replace(emergency or EmergencyParams(), link_timeout_s=link_timeout_s)
         # The operator's clock: heartbeats and joystick commands age on it (tests inject one).
         self.clock: Clock = clock or WallClock()
         self.lock = threading.RLock()
@@ -148,16 +151,21 @@ class ControlLoop:
         the row camera for it (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
         start = plan_mission.start_pose(self.vehicle)
-        robot = getattr(self, "robot", None)
-        # On the same field frame the robot stays (its clock runs on); a field elsewhere on
-        # Earth needs a robot in that frame.
-        if robot is None or robot.frame != field_.frame or not robot.place(start):
+        robot: Robot | None = getattr(self, "robot", None)
+        # On the same field frame the robot stays (its clock runs on) and the simulator is
+        # placed at the start; a field elsewhere on Earth needs a simulator in that frame, while
+        # a real robot stays where it is and takes the new frame.
+        if robot is None or (robot.frame != field_.frame and isinstance(robot, SimulatedRobot)):
+            if robot is not None:
+                robot.close()  # its buses and ports first: the new one may take the same
             self.robot: Robot = self.robot_factory(field_.frame, start)
+        else:
+            if robot.frame != field_.frame:
+                robot.frame = field_.frame
+            robot.place(start)
         self.control_dt = self.robot.control_dt
         params = NavigatorParams(
-            speed_mps=field_.settings.speed_mps,
-            mission=kind,
-            emergency=EmergencyParams(link_timeout_s=self.link_timeout_s),
+            speed_mps=field_.settings.speed_mps, mission=kind, emergency=self.emergency
         )
         old = getattr(self, "navigator", None)
         self.navigator = Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
@@ -189,7 +197,7 @@ class ControlLoop:
         self.row_camera = None
         self.crop = None
         robot = self.robot
-        if not isinstance(robot, SimRobot):
+        if not isinstance(robot, SimulatedRobot) or robot.has_own_camera:
             if camera is not None:
                 camera[0].close()
             return
@@ -225,6 +233,7 @@ class ControlLoop:
             ending.join(timeout=30.0)  # the run's end is stored before the store closes
         with self.lock:
             self._set_camera(None)
+            self.robot.close()
 
     # --- the loop ------------------------------------------------------------------------
 
@@ -549,7 +558,12 @@ class ControlLoop:
         if mission not in MISSIONS:
             raise ControlError(f"unknown mission {mission!r}")
         camera = None
-        if MISSIONS[mission].camera and isinstance(self.robot, SimRobot):
+        robot = self.robot
+        if (
+            MISSIONS[mission].camera
+            and isinstance(robot, SimulatedRobot)
+            and not robot.has_own_camera
+        ):
             camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
         try:
             return self._start_run(
@@ -636,7 +650,7 @@ class ControlLoop:
                 is in autonomous mode.
         """
         with self.lock:
-            if not isinstance(self.robot, SimRobot):
+            if not isinstance(self.robot, SimulatedRobot):
                 raise ControlError("the robot is not simulated")
             if self.run is not None:
                 raise ControlError(f"run {self.run.id} is in progress: stop it first")

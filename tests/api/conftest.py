@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -80,8 +81,9 @@ class Heartbeat:
 
 
 @contextmanager
-def running_server(tmp_path: Path) -> Iterator[Server]:
-    """A uvicorn server on a free loopback port with a fresh store under ``tmp_path``."""
+def running_server(tmp_path: Path, **overrides: Any) -> Iterator[Server]:
+    """A uvicorn server on a free loopback port with a fresh store under ``tmp_path``
+    (``overrides``: other ServerSettings)."""
     port = free_port()
     settings = ServerSettings(
         port=port,
@@ -89,6 +91,7 @@ def running_server(tmp_path: Path) -> Iterator[Server]:
         token=TOKEN,
         fields_dir=REPO / "fields",
         surveys_dir=tmp_path / "surveys",
+        **overrides,
     )
     system = build_system(settings)
     config = uvicorn.Config(create_app(system), host="127.0.0.1", port=port, log_level="warning")

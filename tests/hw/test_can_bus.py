@@ -24,6 +24,7 @@ from rowpilot.hw.can_bus import (
     HitchCommand,
     HitchStatus,
     HitchValve,
+    ImuAttitude,
     LampCommand,
     Message,
     WheelCommand,
@@ -52,6 +53,8 @@ EVERY_MESSAGE: list[Message] = [
     HitchStatus(None, HitchValve.HOLD),
     LampCommand((True, False, True, False, True)),
     LampCommand((None, True, None, None, False)),
+    ImuAttitude(math.radians(5.0), math.radians(-1.5)),
+    ImuAttitude(None, None),
 ]
 
 
@@ -91,6 +94,7 @@ def test_the_identifiers_of_the_message_table():
     assert ids["WheelFeedback0"] == 0x0CFF1090 and ids["WheelFeedback3"] == 0x0CFF1093
     assert ids["HitchCommand"] == 0x0CEFA080 and ids["HitchStatus"] == 0x0CFF20A0
     assert ids["LampCommand"] == 0x18EFA880
+    assert ids["ImuAttitude"] == 0x0CFF30B0
     for i, name in enumerate(WHEELS):  # the wheel order of vehicle/params.py
         fb = decode_id(encode(WheelFeedback(i, 0.0, 0.0, 0)).arbitration_id)
         assert fb.source == WHEEL_ADDRESSES[i] == Address[f"WHEEL_{name.upper()}"]
@@ -146,6 +150,15 @@ def test_payload_layouts_are_the_documented_bytes():
     )
 
 
+def test_the_imu_payload_is_the_documented_bytes():
+    # roll 0.1 rad → raw 33000 (0x80E8), pitch −0.1 rad → 31000 (0x7918), the rest 0xFF
+    f = encode(ImuAttitude(0.1, -0.1))
+    assert f.data == bytes.fromhex("E880 1879 FFFF FFFF".replace(" ", ""))
+    assert decode(f) == ImuAttitude(pytest.approx(0.1), pytest.approx(-0.1))
+    with pytest.raises(ValueError):
+        encode(ImuAttitude(4.0, 0.0))
+
+
 def test_pulse_count_wraps_like_int32():
     back = decode(encode(WheelFeedback(0, 0.0, 0.0, 2**31 + 5)))
     assert isinstance(back, WheelFeedback) and back.pulses == -(2**31) + 5
@@ -194,6 +207,7 @@ def test_the_message_table_is_documented():
         HitchCommand(HitchValve.HOLD),
         HitchStatus(0.1, HitchValve.HOLD),
         LampCommand.of({}),
+        ImuAttitude(0.0, 0.0),
     ]
     for m in examples:
         assert f"0x{encode(m).arbitration_id:08X}" in doc, m

@@ -19,13 +19,16 @@ from rowpilot.hw.can_nodes import (
     COMMAND_TIMEOUT_S,
     SILENCE_TIMEOUT_S,
     CanImplements,
+    CanImu,
     CanWheelModules,
     SimHitchNode,
+    SimImuNode,
     SimLampNode,
     SimWheelModuleNode,
     open_bus,
 )
 from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sim.clock import SimClock
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
@@ -258,3 +261,34 @@ def test_a_failing_bus_is_counted_not_raised():
     with pytest.raises(ValueError, match=r"wheel angle setpoint 9\.0 outside"):
         wheels.command([9.0, 0.0, 0.0, 0.0], [0.0] * 4)  # a bad value is a bug: it raises
     assert wheels.send_errors == 4
+
+
+def test_the_imu_through_the_bus():
+    channel = f"imu-{next(_channels)}"
+    clock = SimClock(DT)
+    nav = CanImu(open_bus("virtual", channel), clock=clock)
+    imu = ImuSim(ImuParams(roll_sigma_deg=0.0, pitch_sigma_deg=0.0), random.Random(0))
+    node = SimImuNode(open_bus("virtual", channel), imu)
+    try:
+        assert nav.latest(clock.now()) is None
+        for _ in range(10):
+            t = clock.advance()
+            imu.sample(t, math.radians(5.0), math.radians(-2.0))
+            node.step(t)
+            nav.poll()
+        got = nav.latest(clock.now())
+        assert got is not None and got.t_s == pytest.approx(clock.now())
+        assert math.degrees(got.roll_rad) == pytest.approx(5.03, abs=0.01)  # with its bias
+        assert math.degrees(got.pitch_rad) == pytest.approx(-2.03, abs=0.01)
+        assert node.sent == 10 and nav.frames_received == 10
+        node.silent = True
+        for _ in range(11):
+            t = clock.advance()
+            imu.sample(t, 0.0, 0.0)
+            node.step(t)
+            nav.poll()
+        assert nav.latest(clock.now()) is None  # older than 0.2 s
+        assert nav.silence_s() == pytest.approx(0.22)
+    finally:
+        nav.close()
+        node.close()

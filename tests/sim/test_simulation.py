@@ -179,7 +179,8 @@ def test_a_silent_wheel_module_stops_the_robot(example):
 def test_terrain_roll_displaces_the_antennas_for_real(example):
     # 5° roll, left side up: the uncorrected 2 m-high antenna reads 17 cm to the right, so
     # the robot drives 17 cm to the left of the path while the GPS says it is on it.
-    result = Simulation(example, SimConfig(seed=1, passes=1, roll_deg=5.0)).run()
+    config = SimConfig(seed=1, passes=1, roll_deg=5.0, roll_compensation=False)
+    result = Simulation(example, config).run()
     p = build_report(result)["passes"][0]
     assert abs(p["lateral_error_cm"]["mean"]) < 0.5
     assert p["true_lateral_error_cm"]["mean"] == pytest.approx(

@@ -138,8 +138,9 @@ def test_follow_rows_keeps_the_hoe_on_the_true_rows(example, seed):
 
 
 def test_follow_rows_without_gnss_errors_has_no_offset(example):
-    """The geometry of c1/c2 and the camera-to-hoe transform: with exact GNSS and detection the
-    hoe runs on the true (wandering) row, no constant offset (the paper's 25 cm)."""
+    """The geometry of c1/c2 and the camera-to-hoe transform: with exact GNSS, attitude and
+    detection the hoe runs on the true (wandering) row, no constant offset (the paper's 25 cm)."""
+    from rowpilot.sensors.imu import ImuParams
     from rowpilot.sensors.row_camera import RowCameraParams
 
     config = SimConfig(
@@ -147,6 +148,7 @@ def test_follow_rows_without_gnss_errors_has_no_offset(example):
         mission="follow-rows",
         vision="geometric",
         gnss=default_gnss(sigma_rtk_fixed_m=0.0, heading_sigma_deg=0.0),
+        imu=ImuParams(roll_sigma_deg=0, pitch_sigma_deg=0, roll_bias_deg=0, pitch_bias_deg=0),
         row_camera=RowCameraParams(offset_sigma_m=0.0, heading_sigma_rad=0.0),
     )
     r = build_report(Simulation(example, config).run())

@@ -22,6 +22,20 @@ class ServerSettings:
         link_timeout_s: no operator heartbeat this long in autonomous mode stops the robot.
         viewer_port: port of the viser 3D view; None: no 3D view.
         console_dir: the built operator console (``npm run build``), served at ``/``.
+        gnss_url: the GNSS receiver's NMEA (``tcp://HOST:PORT``, ``serial://…``, ``udp://…``,
+            ``file://…``); None: the embedded simulator's receiver.
+        gnss_sim_port: the embedded simulator also serves its receiver's NMEA on this loopback
+            TCP port (0: a free one); None: not served.
+        can: the CAN bus: ``sim`` (the embedded simulator's controllers on a private virtual
+            bus), ``virtual:NAME`` (the same on a named channel), ``direct`` (the embedded
+            simulator called directly, no bus), or ``INTERFACE:CHANNEL`` of a real bus
+            (``socketcan:can0``: the real robot, which needs ``gnss_url``).
+        camera_device: the row camera: a V4L2 device (``/dev/video0``) or a video file; None:
+            the embedded simulator's rendered camera (camera missions only).
+        gnss_timeout_s: in autonomous mode a fix below RTK fixed this long stops the robot.
+        gnss_position_timeout_s: in autonomous mode no GNSS position this long stops it.
+        roll_compensation: correct the antenna positions for roll and pitch (IMU, or the
+            receiver's ``$PSSN,HRP``).
     """
 
     host: str = "127.0.0.1"
@@ -37,6 +51,18 @@ class ServerSettings:
     link_timeout_s: float = 1.0
     viewer_port: int | None = None
     console_dir: Path = Path(__file__).resolve().parents[3] / "frontend" / "dist"
+    gnss_url: str | None = None
+    gnss_sim_port: int | None = None
+    can: str = "sim"
+    camera_device: str | None = None
+    gnss_timeout_s: float = 5.0
+    gnss_position_timeout_s: float = 1.0
+    roll_compensation: bool = True
+
+    @property
+    def embedded_simulator(self) -> bool:
+        """Whether the robot is the embedded simulator (the bus is not a real one)."""
+        return self.can in ("sim", "direct") or self.can.startswith("virtual:")
 
     @property
     def resolved_token_path(self) -> Path:

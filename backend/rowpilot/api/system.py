@@ -1,25 +1,47 @@
-"""The composition root: builds the server's parts and chooses the robot (the embedded
-simulator; a hardware adapter plugs in here). Nothing else decides that."""
+"""The composition root: builds the server's parts and chooses the robot. Nothing else decides
+that.
+
+The robot, from the settings (``rowpilot serve --can``, ``--gnss``, ``--gnss-sim-port``,
+``--camera-device``):
+
+* ``--can sim`` (default) or ``virtual:NAME``: the embedded simulator behind the hardware
+  robot's protocols (``hw.robot.ProtocolSimRobot``): its wheel modules, hitch, lamps and IMU on
+  python-can's virtual bus. Its GNSS: the simulator's receiver directly; through NMEA bytes
+  when it also serves them on ``--gnss-sim-port``; or whatever ``--gnss URL`` reads — the
+  simulator's own port (closed loop over TCP), another process's simulator or a real receiver
+  (then the positions are that source's, while the simulated wheels still move the simulator's
+  truth).
+* ``--can direct``: the embedded simulator called directly (``sim.robot.SimRobot``, no bus).
+* ``--can INTERFACE:CHANNEL`` of a real bus (``socketcan:can0``): the real robot
+  (``hw.robot.HardwareRobot``), with the receiver at ``--gnss URL``.
+"""
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 from rowpilot.api.auth import load_or_create_token
 from rowpilot.api.hub import TelemetryHub
 from rowpilot.api.settings import ServerSettings
 from rowpilot.api.viewer import Viewer3D
+from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
 from rowpilot.geometry import FieldFrame, Pose
+from rowpilot.hw.gnss import NmeaTcpServer
 from rowpilot.live import ControlLoop
 from rowpilot.runs.store import ConflictError, RunStore, RunWriter
-from rowpilot.sim.robot import Robot, SimRobot
+from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.gnss import GnssSource
+from rowpilot.sensors.row_camera import RowCameraSource
+from rowpilot.sim.robot import Robot, RobotFactory, SimPlatform, SimRobot
 from rowpilot.sim.simulation import default_gnss
 from rowpilot.survey import SurveyStore
 from rowpilot.vehicle.params import VehicleParams
@@ -41,6 +63,8 @@ class System:
     fields: dict[int, Field] = field(default_factory=dict)
     default_field_id: int = 0
     viewer: Viewer3D | None = None
+    nmea_server: NmeaTcpServer | None = None
+    robot_description: str = ""
 
     def field(self, field_id: int) -> Field | None:
         """A stored field, checked and projected (cached)."""
@@ -80,6 +104,8 @@ class System:
     def close(self) -> None:
         """Stop the loop, flush and close the store, stop the 3D view."""
         self.loop.stop()
+        if self.nmea_server is not None:
+            self.nmea_server.close()
         self.writer.close()
         self.store.close()
         if self.viewer is not None:
@@ -93,8 +119,152 @@ def _initial_field(settings: ServerSettings) -> FieldDefinition:
     return read_definition(path)
 
 
+def check_robot_settings(settings: ServerSettings) -> None:
+    """Refuse combinations that name no robot.
+
+    Raises:
+        ValueError: with the reason.
+    """
+    can = settings.can
+    if not settings.embedded_simulator:
+        from rowpilot.hw.robot import parse_can
+
+        parse_can(can)
+        if settings.gnss_url is None:
+            raise ValueError(f"the real robot on {can} needs --gnss URL (its GNSS receiver)")
+        if settings.gnss_sim_port is not None:
+            raise ValueError(
+                "--gnss-sim-port serves the embedded simulator's GNSS: not with a real bus"
+            )
+    elif can == "direct" and settings.gnss_url is not None:
+        raise ValueError("--gnss URL needs the hardware robot's adapters: use --can sim")
+    if settings.gnss_url is not None:
+        from rowpilot.hw.streams import parse_gnss_url
+
+        parse_gnss_url(settings.gnss_url)
+    for name in ("gnss_timeout_s", "gnss_position_timeout_s"):
+        if not getattr(settings, name) > 0.0:
+            raise ValueError(f"--{name.replace('_', '-')} must be positive")
+
+
+def _reads_own_port(url: str, server: NmeaTcpServer | None) -> bool:
+    """Whether a GNSS URL is the embedded simulator's own NMEA port (closed loop over TCP)."""
+    if server is None:
+        return False
+    u = urlsplit(url)
+    local = u.hostname in ("127.0.0.1", "localhost", server.address[0])
+    return u.scheme == "tcp" and local and u.port == server.address[1]
+
+
+def robot_factory(
+    settings: ServerSettings,
+    vehicle: VehicleParams,
+    camera: CameraParams,
+    nmea_server: NmeaTcpServer | None = None,
+) -> tuple[RobotFactory, str]:
+    """The factory of the robot the settings name, and a line saying what it is."""
+    # Imported here: the protocol layer only where it is used.
+    from rowpilot.hw.gnss import open_gnss
+    from rowpilot.hw.robot import ProtocolSimRobot, hardware_robot, nmea_loopback
+
+    url = settings.gnss_url
+    device = settings.camera_device
+
+    def capture(clock: Any) -> RowCameraSource | None:
+        if device is None:
+            return None
+        from rowpilot.hw.capture import CaptureRowCamera
+
+        return CaptureRowCamera(device, camera, clock=clock, loop=True)
+
+    cam_text = f", row camera {device}" if device else ""
+    send = nmea_server.send if nmea_server is not None else None
+    served = f", serving its NMEA on {nmea_server.url}" if nmea_server is not None else ""
+    if not settings.embedded_simulator:
+        assert url is not None
+
+        def hardware(frame: FieldFrame, pose: Pose) -> Robot:
+            from rowpilot.sim.clock import WallClock
+
+            return hardware_robot(
+                frame,
+                vehicle,
+                gnss_url=url,
+                can_spec=settings.can,
+                row_camera=capture(WallClock()),
+                roll_compensation=settings.roll_compensation,
+            )
+
+        return hardware, f"the real robot: CAN {settings.can}, GNSS {url}{cam_text}"
+
+    if settings.can == "direct":
+
+        def direct(frame: FieldFrame, pose: Pose) -> Robot:
+            loopback: Callable[[SimPlatform], GnssSource] | None = None
+            if send is not None:
+                loopback = lambda p: nmea_loopback(p, on_bytes=send)  # noqa: E731
+            robot = SimRobot(
+                vehicle,
+                frame,
+                default_gnss(),
+                pose,
+                seed=settings.seed,
+                roll_compensation=settings.roll_compensation,
+                gnss_source=loopback,
+            )
+            return robot
+
+        return direct, f"the embedded simulator, called directly (no bus){served}"
+
+    channel = settings.can.partition(":")[2] if settings.can.startswith("virtual:") else None
+    echo = url is not None and _reads_own_port(url, nmea_server)
+
+    def simulated(frame: FieldFrame, pose: Pose) -> Robot:
+        platform = SimPlatform(
+            vehicle, frame, default_gnss(), pose, seed=settings.seed, start=False
+        )
+        gnss: Callable[[SimPlatform], GnssSource] | None = None
+        emitter = None
+        if url is not None:
+            latency = platform.gnss_params.latency_s if echo else 0.0
+
+            def gnss(p: SimPlatform) -> GnssSource:
+                return open_gnss(url, clock=p.clock, latency_s=latency)
+
+            if send is not None:
+                emitter = nmea_loopback(platform, on_bytes=send)
+        elif send is not None:
+
+            def gnss(p: SimPlatform) -> GnssSource:
+                return nmea_loopback(p, on_bytes=send)
+
+        return ProtocolSimRobot(
+            platform,
+            channel=channel,
+            gnss_source=gnss,
+            emitter=emitter,
+            await_echo=echo,
+            row_camera=capture(platform.clock),
+            roll_compensation=settings.roll_compensation,
+        )
+
+    bus = f"virtual CAN channel {channel!r}" if channel else "a private virtual CAN bus"
+    source = (
+        "its own NMEA over TCP"
+        if echo
+        else (f"GNSS from {url}" if url else "its receiver directly")
+    )
+    text = f"the embedded simulator on {bus}, {source}{served}{cam_text}"
+    return simulated, text
+
+
 def build_system(settings: ServerSettings) -> System:
-    """Open the store, load the start field, build the loop on the embedded simulator."""
+    """Open the store, load the start field, build the loop on the robot the settings name.
+
+    Raises:
+        ValueError: settings that name no robot.
+    """
+    check_robot_settings(settings)
     token = settings.token or load_or_create_token(settings.resolved_token_path)
     settings.db_path.parent.mkdir(parents=True, exist_ok=True)
     store = RunStore(settings.db_path)
@@ -110,11 +280,12 @@ def build_system(settings: ServerSettings) -> System:
     existing = [f for f in store.list_fields() if f["name"] == defn.name]
     field_id = existing[0]["id"] if existing else store.add_field(defn.name, to_geojson(defn))
     vehicle = VehicleParams()
-
-    def robot_factory(frame: FieldFrame, pose: Pose) -> Robot:
-        # The one place that chooses the robot: the embedded simulator (a hardware adapter over
-        # NMEA 0183 and CAN implements the same Robot protocol and is chosen here).
-        return SimRobot(vehicle, frame, default_gnss(), pose, seed=settings.seed)
+    camera = CameraParams(x_m=vehicle.camera_x_m, y_m=vehicle.camera_y_m)
+    nmea_server = None
+    if settings.gnss_sim_port is not None and settings.embedded_simulator:
+        nmea_server = NmeaTcpServer("127.0.0.1", settings.gnss_sim_port).start()
+    # The one place that chooses the robot.
+    factory, description = robot_factory(settings, vehicle, camera, nmea_server)
 
     viewer = None
     publish = hub.publish
@@ -128,12 +299,17 @@ def build_system(settings: ServerSettings) -> System:
     loop = ControlLoop(
         built,
         vehicle=vehicle,
-        robot_factory=robot_factory,
+        camera=camera,
+        robot_factory=factory,
         publish=publish,
         store=store,
         writer=writer,
         seed=settings.seed,
         link_timeout_s=settings.link_timeout_s,
+        emergency=EmergencyParams(
+            gnss_timeout_s=settings.gnss_position_timeout_s,
+            gnss_degraded_stop_s=settings.gnss_timeout_s,
+        ),
     )
     system = System(
         settings=settings,
@@ -145,6 +321,8 @@ def build_system(settings: ServerSettings) -> System:
         surveys=SurveyStore(settings.surveys_dir),
         default_field_id=field_id,
         viewer=viewer,
+        nmea_server=nmea_server,
+        robot_description=description,
     )
     system.fields[field_id] = built
     return system

@@ -29,6 +29,7 @@ WheelFeedback       0xFF10    3       wheel 0x9i  global        50 Hz
 HitchCommand        0xEF00    3       PXI 0x80    hitch 0xA0    every control tick
 HitchStatus         0xFF20    3       hitch 0xA0  global        20 Hz
 LampCommand         0xEF00    6       PXI 0x80    lamps 0xA8    every control tick
+ImuAttitude         0xFF30    3       IMU 0xB0    global        50 Hz
 ==================  ========  ======  ==========  ============  ==========================
 
 Wheel commands carry both the wheel angle and speed setpoints and the valve openings that the
@@ -38,7 +39,8 @@ available" (0xFFFF) it closes the loops itself on the setpoints (a module with i
 controller). Wheel feedback carries the measured angle (the 1° sensor), the speed the module's
 capture timer measures from the 100 ppr encoder's pulse period (finer than differencing counts:
 at 0.3 m/s a 20 ms frame sees a quarter of a pulse), and the cumulative signed pulse count for
-odometry (int32, wrapping).
+odometry (int32, wrapping). The IMU's attitude (roll and pitch, for roll compensation: the
+paper's §5) is Rowpilot's addition; the paper's robot had no IMU.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ PGN_PROPRIETARY_A = 0xEF00
 #: Proprietary B group extensions used (PDU2, broadcast).
 PGN_WHEEL_FEEDBACK = 0xFF10
 PGN_HITCH_STATUS = 0xFF20
+PGN_IMU_ATTITUDE = 0xFF30
 #: The global (broadcast) destination address.
 GLOBAL = 0xFF
 
@@ -74,6 +77,7 @@ class Address(IntEnum):
     WHEEL_REAR_RIGHT = 0x93
     HITCH = 0xA0
     LAMPS = 0xA8
+    IMU = 0xB0
 
 
 #: Wheel module addresses in WHEELS order (vehicle/params.py: FL, FR, RL, RR).
@@ -288,7 +292,17 @@ class LampCommand:
         return {n: v for n, v in zip(LAMP_ORDER, self.lamps, strict=True) if v is not None}
 
 
-Message = WheelCommand | WheelFeedback | HitchCommand | HitchStatus | LampCommand
+@dataclass(frozen=True, slots=True)
+class ImuAttitude:
+    """IMU → all (Proprietary B 0xFF30, 8 bytes): bytes 0–1 roll, 2–3 pitch (0.0001 rad,
+    offset −3.2, as the wheel angles; None: not available), 4–7 0xFF. Rowpilot's conventions:
+    roll positive left side up, pitch positive nose down (``sensors/gnss.py``)."""
+
+    roll_rad: float | None
+    pitch_rad: float | None
+
+
+Message = WheelCommand | WheelFeedback | HitchCommand | HitchStatus | LampCommand | ImuAttitude
 
 _FILL = b"\xff"
 
@@ -346,6 +360,13 @@ def encode(msg: Message, source: int = Address.PXI) -> Frame:
             "<HB", _raw16(msg.height_m, HEIGHT_SCALE, "hitch height"), int(msg.valve)
         )
         return Frame(encode_id(PRIORITY_CONTROL, PGN_HITCH_STATUS, Address.HITCH), _pad(data))
+    if isinstance(msg, ImuAttitude):
+        data = struct.pack(
+            "<HH",
+            _raw16(msg.roll_rad, ANGLE_SCALE, "roll"),
+            _raw16(msg.pitch_rad, ANGLE_SCALE, "pitch"),
+        )
+        return Frame(encode_id(PRIORITY_CONTROL, PGN_IMU_ATTITUDE, Address.IMU), _pad(data))
     if len(msg.lamps) != len(LAMP_ORDER):
         raise ValueError(f"{len(msg.lamps)} lamp states for {len(LAMP_ORDER)} lamps")
     bits = 0xFFFF
@@ -397,6 +418,9 @@ def decode(frame: Frame) -> Message | None:
     if cid.pgn == PGN_HITCH_STATUS and cid.source == Address.HITCH:
         h, v = struct.unpack_from("<HB", d)
         return HitchStatus(_value16(h, HEIGHT_SCALE), _hitch_valve(v))
+    if cid.pgn == PGN_IMU_ATTITUDE and cid.source == Address.IMU:
+        r, p = struct.unpack_from("<HH", d)
+        return ImuAttitude(_value16(r, ANGLE_SCALE), _value16(p, ANGLE_SCALE))
     return None
 
 
@@ -428,4 +452,5 @@ MESSAGE_TABLE = (
     MessageSpec("HitchCommand", PGN_PROPRIETARY_A, PRIORITY_CONTROL, "PXI", "hitch", "tick"),
     MessageSpec("HitchStatus", PGN_HITCH_STATUS, PRIORITY_CONTROL, "hitch", "global", "20 Hz"),
     MessageSpec("LampCommand", PGN_PROPRIETARY_A, PRIORITY_INFO, "PXI", "lamps", "tick"),
+    MessageSpec("ImuAttitude", PGN_IMU_ATTITUDE, PRIORITY_CONTROL, "IMU", "global", "50 Hz"),
 )

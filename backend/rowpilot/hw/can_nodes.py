@@ -5,11 +5,13 @@ Navigation side (the paper's PXI):
 * :class:`CanWheelModules` — sends each tick's wheel commands, keeps every module's latest
   feedback with its arrival time, and reports the modules silent for more than 200 ms (the
   paper's CAN communication error, StopOnEmergency's ``can`` source);
-* :class:`CanImplements` — the hitch (command out, height in) and the lamp tower (out).
+* :class:`CanImplements` — the hitch (command out, height in) and the lamp tower (out);
+* :class:`CanImu` — the IMU's roll and pitch (in), for roll compensation.
 
 Simulator side: :class:`SimWheelModuleNode` puts a :class:`WheelModuleSim` on the bus (commands
 in, valves to the module, feedback out, with a silence knob for fault injection);
-:class:`SimHitchNode` and :class:`SimLampNode` likewise for the hitch and the lamps.
+:class:`SimHitchNode`, :class:`SimLampNode` and :class:`SimImuNode` likewise for the hitch, the
+lamps and the IMU.
 
 Each node owns its bus object — on Linux a socketcan socket (``can.Bus(interface="socketcan",
 channel="can0")``; several sockets on one interface each see every frame), in tests python-can's
@@ -37,6 +39,7 @@ import can
 
 from rowpilot.hw.can_bus import (
     PGN_HITCH_STATUS,
+    PGN_IMU_ATTITUDE,
     PGN_PROPRIETARY_A,
     PGN_WHEEL_FEEDBACK,
     WHEEL_ADDRESSES,
@@ -45,6 +48,7 @@ from rowpilot.hw.can_bus import (
     HitchCommand,
     HitchStatus,
     HitchValve,
+    ImuAttitude,
     LampCommand,
     Message,
     WheelCommand,
@@ -52,6 +56,7 @@ from rowpilot.hw.can_bus import (
     decode,
     encode,
 )
+from rowpilot.sensors.imu import MAX_ATTITUDE_AGE_S, AttitudeReading, ImuSim
 from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelMeasurement, WheelModuleSim
@@ -343,6 +348,52 @@ class CanImplements(_Node):
             return t - self._heard_s
 
 
+class CanImu(_Node):
+    """The navigation computer's side of the IMU: its latest roll and pitch, stamped on
+    arrival; an :class:`~rowpilot.sensors.imu.AttitudeSource`.
+
+    Args:
+        bus: the bus (the adapter takes the IMU's frames from it).
+        clock: stamps arrivals (default: monotonic).
+        max_age_s: an attitude older than this is not handed out.
+        bus_filters: also install the identifier filter on the bus (socketcan: in the kernel).
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        *,
+        clock: Clock | None = None,
+        max_age_s: float = MAX_ATTITUDE_AGE_S,
+        bus_filters: bool = False,
+    ) -> None:
+        attitude = (PGN_IMU_ATTITUDE << 8) | Address.IMU
+        super().__init__(bus, clock, (attitude, 0x03FFFFFF), bus_filters)
+        self.max_age_s = max_age_s
+        self._latest: AttitudeReading | None = None
+        self._heard_s = self.clock.now()
+
+    def _handle(self, msg: Message, t_s: float) -> bool:
+        if not isinstance(msg, ImuAttitude):
+            return False
+        self._heard_s = t_s
+        if msg.roll_rad is not None and msg.pitch_rad is not None:
+            self._latest = AttitudeReading(t_s, msg.roll_rad, msg.pitch_rad)
+        return True
+
+    def latest(self, now_s: float) -> AttitudeReading | None:
+        """The latest attitude, if younger than ``max_age_s`` (AttitudeSource)."""
+        with self._lock:
+            r = self._latest
+        return r if r is not None and now_s - r.t_s <= self.max_age_s else None
+
+    def silence_s(self, now_s: float | None = None) -> float:
+        """Time since the IMU was last heard."""
+        t = self.clock.now() if now_s is None else now_s
+        with self._lock:
+            return t - self._heard_s
+
+
 # --- simulated controllers ----------------------------------------------------------------
 
 
@@ -520,3 +571,31 @@ class SimLampNode(_Node):
         """Take the commands waiting."""
         while (msg := self.bus.recv(timeout=0.0)) is not None:
             self._take(msg, now_s)
+
+
+class SimImuNode(_Node):
+    """The IMU on the bus, in front of a simulated IMU: each :meth:`step` sends the samples it
+    took since the last one (unless ``silent``)."""
+
+    def __init__(self, bus: can.BusABC, imu: ImuSim) -> None:
+        super().__init__(bus, None, (0, 0xFFFFFFFF))  # listens to nothing
+        self.imu = imu
+        self.silent = False
+        self.sent = 0
+        self._last_t_s = -math.inf
+
+    def _handle(self, msg: Message, t_s: float) -> bool:
+        return False
+
+    def step(self, now_s: float) -> None:
+        """Send the samples taken since the last step."""
+        for r in self.imu.since(self._last_t_s):
+            self._last_t_s = r.t_s
+            if self.silent:
+                continue
+            roll = max(-3.2, min(3.2255, r.roll_rad))
+            pitch = max(-3.2, min(3.2255, r.pitch_rad))
+            if self._send(ImuAttitude(roll, pitch), Address.IMU):
+                self.sent += 1
+        while self.bus.recv(timeout=0.0) is not None:
+            pass  # nothing is for the IMU: keep its queue empty

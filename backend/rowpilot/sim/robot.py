@@ -1,10 +1,20 @@
 """The embedded simulator as a robot: the platform's truth and devices behind the same two calls
-hardware will answer — ``sense`` (what the sensors report) and ``actuate`` (valve commands).
+hardware answers — ``sense`` (what the sensors report) and ``actuate`` (valve commands).
 
-The simulated robot keeps its own clock: ``advance_period`` moves the dynamics one control period
-on (the live server calls it once per wall-clock period, the headless simulation as fast as it
-can). GNSS epochs fall on the clock's steps; a reading arrives ``latency`` after its epoch, and the
-control tick runs when it arrives.
+:class:`SimPlatform` is the simulated world: the truth (pose, terrain tilt), four hydraulic wheel
+modules, the hitch, the GNSS receiver, the IMU and the row camera's captures, stepped on its own
+clock. Two robots drive it:
+
+* :class:`SimRobot` (here) calls the platform's devices directly — the headless simulation's
+  fast path;
+* ``hw.robot.ProtocolSimRobot`` is the hardware robot (``hw.robot.HardwareRobot``: NMEA 0183
+  and CAN) with the platform on the other side of the protocols — python-can's virtual bus,
+  NMEA bytes — the live server's default.
+
+The platform keeps its own clock: ``advance_period`` moves the dynamics one control period on
+(the live server calls it once per wall-clock period, the headless simulation as fast as it
+can). GNSS epochs fall on the clock's steps; a reading arrives ``latency`` after its epoch, and
+the control tick runs when it arrives.
 """
 
 from __future__ import annotations
@@ -18,10 +28,11 @@ from typing import Protocol
 from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation
-from rowpilot.sensors.fix import FixQuality
-from rowpilot.sensors.gnss import GnssReading, GnssSim, GnssSimParams, pose_from_reading
+from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSim, GnssSimParams, GnssSource
+from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.clock import SimClock
+from rowpilot.sim.terrain import Terrain
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
 from rowpilot.vehicle.kinematics import BodyFromWheels
@@ -77,15 +88,37 @@ class Robot(Protocol):
         which the operator drives there."""
         ...
 
+    def close(self) -> None:
+        """Release buses, ports and threads."""
+        ...
+
 
 #: Builds a robot on a field's frame, standing at a pose (the composition root chooses it).
 RobotFactory = Callable[[FieldFrame, Pose], Robot]
 
 
-class SimRobot:
-    """The simulated platform: truth, four hydraulic wheel modules, the hitch, the GNSS and,
-    if given one, the row camera (it takes its images from the true pose on the dynamics
-    steps; its detections reach navigation with the next ``sense``)."""
+class SimPlatform:
+    """The simulated platform: truth, four hydraulic wheel modules, the hitch, the GNSS
+    receiver, the IMU, the terrain's tilt and, if given one, the row camera (it takes its images
+    from the true pose on the dynamics steps).
+
+    The wheel modules and the hitch are driven either by the held valve openings
+    (``steer``, ``drive``, ``hitch_valve``: :class:`SimRobot`) or, when ``device_step`` is set,
+    by that hook, called at the start of every dynamics step with the time (the CAN nodes take
+    their commands off the bus and step the modules and the hitch themselves).
+
+    Args:
+        vehicle, frame, gnss, pose: the platform, the field frame, the receiver, the start pose.
+        seed: seeds every random source.
+        dynamics_dt_s: the longest dynamics step.
+        terrain: the field's tilt (default flat; ``roll_deg`` adds a constant roll).
+        roll_deg: constant roll of the robot, positive = left side up.
+        wheel_faults: faults per wheel module (index → faults), from the start.
+        row_camera: the simulated row camera.
+        imu: the simulated IMU.
+        start: take the first GNSS epoch and step to its arrival now; False: the caller sets
+            ``device_step`` first and calls :meth:`start`.
+    """
 
     def __init__(
         self,
@@ -96,9 +129,12 @@ class SimRobot:
         *,
         seed: int = 0,
         dynamics_dt_s: float = 0.02,
+        terrain: Terrain | None = None,
         roll_deg: float = 0.0,
         wheel_faults: Mapping[int, WheelModuleFaults] | None = None,
         row_camera: RowCameraSource | None = None,
+        imu: ImuParams | None = None,
+        start: bool = True,
     ) -> None:
         self.vehicle = vehicle
         self.row_camera = row_camera
@@ -115,43 +151,47 @@ class SimRobot:
         self.clock = SimClock(dt)
         rng = random.Random(seed)
         seeds = [rng.randrange(2**32) for _ in range(6)]
-        params = replace(gnss, latency_s=self.latency_steps * dt)
+        self.gnss_params = params = replace(gnss, latency_s=self.latency_steps * dt)
         self.gnss = GnssSim(params, vehicle, frame, random.Random(seeds[0]))
         self.modules = [WheelModuleSim(vehicle, dt, random.Random(seeds[1 + i])) for i in range(4)]
         for i, faults in (wheel_faults or {}).items():
             self.modules[i].faults = faults
         self.hitch = HitchSim(vehicle)
         self.body = BodyFromWheels(vehicle)
-        self.roll_rad = math.radians(roll_deg)
+        base = terrain or Terrain()
+        self.terrain = replace(base, roll_rad=base.roll_rad + math.radians(roll_deg))
+        # The last seed of the six drawn: the streams above are those of runs without an IMU.
+        self.imu = ImuSim(imu or ImuParams(), random.Random(seeds[5]))
         self.pose = pose
         self.speed_mps = 0.0
-        self.last_reading: GnssReading | None = None
-        self._steer = [0.0] * 4
-        self._drive = [0.0] * 4
-        self._hitch_valve = 0
-        self._last_fix_t = -math.inf
-        self._quality = FixQuality.NONE
-        self._est: Pose | None = None
-        self._last_heard = [0.0] * 4
-        # The first epoch, and the dynamics up to its arrival: the first tick has a reading.
-        self.gnss.sample(0.0, self.pose, self.roll_rad, 0.0)
-        self._advance(self.latency_steps)
+        self.steer = [0.0] * 4
+        self.drive = [0.0] * 4
+        self.hitch_valve = 0
+        self.device_step: Callable[[float], None] | None = None
+        self.roll_rad, self.pitch_rad = self.terrain.attitude(pose.heading)
+        if start:
+            self.start()
 
-    @property
-    def hitch_height_m(self) -> float:
-        """Hitch height (the hitch sensor reads it exactly)."""
-        return self.hitch.height_m
+    def start(self) -> None:
+        """The first epoch, and the dynamics up to its arrival: the first tick has a reading."""
+        self.gnss.sample(0.0, self.pose, self.roll_rad, self.pitch_rad)
+        self.imu.sample(0.0, self.roll_rad, self.pitch_rad)
+        self.advance(self.latency_steps)
 
-    def now(self) -> float:
-        """Simulated time."""
-        return self.clock.now()
-
-    def _advance(self, steps: int) -> None:
-        dt = self.clock.dt_s
+    def advance(self, steps: int) -> None:
+        """Move the dynamics ``steps`` steps on."""
+        clock = self.clock
+        dt = clock.dt_s
         mods = self.modules
+        terrain = self.terrain
+        imu = self.imu
         for _ in range(steps):
-            for m, sv, dv in zip(mods, self._steer, self._drive, strict=True):
-                m.step(sv, dv)
+            hook = self.device_step
+            if hook is None:
+                for m, sv, dv in zip(mods, self.steer, self.drive, strict=True):
+                    m.step(sv, dv)
+            else:
+                hook(clock.now())
             bv = self.body([m.angle_rad for m in mods], [m.ground_speed_mps for m in mods])
             p = self.pose
             th = p.heading + 0.5 * bv.yaw_rate_rad_s * dt
@@ -162,72 +202,201 @@ class SimRobot:
                 p.heading + bv.yaw_rate_rad_s * dt,
             )
             self.speed_mps = math.hypot(bv.vx_mps, bv.vy_mps)
-            self.hitch.step(self._hitch_valve, dt)
-            t = self.clock.advance()
+            if hook is None:
+                self.hitch.step(self.hitch_valve, dt)
+            t = clock.advance()
+            if not terrain.flat:
+                self.roll_rad, self.pitch_rad = terrain.attitude(self.pose.heading)
             if t >= self.gnss.next_epoch_s - 1e-9:
-                self.gnss.sample(self.gnss.next_epoch_s, self.pose, self.roll_rad, 0.0)
+                self.gnss.sample(self.gnss.next_epoch_s, self.pose, self.roll_rad, self.pitch_rad)
+            if t >= imu.next_sample_s - 1e-9:
+                imu.sample(t, self.roll_rad, self.pitch_rad)
             cam = self.row_camera
             if cam is not None and t >= cam.next_capture_s - 1e-9:
                 cam.capture(t, self.pose)
 
     def advance_period(self) -> None:
-        """Move the dynamics on by one control period with the valves held."""
-        self._advance(self.substeps)
+        """Move the dynamics on by one control period."""
+        self.advance(self.substeps)
+
+    def place(self, pose: Pose) -> None:
+        """Put the robot somewhere (the simulator's stand-in for driving it there)."""
+        self.pose = pose
+
+
+class SimulatedRobot:
+    """What the robots driving a :class:`SimPlatform` share: the truth, placing, and the
+    simulated row camera the live server hands them for a camera mission (a robot that has a
+    camera device of its own keeps that one: ``has_own_camera``)."""
+
+    platform: SimPlatform
+    has_own_camera: bool = False
+    _camera: RowCameraSource | None = None
+
+    @property
+    def pose(self) -> Pose:
+        """The true pose."""
+        return self.platform.pose
+
+    @property
+    def modules(self) -> list[WheelModuleSim]:
+        """The simulated wheel modules (fault knobs)."""
+        return self.platform.modules
+
+    @property
+    def clock(self) -> SimClock:
+        """The simulated clock."""
+        return self.platform.clock
+
+    @property
+    def row_camera(self) -> RowCameraSource | None:
+        """The row camera navigation polls."""
+        return self._camera
+
+    @row_camera.setter
+    def row_camera(self, camera: RowCameraSource | None) -> None:
+        # The platform takes the images from the true pose; the robot hands the detections on.
+        self._camera = camera
+        self.platform.row_camera = camera
+
+    @property
+    def speed_mps(self) -> float:
+        """The robot middle's true speed."""
+        return self.platform.speed_mps
+
+    def now(self) -> float:
+        """Simulated time."""
+        return self.platform.clock.now()
 
     def truth(self) -> Pose:
         """The true pose."""
-        return self.pose
+        return self.platform.pose
+
+
+class SimRobot(SimulatedRobot):
+    """The simulated platform with its devices called directly (no bus, no NMEA unless
+    ``gnss_source`` wraps the receiver): the headless simulation's fast path.
+
+    Args:
+        vehicle, frame, gnss, pose, seed, dynamics_dt_s, roll_deg, wheel_faults, row_camera:
+            as :class:`SimPlatform`.
+        terrain, imu: as :class:`SimPlatform`.
+        roll_compensation: correct the antenna positions with the IMU's roll and pitch.
+        gnss_source: wraps the platform's receiver (``rowpilot simulate --gnss-nmea``: the
+            NMEA loopback); default: its readings as they are.
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        frame: FieldFrame,
+        gnss: GnssSimParams,
+        pose: Pose,
+        *,
+        seed: int = 0,
+        dynamics_dt_s: float = 0.02,
+        roll_deg: float = 0.0,
+        wheel_faults: Mapping[int, WheelModuleFaults] | None = None,
+        row_camera: RowCameraSource | None = None,
+        terrain: Terrain | None = None,
+        imu: ImuParams | None = None,
+        roll_compensation: bool = True,
+        gnss_source: Callable[[SimPlatform], GnssSource] | None = None,
+    ) -> None:
+        self.vehicle = vehicle
+        self.platform = SimPlatform(
+            vehicle,
+            frame,
+            gnss,
+            pose,
+            seed=seed,
+            dynamics_dt_s=dynamics_dt_s,
+            terrain=terrain,
+            roll_deg=roll_deg,
+            wheel_faults=wheel_faults,
+            imu=imu,
+        )
+        self.row_camera = row_camera
+        self.frame = frame
+        self.control_dt = self.platform.control_dt
+        self.gnss_source: GnssSource = (
+            gnss_source(self.platform) if gnss_source is not None else self.platform.gnss
+        )
+        self.localisation = GnssPose(
+            frame, vehicle, self.platform.imu, roll_compensation=roll_compensation
+        )
+        self.last_reading: GnssReading | None = None
+        self._last_heard = [0.0] * 4
+
+    @property
+    def gnss(self) -> GnssSim:
+        """The simulated receiver."""
+        return self.platform.gnss
+
+    @property
+    def hitch(self) -> HitchSim:
+        """The simulated hitch."""
+        return self.platform.hitch
+
+    @property
+    def hitch_height_m(self) -> float:
+        """Hitch height (the hitch sensor reads it exactly)."""
+        return self.platform.hitch.height_m
+
+    def advance_period(self) -> None:
+        """Move the dynamics on by one control period with the valves held."""
+        self.platform.advance_period()
 
     def place(self, pose: Pose) -> bool:
         """Put the robot somewhere (the simulator's stand-in for driving it there). The clock
         runs on; the position estimate waits for the next reading from the new place."""
-        self.pose = pose
-        self._est = None
+        self.platform.place(pose)
+        self.localisation.pose = None
         return True
 
     def sense(
         self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
     ) -> Sensed:
-        """Poll the GNSS and the wheel modules."""
-        t = self.clock.now()
-        for r in self.gnss.poll(t):
-            self.last_reading = r
-            self._quality = r.quality
-            est = pose_from_reading(r, self.frame, self.vehicle)
-            if est is not None:
-                self._est = est
-                self._last_fix_t = r.t_s
-            elif not r.has_position:
-                self._est = None
+        """Poll the GNSS, the IMU and the wheel modules."""
+        t = self.platform.clock.now()
+        loc = self.localisation
+        loc.update(self.gnss_source, t)
+        self.last_reading = loc.last_reading
         wheels = []
         silence = []
-        for i, m in enumerate(self.modules):
+        for i, m in enumerate(self.platform.modules):
             meas = m.measurement()
             if meas is not None:
                 self._last_heard[i] = t
             wheels.append(meas)
             silence.append(t - self._last_heard[i])
+        cam = self.row_camera
         return Sensed(
             t_s=t,
-            pose=self._est,
-            gnss_quality=self._quality,
-            gnss_age_s=t - self._last_fix_t,
+            pose=loc.pose,
+            gnss_quality=loc.quality,
+            gnss_age_s=t - loc.last_fix_t_s,
             wheels=tuple(wheels),
             wheel_silence_s=tuple(silence),
             remote=remote,
             link_age_s=link_age_s,
             console_estop=console_estop,
-            row_images=self.row_camera.poll(t) if self.row_camera is not None else (),
+            row_images=cam.poll(t) if cam is not None else (),
         )
 
     def actuate(self, act: Actuation) -> None:
         """Hold the tick's valve commands until the next tick."""
-        self._steer = act.steer_valves
-        self._drive = act.drive_valves
-        self._hitch_valve = act.hitch_valve
+        p = self.platform
+        p.steer = act.steer_valves
+        p.drive = act.drive_valves
+        p.hitch_valve = act.hitch_valve
 
     def neutral(self) -> None:
         """Every valve to neutral now."""
-        self._steer = [0.0] * 4
-        self._drive = [0.0] * 4
-        self._hitch_valve = 0
+        p = self.platform
+        p.steer = [0.0] * 4
+        p.drive = [0.0] * 4
+        p.hitch_valve = 0
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_headland_path import HeadlandParams
@@ -31,6 +31,7 @@ from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams
+from rowpilot.sensors.imu import ImuParams
 from rowpilot.sensors.row_camera import (
     RowCamera,
     RowCameraParams,
@@ -38,10 +39,14 @@ from rowpilot.sensors.row_camera import (
     camera_rng,
     make_detector,
 )
-from rowpilot.sim.robot import SimRobot
+from rowpilot.sim.robot import SimPlatform, SimRobot
+from rowpilot.sim.terrain import Terrain
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.hydraulics import WheelModuleFaults
 from rowpilot.vehicle.params import VehicleParams
+
+if TYPE_CHECKING:
+    from rowpilot.hw.robot import ProtocolSimRobot
 
 Generator = Literal["paper", "smooth"]
 
@@ -74,7 +79,19 @@ class SimConfig:
             dynamics steps.
         dynamics_dt_s: dynamics step.
         generator: headland path generator, ``paper`` or ``smooth``.
-        roll_deg: constant terrain roll (a side slope), positive = left side up.
+        roll_deg: constant roll of the robot at every heading, positive = left side up.
+        slope_deg: the field's tilt: a plane sloping this steeply (a side slope across the
+            passes unless ``slope_downhill_deg`` says otherwise).
+        slope_downhill_deg: the direction the field falls towards, degrees counter-clockwise
+            from the field frame's x axis (east); default: to the right of the first pass.
+        roll_compensation: correct the antenna positions with the IMU's roll and pitch.
+        imu: the simulated IMU.
+        gnss_nmea: navigation reads the receiver through NMEA 0183 bytes (encoded and parsed
+            back in the same thread: deterministic).
+        can: the wheel modules, hitch, lamps and IMU on python-can's virtual bus, navigation
+            on the hardware robot's CAN adapters (stepped with the dynamics: deterministic).
+        gnss_timeout_s: a fix below RTK fixed this long stops the robot (StopOnEmergency).
+        gnss_position_timeout_s: no GNSS position this long stops the robot.
         start_inside_m: the hoe starts this far into the main field on the first pass.
         max_time_s: give up after this long (default: from the plan's length).
         wheel_faults: faults per wheel module (index → faults), from the start.
@@ -93,6 +110,14 @@ class SimConfig:
     dynamics_dt_s: float = 0.02
     generator: Generator = "paper"
     roll_deg: float = 0.0
+    slope_deg: float = 0.0
+    slope_downhill_deg: float | None = None
+    roll_compensation: bool = True
+    imu: ImuParams = field(default_factory=ImuParams)
+    gnss_nmea: bool = False
+    can: bool = False
+    gnss_timeout_s: float = 5.0
+    gnss_position_timeout_s: float = 1.0
     start_inside_m: float = 0.2
     max_time_s: float | None = None
     wheel_faults: dict[int, WheelModuleFaults] = field(default_factory=dict)
@@ -237,7 +262,11 @@ class Simulation:
             speed_mps=c.speed_mps,
             mission=c.mission,
             headland=HeadlandParams(generator=c.generator),
-            emergency=EmergencyParams(link_timeout_s=None),
+            emergency=EmergencyParams(
+                link_timeout_s=None,
+                gnss_timeout_s=c.gnss_position_timeout_s,
+                gnss_degraded_stop_s=c.gnss_timeout_s,
+            ),
         )
         self.crop: Any = None
         self.row_camera: RowCamera | None = None
@@ -252,17 +281,12 @@ class Simulation:
             self.row_camera = RowCamera(detector, c.row_camera, camera_rng(c.seed), record=True)
 
         start = self.mission.start_pose(v, c.start_inside_m)
-        self.robot = SimRobot(
-            v,
-            field_.frame,
-            c.gnss,
-            start,
-            seed=c.seed,
-            dynamics_dt_s=c.dynamics_dt_s,
-            roll_deg=c.roll_deg,
-            wheel_faults=c.wheel_faults,
-            row_camera=self.row_camera,
-        )
+        if c.slope_downhill_deg is None:
+            terrain = Terrain.side_slope(c.slope_deg, self.mission.line(0).heading_rad)
+        else:
+            terrain = Terrain(math.radians(c.slope_deg), math.radians(c.slope_downhill_deg))
+        self.robot: SimRobot | ProtocolSimRobot = self._robot(start, terrain)
+        self.platform: SimPlatform = self.robot.platform
         self.control_dt = self.robot.control_dt
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
         self.remote = RemoteControl(autonomous=True)
@@ -270,15 +294,55 @@ class Simulation:
         self._true_projectors: dict[object, PathProjector] = {}
         self.mapped_rows: list[MappedRowPoint] = []
 
+    def _robot(self, start: Pose, terrain: Terrain) -> SimRobot | ProtocolSimRobot:
+        """The simulated robot: the direct calls, or the hardware robot's protocols."""
+        c = self.config
+        kwargs: dict[str, Any] = {
+            "seed": c.seed,
+            "dynamics_dt_s": c.dynamics_dt_s,
+            "roll_deg": c.roll_deg,
+            "wheel_faults": c.wheel_faults,
+            "terrain": terrain,
+            "imu": c.imu,
+        }
+        v, frame = self.vehicle, self.field.frame
+        gnss_source = None
+        if c.gnss_nmea or c.can:
+            # Imported here: the direct path needs no protocol layer.
+            from rowpilot.hw.robot import ProtocolSimRobot, nmea_loopback
+
+            gnss_source = nmea_loopback if c.gnss_nmea else None
+            if c.can:
+                platform = SimPlatform(v, frame, c.gnss, start, start=False, **kwargs)
+                robot = ProtocolSimRobot(
+                    platform, gnss_source=gnss_source, roll_compensation=c.roll_compensation
+                )
+                robot.row_camera = self.row_camera
+                return robot
+        return SimRobot(
+            v,
+            frame,
+            c.gnss,
+            start,
+            row_camera=self.row_camera,
+            roll_compensation=c.roll_compensation,
+            gnss_source=gnss_source,
+            **kwargs,
+        )
+
+    def close(self) -> None:
+        """Release the simulated robot's buses (``run`` does it at its end)."""
+        self.robot.close()
+
     @property
     def pose(self) -> Pose:
         """The robot's true pose."""
-        return self.robot.pose
+        return self.platform.pose
 
     @property
     def speed_mps(self) -> float:
         """The robot's true speed."""
-        return self.robot.speed_mps
+        return self.platform.speed_mps
 
     def _true_errors(self, act: Actuation) -> tuple[float, float]:
         nav = self.navigator
@@ -343,13 +407,18 @@ class Simulation:
         )
         nav = self.navigator
         still_s = 0.0
-        while self.robot.now() < limit:
-            self.tick()
-            self.robot.advance_period()
-            stopped = nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
-            still_s = still_s + self.control_dt if (stopped and self.speed_mps < 1e-3) else 0.0
-            if still_s >= 1.0:
-                break
+        try:
+            while self.robot.now() < limit:
+                self.tick()
+                self.robot.advance_period()
+                stopped = (
+                    nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
+                )
+                still_s = still_s + self.control_dt if (stopped and self.speed_mps < 1e-3) else 0.0
+                if still_s >= 1.0:
+                    break
+        finally:
+            self.close()
         events = nav.events
         return SimResult(
             config=c,
