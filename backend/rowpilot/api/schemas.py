@@ -47,7 +47,10 @@ class Health(ResponseModel):
 
     status: Literal["ok"]
     version: str = Field(description="the server's version")
-    robot: str = Field(description="the robot driven: 'simulator' for the embedded simulator")
+    robot: Literal["simulator", "hardware"] = Field(
+        description="the robot driven: the embedded simulator or a real robot (--can, --gnss)"
+    )
+    robot_description: str = Field(description="how the robot is connected, in words")
     control_rate_hz: float = Field(description="control loop rate (Hz)")
     t: float | None = Field(description="time of the latest telemetry frame (s); null before it")
     mode: Mode | None = Field(description="mode in the latest frame; null before it")

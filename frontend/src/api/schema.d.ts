@@ -1128,9 +1128,15 @@ export interface components {
             version: string;
             /**
              * Robot
-             * @description the robot driven: 'simulator' for the embedded simulator
+             * @description the robot driven: the embedded simulator or a real robot (--can, --gnss)
+             * @enum {string}
              */
-            robot: string;
+            robot: "simulator" | "hardware";
+            /**
+             * Robot Description
+             * @description how the robot is connected, in words
+             */
+            robot_description: string;
             /**
              * Control Rate Hz
              * @description control loop rate (Hz)

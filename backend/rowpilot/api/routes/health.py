@@ -23,7 +23,8 @@ def health(system: Sys) -> dict[str, Any]:
     return {
         "status": "ok",
         "version": __version__,
-        "robot": "simulator",
+        "robot": "simulator" if system.settings.embedded_simulator else "hardware",
+        "robot_description": system.robot_description,
         "control_rate_hz": 1.0 / loop.control_dt,
         "t": frame.get("t"),
         "mode": frame.get("mode"),
