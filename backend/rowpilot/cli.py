@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import socket
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rowpilot import __version__
 from rowpilot.field import FieldError, FieldSettings
@@ -165,7 +166,7 @@ def _simulate(args: argparse.Namespace) -> int:
     if not (args.gnss_timeout_s > 0.0 and args.gnss_position_timeout_s > 0.0):
         print("error: the GNSS timeouts must be positive", file=sys.stderr)
         return EXIT_ERROR
-    result = Simulation(field, config).run()
+    result = Simulation(field, config, camera=_camera(args)).run()
     report = build_report(result)
     report["field"] = field.name
     print(
@@ -180,7 +181,7 @@ def _simulate(args: argparse.Namespace) -> int:
     print("\n".join(report_lines(report)))
     if args.report:
         Path(args.report).write_text(
-            json.dumps(report, indent=2, allow_nan=False, default=_nan_none) + "\n"
+            json.dumps(_json_ready(report), indent=2, allow_nan=False, default=_nan_none) + "\n"
         )
     if args.rows_geojson:
         from rowpilot.runs.export import group_mapped_rows, mapped_rows_collection
@@ -312,6 +313,18 @@ def _nan_none(value: object) -> object:
     raise TypeError(f"not JSON serialisable: {value!r}")
 
 
+def _json_ready(value: Any) -> Any:
+    """A report with NaN and infinities as null (JSON has neither; a figure over no samples is
+    NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    return value
+
+
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -343,6 +356,7 @@ def _serve(args: argparse.Namespace) -> int:
         gnss_sim_port=args.gnss_sim_port,
         can=args.can,
         camera_device=args.camera_device,
+        camera_file=Path(args.camera) if args.camera else None,
         gnss_timeout_s=args.gnss_timeout_s,
         gnss_position_timeout_s=args.gnss_position_timeout_s,
         roll_compensation=not args.no_roll_compensation,
@@ -533,6 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--camera-rate", type=float, default=5.0, help="row camera images per second (default 5)"
     )
+    p.add_argument("--camera", help="the camera's camera.toml (default: the paper's camera)")
     p.add_argument(
         "--rows-geojson",
         metavar="FILE",
@@ -604,6 +619,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="INTERFACE:CHANNEL of the CAN bus (socketcan:can0: the real robot); sim "
         "(default): the embedded simulator on a virtual bus; virtual:NAME: the same on a "
         "named channel; direct: the embedded simulator without a bus",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="FILE",
+        help="the row camera's camera.toml (default: the paper's camera)",
     )
     p.add_argument(
         "--camera-device",

@@ -32,6 +32,8 @@ class ServerSettings:
             (``socketcan:can0``: the real robot, which needs ``gnss_url``).
         camera_device: the row camera: a V4L2 device (``/dev/video0``) or a video file; None:
             the embedded simulator's rendered camera (camera missions only).
+        camera_file: the row camera's ``camera.toml`` (intrinsics, height, tilt, position);
+            None: the paper's camera.
         gnss_timeout_s: in autonomous mode a fix below RTK fixed this long stops the robot.
         gnss_position_timeout_s: in autonomous mode no GNSS position this long stops it.
         roll_compensation: correct the antenna positions for roll and pitch (IMU, or the
@@ -55,6 +57,7 @@ class ServerSettings:
     gnss_sim_port: int | None = None
     can: str = "sim"
     camera_device: str | None = None
+    camera_file: Path | None = None
     gnss_timeout_s: float = 5.0
     gnss_position_timeout_s: float = 1.0
     roll_compensation: bool = True

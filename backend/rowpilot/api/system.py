@@ -280,7 +280,12 @@ def build_system(settings: ServerSettings) -> System:
     existing = [f for f in store.list_fields() if f["name"] == defn.name]
     field_id = existing[0]["id"] if existing else store.add_field(defn.name, to_geojson(defn))
     vehicle = VehicleParams()
-    camera = CameraParams(x_m=vehicle.camera_x_m, y_m=vehicle.camera_y_m)
+    if settings.camera_file is not None:
+        from rowpilot.vision.camera_config import load_camera
+
+        camera = load_camera(settings.camera_file)  # raises a one-line error naming file/key
+    else:
+        camera = CameraParams(x_m=vehicle.camera_x_m, y_m=vehicle.camera_y_m)
     nmea_server = None
     if settings.gnss_sim_port is not None and settings.embedded_simulator:
         nmea_server = NmeaTcpServer("127.0.0.1", settings.gnss_sim_port).start()
@@ -290,7 +295,7 @@ def build_system(settings: ServerSettings) -> System:
     viewer = None
     publish = hub.publish
     if settings.viewer_port is not None:
-        view = viewer = Viewer3D(built, settings.host, settings.viewer_port, vehicle)
+        view = viewer = Viewer3D(built, settings.host, settings.viewer_port, vehicle, camera)
 
         def publish(frame: dict[str, Any]) -> None:
             hub.publish(frame)  # consoles first: the 3D view must not delay them
