@@ -29,9 +29,8 @@ export class Replay {
   private viewerAt = 0;
   private viewerTimer: number | undefined;
   private lastWall = 0;
-  /** The overview's driven track (samples with a position) and its times, built once. */
-  private track: TrackPoint[] = [];
-  private trackT: number[] = [];
+  /** The overview's driven track (samples with a position, with their times), built once. */
+  private track: (TrackPoint & { t: number })[] = [];
   private detailSeq = 0;
   private rowLines: XY[][] = [];
   private rowPoints: { t: number; p: XY }[] = [];
@@ -71,8 +70,7 @@ export class Replay {
     if (!overview.length) throw new Error(`run ${id} has no samples to replay`);
     this.run = run; this.overview = overview; this.detail = null; this.names = behaviours.names;
     const located = overview.filter((q) => q.x != null && q.y != null);
-    this.track = located.map((q) => ({ x: q.x!, y: q.y!, e: q.lateral_error_m ?? 0 }));
-    this.trackT = located.map((q) => q.t);
+    this.track = located.map((q) => ({ x: q.x!, y: q.y!, e: q.lateral_error_m ?? 0, t: q.t }));
     this.viewerOn = (await must(api.GET("/api/viewer"))).enabled;
     // The row map of a mapping run: the fused rows, and the positions as mapped.
     const rows = await must(api.GET("/api/runs/{run_id}/export.rows.geojson", path));
@@ -161,7 +159,7 @@ export class Replay {
     const s = this.sampleAt(t);
     const map = this.app.map;
     map.track = this.track;
-    map.trackCursor = upperOf(this.trackT, t);
+    map.trackCursor = upper(this.track, t);
     map.turns = this.turns.filter((q) => q.t <= t).map((q) => q.shape);
     map.mappedRows = this.rowLines;
     map.mappedPoints = this.rowPoints.slice(0, upper(this.rowPoints, t)).map((q) => q.p);
@@ -245,12 +243,6 @@ export class Replay {
 function upper(a: { t: number }[], t: number): number {
   let lo = 0, hi = a.length;
   while (lo < hi) { const mid = (lo + hi) >> 1; if (a[mid].t <= t) lo = mid + 1; else hi = mid; }
-  return lo;
-}
-
-function upperOf(ts: number[], t: number): number {
-  let lo = 0, hi = ts.length;
-  while (lo < hi) { const mid = (lo + hi) >> 1; if (ts[mid] <= t) lo = mid + 1; else hi = mid; }
   return lo;
 }
 
