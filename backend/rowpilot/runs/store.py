@@ -25,6 +25,7 @@ files absolute times), ``x``/``y`` in metres in the field frame, ``heading`` and
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -33,6 +34,7 @@ import queue
 import sqlite3
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -114,6 +116,18 @@ _SAMPLE_NAMES = frozenset(SAMPLE_COLUMNS)
 _EVENT_NAMES = frozenset({*EVENT_COLUMNS, "t_s"})
 _SQLITE_BUSY = 5
 _SQLITE_LOCKED = 6
+# Primary result codes meaning the file cannot be written at all, whatever the row.
+_SQLITE_READONLY = 8
+_SQLITE_IOERR = 10
+_SQLITE_FULL = 13
+_SQLITE_CANTOPEN = 14
+_CANNOT_WRITE_CODES = frozenset({_SQLITE_READONLY, _SQLITE_IOERR, _SQLITE_FULL, _SQLITE_CANTOPEN})
+_CANNOT_WRITE_WORDS = (
+    "database or disk is full",
+    "disk i/o error",
+    "readonly database",
+    "unable to open database file",
+)
 
 
 class StoreError(Exception):
@@ -126,6 +140,53 @@ class NotFoundError(StoreError):
 
 class ConflictError(StoreError):
     """The operation contradicts the stored state (e.g. deleting the field of an active run)."""
+
+
+class CannotWriteError(StoreError):
+    """The database file cannot be written at all: disk full, I/O error, read-only, cannot open.
+
+    The message is one line naming the file (not its folder) and the cause, e.g.
+    ``runs.sqlite: cannot write: database or disk is full``.
+    """
+
+
+def is_cannot_write(exc: BaseException) -> bool:
+    """Whether ``exc`` means the store cannot write at all, rather than that a row is bad.
+
+    True for :class:`CannotWriteError` and for ``sqlite3`` errors whose primary result code
+    (``sqlite_errorcode & 0xFF``) is ``SQLITE_FULL``, ``SQLITE_IOERR``, ``SQLITE_READONLY`` or
+    ``SQLITE_CANTOPEN``, also when one of them is the ``__cause__`` of ``exc``: the condition
+    to raise an alarm for and to retry after, since no row is at fault.
+    """
+    seen = 0
+    cause: BaseException | None = exc
+    while cause is not None and seen < 8:
+        if isinstance(cause, CannotWriteError):
+            return True
+        if isinstance(cause, sqlite3.Error):
+            code = getattr(cause, "sqlite_errorcode", None)
+            if code is not None:
+                return (code & 0xFF) in _CANNOT_WRITE_CODES
+            text = str(cause).lower()
+            return any(words in text for words in _CANNOT_WRITE_WORDS)
+        cause, seen = cause.__cause__, seen + 1
+    return False
+
+
+def _cannot_write(path: Path, exc: BaseException) -> CannotWriteError:
+    """The one-line error for a write that failed because the file cannot be written."""
+    return CannotWriteError(f"{path.name}: cannot write: {exc}")
+
+
+@contextmanager
+def _raising_cannot_write(path: Path) -> Iterator[None]:
+    """Turn a "cannot write" ``sqlite3`` error into :class:`CannotWriteError`; others pass."""
+    try:
+        yield
+    except sqlite3.Error as exc:
+        if is_cannot_write(exc):
+            raise _cannot_write(path, exc) from exc
+        raise
 
 
 # --- schema --------------------------------------------------------------------------------
@@ -461,6 +522,20 @@ def _insert_run(
     return int(cur.lastrowid or 0)
 
 
+def _run_status(status: RunStatus | str) -> RunStatus:
+    """``status`` as a :class:`RunStatus`.
+
+    Raises:
+        StoreError: not a status.
+    """
+    try:
+        return RunStatus(status)
+    except ValueError as exc:
+        raise StoreError(
+            f"run status {status!r} is not one of {[s.value for s in RunStatus]}"
+        ) from exc
+
+
 def _update_run(
     conn: sqlite3.Connection,
     run_id: int,
@@ -536,6 +611,10 @@ class RunStore:
     history is the record of work done, and samples carry lat/lon), but a field whose run is
     still running or paused cannot be deleted (:class:`ConflictError`).
 
+    A write to a file that cannot be written (disk full, read-only, I/O error) raises
+    :class:`CannotWriteError` (a :class:`StoreError`) with one line naming the file and the
+    cause, never a bare ``sqlite3.OperationalError``.
+
     Args:
         path: the database file; created and migrated when opened.
         migrations: the schema's history (tests pass their own).
@@ -558,7 +637,7 @@ class RunStore:
         self._lock = threading.Lock()
         self._open: set[sqlite3.Connection] = set()
         self._closed = False
-        with self._connection() as conn:
+        with _raising_cannot_write(self.path), self._connection() as conn:
             self.migrated: list[int] = migrate(conn, migrations)  # versions applied on opening
 
     # connections
@@ -596,7 +675,11 @@ class RunStore:
 
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
-        with self._connection() as conn, transaction(conn, "IMMEDIATE"):
+        with (
+            _raising_cannot_write(self.path),
+            self._connection() as conn,
+            transaction(conn, "IMMEDIATE"),
+        ):
             yield conn
 
     def close(self) -> None:
@@ -705,18 +788,15 @@ class RunStore:
         """Change a run's status; ``outcome``, ``stats`` and ``ended_at`` given replace the
         stored ones, those left None are kept.
 
-        Flush the :class:`RunWriter` first if ``stats`` are computed from stored samples.
+        Flush the :class:`RunWriter` first if ``stats`` are computed from stored samples, or
+        use :meth:`RunWriter.update_run`, which also survives a store that cannot write.
 
         Raises:
             StoreError: not a status.
             NotFoundError: no such run.
+            CannotWriteError: the file cannot be written (disk full, read-only, I/O error).
         """
-        try:
-            status = RunStatus(status)
-        except ValueError as exc:
-            raise StoreError(
-                f"run status {status!r} is not one of {[s.value for s in RunStatus]}"
-            ) from exc
+        status = _run_status(status)
         text = None if stats is None else to_json(stats)
         with self._write() as conn:
             _update_run(conn, run_id, status.value, outcome, text, ended_at)
@@ -773,6 +853,8 @@ class RunStore:
         t_from: float | None = None,
         t_to: float | None = None,
         max_points: int | None = None,
+        *,
+        limit: int | None = None,
     ) -> list[dict[str, Any]]:
         """A run's samples in ``t_from <= t <= t_to``, in time order, decimated in SQL.
 
@@ -786,6 +868,7 @@ class RunStore:
             t_from: start of the window (s), inclusive; None for the run's start.
             t_to: end of the window (s), inclusive; None for the run's end.
             max_points: at most this many rows (>= 2); None for all.
+            limit: without ``max_points``: only the first this many rows (a page).
 
         Returns:
             Dicts keyed by :data:`SAMPLE_COLUMNS`; NULL as None, flags as bool.
@@ -801,8 +884,9 @@ class RunStore:
                 ).fetchone()
                 if n > max_points:
                     return _sample_dicts(_decimated(conn, where, params, cols, t0, t1, max_points))
+            page = "" if limit is None else f" LIMIT {int(limit)}"
             rows = conn.execute(
-                f"SELECT {cols} FROM samples WHERE {where} ORDER BY t, rowid", params
+                f"SELECT {cols} FROM samples WHERE {where} ORDER BY t, rowid{page}", params
             ).fetchall()
         return _sample_dicts(rows)
 
@@ -964,6 +1048,29 @@ class WriterStats:
     backlog: int
 
 
+@dataclass(frozen=True, slots=True)
+class WriterHealth:
+    """Whether the writer can store what it is given; a value, replaced whole when it changes.
+
+    Attributes:
+        ok: the store accepts the writer's commits.
+        reason: why not, one line naming the file and the cause, e.g. ``runs.sqlite: cannot
+            write: database or disk is full (1234 rows kept, retrying)``; None when ok.
+        pending_rows: rows and status updates kept in memory until the store accepts them
+            (0 when ok).
+        since: when the store stopped accepting commits (s since the epoch, the writer's
+            clock); None when ok.
+    """
+
+    ok: bool
+    reason: str | None
+    pending_rows: int
+    since: float | None
+
+
+_HEALTHY = WriterHealth(ok=True, reason=None, pending_rows=0, since=None)
+
+
 class _Marker:
     """A flush (``stop`` False) or close (``stop`` True) request on the queue."""
 
@@ -976,7 +1083,17 @@ class _Marker:
 
 
 _Item = tuple[str, int, Any]
-"""``(table, run_id, payload)`` as enqueued; the thread turns it into a row."""
+"""``(table, run_id, payload)`` as enqueued; the thread turns it into a row. Table ``runs`` is a
+status update, payload ``(status, outcome, stats JSON, ended_at)``."""
+
+_Pending = tuple[int, str, tuple[Any, ...]]
+"""``(sequence number, table, params)`` of a row waiting to be committed; ``runs`` params are
+``(run_id, status, outcome, stats, ended_at)`` for :func:`_update_run`."""
+
+
+def _what(table: str) -> str:
+    """What a row of ``table`` is called in messages."""
+    return "status update" if table == "runs" else table[:-1]
 
 
 def _is_busy(exc: sqlite3.Error) -> bool:
@@ -995,11 +1112,21 @@ class RunWriter:
     commits them in one ``BEGIN IMMEDIATE … COMMIT`` when ``batch_rows`` are pending, or
     ``flush_interval_s`` after the oldest uncommitted row arrived — whichever comes first.
 
+    :meth:`update_run` puts a run's status change on the same queue, so it is applied in queue
+    order with the rows and survives what they survive.
+
     Failures never vanish: they are logged when they happen and raised, once, as
     :class:`StoreError` by the next :meth:`flush` or :meth:`close`. A row that cannot be stored
     (no ``t``, an unknown key, a run that does not exist) is dropped alone; the rest of its
     batch is stored. If another writer holds the lock beyond ``busy_timeout_s``, the batch is
     kept and retried a ``flush_interval_s`` later.
+
+    When the file cannot be written at all (:func:`is_cannot_write`: disk full, I/O error,
+    read-only) nothing is dropped: the rows are kept in memory, in order, :attr:`health` says
+    why, and a commit is retried every ``retry_interval_s`` (oldest rows first, ``batch_rows``
+    at a time) until one succeeds; then :attr:`health` is ok again. Beyond ``max_backlog_rows``
+    kept rows the oldest rows other than status updates are dropped, counted in
+    ``stats.dropped``, named in the health reason and reported by the next :meth:`flush`.
 
     Args:
         path: the database file (created and migrated if needed).
@@ -1007,6 +1134,10 @@ class RunWriter:
         batch_rows: commit as soon as this many rows are pending.
         busy_timeout_s: how long a commit waits for another writer's lock (s).
         migrations: the schema's history.
+        retry_interval_s: time between commit attempts while the file cannot be written (s).
+        max_backlog_rows: most rows kept in memory for the store (500 000 is about 14 h of
+            samples at 10 Hz).
+        clock: wall clock for :attr:`WriterHealth.since` (s since the epoch).
     """
 
     def __init__(
@@ -1017,12 +1148,27 @@ class RunWriter:
         batch_rows: int = 500,
         busy_timeout_s: float = 5.0,
         migrations: Sequence[Migration] = MIGRATIONS,
+        retry_interval_s: float = 1.0,
+        max_backlog_rows: int = 500_000,
+        clock: Callable[[], float] = time.time,
     ) -> None:
         if flush_interval_s <= 0.0 or batch_rows < 1:
             raise ValueError("flush_interval_s must be > 0 and batch_rows >= 1")
+        if retry_interval_s <= 0.0 or max_backlog_rows < 1:
+            raise ValueError("retry_interval_s must be > 0 and max_backlog_rows >= 1")
         self.path = Path(path)
         self.flush_interval_s = flush_interval_s
         self.batch_rows = batch_rows
+        self.retry_interval_s = retry_interval_s
+        self.max_backlog_rows = max_backlog_rows
+        self._clock = clock
+        self._health = _HEALTHY
+        # Thread-only state of a "cannot write" episode: its cause, start and rows dropped.
+        self._cause: str | None = None
+        self._since: float | None = None
+        self._episode_dropped = 0
+        self._overflow_unreported = 0  # rows dropped over max_backlog_rows, for the next flush
+        self._last_failure = ""
         self._busy_timeout_s = busy_timeout_s
         self._migrations = migrations
         self._queue: queue.SimpleQueue[_Item | _Marker] = queue.SimpleQueue()
@@ -1044,6 +1190,8 @@ class RunWriter:
         ready.done.wait()
         if ready.error is not None:
             self._thread.join()
+            if is_cannot_write(ready.error):
+                raise _cannot_write(self.path, ready.error) from ready.error
             raise StoreError(f"{self.path}: cannot open for writing: {ready.error}") from (
                 ready.error
             )
@@ -1080,6 +1228,31 @@ class RunWriter:
             return
         self._queue.put(("mapped_rows", run_id, (t, x_m, y_m, lat_deg, lon_deg)))
 
+    def update_run(
+        self,
+        run_id: int,
+        status: RunStatus | str,
+        outcome: str | None = None,
+        stats: Mapping[str, Any] | None = None,
+        ended_at: float | None = None,
+    ) -> None:
+        """Enqueue a change of a run's status, as :meth:`RunStore.set_status` makes it.
+
+        Applied by the writer thread in queue order with the rows: status changes are stored in
+        the order they were enqueued, committed with or after the rows enqueued before them,
+        and kept and retried like rows while the file cannot be written, so the run's status is
+        right once space returns. A run that does not exist is reported like a dropped row.
+
+        Raises:
+            StoreError: not a status, ``stats`` not JSON, or the writer is closed.
+        """
+        value = _run_status(status).value
+        text = None if stats is None else to_json(stats)
+        if self._closed or self._failed:
+            self._refuse()
+            return
+        self._queue.put(("runs", run_id, (value, outcome, text, ended_at)))
+
     def _refuse(self) -> None:
         if self._closed:
             raise StoreError("run writer is closed")
@@ -1090,10 +1263,15 @@ class RunWriter:
     def flush(self, timeout_s: float = 10.0) -> None:
         """Wait until everything enqueued before this call is committed.
 
+        While the file cannot be written, waits for the retries to succeed, up to ``timeout_s``;
+        the rows stay kept and the retries go on after it gives up.
+
         Raises:
+            CannotWriteError: the file could not be written for all of ``timeout_s``; nothing
+                was lost (the message is :attr:`WriterHealth.reason`).
             StoreError: rows were dropped or a commit failed since the last flush, the database
                 stayed busy, or the thread died.
-            TimeoutError: not committed within ``timeout_s``.
+            TimeoutError: not committed within ``timeout_s`` although the file can be written.
         """
         if self._closed:
             self._raise_errors()
@@ -1107,6 +1285,9 @@ class RunWriter:
 
     def close(self, timeout_s: float = 10.0) -> None:
         """Commit everything enqueued, stop the thread and close its connection.
+
+        While the file cannot be written, one last commit is tried; the rows it cannot store are
+        dropped and reported.
 
         Raises:
             StoreError: as :meth:`flush`; the writer is closed anyway.
@@ -1125,6 +1306,11 @@ class RunWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @property
+    def health(self) -> WriterHealth:
+        """Whether the store accepts the writer's commits: one attribute read, any thread."""
+        return self._health
 
     @property
     def stats(self) -> WriterStats:
@@ -1147,6 +1333,9 @@ class RunWriter:
                 self._record("the writer thread has stopped", None)
                 return
             if time.monotonic() >= deadline:
+                health = self._health
+                if not health.ok:
+                    raise CannotWriteError(f"{health.reason}; not committed within {timeout_s} s")
                 raise TimeoutError(f"run writer did not commit within {timeout_s} s")
 
     def _record(self, message: str, exc: BaseException | None) -> None:
@@ -1160,6 +1349,13 @@ class RunWriter:
         with self._errors_lock:
             errors, first = self._errors, self._first_error
             self._errors, self._first_error = [], None
+            overflow, self._overflow_unreported = self._overflow_unreported, 0
+        if overflow:
+            errors.insert(
+                0,
+                f"{overflow} oldest rows dropped: more than {self.max_backlog_rows} rows waited "
+                "for the store",
+            )
         if errors:
             shown = "; ".join(errors[:5]) + (
                 f"; … {len(errors) - 5} more" if len(errors) > 5 else ""
@@ -1180,7 +1376,9 @@ class RunWriter:
             ready.done.set()
             return
         ready.done.set()
-        pending: list[tuple[str, tuple[Any, ...]]] = []
+        pending: deque[_Pending] = deque()
+        waiting: deque[tuple[int, _Marker]] = deque()  # flushes held back by kept rows
+        seq = 0
         deadline = math.inf
         try:
             while True:
@@ -1188,40 +1386,54 @@ class RunWriter:
                 try:
                     item = self._queue.get(timeout=timeout)
                 except queue.Empty:
-                    if not self._commit(conn, pending):
-                        deadline = time.monotonic() + self.flush_interval_s
+                    if not self._commit(conn, pending, waiting):
+                        deadline = self._retry_deadline()
                     continue
                 if isinstance(item, _Marker):
-                    if not self._commit(conn, pending):
-                        deadline = time.monotonic() + self.flush_interval_s
-                        item.error = StoreError(
-                            f"database busy for over {self._busy_timeout_s} s; "
-                            f"{len(pending)} rows kept for retry"
-                        )
+                    committed = self._commit(conn, pending, waiting)
+                    if not committed:
+                        deadline = self._retry_deadline()
                     if item.stop:
-                        if pending:
-                            self._dropped += len(pending)
-                            self._record(f"{len(pending)} rows not written at close", item.error)
-                            item.error = None
+                        self._close_backlog(pending, waiting)
                         item.done.set()
                         return
-                    item.done.set()
+                    if committed:
+                        item.done.set()
+                    elif self._cause is not None:
+                        waiting.append((seq, item))  # released once the rows before it commit
+                    else:
+                        item.error = StoreError(
+                            f"{self._last_failure}; {len(pending)} rows kept for retry"
+                        )
+                        item.done.set()
                     continue
                 self._received += 1
                 row = self._row(item)
-                if row is not None:
-                    pending.append(row)
-                    if len(pending) == 1:
-                        deadline = time.monotonic() + self.flush_interval_s
-                if len(pending) >= self.batch_rows and not self._commit(conn, pending):
+                if row is None:
+                    continue
+                pending.append((seq, *row))
+                seq += 1
+                if len(pending) == 1:
                     deadline = time.monotonic() + self.flush_interval_s
+                if len(pending) > self.max_backlog_rows:
+                    self._drop_oldest(pending, waiting)
+                if self._cause is not None:
+                    self._publish(len(pending))  # no commit per row: the retry timer decides
+                elif len(pending) >= self.batch_rows and not self._commit(conn, pending, waiting):
+                    deadline = self._retry_deadline()
         except BaseException as exc:  # a bug here must not pass unseen
             self._failed = True
             self._dropped += len(pending)
             _log.exception("run writer %s: thread failed", self.path)
             self._record(f"writer thread failed, {len(pending)} rows lost: {exc!r}", exc)
+            for _, marker in waiting:
+                marker.done.set()
         finally:
             conn.close()
+
+    def _retry_deadline(self) -> float:
+        interval = self.retry_interval_s if self._cause is not None else self.flush_interval_s
+        return time.monotonic() + interval
 
     def _row(self, item: _Item) -> tuple[str, tuple[Any, ...]] | None:
         table, run_id, payload = item
@@ -1230,59 +1442,199 @@ class RunWriter:
                 return table, sample_params(run_id, payload)
             if table == "events":
                 return table, event_params(run_id, payload)
+            if table == "runs":
+                return table, (run_id, *payload)
             params = (run_id, *(_cell(v) for v in payload))
             if params[1] is None:
                 raise StoreError("a mapped row needs a finite t")
             return table, params
         except (StoreError, TypeError, ValueError) as exc:
             self._dropped += 1
-            self._record(f"{table[:-1]} of run {run_id} dropped: {exc}", exc)
+            self._record(f"{_what(table)} of run {run_id} dropped: {exc}", exc)
             return None
 
-    def _commit(self, conn: sqlite3.Connection, pending: list[tuple[str, tuple[Any, ...]]]) -> bool:
-        """Commit and clear ``pending``; False (rows kept) if the database stayed busy."""
-        if not pending:
-            return True
+    def _commit(
+        self,
+        conn: sqlite3.Connection,
+        pending: deque[_Pending],
+        waiting: deque[tuple[int, _Marker]],
+    ) -> bool:
+        """Commit ``pending``, oldest first, ``batch_rows`` at a time, and release the flushes
+        waiting for them.
+
+        Returns:
+            True when ``pending`` is empty (stored, or dropped and reported); False when rows
+            are kept for a retry: the database stayed busy, or the file cannot be written.
+        """
+        while pending:
+            chunk = list(itertools.islice(pending, self.batch_rows))
+            failure = self._commit_chunk(conn, chunk)
+            if failure is not None:
+                if is_cannot_write(failure):
+                    self._degrade(failure, len(pending))
+                    self._last_failure = f"{self.path.name}: cannot write: {failure}"
+                else:
+                    self._last_failure = f"database busy for over {self._busy_timeout_s} s"
+                return False
+            for _ in chunk:
+                pending.popleft()
+            _release(pending, waiting)
+            if self._cause is not None and pending:
+                self._publish(len(pending))
+        _release(pending, waiting)
+        if self._cause is not None:
+            self._recover()
+        self._episode_dropped = 0
+        return True
+
+    def _commit_chunk(
+        self, conn: sqlite3.Connection, chunk: list[_Pending]
+    ) -> sqlite3.Error | None:
+        """Commit ``chunk`` in one transaction, or row by row after a row-specific failure.
+
+        Returns:
+            None when every row is stored or dropped and reported; the error when the chunk is
+            kept for a retry (busy, or the file cannot be written).
+        """
         start = time.monotonic()
         by_table: dict[str, list[tuple[Any, ...]]] = {}
-        for table, params in pending:
+        for _, table, params in chunk:
             by_table.setdefault(table, []).append(params)
+        updates = by_table.pop("runs", [])
         try:
             with transaction(conn):
                 for table, rows in by_table.items():
                     insert_rows(conn, table, rows)
+                for params in updates:  # in queue order; one transaction, so all or none
+                    _update_run(conn, *params)
         except sqlite3.Error as exc:
             if _is_busy(exc):
                 self._busy_retries += 1
-                _log.warning("run writer %s: database busy, %d rows kept", self.path, len(pending))
-                return False
-            self._commit_one_by_one(conn, pending)
+                _log.warning("run writer %s: database busy, %d rows kept", self.path, len(chunk))
+                return exc
+            if is_cannot_write(exc):
+                return exc
+            kept = self._commit_one_by_one(conn, chunk)
+            if kept is not None:
+                return kept
+        except NotFoundError:  # a status update of a run that does not exist
+            kept = self._commit_one_by_one(conn, chunk)
+            if kept is not None:
+                return kept
         else:
-            self._committed += len(pending)
+            self._committed += len(chunk)
             self._batches += 1
-            self._max_batch_rows = max(self._max_batch_rows, len(pending))
+            self._max_batch_rows = max(self._max_batch_rows, len(chunk))
         self._max_commit_s = max(self._max_commit_s, time.monotonic() - start)
-        pending.clear()
-        return True
+        return None
 
     def _commit_one_by_one(
-        self, conn: sqlite3.Connection, pending: list[tuple[str, tuple[Any, ...]]]
-    ) -> None:
-        """After a failed batch: store every row that can be, drop and report the others."""
-        stored = rejected = 0
+        self, conn: sqlite3.Connection, chunk: list[_Pending]
+    ) -> sqlite3.Error | None:
+        """After a failed batch: store every row that can be, drop and report the others.
+
+        Returns:
+            None when done; the error when the chunk is kept whole for a retry (busy, or the
+            file cannot be written), its bad rows reported only once they are dropped.
+        """
+        stored = 0
+        rejected: list[tuple[str, BaseException]] = []
         try:
             with transaction(conn):
-                for table, params in pending:
+                for _, table, params in chunk:
                     try:
-                        conn.execute(_INSERT_SQL[table], params)
+                        if table == "runs":
+                            _update_run(conn, *params)
+                        else:
+                            conn.execute(_INSERT_SQL[table], params)
                         stored += 1
-                    except (sqlite3.IntegrityError, sqlite3.InterfaceError) as exc:
-                        rejected += 1
-                        self._record(f"{table[:-1]} of run {params[0]} dropped: {exc}", exc)
+                    except (sqlite3.IntegrityError, sqlite3.InterfaceError, NotFoundError) as exc:
+                        rejected.append((f"{_what(table)} of run {params[0]} dropped: {exc}", exc))
         except sqlite3.Error as exc:  # the whole transaction is gone
-            self._dropped += len(pending)
-            self._record(f"{len(pending) - rejected} more rows lost: {exc}", exc)
-            return
-        self._dropped += rejected
+            if _is_busy(exc) or is_cannot_write(exc):
+                return exc
+            for message, error in rejected:
+                self._record(message, error)
+            self._dropped += len(chunk)
+            self._record(f"{len(chunk) - len(rejected)} more rows lost: {exc}", exc)
+            return None
+        for message, error in rejected:
+            self._record(message, error)
+        self._dropped += len(rejected)
         self._committed += stored
         self._batches += 1
+        return None
+
+    def _drop_oldest(self, pending: deque[_Pending], waiting: deque[tuple[int, _Marker]]) -> None:
+        """Drop the oldest row that is not a status update, to bound the rows kept."""
+        # Status updates are few and say how a run ended: keep them, drop telemetry.
+        index = next((i for i, (_, table, _) in enumerate(pending) if table != "runs"), None)
+        if index is None:
+            return
+        del pending[index]
+        self._dropped += 1
+        if self._episode_dropped == 0:
+            _log.error(
+                "run writer %s: more than %d rows wait for the store; dropping the oldest",
+                self.path,
+                self.max_backlog_rows,
+            )
+        self._episode_dropped += 1
+        with self._errors_lock:
+            self._overflow_unreported += 1
+        _release(pending, waiting)
+
+    def _degrade(self, exc: sqlite3.Error, n_pending: int) -> None:
+        """Enter (or stay in) the "cannot write" state: rows kept, health not ok."""
+        cause = f"{self.path.name}: cannot write: {exc}"
+        if self._cause is None:
+            self._since = self._clock()
+            _log.error(
+                "run writer %s: %s; keeping rows in memory (at most %d) and retrying every %s s",
+                self.path,
+                cause,
+                self.max_backlog_rows,
+                self.retry_interval_s,
+            )
+        self._cause = cause
+        self._publish(n_pending)
+
+    def _publish(self, n_pending: int) -> None:
+        """Replace :attr:`health` with the current "cannot write" state."""
+        dropped = (
+            f"; {self._episode_dropped} oldest rows dropped, over {self.max_backlog_rows}"
+            if self._episode_dropped
+            else ""
+        )
+        self._health = WriterHealth(
+            ok=False,
+            reason=f"{self._cause} ({n_pending} rows kept, retrying{dropped})",
+            pending_rows=n_pending,
+            since=self._since,
+        )
+
+    def _recover(self) -> None:
+        """Leave the "cannot write" state: everything kept is committed."""
+        _log.warning(
+            "run writer %s: writable again after %.1f s; kept rows stored, %d dropped",
+            self.path,
+            self._clock() - (self._since or 0.0),
+            self._episode_dropped,
+        )
+        self._cause = self._since = None
+        self._episode_dropped = 0
+        self._health = _HEALTHY
+
+    def _close_backlog(self, pending: deque[_Pending], waiting: deque[tuple[int, _Marker]]) -> None:
+        """At close: report what the last commit could not store, release waiting flushes."""
+        if pending:
+            self._dropped += len(pending)
+            self._record(f"{len(pending)} rows not written at close: {self._last_failure}", None)
+            pending.clear()
+        _release(pending, waiting)
+
+
+def _release(pending: deque[_Pending], waiting: deque[tuple[int, _Marker]]) -> None:
+    """Let the flushes go whose rows (every row enqueued before them) have left ``pending``."""
+    while waiting and (not pending or pending[0][0] >= waiting[0][0]):
+        waiting.popleft()[1].done.set()
