@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 EXAMPLE_FIELD := fields/wageningen-2008
 
-.PHONY: install console run demo test lint bench clean
+.PHONY: install console run demo test lint bench clean browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -39,7 +39,18 @@ lint: install
 	$(BIN)/ruff format --check backend tests bench
 	$(BIN)/mypy
 
-test: lint console
+# The browser tests drive Debian's chromium: installed here when it is missing and we may (root
+# with apt-get), else make stops at once with one line saying how.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium fonts-liberation; \
+	  else \
+	    echo "make test: the browser tests need Debian's chromium: run 'sudo apt-get install -y chromium fonts-liberation', then make test again" >&2; \
+	    exit 1; \
+	  fi; }
+
+test: browser lint console
 	$(BIN)/pytest
 	npm test
 
@@ -48,6 +59,7 @@ bench: install console
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_vision.py
 	$(BIN)/python bench/bench_server.py
+	$(BIN)/python bench/bench_estop_under_load.py
 	node bench/bench_replay.mjs
 
 clean:

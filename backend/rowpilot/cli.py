@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
+import os
+import select
+import signal
 import socket
+import sqlite3
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from datetime import UTC, datetime
@@ -26,6 +32,8 @@ if TYPE_CHECKING:
     import numpy as np
 
 EXIT_ERROR = 1
+#: Exit status when standard output is closed early (``| head``): a shell's for SIGPIPE.
+EXIT_PIPE = 128 + signal.SIGPIPE
 
 
 def _field_check(args: argparse.Namespace) -> int:
@@ -98,8 +106,14 @@ def _survey_show(args: argparse.Namespace) -> int:
 
 
 def _survey_list(args: argparse.Namespace) -> int:
-    for name in _store(args).names():
-        print(name)
+    for name, broken in _store(args).listing():
+        print(name if broken is None else f"{name}  (broken: {broken})")
+    return 0
+
+
+def _survey_delete(args: argparse.Namespace) -> int:
+    _store(args).delete(args.name)
+    print(f"deleted survey {args.name}")
     return 0
 
 
@@ -325,6 +339,23 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
+def _unwritable_folder(path: Path) -> str | None:
+    """Why files cannot be made beside ``path`` (its folder created if missing), or None."""
+    folder = path.absolute().parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        return f"{folder} is not a folder"
+    except OSError as exc:
+        return f"cannot create the folder {exc.filename or folder}: {exc.strerror}"
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        return f"cannot write in the folder {folder}: {exc.strerror}"
+    return None
+
+
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -350,6 +381,7 @@ def _serve(args: argparse.Namespace) -> int:
         fields_dir=Path(args.fields),
         surveys_dir=Path(args.surveys),
         allowed_origins=tuple(args.allow_origin or ()),
+        allowed_hosts=tuple(args.allowed_host or ()),
         seed=args.seed,
         viewer_port=(args.port + 1 if args.viewer_port is None else args.viewer_port) or None,
         gnss_url=args.gnss,
@@ -366,8 +398,16 @@ def _serve(args: argparse.Namespace) -> int:
     logging.basicConfig(
         level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
+    # SQLite says only "unable to open database file": name the path and the cause first.
+    why = _unwritable_folder(settings.db_path)
+    if why is not None:
+        print(f"error: --db {settings.db_path}: {why}", file=sys.stderr)
+        return EXIT_ERROR
     try:
         system = build_system(settings)
+    except sqlite3.Error as exc:
+        print(f"error: --db {settings.db_path}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_ERROR
@@ -386,7 +426,8 @@ def _serve(args: argparse.Namespace) -> int:
     if system.nmea_server is not None:
         print(f"simulated GNSS NMEA on {system.nmea_server.url}")
     print(f"operator token: {system.token}  ({where})", flush=True)
-    server.run()
+    with contextlib.suppress(KeyboardInterrupt):  # uvicorn re-raises Ctrl-C after shutting down
+        server.run()
     return 0
 
 
@@ -394,11 +435,13 @@ def _openapi(args: argparse.Namespace) -> int:
     # The schema without a running system: the routes are the same.
     from fastapi import FastAPI
 
+    from rowpilot.api import errors
     from rowpilot.api.app import ROUTERS
 
     app = FastAPI(title="Rowpilot", version=__version__)
     for router in ROUTERS:
         app.include_router(router)
+    errors.install(app)
     text = json.dumps(app.openapi(), indent=2) + "\n"
     if args.out:
         Path(args.out).write_text(text, encoding="utf-8")
@@ -593,6 +636,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="a browser origin allowed on the WebSocket besides the server's own",
     )
+    p.add_argument(
+        "--allowed-host",
+        action="append",
+        metavar="NAME",
+        help="a Host name the server answers to besides the listen address, localhost and "
+        "(with --host 0.0.0.0) this machine's addresses; '*': any (repeatable)",
+    )
     p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     p.add_argument("--console", help="the built console to serve at / (default: frontend/dist)")
     p.add_argument(
@@ -674,6 +724,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("label", choices=LABELS)
     p.set_defaults(func=_survey_remove)
+    p = survey.add_parser("delete", parents=[common], help="delete a survey (a broken one too)")
+    p.add_argument("name")
+    p.set_defaults(func=_survey_delete)
     p = survey.add_parser("show", parents=[common], help="list a survey's points")
     p.add_argument("name")
     p.set_defaults(func=_survey_show)
@@ -693,7 +746,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        status = func(args)
+        sys.stdout.flush()  # here, so that a closed pipe is seen below and not at exit
+        return status
+    except BrokenPipeError as exc:
+        if _stdout_closed():
+            return EXIT_PIPE
+        print(f"error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
     except (FieldError, SurveyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
     except OSError as exc:
@@ -701,3 +760,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         print(f"error: unexpected {type(exc).__name__}: {exc}", file=sys.stderr)
     return EXIT_ERROR
+
+
+def _stdout_closed() -> bool:
+    """Whether standard output's reader has gone (``| head``); if so, what is still buffered
+    goes to /dev/null, so that Python's flush at exit does not complain either."""
+    try:
+        sys.stdout.flush()
+        # Nothing was left to write: ask the pipe itself (no reader: POLLERR).
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        if not any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poll.poll(0)):
+            return False
+    except (BrokenPipeError, ValueError):
+        pass
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return True

@@ -34,7 +34,8 @@ from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
-from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS
+from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
+from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS, StoreError
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
@@ -80,6 +81,8 @@ class LiveRun:
     status: str = "running"
     mission_kind: MissionKind = "gps"
     mapped_points: int = 0
+    pause_reason: str | None = None
+    pause_cause: PauseCause | None = None
 
 
 class ControlLoop:
@@ -130,6 +133,8 @@ class ControlLoop:
         self._field = field_
         self._last_sensed: Sensed | None = None
         self._ending: threading.Thread | None = None
+        # Events stored already, to publish with the next frame (the run's lifecycle).
+        self._outbox: list[Event] = []
         # The simulated row camera: the real pipeline when it is installed (default).
         self.vision: Vision = vision or ("real" if vision_available() else "geometric")
         self.row_camera_params = row_camera or RowCameraParams()
@@ -269,13 +274,15 @@ class ControlLoop:
                 self._reading_cond.notify_all()
             act = self.navigator.tick(sensed, self.robot.hitch_height_m)
             self.robot.actuate(act)
+            self._safety_pause()
             frame = self._telemetry(sensed, act)
             events = self._take_events()
             mapped = self._mapped_rows(sensed.t_s)
             self._record(sensed, act, frame, events)
             self.last_frame = frame
+            stored, self._outbox = self._outbox, []
         self.publish(frame)
-        for e in events:
+        for e in (*events, *stored):
             self.publish({"type": "event", **e.to_json()})
         if mapped is not None:
             self.publish({"type": "event", **mapped.to_json()})
@@ -355,6 +362,9 @@ class ControlLoop:
             "emergency_sources": dict(nav.stop_emergency.active),
             "paused": nav.paused,
             "run_id": run.id if run else None,
+            "run_status": run.status if run else None,
+            "pause_reason": run.pause_reason if run else None,
+            "store": self._store_health(),
             "pass": (run.mission.current + 1) if run else None,
             "field_id": run.field_id if run else None,
             "pose": pose_json,
@@ -439,7 +449,7 @@ class ControlLoop:
         run = self.run
         if run is None:
             return
-        run.status = status
+        run.status = next_status(run.id, run.status, RunAction.FINISH, status)
         summary: dict[str, Any] = {
             "passes_completed": run.mission.completed,
             "pass_count": run.mission.pass_count,
@@ -460,12 +470,14 @@ class ControlLoop:
         self.navigator.events.append(event)
         if self.writer is not None:
             self.writer.add_event(run.id, event)
+        ended_at = time.time()
+        self._store_run_status(run.id, status, outcome=outcome, ended_at=ended_at)
         if self.store is not None:
-            # The status write happens off the loop: the control loop never waits for SQLite.
-            # So are the statistics: over an hour-long run they take a noticeable time.
+            # The statistics are computed off the loop: over an hour-long run they take a
+            # noticeable time. The status is queued already, in the order of the transitions.
             self._ending = threading.Thread(
-                target=self._store_status,
-                args=(run, status, outcome, summary, time.time()),
+                target=self._store_stats,
+                args=(run, status, summary),
                 name=f"run-{run.id}-end",
                 daemon=True,
             )
@@ -475,19 +487,85 @@ class ControlLoop:
         self._set_camera(None)
         self.run = None
 
-    def _store_status(
-        self, run: LiveRun, status: str, outcome: str, summary: dict[str, Any], ended_at: float
-    ) -> None:
+    def _store_stats(self, run: LiveRun, status: str, summary: dict[str, Any]) -> None:
         try:
             passes, turns = pass_and_turn_stats(
                 run.samples, run.mission.pass_count, run.settings["speed_mps"]
             )
             stats = {"passes": passes, "turns": turns, **summary}
-            if self.writer is not None:
-                self.writer.flush(timeout_s=10.0)
-            self.store.set_status(run.id, status, outcome=outcome, stats=stats, ended_at=ended_at)
+            self._store_run_status(run.id, status, stats=stats)
         except Exception:
             log.exception("could not store the end of run %s", run.id)
+
+    def _store_run_status(
+        self,
+        run_id: int,
+        status: str,
+        *,
+        outcome: str | None = None,
+        stats: dict[str, Any] | None = None,
+        ended_at: float | None = None,
+    ) -> None:
+        """Queue a run's status for the one writer, behind everything queued before it: the
+        store sees the transitions in the order the loop made them, and gets them once it can
+        write again if it cannot now."""
+        if self.writer is not None:
+            self.writer.update_run(run_id, status, outcome=outcome, stats=stats, ended_at=ended_at)
+        elif self.store is not None:
+            self.store.set_status(run_id, status, outcome=outcome, stats=stats, ended_at=ended_at)
+
+    def _store_health(self) -> dict[str, Any]:
+        """The run store's health as telemetry shows it."""
+        health = self.writer.health if self.writer is not None else None
+        if health is None or health.ok:
+            return {"ok": True, "reason": None}
+        return {"ok": False, "reason": health.reason}
+
+    def _flush(self, timeout_s: float = 2.0) -> bool:
+        """Wait (outside the lock) until the writer has stored what is queued; False when the
+        store cannot write now (it keeps the rows and retries)."""
+        if self.writer is None:
+            return True
+        if not self.writer.health.ok:
+            return False  # it keeps what is queued and retries; no use waiting here
+        try:
+            self.writer.flush(timeout_s=timeout_s)
+        except (StoreError, TimeoutError) as exc:
+            log.warning("run store: %s", exc)
+            return False
+        return True
+
+    # --- the run's lifecycle (under the lock) ------------------------------------------
+
+    def _pause(self, run: LiveRun, cause: PauseCause, reason: str) -> None:
+        """Hold the robot, keeping the mission; the reason is shown and stored."""
+        run.status = next_status(run.id, run.status, RunAction.PAUSE)
+        run.pause_cause, run.pause_reason = cause, reason
+        self.navigator.paused = True
+        self._run_event(run, f"run paused: {reason}", {"status": "paused", "cause": cause.value})
+        self._store_run_status(run.id, "paused")
+
+    def _run_event(self, run: LiveRun, text: str, data: dict[str, Any]) -> None:
+        """A lifecycle event: stored now, published with the next frame."""
+        event = Event(self.robot.now(), EventKind.MODE, text, None, data)
+        self._outbox.append(event)
+        if self.writer is not None:
+            self.writer.add_event(run.id, event)
+
+    def _safety_pause(self) -> None:
+        """A stop the operator did not ask for pauses the run: once its cause is gone and the
+        stop reset, the robot stays where it is until the operator resumes."""
+        run = self.run
+        if run is None or run.status != "running":
+            return
+        emergency = self.navigator.stop_emergency.active
+        if emergency:
+            source, cause = next(iter(emergency.items()))
+            self._pause(run, PauseCause.EMERGENCY, f"emergency stop ({source}): {cause}")
+            return
+        health = self.writer.health if self.writer is not None else None
+        if health is not None and not health.ok:
+            self._pause(run, PauseCause.STORE, f"the run store cannot write: {health.reason}")
 
     # --- commands (any thread) -----------------------------------------------------------
 
@@ -501,6 +579,9 @@ class ControlLoop:
         with self.lock:
             self.navigator.stop_emergency.engage(self.robot.now(), source, reason)
             self.robot.neutral()
+            run = self.run
+            paused = run.id if run is not None and run.status == "running" else None
+            self._safety_pause()
             frame = dict(self.last_frame or {})
             frame.update(
                 type="telemetry",
@@ -508,6 +589,12 @@ class ControlLoop:
                 emergency_sources=dict(self.navigator.stop_emergency.active),
                 speed_setpoint_mps=0.0,
             )
+            if run is not None:
+                frame.update(
+                    paused=self.navigator.paused,
+                    run_status=run.status,
+                    pause_reason=run.pause_reason,
+                )
             self.last_frame = frame
             events = self._take_events()
             if self.run is not None and self.writer is not None:
@@ -516,7 +603,21 @@ class ControlLoop:
         self.publish(frame)
         for e in events:
             self.publish({"type": "event", **e.to_json()})
-        return {"estop": True, "sources": sorted(frame["emergency_sources"])}
+        return {
+            "estop": True,
+            "sources": sorted(frame["emergency_sources"]),
+            "run_paused": paused,
+        }
+
+    def note_estop(self, text: str) -> None:
+        """Log who pressed an e-stop and why (the request's metadata) with the run."""
+        with self.lock:
+            run = self.run
+            if run is not None and self.writer is not None:
+                self.writer.add_event(
+                    run.id,
+                    Event(self.robot.now(), EventKind.EMERGENCY, text, "StopOnEmergency", {}),
+                )
 
     def estop_reset(self) -> dict[str, Any]:
         """Release every emergency source whose cause is gone (judged on the last tick's
@@ -537,6 +638,11 @@ class ControlLoop:
         with self.lock:
             if self.remote.autonomous:
                 raise ControlError("the robot is in autonomous mode: stop the run to drive it")
+            active = self.navigator.stop_emergency.active
+            if active:
+                raise ControlError(
+                    f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+                )
             self.remote.speed_mps = speed_mps
             self.remote.steer_rad = steer_rad
             self.remote.mode = mode
@@ -594,6 +700,9 @@ class ControlLoop:
                     + ", ".join(sorted(self.navigator.stop_emergency.active))
                     + "): reset it first"
                 )
+            health = self.writer.health if self.writer is not None else None
+            if health is not None and not health.ok:
+                raise ControlError(f"the run store cannot write: {health.reason}")
             plan = Mission.for_run(field_, first_turn, passes)
             turn, count = plan.first_turn, plan.pass_count
             self._place(field_, plan, mission, camera)
@@ -614,33 +723,66 @@ class ControlLoop:
             self._heartbeat_wall = self.clock.now()
             return self.run
 
-    def pause(self) -> None:
-        """Hold the robot, keeping the mission."""
-        with self.lock:
-            run = self._current()
-            self.navigator.paused = True
-            run.status = "paused"
-        if self.store is not None:
-            self.store.set_status(run.id, "paused")
+    def pause(self, run_id: int | None = None) -> dict[str, Any]:
+        """Hold the robot, keeping the mission (the operator's pause).
 
-    def resume(self) -> None:
-        """Go on after a pause."""
+        Raises:
+            ControlError: no such run in progress, or it is not running.
+        """
         with self.lock:
-            run = self._current()
+            run = self._current(run_id)
+            try:
+                self._pause(run, PauseCause.OPERATOR, "paused by the operator")
+            except TransitionError as exc:
+                raise ControlError(str(exc)) from None
+        return {"status": "paused", "reason": run.pause_reason, "stored": self._flush()}
+
+    def resume(self, run_id: int | None = None) -> dict[str, Any]:
+        """Go on after a pause: the only way a paused run drives again.
+
+        Raises:
+            ControlError: no such run in progress, it is not paused, an emergency stop is
+                still active, or the run store cannot write.
+        """
+        with self.lock:
+            run = self._current(run_id)
+            active = self.navigator.stop_emergency.active
+            if active and run.status == "paused":
+                raise ControlError(
+                    f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+                )
+            health = self.writer.health if self.writer is not None else None
+            if health is not None and not health.ok and run.status == "paused":
+                raise ControlError(f"the run store cannot write: {health.reason}")
+            try:
+                run.status = next_status(run.id, run.status, RunAction.RESUME)
+            except TransitionError as exc:
+                raise ControlError(str(exc)) from None
+            run.pause_cause = run.pause_reason = None
             self.navigator.paused = False
-            run.status = "running"
-        if self.store is not None:
-            self.store.set_status(run.id, "running")
+            # The operator's presence counts from the resume, not from before the pause.
+            self._heartbeat_wall = self.clock.now()
+            self._run_event(run, "run resumed by the operator", {"status": "running"})
+            self._store_run_status(run.id, "running")
+        return {"status": "running", "reason": None, "stored": self._flush()}
 
-    def stop_run(self, reason: str = "stopped by the operator") -> None:
+    def stop_run(
+        self, reason: str = "stopped by the operator", run_id: int | None = None
+    ) -> dict[str, Any]:
         """End the run; the robot stands still in manual mode. Returns once the run's end
-        (status, statistics) is stored."""
+        (status, statistics) is stored, or the store said it cannot write now (then they are
+        stored once it can).
+
+        Raises:
+            ControlError: no such run in progress.
+        """
         with self.lock:
-            self._current()
+            self._current(run_id)
             self._finish("stopped", reason)
             ending = self._ending
         if ending is not None:
             ending.join(timeout=30.0)
+        return {"status": "stopped", "reason": reason, "stored": self._flush(5.0)}
 
     def place_robot(self, pose: Pose) -> None:
         """Put the simulated robot at a pose (the simulator's teleport, for demos and tests).
@@ -660,13 +802,18 @@ class ControlLoop:
             # A joystick command from before must not drive it off from its new place.
             self.remote.speed_mps = 0.0
 
-    def _current(self) -> LiveRun:
-        if self.run is None:
-            raise ControlError("no run in progress")
-        return self.run
+    def _current(self, run_id: int | None = None) -> LiveRun:
+        run = self.run
+        if run is None or (run_id is not None and run.id != run_id):
+            raise ControlError(
+                "no run in progress" if run_id is None else f"run {run_id} is not in progress"
+            )
+        return run
 
-    def capture(self, samples: int, timeout_s: float = 30.0) -> SurveyPoint:
-        """Average the next ``samples`` GNSS readings of the robot's position antenna."""
+    def capture(self, samples: int, timeout_s: float = 5.0) -> SurveyPoint:
+        """Average the next ``samples`` GNSS readings of the robot's position antenna, refused
+        when none arrives for ``timeout_s`` (a total limit would refuse any count the receiver
+        cannot give in it: 600 readings at 10 Hz take 60 s)."""
         got: list[tuple[float, float, FixQuality]] = []
         deadline = time.monotonic() + timeout_s
         with self._reading_cond:
@@ -674,11 +821,15 @@ class ControlLoop:
             while len(got) < samples:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    raise ControlError(f"only {len(got)} of {samples} GNSS readings arrived")
+                    raise ControlError(
+                        f"only {len(got)} of {samples} GNSS readings arrived (none for "
+                        f"{timeout_s:g} s)"
+                    )
                 self._reading_cond.wait(remaining)
                 new = self._readings[-1] if self._readings else None
                 if new is not None and new is not last and new.has_position:
                     got.append((new.lat_deg, new.lon_deg, new.quality))
+                    deadline = time.monotonic() + timeout_s
                 last = new
         return average_samples(got, datetime.now(UTC))
 

@@ -158,7 +158,7 @@ export class Console {
       }
     });
     $("reset").addEventListener("click", () => {
-      if (!confirm("Release the emergency stop? Check that the robot and the field are safe: the robot may move again.")) return;
+      if (!confirm("Release the emergency stop? Check that the robot and the field are safe. A run it stopped stays paused until you resume it.")) return;
       void this.act(async () => {
         const r = await this.must(this.api.POST("/api/estop/reset"));
         if (r.estop) this.say(`still active: ${r.sources.join(", ")}`);
@@ -235,6 +235,20 @@ export class Console {
     setPill("hitch", hitch ? `hitch ${(hitch.height_m * 100).toFixed(0)} cm` : "hitch –", null);
     setPill("run", f.run_id == null ? "no run" : `run ${f.run_id}, pass ${f.pass}${f.paused ? " (paused)" : ""}`, null);
     setPill("active", `active: ${f.transmitted ?? "none"}`, null);
+    const store = $("store");
+    store.hidden = f.store?.ok !== false;
+    store.title = f.store?.reason ?? "the run store";
+    // Why the robot stands: a paused run waits for the operator, whatever stopped it.
+    const state = $("run-state");
+    const paused = f.run_status === "paused";
+    const why = [
+      paused ? `Paused: ${f.pause_reason ?? "by the operator"}.` : "",
+      f.store?.ok === false ? `The run store cannot write: ${f.store.reason ?? "unknown"}.` : "",
+      paused ? (f.estop ? "Reset the emergency stop, then resume when it is safe." : "Resume when it is safe.") : "",
+    ].filter(Boolean).join(" ");
+    state.hidden = !why;
+    state.textContent = why;
+    $("resume").classList.toggle("due", paused && !f.estop);
     $("estop").classList.toggle("active", !!f.estop);
     $("estop").dataset.active = String(!!f.estop);
     document.body.classList.toggle("estopped", !!f.estop);

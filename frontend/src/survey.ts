@@ -1,10 +1,11 @@
 // The survey wizard (paper §3.1, Fig. 2): drive the robot to P1–P8 and A–D, capture each with
 // its fix quality and averaging shown, watch the headlands, main field and rows form on the
-// map, fix a wrong point by capturing it again, and save the survey as a field.
-import type { Console } from "./console";
+// map, fix a wrong point by capturing it again, and save the survey as a field; delete a survey
+// (a broken one, whose file cannot be read, too).
+import { escapeHtml, type Console } from "./console";
 import { Joystick } from "./joystick";
 import type { XY } from "./map";
-import type { Survey } from "./types";
+import type { Survey, SurveyLabel } from "./types";
 
 const LABELS = ["P1", "P2", "P3", "P4", "P5", "P6", "P7", "P8", "A", "B", "C", "D"];
 // Where each point sits in the diagram (a schematic of Fig. 2: headland 1 at the bottom, the
@@ -21,6 +22,8 @@ export class SurveyWizard {
   /** The point the operator is about to capture (the next missing one unless chosen). */
   target: string | null = null;
   readonly joystick: Joystick;
+  /** Why each stored survey's file cannot be read (absent: it can). */
+  private broken = new Map<string, string>();
 
   constructor(private app: Console) {
     this.joystick = new Joystick($("joypad"), $("joyknob"), $<HTMLSelectElement>("steering"), $<HTMLInputElement>("joymax"),
@@ -33,14 +36,19 @@ export class SurveyWizard {
       void app.act(() => this.open((e.target as HTMLSelectElement).value)));
     $("capture").addEventListener("click", () => void app.act(() => this.capture()));
     $("survey-save").addEventListener("click", () => void app.act(() => this.save()));
+    $("survey-delete").addEventListener("click", () => void app.act(() => this.remove()));
     $("place").addEventListener("click", () => void app.act(() => this.place()));
   }
 
   async refreshList(select?: string) {
-    const names = await this.app.must(this.app.api.GET("/api/surveys"));
+    const surveys = await this.app.must(this.app.api.GET("/api/surveys"));
+    this.broken = new Map(surveys.filter((s) => s.broken != null).map((s) => [s.name, s.broken!]));
     const sel = $<HTMLSelectElement>("survey-select");
-    sel.innerHTML = `<option value="">— choose a survey —</option>` + names.map((n) => `<option>${esc(n)}</option>`).join("");
-    if (select) { sel.value = select; await this.open(select); }
+    sel.innerHTML = `<option value="">— choose a survey —</option>` + surveys.map(({ name, broken }) => broken == null
+      ? `<option value="${escapeHtml(name)}">${escapeHtml(name)}</option>`
+      : `<option value="${escapeHtml(name)}" class="broken" title="${escapeHtml(broken)}">${escapeHtml(name)} (broken)</option>`).join("");
+    sel.value = select ?? "";
+    await this.open(sel.value);
   }
 
   private async create() {
@@ -56,8 +64,23 @@ export class SurveyWizard {
   }
 
   async open(name: string) {
-    if (!name) { this.show(null); return; }
+    $<HTMLButtonElement>("survey-delete").disabled = !name;
+    const broken = this.broken.get(name);
+    if (!name || broken != null) {
+      this.show(null);
+      if (broken != null) throw new Error(`survey ${name} cannot be read (${broken}): delete it`);
+      return;
+    }
     this.show(await this.app.must(this.app.api.GET("/api/surveys/{name}", { params: { path: { name } } })));
+  }
+
+  /** Delete the chosen survey, after the operator confirms. */
+  private async remove() {
+    const name = $<HTMLSelectElement>("survey-select").value;
+    if (!name || !window.confirm(`Delete survey ${name}? Its captured points are lost.`)) return;
+    await this.app.must(this.app.api.DELETE("/api/surveys/{name}", { params: { path: { name } } }));
+    await this.refreshList();
+    this.app.say(`survey ${name} deleted`, true);
   }
 
   private show(s: Survey | null) {
@@ -88,7 +111,7 @@ export class SurveyWizard {
     }
     const t = this.target;
     $("target").innerHTML = t
-      ? `Drive the hoe to <b>${t}</b>: ${esc(s.labels[t] ?? "")}`
+      ? `Drive the hoe to <b>${t}</b>: ${escapeHtml(s.labels[t] ?? "")}`
       : s.missing.length ? "Choose a point in the diagram" : "All 12 points captured: save the field.";
     $<HTMLButtonElement>("capture").disabled = !t;
     $<HTMLButtonElement>("capture").textContent = t ? (t in s.points ? `capture ${t} again` : `capture ${t}`) : "capture";
@@ -104,7 +127,7 @@ export class SurveyWizard {
       b.addEventListener("click", () => { this.target = b.dataset.redo!; this.render(); }));
     $("points").querySelectorAll<HTMLButtonElement>("button[data-del]").forEach((b) =>
       b.addEventListener("click", () => void this.app.act(async () => {
-        const name = this.survey!.name, label = b.dataset.del!;
+        const name = this.survey!.name, label = b.dataset.del! as SurveyLabel;
         this.show(await this.app.must(this.app.api.DELETE("/api/surveys/{name}/points/{label}", { params: { path: { name, label } } })));
       })));
   }
@@ -138,7 +161,7 @@ export class SurveyWizard {
     $("capturing").textContent = `averaging ${samples} GNSS samples for ${label}…`;
     try {
       const next = await this.app.must(this.app.api.POST("/api/surveys/{name}/points/{label}", {
-        params: { path: { name: s.name, label } }, body: { samples, force },
+        params: { path: { name: s.name, label: label as SurveyLabel } }, body: { samples, force },
       }));
       const p = next.points[label];
       $("capturing").textContent = `${label}: ${p.fix}, ${p.samples} samples, σ ${(p.std_m * 100).toFixed(1)} cm`;
@@ -175,8 +198,4 @@ export class SurveyWizard {
     $<HTMLInputElement>("place-lat").value = lat.toFixed(9);
     $<HTMLInputElement>("place-lon").value = lon.toFixed(9);
   }
-}
-
-export function esc(s: string): string {
-  return s.replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]!);
 }

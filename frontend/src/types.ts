@@ -8,6 +8,8 @@ export type FieldDetail = S["FieldDetail"];
 export type FirstTurn = S["FirstTurnPlan"];
 export type RobotGeometry = S["RobotGeometry"];
 export type Survey = S["SurveyView"];
+/** A survey point's label: P1–P8, A–D. */
+export type SurveyLabel = NonNullable<Survey["next"]>;
 export type RunInfo = S["Run"];
 export type Sample = S["Sample"];
 export type RunEvent = S["RunEvent"];

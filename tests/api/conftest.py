@@ -85,14 +85,13 @@ def running_server(tmp_path: Path, **overrides: Any) -> Iterator[Server]:
     """A uvicorn server on a free loopback port with a fresh store under ``tmp_path``
     (``overrides``: other ServerSettings)."""
     port = free_port()
-    settings = ServerSettings(
-        port=port,
-        db_path=tmp_path / "runs.sqlite",
-        token=TOKEN,
-        fields_dir=REPO / "fields",
-        surveys_dir=tmp_path / "surveys",
-        **overrides,
-    )
+    defaults: dict[str, Any] = {
+        "db_path": tmp_path / "runs.sqlite",
+        "token": TOKEN,
+        "fields_dir": REPO / "fields",
+        "surveys_dir": tmp_path / "surveys",
+    }
+    settings = ServerSettings(port=port, **{**defaults, **overrides})
     system = build_system(settings)
     config = uvicorn.Config(create_app(system), host="127.0.0.1", port=port, log_level="warning")
     uv = uvicorn.Server(config)

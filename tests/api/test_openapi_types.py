@@ -17,7 +17,7 @@ from pyproj import CRS, Transformer
 from rowpilot.api import schemas
 from rowpilot.api.app import create_app
 from rowpilot.api.hub import clean
-from rowpilot.api.routes.fields import field_detail
+from rowpilot.api.reads import field_dict
 from rowpilot.api.settings import ServerSettings
 from rowpilot.api.system import build_system
 from rowpilot.runs.store import SAMPLE_COLUMNS
@@ -158,10 +158,17 @@ def test_state_is_empty_until_the_loop_ticks_and_partial_after_an_early_estop(tm
     async def check() -> None:
         # ASGITransport runs no lifespan: the control loop never starts.
         transport = httpx.ASGITransport(app=create_app(system))
-        async with httpx.AsyncClient(transport=transport, base_url="http://test") as client:
+        async with httpx.AsyncClient(transport=transport, base_url="http://localhost") as client:
             assert (await client.get("/api/state")).json() == {}
             r = await client.post("/api/estop", json={"reason": "early"})
-            assert r.json() == {"estop": True, "sources": ["console"]}
+            assert r.json() == {
+                "estop": True,
+                "sources": ["console"],
+                "engaged": "console",
+                "source": None,
+                "reason": "early",
+                "run_paused": None,
+            }
             state = (await client.get("/api/state")).json()
             assert set(state) == {"type", "estop", "emergency_sources", "speed_setpoint_mps"}
             assert state["estop"] is True and "console" in state["emergency_sources"]
@@ -184,7 +191,8 @@ def test_runs_samples_and_events_lose_no_key_of_the_store(live):
     assert runs == clean(store.list_runs())
     _same_keys(runs[0], schemas.Run, "run")
     detail = _json(live.http, f"/api/runs/{run_id}")
-    assert detail == clean(store.get_run(run_id))
+    assert detail["pause_reason"] is None  # the live loop's, not the store's
+    assert {k: v for k, v in detail.items() if k != "pause_reason"} == clean(store.get_run(run_id))
     _same_keys(detail, schemas.RunDetail, "run detail")
 
     samples = _json(live.http, f"/api/runs/{run_id}/samples")
@@ -217,7 +225,7 @@ def test_fields_surveys_control_and_health_lose_no_key(live):
     fields = _json(live.http, "/api/fields")
     assert fields == clean(system.store.list_fields())
     detail = _json(live.http, f"/api/fields/{fields[0]['id']}")
-    want = clean(field_detail(fields[0]["id"], system.field(fields[0]["id"])))
+    want = clean(field_dict(fields[0]["id"], system.field(fields[0]["id"])))
     assert detail == want
     _same_keys(detail, schemas.FieldDetail, "field")
 

@@ -216,13 +216,21 @@ def test_run_telemetry_estop_reset_and_replay(server):
         assert (
             server.http.get("/api/estop")
             .json()["sources"]["console"]
-            .startswith("emergency stop from the console")
+            .startswith("emergency stop pressed over HTTP at 127.0.0.1")
         )
+        assert after[-1]["run_status"] == "paused"
+        assert after[-1]["pause_reason"].startswith("emergency stop (console)")
 
         r = server.http.post("/api/estop/reset", headers=server.auth)
         assert r.json() == {"estop": False, "sources": []}
+        # A reset allows a restart, it does not restart: the run stays paused, with its reason.
+        reset = server.frames(ws, 10)
+        assert not reset[-1]["estop"] and reset[-1]["speed_setpoint_mps"] == 0.0
+        assert reset[-1]["run_status"] == "paused" and reset[-1]["paused"]
+        r = server.http.post(f"/api/runs/{run_id}/resume", headers=server.auth)
+        assert r.status_code == 200 and r.json()["status"] == "running", r.text
         resumed = server.frames(ws, 10)
-        assert not resumed[-1]["estop"] and resumed[-1]["speed_setpoint_mps"] == pytest.approx(0.3)
+        assert resumed[-1]["speed_setpoint_mps"] == pytest.approx(0.3)
 
         assert server.http.post(f"/api/runs/{run_id}/pause", headers=server.auth).status_code == 200
         paused = server.frames(ws, 5)
@@ -257,16 +265,16 @@ def test_run_telemetry_estop_reset_and_replay(server):
 
 
 def test_heartbeat_loss_stops_the_robot(server):
-    r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
-    assert r.status_code == 201
     with server.ws() as ws:
-        started = time.monotonic()
+        started = time.monotonic()  # before the run starts: the link counts from its start
+        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        assert r.status_code == 201
         while True:
             f = json.loads(ws.recv(timeout=3))
             if f["type"] == "telemetry" and f["estop"]:
                 break
         waited = time.monotonic() - started
-    assert 0.8 < waited < 2.5  # the 1 s link timeout, plus a tick and scheduling
+    assert 1.0 < waited < 2.5  # the 1 s link timeout, plus a tick and scheduling
     assert "link" in f["emergency_sources"] and f["speed_setpoint_mps"] == 0.0
     assert "remote control out of range" in f["emergency_sources"]["link"]
 

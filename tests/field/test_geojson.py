@@ -118,3 +118,19 @@ def test_geometric_rules_apply_to_geojson_too():
     assert (
         _err(doc) == "f.geojson: feature 1 (role field): working_width_m must be positive, got -1.5"
     )
+
+
+def test_a_round_trip_keeps_the_rings_as_they_were():
+    """GeoJSON closes its rings; reading one back must not add the closing vertex to the ring
+    (stored fields are read back from GeoJSON every time the server starts)."""
+    from pathlib import Path
+
+    from rowpilot.field.geojson import parse_geojson, to_geojson
+    from rowpilot.field.io import read_definition
+
+    defn = read_definition(Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008")
+    once = parse_geojson(to_geojson(defn), "once.geojson")
+    twice = parse_geojson(to_geojson(once), "twice.geojson")
+    assert len(once.boundary.points) == len(defn.boundary.points) == len(twice.boundary.points)
+    assert [len(h.points) for h in twice.headlands] == [len(h.points) for h in defn.headlands]
+    assert to_geojson(twice) == to_geojson(defn)

@@ -77,7 +77,7 @@ def test_store_roundtrip_and_fixing_a_wrong_point(tmp_path):
     assert doc["name"] == "trial" and doc["points"] == {}
     with pytest.raises(SurveyError, match="already exists"):
         store.create("trial")
-    with pytest.raises(SurveyError, match=r"invalid name '\.\./x'"):
+    with pytest.raises(SurveyError, match=r"invalid survey name '\.\./x'"):
         store.create("../x")
 
 

@@ -78,7 +78,8 @@ test("the console shows the field, the lamps and Table 1 live", async () => {
   assert.equal(await page.textContent("#mode"), "manual");
   assert.equal(await page.locator("#lamps span").count(), 5);
   assert.equal(await page.locator("#lamps span.on[data-lamp=manual]").count(), 1);
-  // The cursor readout in field and WGS84 coordinates.
+  // The cursor readout in field and WGS84 coordinates (once the field's frame has come).
+  await page.waitForFunction(() => window.rowpilot.app.map.frame != null);
   await page.mouse.move(500, 450);
   assert.match(await page.textContent("#cursor"), /field x -?\d+\.\d\d m, y -?\d+\.\d\d m · WGS84 51\.98\d+°, 5\.66\d+°/);
   await shot("console");
@@ -267,13 +268,25 @@ test("a run from the console: first turn drawn before the start, the robot moves
   assert.equal(state.speed_setpoint_mps, 0);
   assert.ok(Math.abs(state.speed_mps) < 0.005, `telemetry speed ${state.speed_mps}`);
   const estop = await (await fetch(`${base}/api/estop`)).json();
-  assert.match(estop.sources.console, /emergency stop from the console/);
+  assert.match(estop.sources.console, /emergency stop pressed over HTTP at 127\.0\.0\.1/);
   await page.waitForSelector("#lamps span.on[data-lamp=emergency]");
+  await page.waitForSelector("#run-state:not([hidden])");
+  assert.match(await page.textContent("#run-state"), /^Paused: emergency stop \(console\).*Reset the emergency stop, then resume/);
   await shot("mission-estop");
   // Space stops it too (it already is): the state stays engaged; then a deliberate reset.
   await page.keyboard.press("Space");
   await page.click("#reset");
   await page.waitForFunction(() => document.getElementById("estop").dataset.active === "false");
+  // A reset allows a restart and does not restart: the run stays paused until resumed.
+  await sleep(1500);
+  const still = await page.evaluate(() => window.rowpilot.app.frame);
+  assert.equal(still.run_status, "paused");
+  assert.equal(still.speed_setpoint_mps, 0);
+  assert.match(await page.textContent("#run-state"), /Resume when it is safe\./);
+  assert.ok(await page.evaluate(() => document.getElementById("resume").classList.contains("due")));
+  await page.click("#resume");
+  await page.waitForFunction(() => window.rowpilot.app.frame.run_status === "running" && window.rowpilot.app.frame.speed_setpoint_mps > 0);
+  assert.ok(await page.evaluate(() => document.getElementById("run-state").hidden));
   await page.click("#stop");
   await page.waitForFunction(() => document.getElementById("run").textContent === "no run");
 });

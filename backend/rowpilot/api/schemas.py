@@ -45,7 +45,12 @@ class ResponseModel(BaseModel):
 class Health(ResponseModel):
     """Whether the server and its control loop are alive."""
 
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"] = Field(
+        description="ok, or degraded: something needs the operator (see problems)"
+    )
+    problems: list[str] = Field(
+        default_factory=list, description="what is wrong, in words (empty when ok)"
+    )
     version: str = Field(description="the server's version")
     robot: Literal["simulator", "hardware"] = Field(
         description="the robot driven: the embedded simulator or a real robot (--can, --gnss)"
@@ -152,6 +157,13 @@ class VisionTelemetry(ResponseModel):
     )
 
 
+class StoreHealth(BaseModel):
+    """Whether the run store can write (a full disk makes it an alarm, not a log line)."""
+
+    ok: bool
+    reason: str | None = Field(default=None, description="why it cannot write; null when ok")
+
+
 class TelemetryFrame(BaseModel):
     """A telemetry frame, as the WebSocket sends it at the control rate.
 
@@ -172,6 +184,17 @@ class TelemetryFrame(BaseModel):
     )
     paused: bool | SkipJsonSchema[None] = Field(default=None, description="the run is paused")
     run_id: int | None = Field(default=None, description="the run in progress, or null")
+    run_status: Literal["running", "paused"] | None = Field(
+        default=None, description="the run in progress: running or paused; null without a run"
+    )
+    pause_reason: str | None = Field(
+        default=None,
+        description="why the run is paused (the operator, an emergency stop, the "
+        "store); it drives again only when the operator resumes it",
+    )
+    store: StoreHealth | SkipJsonSchema[None] = Field(
+        default=None, description="whether the run store can write"
+    )
     pass_: int | None = Field(
         default=None, alias="pass", description="the pass being driven (1-based), or null"
     )
@@ -349,6 +372,16 @@ class SurveyView(ResponseModel):
     labels: dict[str, str] = Field(description="every label and where its point is")
 
 
+class SurveyListItem(ResponseModel):
+    """A stored survey in the list."""
+
+    name: str
+    broken: str | None = Field(
+        description="why the survey's file cannot be read (it can only be deleted); null when "
+        "it can"
+    )
+
+
 # --- runs ----------------------------------------------------------------------------------
 
 
@@ -363,6 +396,13 @@ class RunControlResult(ResponseModel):
 
     id: int
     action: Literal["stop_run", "pause", "resume"]
+    status: Literal["running", "paused", "stopped"] = Field(description="the run's status now")
+    reason: str | None = Field(default=None, description="why it is paused or stopped")
+    stored: bool = Field(
+        default=True,
+        description="the store has the new status; false: it cannot write now and stores it "
+        "once it can (see GET /api/health)",
+    )
 
 
 class RunSettings(ResponseModel):
@@ -462,6 +502,9 @@ class RunDetail(Run):
     event_count: int
     t_first: float | None = Field(description="time of the first sample (s); null without any")
     t_last: float | None = Field(description="time of the last sample (s); null without any")
+    pause_reason: str | None = Field(
+        default=None, description="why the run in progress is paused (null: not paused)"
+    )
 
 
 class Sample(ResponseModel):
@@ -523,3 +566,18 @@ class EStopResult(ResponseModel):
 
     estop: bool = Field(description="still engaged")
     sources: list[str] = Field(description="active sources, sorted")
+
+
+class EStopPressed(EStopResult):
+    """The emergency stop after pressing it."""
+
+    engaged: str | None = Field(
+        default=None, description="the source this call engaged (pressing: always console)"
+    )
+    source: str | None = Field(
+        default=None, description="who pressed it, as the body said (trimmed; for the log)"
+    )
+    reason: str | None = Field(default=None, description="why, as the body said (trimmed)")
+    run_paused: int | None = Field(
+        default=None, description="the run the stop paused (it stays paused after a reset)"
+    )

@@ -18,6 +18,8 @@ class ServerSettings:
         token_path: where the generated token is kept (mode 0600).
         fields_dir, surveys_dir: the field folders and the survey files.
         allowed_origins: browser origins allowed on the WebSocket besides the server's own.
+        allowed_hosts: ``Host`` names the server answers to besides the listen address,
+            ``localhost`` and (listening on all addresses) this machine's addresses; ``*``: any.
         seed: the embedded simulator's seed.
         link_timeout_s: no operator heartbeat this long in autonomous mode stops the robot.
         viewer_port: port of the viser 3D view; None: no 3D view.
@@ -49,6 +51,7 @@ class ServerSettings:
     fields_dir: Path = Path("fields")
     surveys_dir: Path = Path("surveys")
     allowed_origins: tuple[str, ...] = ()
+    allowed_hosts: tuple[str, ...] = ()
     seed: int = 0
     link_timeout_s: float = 1.0
     viewer_port: int | None = None

@@ -25,10 +25,12 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
+from rowpilot.api import reads
 from rowpilot.api.auth import load_or_create_token
 from rowpilot.api.hub import TelemetryHub
 from rowpilot.api.settings import ServerSettings
 from rowpilot.api.viewer import Viewer3D
+from rowpilot.api.worker import WorkerProcess
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
@@ -65,6 +67,7 @@ class System:
     viewer: Viewer3D | None = None
     nmea_server: NmeaTcpServer | None = None
     robot_description: str = ""
+    worker: WorkerProcess = field(default_factory=WorkerProcess)
 
     def field(self, field_id: int) -> Field | None:
         """A stored field, checked and projected (cached)."""
@@ -87,23 +90,35 @@ class System:
                 console and the CLI, so they stay unique).
         """
         built = build_field(defn)
-        same = [f["id"] for f in self.store.list_fields() if f["name"] == defn.name]
-        if same:
-            raise ConflictError(
-                f"a field named {defn.name!r} exists already (id {same[0]}): give the new one "
-                "another name, or delete the old one first"
-            )
-        field_id = self.store.add_field(defn.name, to_geojson(defn))
+        field_id = self.add_checked(built.definition.name, to_geojson(built.definition))
         self.fields[field_id] = built
         return field_id, built
 
+    def add_checked(self, name: str, geojson: str) -> int:
+        """Store a field already checked (``build_field``; ``name`` as checked) as its GeoJSON;
+        it is built here when first used.
+
+        Raises:
+            ConflictError: a stored field already has its name.
+        """
+        same = [f["id"] for f in self.store.list_fields() if f["name"] == name]
+        if same:
+            raise ConflictError(
+                f"a field named {name!r} exists already (id {same[0]}): give the new one "
+                "another name, or delete the old one first"
+            )
+        return self.store.add_field(name, geojson)
+
     def start(self) -> None:
-        """Start the control loop."""
+        """Start the control loop, and the worker process for field imports."""
         self.loop.start()
+        for _ in range(self.worker.workers):
+            self.worker.warm(reads.warm_up)
 
     def close(self) -> None:
         """Stop the loop, flush and close the store, stop the 3D view."""
         self.loop.stop()
+        self.worker.close()
         if self.nmea_server is not None:
             self.nmea_server.close()
         self.writer.close()
@@ -277,6 +292,7 @@ def build_system(settings: ServerSettings) -> System:
     hub = TelemetryHub()
     defn = _initial_field(settings)
     built = build_field(defn)
+    defn = built.definition  # as checked: its name trimmed
     existing = [f for f in store.list_fields() if f["name"] == defn.name]
     field_id = existing[0]["id"] if existing else store.add_field(defn.name, to_geojson(defn))
     vehicle = VehicleParams()

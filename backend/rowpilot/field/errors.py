@@ -34,3 +34,7 @@ class FieldError(ValueError):
         self.where = where
         self.message = message
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self) -> tuple[type[FieldError], tuple[Where, str]]:
+        # Picklable with its two arguments: it crosses from the server's worker processes.
+        return (type(self), (self.where, self.message))

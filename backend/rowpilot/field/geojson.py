@@ -81,7 +81,10 @@ def parse_geojson(text: str, display: str) -> FieldDefinition:
                 raise FieldError(where, "Polygon holes are not supported")
             if not isinstance(coords[0], list):
                 raise FieldError(where, "Polygon ring is not a list of positions")
-            ring = Ring(tuple(_position(c, where) for c in coords[0]), where)
+            points = [_position(c, where) for c in coords[0]]
+            if len(points) > 1 and points[0] == points[-1]:
+                points.pop()  # GeoJSON closes its rings; a Ring's closing vertex is implicit
+            ring = Ring(tuple(points), where)
             if role == "field":
                 if boundary is not None:
                     raise FieldError(where, "a second feature with role field")

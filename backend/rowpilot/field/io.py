@@ -94,7 +94,7 @@ def save_field(defn: FieldDefinition, dst: Path, *, overwrite: bool = False) -> 
     fmt = format_of(dst) if dst.exists() or dst.suffix else "folder"
     if dst.exists() and not overwrite:
         raise FieldError(Where(str(dst)), "already exists (pass overwrite to replace it)")
-    content = render(defn, fmt)
+    content = render(checked.definition, fmt)  # as checked: its name trimmed
     dst.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(content, str):
         fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", dir=dst.parent)

@@ -6,9 +6,11 @@ live here so that every format gets the same ones.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import re
+import unicodedata
 
 import shapely
 from shapely.geometry import LinearRing, LineString, Point, Polygon
@@ -34,6 +36,42 @@ MIN_SHARED_EDGE_M = 1.0
 MAX_ROW_ANGLE_DEG = 5.0
 #: Rows may stick out of field ∪ headlands by this much (GNSS and surveying noise).
 ROW_INSIDE_TOLERANCE_M = 0.1
+#: The longest field name (it names the field in the console, the CLI and file headers).
+MAX_NAME_LENGTH = 100
+#: Unicode categories a name may not hold: control characters and line/paragraph separators.
+_NAME_FORBIDDEN = ("Cc", "Zl", "Zp")
+
+
+def check_field_name(name: str, where: Where) -> str:
+    """The name without surrounding spaces, if it has no control character (NUL, newline,
+    tab, ...: anywhere, at the ends too) and 1 to ``MAX_NAME_LENGTH`` characters.
+
+    Raises:
+        FieldError: at ``where``'s file, feature ``name``, saying what is wrong.
+    """
+    at = Where(where.file, feature="name")
+    if not isinstance(name, str):
+        raise FieldError(at, f"a field name must be text, not {name!r}")
+    if len(name) > 10 * MAX_NAME_LENGTH:  # not worth scanning; said without the name
+        raise FieldError(
+            at, f"the field name is {len(name)} characters long, at most {MAX_NAME_LENGTH}"
+        )
+    bad = next((c for c in name if unicodedata.category(c) in _NAME_FORBIDDEN), None)
+    if bad is not None:
+        shown = name if len(name) <= 40 else name[:40] + "…"
+        raise FieldError(
+            at,
+            f"the field name {shown!r} holds a control character (U+{ord(bad):04X}): "
+            "no NUL, newline, tab or other control character",
+        )
+    trimmed = name.strip()
+    if not trimmed:
+        raise FieldError(at, "the field name is empty")
+    if len(trimmed) > MAX_NAME_LENGTH:
+        raise FieldError(
+            at, f"the field name is {len(trimmed)} characters long, at most {MAX_NAME_LENGTH}"
+        )
+    return trimmed
 
 
 def check_lat_lon(lat: float, lon: float, where: Where) -> None:
@@ -122,6 +160,9 @@ def build_field(defn: FieldDefinition) -> Field:
     Raises:
         FieldError: naming the file and the line or feature of the first problem found.
     """
+    name = check_field_name(defn.name, defn.boundary.where)
+    if name != defn.name:
+        defn = dataclasses.replace(defn, name=name)
     boundary = _dedupe(defn.boundary)
     headlands = tuple(_dedupe(h) for h in defn.headlands)
     if len(headlands) != 2:

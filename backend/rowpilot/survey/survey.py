@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 
-from rowpilot.field.errors import Where
+from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
@@ -43,11 +43,22 @@ LABEL_MEANING = {
     "C": "begin of a second row, one working width from the first",
     "D": "end of the second row",
 }
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+#: The longest survey name (a survey's name becomes its file's and its field's name).
+MAX_NAME_LENGTH = 100
+# \Z, not $: "$" also matches before a trailing newline.
+_NAME = re.compile(rf"\A[A-Za-z0-9][A-Za-z0-9_.-]{{0,{MAX_NAME_LENGTH - 1}}}\Z")
 
 
 class SurveyError(ValueError):
     """A survey operation that cannot be done, with the reason in one line."""
+
+
+class SurveyNotFound(SurveyError):
+    """No stored survey has the name."""
+
+
+class SurveyBroken(SurveyError):
+    """A stored survey's file cannot be read (it can still be deleted)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,7 +195,7 @@ class Survey:
                 for label, p in sorted(self.points.items(), key=lambda kv: LABELS.index(kv[0]))
             },
         }
-        return json.dumps(doc, indent=2) + "\n"
+        return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
     @classmethod
     def from_json(cls, text: str, display: str) -> Survey:
@@ -194,7 +205,7 @@ class Survey:
             SurveyError: naming the file and the point at fault.
         """
         try:
-            doc = json.loads(text)
+            doc = json.loads(text, parse_constant=_not_json)
             name = doc["name"]
             settings = FieldSettings(**doc.get("settings", {}))
             check_settings(settings, Where(display, feature="settings"))
@@ -211,9 +222,13 @@ class Survey:
                     float(p.get("std_m", 0.0)),
                 )
                 check_lat_lon(pt.lat, pt.lon, Where(display, feature=label))
+                if pt.samples < 1 or not (math.isfinite(pt.std_m) and pt.std_m >= 0.0):
+                    raise SurveyError(f"{display}: {label}: invalid samples or std_m")
                 points[label] = pt
         except SurveyError:
             raise
+        except FieldError as exc:  # it names the file and the point already
+            raise SurveyError(str(exc)) from None
         except json.JSONDecodeError as exc:
             raise SurveyError(f"{display}:{exc.lineno}: invalid JSON: {exc.msg}") from None
         except (KeyError, TypeError, ValueError) as exc:
@@ -221,13 +236,25 @@ class Survey:
         return cls(str(name), points, settings, str(doc.get("created", "")))
 
 
+def _not_json(constant: str) -> float:
+    raise ValueError(f"{constant} is not JSON (JSON has no infinities or NaN)")
+
+
 def check_name(name: str) -> str:
-    """Reject names that are not safe file names."""
-    if not _NAME.match(name):
+    """The name without surrounding spaces, if it is a safe file name (no control character,
+    a trailing newline included).
+
+    Raises:
+        SurveyError: naming the rule broken.
+    """
+    trimmed = name.strip(" ")
+    if not _NAME.match(trimmed):
+        shown = repr(trimmed if len(trimmed) <= 40 else trimmed[:40] + "…")
         raise SurveyError(
-            f"invalid name {name!r}: use letters, digits, '-', '_' or '.', at most 64 characters"
+            f"invalid survey name {shown}: use letters, digits, '-', '_' or '.', starting with "
+            f"a letter or digit, 1 to {MAX_NAME_LENGTH} characters"
         )
-    return name
+    return trimmed
 
 
 class SurveyStore:
@@ -240,28 +267,69 @@ class SurveyStore:
         """The file of a survey."""
         return self.root / f"{check_name(name)}.json"
 
+    def _files(self) -> dict[str, Path]:
+        """The stored survey files by name, valid names or not."""
+        if not self.root.is_dir():
+            return {}
+        return {p.stem: p for p in self.root.glob("*.json") if p.is_file()}
+
     def names(self) -> list[str]:
         """Stored survey names."""
-        return sorted(p.stem for p in self.root.glob("*.json")) if self.root.is_dir() else []
+        return sorted(self._files())
+
+    def listing(self) -> list[tuple[str, str | None]]:
+        """Every stored survey's name and why its file cannot be read (None: it can)."""
+        out: list[tuple[str, str | None]] = []
+        for name in self.names():
+            try:
+                self.load(name)
+            except SurveyError as exc:
+                out.append((name, str(exc)))
+            else:
+                out.append((name, None))
+        return out
 
     def create(
         self, name: str, settings: FieldSettings | None = None, now: datetime | None = None
     ) -> Survey:
-        """Start a new, empty survey."""
+        """Start a new, empty survey (the name trimmed).
+
+        Raises:
+            SurveyError: the name is invalid or taken, or a setting is invalid.
+        """
+        name = check_name(name)
+        settings = settings or FieldSettings()
+        try:
+            check_settings(settings, Where(f"survey {name}", feature="settings"))
+        except FieldError as exc:
+            raise SurveyError(str(exc)) from None
         if self.path(name).exists():
             raise SurveyError(f"survey {name!r} already exists")
-        survey = Survey(
-            name, {}, settings or FieldSettings(), (now or datetime.now(UTC)).isoformat()
-        )
+        survey = Survey(name, {}, settings, (now or datetime.now(UTC)).isoformat())
         self.save(survey)
         return survey
 
     def load(self, name: str) -> Survey:
-        """Read a stored survey."""
+        """Read a stored survey.
+
+        Raises:
+            SurveyNotFound: there is none of that name.
+            SurveyBroken: its file cannot be read; the message names the file relative to
+                the surveys folder (answers carry no server paths).
+        """
         path = self.path(name)
         if not path.is_file():
-            raise SurveyError(f"no survey {name!r} in {self.root}")
-        return Survey.from_json(path.read_text(encoding="utf-8"), str(path))
+            raise SurveyNotFound(f"no survey {name!r}")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise SurveyBroken(f"{path.name}: not UTF-8 text ({exc.reason})") from None
+        except OSError as exc:
+            raise SurveyBroken(f"{path.name}: cannot be read ({exc.strerror})") from None
+        try:
+            return Survey.from_json(text, path.name)
+        except SurveyError as exc:
+            raise SurveyBroken(str(exc)) from None
 
     def save(self, survey: Survey) -> None:
         """Write a survey atomically."""
@@ -277,8 +345,15 @@ class SurveyStore:
             raise
 
     def delete(self, name: str) -> None:
-        """Remove a stored survey."""
-        path = self.path(name)
-        if not path.is_file():
-            raise SurveyError(f"no survey {name!r} in {self.root}")
+        """Remove a stored survey, readable or broken (even one stored under a name that is no
+        longer valid).
+
+        Raises:
+            SurveyNotFound: there is none of that name.
+        """
+        # Only a file found in the folder is removed: no name can reach outside it.
+        files = self._files()
+        path = files.get(name) or files.get(name.strip())
+        if path is None:
+            raise SurveyNotFound(f"no survey {name!r}")
         path.unlink()

@@ -28,8 +28,6 @@ export type Schema<K extends keyof Schemas> = Schemas[K];
 export type Capture = Schemas["Capture"];
 /** Joystick input (POST /api/control/drive). */
 export type Drive = Schemas["Drive"];
-/** Who pressed the emergency stop (POST /api/estop). */
-export type EStop = Schemas["EStop"];
 /** An autonomous run to start (POST /api/runs). */
 export type NewRun = Schemas["NewRun"];
 /** A survey to start (POST /api/surveys). */
@@ -59,9 +57,8 @@ export type SurveyPoint = Schemas["SurveyPointView"];
 export type TelemetryFrame = Schemas["TelemetryFrame"];
 export type EStopState = Schemas["EStopState"];
 export type EStopResult = Schemas["EStopResult"];
-/** FastAPI's declared 422 body (this server actually answers `{detail: string}`). */
-export type HTTPValidationError = Schemas["HTTPValidationError"];
-export type ValidationError = Schemas["ValidationError"];
+/** Every error body the server answers (4xx): `{detail: string}`, as the schema documents. */
+export type ApiErrorBody = Schemas["Error"];
 
 // ---- Client --------------------------------------------------------------------------------
 // openapi-fetch 0.17 passes response types through its Readable<> helper, which widens tuples

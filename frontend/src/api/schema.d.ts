@@ -77,7 +77,8 @@ export interface paths {
         };
         /**
          * Get Field
-         * @description A field's geometry and pass plan.
+         * @description A field's geometry and pass plan (made in a worker process: a large field's plan takes
+         *     a while).
          */
         get: operations["get_field_api_fields__field_id__get"];
         put?: never;
@@ -101,7 +102,8 @@ export interface paths {
         };
         /**
          * List Surveys
-         * @description Stored surveys.
+         * @description Stored surveys, each with the reason its file cannot be read (``broken``, null when it
+         *     can: a broken survey can only be deleted).
          */
         get: operations["list_surveys_api_surveys_get"];
         put?: never;
@@ -130,7 +132,11 @@ export interface paths {
         get: operations["get_survey_api_surveys__name__get"];
         put?: never;
         post?: never;
-        delete?: never;
+        /**
+         * Delete Survey
+         * @description Delete a survey, readable or broken.
+         */
+        delete: operations["delete_survey_api_surveys__name__delete"];
         options?: never;
         head?: never;
         patch?: never;
@@ -274,7 +280,8 @@ export interface paths {
         };
         /**
          * Get Run
-         * @description Settings, status, outcome and paper-style statistics of a run.
+         * @description Settings, status, outcome and paper-style statistics of a run (and, for the run in
+         *     progress, why it is paused).
          */
         get: operations["get_run_api_runs__run_id__get"];
         put?: never;
@@ -294,7 +301,8 @@ export interface paths {
         };
         /**
          * Get Samples
-         * @description Samples in a time window, decimated on the server to at most ``max``.
+         * @description Samples in a time window: decimated on the server to at most ``max``; without ``max``
+         *     every sample, at most 10 000 a call, and a ``Link`` header to the next page.
          */
         get: operations["get_samples_api_runs__run_id__samples_get"];
         put?: never;
@@ -314,7 +322,8 @@ export interface paths {
         };
         /**
          * Get Events
-         * @description Events (behaviour switches, headland paths, stops) in a time window.
+         * @description Events (behaviour switches, headland paths, stops) in a time window, at most 10 000 a
+         *     call (a ``Link`` header to the next page).
          */
         get: operations["get_events_api_runs__run_id__events_get"];
         put?: never;
@@ -463,7 +472,8 @@ export interface paths {
         put?: never;
         /**
          * Estop
-         * @description Engage the emergency stop at once. No token needed.
+         * @description Engage the emergency stop at once, whatever the body says (no token needed; the body's
+         *     ``source`` and ``reason`` are only logged). Every HTTP e-stop latches as ``console``.
          */
         post: operations["estop_api_estop_post"];
         delete?: never;
@@ -715,20 +725,40 @@ export interface components {
             steering_mode: "front" | "rear" | "opposite" | "parallel";
         };
         /**
-         * EStop
-         * @description Who pressed the emergency stop.
+         * EStopPressed
+         * @description The emergency stop after pressing it.
          */
-        EStop: {
+        EStopPressed: {
+            /**
+             * Estop
+             * @description still engaged
+             */
+            estop: boolean;
+            /**
+             * Sources
+             * @description active sources, sorted
+             */
+            sources: string[];
+            /**
+             * Engaged
+             * @description the source this call engaged (pressing: always console)
+             */
+            engaged: string | null;
             /**
              * Source
-             * @default console
+             * @description who pressed it, as the body said (trimmed; for the log)
              */
-            source: string;
+            source: string | null;
             /**
              * Reason
-             * @default
+             * @description why, as the body said (trimmed)
              */
-            reason: string;
+            reason: string | null;
+            /**
+             * Run Paused
+             * @description the run the stop paused (it stays paused after a reset)
+             */
+            run_paused: number | null;
         };
         /**
          * EStopResult
@@ -763,6 +793,17 @@ export interface components {
             sources: {
                 [key: string]: string;
             };
+        };
+        /**
+         * Error
+         * @description An error: what went wrong, in words.
+         */
+        Error: {
+            /**
+             * Detail
+             * @description what went wrong, in words
+             */
+            detail: string;
         };
         /**
          * ErrorStats
@@ -1060,11 +1101,6 @@ export interface components {
             /** Lon */
             lon: number;
         };
-        /** HTTPValidationError */
-        HTTPValidationError: {
-            /** Detail */
-            detail?: components["schemas"]["ValidationError"][];
-        };
         /**
          * HeadlandTurn
          * @description The headland turn at the end of the first pass.
@@ -1118,9 +1154,15 @@ export interface components {
         Health: {
             /**
              * Status
-             * @constant
+             * @description ok, or degraded: something needs the operator (see problems)
+             * @enum {string}
              */
-            status: "ok";
+            status: "ok" | "degraded";
+            /**
+             * Problems
+             * @description what is wrong, in words (empty when ok)
+             */
+            problems: string[];
             /**
              * Version
              * @description the server's version
@@ -1234,7 +1276,10 @@ export interface components {
          * @description A survey to start.
          */
         NewSurvey: {
-            /** Name */
+            /**
+             * Name
+             * @description letters, digits, '-', '_' or '.', 1 to 100 characters; trimmed
+             */
             name: string;
             /** Working Width M */
             working_width_m?: number | null;
@@ -1573,6 +1618,23 @@ export interface components {
              * @enum {string}
              */
             action: "stop_run" | "pause" | "resume";
+            /**
+             * Status
+             * @description the run's status now
+             * @enum {string}
+             */
+            status: "running" | "paused" | "stopped";
+            /**
+             * Reason
+             * @description why it is paused or stopped
+             */
+            reason: string | null;
+            /**
+             * Stored
+             * @description the store has the new status; false: it cannot write now and stores it once it can (see GET /api/health)
+             * @default true
+             */
+            stored: boolean;
         };
         /**
          * RunDetail
@@ -1624,6 +1686,11 @@ export interface components {
              * @description time of the last sample (s); null without any
              */
             t_last: number | null;
+            /**
+             * Pause Reason
+             * @description why the run in progress is paused (null: not paused)
+             */
+            pause_reason: string | null;
         };
         /**
          * RunEvent
@@ -1914,6 +1981,32 @@ export interface components {
             lon: number;
         };
         /**
+         * StoreHealth
+         * @description Whether the run store can write (a full disk makes it an alarm, not a log line).
+         */
+        StoreHealth: {
+            /** Ok */
+            ok: boolean;
+            /**
+             * Reason
+             * @description why it cannot write; null when ok
+             */
+            reason?: string | null;
+        };
+        /**
+         * SurveyListItem
+         * @description A stored survey in the list.
+         */
+        SurveyListItem: {
+            /** Name */
+            name: string;
+            /**
+             * Broken
+             * @description why the survey's file cannot be read (it can only be deleted); null when it can
+             */
+            broken: string | null;
+        };
+        /**
          * SurveyPointView
          * @description A captured survey point.
          */
@@ -2053,6 +2146,21 @@ export interface components {
              * @description the run in progress, or null
              */
             run_id?: number | null;
+            /**
+             * Run Status
+             * @description the run in progress: running or paused; null without a run
+             */
+            run_status?: ("running" | "paused") | null;
+            /**
+             * Pause Reason
+             * @description why the run is paused (the operator, an emergency stop, the store); it drives again only when the operator resumes it
+             */
+            pause_reason?: string | null;
+            /**
+             * Store
+             * @description whether the run store can write
+             */
+            store?: components["schemas"]["StoreHealth"];
             /**
              * Pass
              * @description the pass being driven (1-based), or null
@@ -2253,19 +2361,6 @@ export interface components {
         } & {
             [key: string]: unknown;
         };
-        /** ValidationError */
-        ValidationError: {
-            /** Location */
-            loc: (string | number)[];
-            /** Message */
-            msg: string;
-            /** Error Type */
-            type: string;
-            /** Input */
-            input?: unknown;
-            /** Context */
-            ctx?: Record<string, never>;
-        };
         /**
          * ViewerInfo
          * @description Whether the 3D view runs and on which port (the console builds the URL from its own
@@ -2372,6 +2467,15 @@ export interface operations {
                     "application/json": components["schemas"]["Health"];
                 };
             };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
         };
     };
     state_api_state_get: {
@@ -2392,6 +2496,15 @@ export interface operations {
                     "application/json": components["schemas"]["TelemetryFrame"];
                 };
             };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
         };
     };
     list_fields_api_fields_get: {
@@ -2410,6 +2523,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["FieldListItem"][];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2436,13 +2558,58 @@ export interface operations {
                     "application/json": components["schemas"]["FieldCreated"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a field of that name exists */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description not a field: `detail` names the file and line or feature */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2468,13 +2635,49 @@ export interface operations {
                     "application/json": components["schemas"]["FieldDetail"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the stored field no longer passes the checks */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2498,13 +2701,49 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a run in progress uses the field */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2524,7 +2763,16 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": string[];
+                    "application/json": components["schemas"]["SurveyListItem"][];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2551,13 +2799,49 @@ export interface operations {
                     "application/json": components["schemas"]["SurveyView"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a survey of that name exists */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2582,13 +2866,96 @@ export interface operations {
                     "application/json": components["schemas"]["SurveyView"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the survey's file cannot be read */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    delete_survey_api_surveys__name__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                name: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2599,7 +2966,7 @@ export interface operations {
             header?: never;
             path: {
                 name: string;
-                label: string;
+                label: "P1" | "P2" | "P3" | "P4" | "P5" | "P6" | "P7" | "P8" | "A" | "B" | "C" | "D";
             };
             cookie?: never;
         };
@@ -2618,13 +2985,58 @@ export interface operations {
                     "application/json": components["schemas"]["SurveyView"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no RTK fixed solution (without force), too few GNSS readings, or the survey's file cannot be read */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2635,7 +3047,7 @@ export interface operations {
             header?: never;
             path: {
                 name: string;
-                label: string;
+                label: "P1" | "P2" | "P3" | "P4" | "P5" | "P6" | "P7" | "P8" | "A" | "B" | "C" | "D";
             };
             cookie?: never;
         };
@@ -2650,13 +3062,49 @@ export interface operations {
                     "application/json": components["schemas"]["SurveyView"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such survey, or its point is not captured */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the survey's file cannot be read */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2681,13 +3129,49 @@ export interface operations {
                     "application/json": components["schemas"]["FieldCreated"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the survey is incomplete, a field of its name exists, or its file cannot be read */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the survey's points do not make a valid field */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2708,6 +3192,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Run"][];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2734,13 +3227,67 @@ export interface operations {
                     "application/json": components["schemas"]["RunStarted"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a run is in progress, the emergency stop is engaged, the run store cannot write, or the stored field no longer passes the checks */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the run store cannot write (disk full, read-only or failing) */
+            507: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2766,13 +3313,40 @@ export interface operations {
                     "application/json": components["schemas"]["RunControlResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the run is not in progress, or not in a state that allows it */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2798,13 +3372,40 @@ export interface operations {
                     "application/json": components["schemas"]["RunControlResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the run is not in progress, or not in a state that allows it */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2830,13 +3431,40 @@ export interface operations {
                     "application/json": components["schemas"]["RunControlResult"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the run is not in progress, or not in a state that allows it */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2862,13 +3490,31 @@ export interface operations {
                     "application/json": components["schemas"]["RunDetail"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2889,22 +3535,51 @@ export interface operations {
         };
         requestBody?: never;
         responses: {
-            /** @description Successful Response */
+            /** @description the rows, in time order */
             200: {
                 headers: {
+                    /** @description when more rows follow: `<URL>; rel="next"`, the next page */
+                    Link?: string;
                     [name: string]: unknown;
                 };
                 content: {
                     "application/json": components["schemas"]["Sample"][];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2924,22 +3599,51 @@ export interface operations {
         };
         requestBody?: never;
         responses: {
-            /** @description Successful Response */
+            /** @description the rows, in time order */
             200: {
                 headers: {
+                    /** @description when more rows follow: `<URL>; rel="next"`, the next page */
+                    Link?: string;
                     [name: string]: unknown;
                 };
                 content: {
                     "application/json": components["schemas"]["RunEvent"][];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2965,13 +3669,40 @@ export interface operations {
                     "application/json": components["schemas"]["GeoJsonFeatureCollection"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -2997,13 +3728,40 @@ export interface operations {
                     "application/json": components["schemas"]["GeoJsonFeatureCollection"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3029,13 +3787,40 @@ export interface operations {
                     "text/csv": string;
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3061,13 +3846,40 @@ export interface operations {
                     "application/octet-stream": string;
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3094,13 +3906,49 @@ export interface operations {
                     "application/json": components["schemas"]["Ok"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the emergency stop is engaged, or a run is in progress */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3123,6 +3971,24 @@ export interface operations {
                     "application/json": components["schemas"]["Ok"];
                 };
             };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
         };
     };
     estop_state_api_estop_get: {
@@ -3143,6 +4009,15 @@ export interface operations {
                     "application/json": components["schemas"]["EStopState"];
                 };
             };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
         };
     };
     estop_api_estop_post: {
@@ -3154,7 +4029,12 @@ export interface operations {
         };
         requestBody?: {
             content: {
-                "application/json": components["schemas"]["EStop"] | null;
+                "application/json": {
+                    /** @description who pressed it (console, remote, ...) */
+                    source?: string;
+                    /** @description why, in the operator's words */
+                    reason?: string;
+                };
             };
         };
         responses: {
@@ -3164,16 +4044,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["EStopResult"];
-                };
-            };
-            /** @description Validation Error */
-            422: {
-                headers: {
-                    [name: string]: unknown;
-                };
-                content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["EStopPressed"];
                 };
             };
         };
@@ -3194,6 +4065,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["EStopResult"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3226,13 +4115,40 @@ export interface operations {
                     "application/json": components["schemas"]["FirstTurnPlan"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the stored field no longer passes the checks */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid parameters, or the field gives no turn to plan */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3255,6 +4171,15 @@ export interface operations {
                     "application/json": components["schemas"]["RobotGeometry"];
                 };
             };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
         };
     };
     behaviours_api_behaviours_get: {
@@ -3273,6 +4198,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Behaviours"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3299,13 +4233,49 @@ export interface operations {
                     "application/json": components["schemas"]["SimPlaced"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description not a simulator, or a run is in progress */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid position, or too far from the field's origin for the simulator */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3326,6 +4296,15 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ViewerInfo"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3352,13 +4331,49 @@ export interface operations {
                     "application/json": components["schemas"]["ReplayShown"];
                 };
             };
-            /** @description Validation Error */
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the 3D view is off, or the run has no positions */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the request body is larger than the server accepts */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["Error"];
                 };
             };
         };
@@ -3378,6 +4393,24 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content?: never;
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the 3D view is off */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
             };
         };
     };

@@ -6,15 +6,21 @@ and logged with its source address; resetting it needs the operator token.
 
 from __future__ import annotations
 
+import asyncio
+import json
 import logging
 import math
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Request
 from pydantic import Field as PydField
+from starlette.requests import ClientDisconnect
 
 from rowpilot.api import schemas
 from rowpilot.api.deps import Operator, Strict, Sys
+from rowpilot.api.errors import errors
+from rowpilot.api.guard import ESTOP_BODY_LIMIT
+from rowpilot.api.system import System
 from rowpilot.live import ControlError
 from rowpilot.vehicle.kinematics import SteeringMode
 
@@ -30,14 +36,13 @@ class Drive(Strict):
     steering_mode: Literal["front", "rear", "opposite", "parallel"] = "opposite"
 
 
-class EStop(Strict):
-    """Who pressed the emergency stop."""
-
-    source: str = PydField(default="console", pattern=r"^(console|remote)$")
-    reason: str = PydField(default="", max_length=200)
-
-
-@router.post("/control/drive", response_model=schemas.Ok)
+@router.post(
+    "/control/drive",
+    response_model=schemas.Ok,
+    responses=errors(
+        400, 401, (409, "the emergency stop is engaged, or a run is in progress"), 413
+    ),
+)
 def drive(body: Drive, system: Sys, _: Operator) -> dict[str, Any]:
     """Drive manually: joystick speed and steering in a steering mode (front, rear, opposite,
     parallel). Taken back to zero unless repeated within 0.5 s."""
@@ -48,7 +53,7 @@ def drive(body: Drive, system: Sys, _: Operator) -> dict[str, Any]:
     return {"ok": True}
 
 
-@router.post("/heartbeat", response_model=schemas.Ok)
+@router.post("/heartbeat", response_model=schemas.Ok, responses=errors(401))
 def heartbeat(system: Sys, _: Operator) -> dict[str, Any]:
     """An operator is watching; without one for 1 s an autonomous robot stops."""
     system.loop.heartbeat()
@@ -62,19 +67,73 @@ def estop_state(system: Sys) -> dict[str, Any]:
     return {"estop": bool(active), "sources": dict(active)}
 
 
-@router.post("/estop", response_model=schemas.EStopResult)
-def estop(request: Request, system: Sys, body: EStop | None = None) -> dict[str, Any]:
-    """Engage the emergency stop at once. No token needed."""
-    b = body or EStop()
+#: What the e-stop's body may say: metadata for the log, never a reason to refuse the stop.
+ESTOP_BODY_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "source": {"type": "string", "description": "who pressed it (console, remote, ...)"},
+        "reason": {"type": "string", "description": "why, in the operator's words"},
+    },
+    "description": "optional metadata for the log; any body (or none) engages the stop",
+}
+
+
+async def _estop_metadata(request: Request) -> tuple[str, str]:
+    """``source`` and ``reason`` from whatever the e-stop's body holds (read after the stop is
+    engaged: at most a few KiB, for at most a second), trimmed for the log."""
+    data = b""
+    try:
+        async with asyncio.timeout(1.0):
+            async for chunk in request.stream():
+                data += chunk
+                if len(data) >= ESTOP_BODY_LIMIT:
+                    break
+    except (TimeoutError, ClientDisconnect):
+        pass
+    source, reason = "", ""
+    try:
+        body = json.loads(data[:ESTOP_BODY_LIMIT].decode("utf-8", "replace")) if data else {}
+    except ValueError:
+        body = {"reason": data[:ESTOP_BODY_LIMIT].decode("utf-8", "replace")}
+    if isinstance(body, dict):
+        source, reason = body.get("source", ""), body.get("reason", "")
+    return _printable(source, 40), _printable(reason, 200)
+
+
+def _printable(value: Any, limit: int) -> str:
+    """A body value as a one-line string for the log: control characters out, trimmed."""
+    text = value if isinstance(value, str) else ("" if value is None else json.dumps(value))
+    text = "".join(ch if ch.isprintable() else " " for ch in text).strip()
+    return text[:limit]
+
+
+@router.post(
+    "/estop",
+    response_model=schemas.EStopPressed,
+    openapi_extra={
+        "requestBody": {
+            "required": False,
+            "content": {"application/json": {"schema": ESTOP_BODY_SCHEMA}},
+        }
+    },
+)
+async def estop(request: Request) -> dict[str, Any]:
+    """Engage the emergency stop at once, whatever the body says (no token needed; the body's
+    ``source`` and ``reason`` are only logged). Every HTTP e-stop latches as ``console``."""
+    system: System = request.app.state.system
     client = request.client.host if request.client else "unknown"
-    reason = f"emergency stop from the {b.source} at {client}" + (
-        f": {b.reason}" if b.reason else ""
+    # Engage first, before a byte of the body is read: nothing the client sends can delay it.
+    result = system.loop.estop("console", f"emergency stop pressed over HTTP at {client}")
+    source, reason = await _estop_metadata(request)
+    text = f"emergency stop from {source or 'the console'} at {client}" + (
+        f": {reason}" if reason else ""
     )
-    log.warning(reason)
-    return system.loop.estop(b.source, reason)
+    log.warning(text)
+    system.loop.note_estop(text)
+    return {**result, "engaged": "console", "source": source or None, "reason": reason or None}
 
 
-@router.post("/estop/reset", response_model=schemas.EStopResult)
+@router.post("/estop/reset", response_model=schemas.EStopResult, responses=errors(401))
 def estop_reset(system: Sys, _: Operator) -> dict[str, Any]:
     """Release the emergency sources whose cause is gone; lists those still active."""
     return system.loop.estop_reset()

@@ -20,8 +20,11 @@ def health(system: Sys) -> dict[str, Any]:
     """Whether the server and its control loop are alive."""
     loop = system.loop
     frame = loop.last_frame or {}
+    store = system.writer.health
+    problems = [] if store.ok else [f"the run store cannot write: {store.reason}"]
     return {
-        "status": "ok",
+        "status": "degraded" if problems else "ok",
+        "problems": problems,
         "version": __version__,
         "robot": "simulator" if system.settings.embedded_simulator else "hardware",
         "robot_description": system.robot_description,

@@ -16,6 +16,7 @@ from pydantic import Field as PydField
 from shapely.ops import unary_union
 
 from rowpilot.api.deps import FieldId, Sys
+from rowpilot.api.errors import errors
 from rowpilot.behaviours.follow_headland_path import (
     Generator,
     HeadlandParams,
@@ -207,7 +208,14 @@ def first_turn_plan(
     )
 
 
-@router.get("/{field_id}/first-turn")
+@router.get(
+    "/{field_id}/first-turn",
+    responses=errors(
+        404,
+        (409, "the stored field no longer passes the checks"),
+        (422, "invalid parameters, or the field gives no turn to plan"),
+    ),
+)
 def get_first_turn(
     field_id: FieldId,
     system: Sys,

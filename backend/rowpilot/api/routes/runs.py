@@ -3,17 +3,19 @@ events, and exports (GeoJSON track, CSV, MCAP for Foxglove)."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from pydantic import Field as PydField
 
-from rowpilot.api import schemas
+from rowpilot.api import reads, schemas
 from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
+from rowpilot.api.errors import errors
 from rowpilot.field.model import TurnDirection
 from rowpilot.live import ControlError
-from rowpilot.runs import export
+from rowpilot.runs.store import StoreError
 from rowpilot.supervisor import MissionKind
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -34,7 +36,23 @@ class NewRun(Strict):
     )
 
 
-@router.post("", status_code=201, response_model=schemas.RunStarted)
+@router.post(
+    "",
+    status_code=201,
+    response_model=schemas.RunStarted,
+    responses=errors(
+        400,
+        401,
+        404,
+        (
+            409,
+            "a run is in progress, the emergency stop is engaged, the run store cannot write, "
+            "or the stored field no longer passes the checks",
+        ),
+        413,
+        507,
+    ),
+)
 def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     """Put the robot at the first pass of the field and drive it autonomously."""
     field = system.field(body.field_id)
@@ -55,13 +73,17 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "mission": mission,
     }
     # The run row is written outside the loop's lock: the control loop never waits for SQLite.
-    run_id = system.store.create_run(body.field_id, settings, time.time())
+    try:
+        run_id = system.store.create_run(body.field_id, settings, time.time())
+    except StoreError as exc:
+        raise HTTPException(507, detail=f"the run store cannot write: {exc}") from None
     if system.viewer is not None:
         system.viewer.set_field(field)
     try:
         loop.start_run(run_id, body.field_id, field, turn, speed, body.passes, mission)
     except ControlError as exc:
-        system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())
+        with contextlib.suppress(StoreError):  # the refusal is the answer; the row may stay
+            system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())
         raise HTTPException(409, detail=str(exc)) from None
     return {"id": run_id}
 
@@ -74,34 +96,41 @@ def _busy(loop: Any) -> str | None:
         active = loop.navigator.stop_emergency.active
         if active:
             return f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+    health = loop.writer.health if loop.writer is not None else None
+    if health is not None and not health.ok:
+        return f"the run store cannot write: {health.reason}"
     return None
+
+
+#: What stop, pause and resume may answer besides their result.
+_NOT_NOW = errors(401, (409, "the run is not in progress, or not in a state that allows it"))
 
 
 def _control(system: Any, run_id: int, action: str) -> dict[str, Any]:
     loop = system.loop
-    run = loop.run
-    if run is None or run.id != run_id:
-        raise HTTPException(409, detail=f"run {run_id} is not in progress")
     try:
-        getattr(loop, action)()
+        if action == "stop_run":
+            done = loop.stop_run(run_id=run_id)
+        else:
+            done = getattr(loop, action)(run_id)
     except ControlError as exc:
         raise HTTPException(409, detail=str(exc)) from None
-    return {"id": run_id, "action": action}
+    return {"id": run_id, "action": action, **done}
 
 
-@router.post("/{run_id}/stop", response_model=schemas.RunControlResult)
+@router.post("/{run_id}/stop", response_model=schemas.RunControlResult, responses=_NOT_NOW)
 def stop_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """End the run; the robot stands still in manual mode."""
     return _control(system, run_id, "stop_run")
 
 
-@router.post("/{run_id}/pause", response_model=schemas.RunControlResult)
+@router.post("/{run_id}/pause", response_model=schemas.RunControlResult, responses=_NOT_NOW)
 def pause_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Hold the robot where it is."""
     return _control(system, run_id, "pause")
 
 
-@router.post("/{run_id}/resume", response_model=schemas.RunControlResult)
+@router.post("/{run_id}/resume", response_model=schemas.RunControlResult, responses=_NOT_NOW)
 def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     """Go on after a pause."""
     return _control(system, run_id, "resume")
@@ -110,7 +139,7 @@ def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
 @router.get("", response_model=list[schemas.Run])
 def list_runs(system: Sys) -> list[dict[str, Any]]:
     """Stored runs, newest first."""
-    return system.store.list_runs()
+    return system.store.list_runs()[::-1]
 
 
 def _run(system: Any, run_id: int) -> dict[str, Any]:
@@ -120,51 +149,106 @@ def _run(system: Any, run_id: int) -> dict[str, Any]:
     return run
 
 
-@router.get("/{run_id}", response_model=schemas.RunDetail)
+@router.get("/{run_id}", response_model=schemas.RunDetail, responses=errors(404))
 def get_run(run_id: RunId, system: Sys) -> dict[str, Any]:
-    """Settings, status, outcome and paper-style statistics of a run."""
-    return _run(system, run_id)
+    """Settings, status, outcome and paper-style statistics of a run (and, for the run in
+    progress, why it is paused)."""
+    out = _run(system, run_id)
+    live = system.loop.run
+    if live is not None and live.id == run_id:
+        out["pause_reason"] = live.pause_reason
+    return out
 
 
-@router.get("/{run_id}/samples", response_model=list[schemas.Sample])
-def get_samples(
+#: The most samples one call returns: a larger window comes in pages (see ``Link``).
+MAX_SAMPLES = 10_000
+#: The most events one call returns.
+MAX_EVENTS = 10_000
+
+_PAGED = {
+    200: {
+        "description": "the rows, in time order",
+        "headers": {
+            "Link": {
+                "description": 'when more rows follow: `<URL>; rel="next"`, the next page',
+                "schema": {"type": "string"},
+            }
+        },
+    },
+    **errors(404, 503),
+}
+
+
+def _page(request: Request, run_id: int, got: tuple[bytes, float | None] | None) -> Response:
+    if got is None:
+        raise HTTPException(404, detail=f"no run {run_id}")
+    body, t_next = got
+    headers = None
+    if t_next is not None:
+        url = request.url.include_query_params(**{"from": repr(t_next)})
+        headers = {"Link": f'<{url.path}?{url.query}>; rel="next"'}
+    return Response(body, media_type="application/json", headers=headers)
+
+
+async def _export(system: Any, run_id: int, kind: str) -> bytes:
+    got = await system.worker.run(reads.exported, str(system.settings.db_path), run_id, kind)
+    if got is None:
+        raise HTTPException(404, detail=f"no run {run_id}")
+    return bytes(got)
+
+
+@router.get("/{run_id}/samples", response_model=list[schemas.Sample], responses=_PAGED)
+async def get_samples(
     run_id: RunId,
     system: Sys,
-    t_from: Annotated[float | None, Query(alias="from")] = None,
-    t_to: Annotated[float | None, Query(alias="to")] = None,
-    max_points: Annotated[int | None, Query(alias="max", ge=2, le=100_000)] = None,
-) -> list[dict[str, Any]]:
-    """Samples in a time window, decimated on the server to at most ``max``."""
-    _run(system, run_id)
-    return system.store.samples(run_id, t_from, t_to, max_points)
+    request: Request,
+    t_from: Annotated[float | None, Query(alias="from", allow_inf_nan=False)] = None,
+    t_to: Annotated[float | None, Query(alias="to", allow_inf_nan=False)] = None,
+    max_points: Annotated[int | None, Query(alias="max", ge=2, le=MAX_SAMPLES)] = None,
+) -> Response:
+    """Samples in a time window: decimated on the server to at most ``max``; without ``max``
+    every sample, at most 10 000 a call, and a ``Link`` header to the next page."""
+    db = str(system.settings.db_path)
+    got = await system.worker.run(reads.samples, db, run_id, t_from, t_to, max_points, MAX_SAMPLES)
+    return _page(request, run_id, got)
 
 
-@router.get("/{run_id}/events", response_model=list[schemas.RunEvent])
-def get_events(
+@router.get("/{run_id}/events", response_model=list[schemas.RunEvent], responses=_PAGED)
+async def get_events(
     run_id: RunId,
     system: Sys,
-    t_from: Annotated[float | None, Query(alias="from")] = None,
-    t_to: Annotated[float | None, Query(alias="to")] = None,
-) -> list[dict[str, Any]]:
-    """Events (behaviour switches, headland paths, stops) in a time window."""
-    _run(system, run_id)
-    return system.store.events(run_id, t_from, t_to)
+    request: Request,
+    t_from: Annotated[float | None, Query(alias="from", allow_inf_nan=False)] = None,
+    t_to: Annotated[float | None, Query(alias="to", allow_inf_nan=False)] = None,
+) -> Response:
+    """Events (behaviour switches, headland paths, stops) in a time window, at most 10 000 a
+    call (a ``Link`` header to the next page)."""
+    db = str(system.settings.db_path)
+    got = await system.worker.run(reads.events, db, run_id, t_from, t_to, MAX_EVENTS)
+    return _page(request, run_id, got)
 
 
-@router.get("/{run_id}/export.geojson", response_model=schemas.GeoJsonFeatureCollection)
-def export_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
+@router.get(
+    "/{run_id}/export.geojson",
+    response_model=schemas.GeoJsonFeatureCollection,
+    responses=errors(404, 503),
+)
+async def export_geojson(run_id: RunId, system: Sys) -> Response:
     """The driven track as GeoJSON."""
-    _run(system, run_id)
-    return export.run_geojson(system.store, run_id)
+    return Response(await _export(system, run_id, "geojson"), media_type="application/json")
 
 
-@router.get("/{run_id}/export.rows.geojson", response_model=schemas.GeoJsonFeatureCollection)
-def export_rows_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
+@router.get(
+    "/{run_id}/export.rows.geojson",
+    response_model=schemas.GeoJsonFeatureCollection,
+    responses=errors(404, 503),
+)
+async def export_rows_geojson(run_id: RunId, system: Sys) -> Response:
     """The crop rows mapped in the run (map-rows and follow-rows missions) as GeoJSON: per
     pass the row map (``mapped_row``: a LineString of the positions fused, vertices every
     10 cm) and the positions as mapped (``mapped_row_points``: a MultiPoint)."""
-    _run(system, run_id)
-    return export.mapped_rows_geojson(system.store, run_id)
+    body = await _export(system, run_id, "rows.geojson")
+    return Response(body, media_type="application/json")
 
 
 @router.get(
@@ -174,14 +258,14 @@ def export_rows_geojson(run_id: RunId, system: Sys) -> dict[str, Any]:
         200: {
             "description": "every sample, one row each, with a header row",
             "content": {"text/csv": {"schema": {"type": "string"}}},
-        }
+        },
+        **errors(404, 503),
     },
 )
-def export_csv(run_id: RunId, system: Sys) -> Response:
+async def export_csv(run_id: RunId, system: Sys) -> Response:
     """Every sample as CSV."""
-    _run(system, run_id)
     return Response(
-        export.run_csv(system.store, run_id),
+        await _export(system, run_id, "csv"),
         media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="run-{run_id}.csv"'},
     )
@@ -196,14 +280,14 @@ def export_csv(run_id: RunId, system: Sys) -> Response:
             "content": {
                 "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
             },
-        }
+        },
+        **errors(404, 503),
     },
 )
-def export_mcap(run_id: RunId, system: Sys) -> Response:
+async def export_mcap(run_id: RunId, system: Sys) -> Response:
     """The run as MCAP (JSON channels /telemetry and /events; opens in Foxglove)."""
-    _run(system, run_id)
     return Response(
-        export.run_mcap(system.store, run_id),
+        await _export(system, run_id, "mcap"),
         media_type="application/octet-stream",
         headers={"Content-Disposition": f'attachment; filename="run-{run_id}.mcap"'},
     )

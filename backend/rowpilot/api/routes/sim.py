@@ -10,6 +10,7 @@ from pydantic import BaseModel
 from pydantic import Field as PydField
 
 from rowpilot.api.deps import Operator, Strict, Sys
+from rowpilot.api.errors import errors
 from rowpilot.geometry import GeoPoint, Pose, normalize_angle
 from rowpilot.live import ControlError
 
@@ -42,7 +43,16 @@ class SimPlaced(BaseModel):
     lon: float = PydField(description="the position antenna's longitude, degrees")
 
 
-@router.post("/place")
+@router.post(
+    "/place",
+    responses=errors(
+        400,
+        401,
+        (409, "not a simulator, or a run is in progress"),
+        413,
+        (422, "invalid position, or too far from the field's origin for the simulator"),
+    ),
+)
 def place(body: SimPlace, system: Sys, _: Operator) -> SimPlaced:
     """Put the simulated robot's position antenna (above the hoe: the point a survey captures)
     at a position, the robot at a heading (manual mode, no run in progress). The next telemetry

@@ -15,6 +15,7 @@ from pydantic import BaseModel
 from pydantic import Field as PydField
 
 from rowpilot.api.deps import MAX_ID, Strict, Sys
+from rowpilot.api.errors import errors
 from rowpilot.api.system import System
 from rowpilot.api.viewer import ReplayRun, Viewer3D
 from rowpilot.field import FieldError
@@ -117,7 +118,10 @@ def viewer_info(system: Sys) -> ViewerInfo:
     )
 
 
-@router.put("/replay")
+@router.put(
+    "/replay",
+    responses=errors(400, 404, (409, "the 3D view is off, or the run has no positions"), 413),
+)
 def show_replay(body: ReplayRequest, system: Sys) -> ReplayShown:
     """Show a stored run in the 3D view: its field, its driven track and a translucent robot
     at the sample nearest ``t``, with its stored wheel angles. Cheap to repeat (the track is
@@ -145,7 +149,7 @@ def show_replay(body: ReplayRequest, system: Sys) -> ReplayShown:
     )
 
 
-@router.delete("/replay", status_code=204)
+@router.delete("/replay", status_code=204, responses=errors((409, "the 3D view is off")))
 def hide_replay(system: Sys) -> None:
     """Hide the replay robot and track (the live field is shown again)."""
     _viewer(system).hide_replay()

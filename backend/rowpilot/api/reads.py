@@ -1,0 +1,138 @@
+"""The large reads of stored runs, made in the server's worker processes: samples, events and
+exports as the bytes of their answers, read from the run store over a connection of the worker's
+own (SQLite in WAL mode serves readers in other processes without blocking the writer).
+
+Functions of plain arguments that return bytes, so the server's own interpreter does no more
+than pass the bytes on: twenty clients reading an hour-long run cost the control loop nothing.
+A run that does not exist is ``None`` (the route answers 404).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from pydantic import TypeAdapter
+
+from rowpilot.api import schemas
+from rowpilot.field import Field, build_field
+from rowpilot.field.geojson import parse_geojson, to_geojson
+from rowpilot.field.model import polygon_xy
+from rowpilot.planning import plan_passes
+from rowpilot.planning.summary import summarize
+from rowpilot.runs import export
+from rowpilot.runs.store import RunStore
+
+_stores: dict[str, RunStore] = {}
+_fields: dict[tuple[str, int], Field] = {}
+_FIELD: TypeAdapter[schemas.FieldDetail] = TypeAdapter(schemas.FieldDetail)
+_SAMPLES: TypeAdapter[list[schemas.Sample]] = TypeAdapter(list[schemas.Sample])
+_EVENTS: TypeAdapter[list[schemas.RunEvent]] = TypeAdapter(list[schemas.RunEvent])
+_GEOJSON: TypeAdapter[schemas.GeoJsonFeatureCollection] = TypeAdapter(
+    schemas.GeoJsonFeatureCollection
+)
+
+
+def field_dict(field_id: int, field: Field) -> dict[str, Any]:
+    """A field's geometry (WGS84 GeoJSON and field frame) and pass plan."""
+    plan = plan_passes(field)
+    summary = summarize(field, plan)
+    return {
+        "id": field_id,
+        "name": field.name,
+        "summary": {k: v for k, v in summary.items() if k != "pass_plan"},
+        "pass_plan": summary["pass_plan"],
+        "geojson": _field_geojson(field),
+        "frame": {
+            "origin": summary["origin"],
+            "lat0_deg": field.frame.lat0_deg,
+            "lon0_deg": field.frame.lon0_deg,
+            "x0_m": field.frame.x0_m,
+            "y0_m": field.frame.y0_m,
+            "main": polygon_xy(field.main).tolist(),
+            "headlands": [polygon_xy(h).tolist() for h in field.headlands],
+            "rows": [[list(r.start), list(r.end)] for r in field.rows],
+        },
+    }
+
+
+def _field_geojson(field: Field) -> dict[str, Any]:
+    return json.loads(to_geojson(field.definition))
+
+
+def field_detail(db: str, field_id: int) -> bytes | None:
+    """A stored field's detail (:func:`field_dict`) as JSON; None: no such field."""
+    row = _store(db).get_field(field_id)
+    if row is None:
+        return None
+    built = _fields.get((db, field_id))
+    if built is None:  # ids are never reused: a field once built stays right
+        built = _fields[(db, field_id)] = build_field(
+            parse_geojson(row["geojson"], f"field {field_id}")
+        )
+    return _json(_FIELD, field_dict(field_id, built))
+
+
+def warm_up() -> None:
+    """Import what the worker's calls need (run once in each fresh worker process)."""
+    from rowpilot.field import upload  # noqa: F401
+
+
+def _store(db: str) -> RunStore:
+    store = _stores.get(db)
+    if store is None:
+        store = _stores[db] = RunStore(db)
+    return store
+
+
+def _json(adapter: TypeAdapter[Any], value: Any) -> bytes:
+    return adapter.dump_json(adapter.validate_python(value), by_alias=True)
+
+
+def samples(
+    db: str,
+    run_id: int,
+    t_from: float | None,
+    t_to: float | None,
+    max_points: int | None,
+    page: int,
+) -> tuple[bytes, float | None] | None:
+    """A run's samples as JSON: decimated to ``max_points``, or (None) the first ``page`` in
+    the window and the time of the next one (None: no more)."""
+    store = _store(db)
+    if store.get_run(run_id) is None:
+        return None
+    if max_points is not None:
+        return _json(_SAMPLES, store.samples(run_id, t_from, t_to, max_points)), None
+    rows = store.samples(run_id, t_from, t_to, limit=page + 1)
+    t_next = rows[page]["t"] if len(rows) > page else None
+    return _json(_SAMPLES, rows[:page]), t_next
+
+
+def events(
+    db: str, run_id: int, t_from: float | None, t_to: float | None, page: int
+) -> tuple[bytes, float | None] | None:
+    """A run's events as JSON, at most ``page``, and the time of the next one (None: no more)."""
+    store = _store(db)
+    if store.get_run(run_id) is None:
+        return None
+    rows = store.events(run_id, t_from, t_to)
+    t_next = rows[page]["t"] if len(rows) > page else None
+    return _json(_EVENTS, rows[:page]), t_next
+
+
+def exported(db: str, run_id: int, kind: str) -> bytes | None:
+    """A run's export: ``geojson`` (the track), ``rows.geojson`` (the mapped rows), ``csv``,
+    ``mcap``."""
+    store = _store(db)
+    if store.get_run(run_id) is None:
+        return None
+    if kind == "geojson":
+        return _json(_GEOJSON, export.run_geojson(store, run_id))
+    if kind == "rows.geojson":
+        return _json(_GEOJSON, export.mapped_rows_geojson(store, run_id))
+    if kind == "csv":
+        return export.run_csv(store, run_id).encode()
+    if kind == "mcap":
+        return export.run_mcap(store, run_id)
+    raise ValueError(f"no export {kind!r}")

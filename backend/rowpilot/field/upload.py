@@ -1,0 +1,93 @@
+"""Uploaded files as a field: the plain-text folder's files, or one GeoJSON/KML/TASKDATA file.
+
+A pure function of bytes, run in the server's worker process (a large file takes seconds of
+pure Python to parse and check): it returns the checked field, or the problem in words.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from rowpilot.field.errors import FieldError, Where
+from rowpilot.field.geojson import to_geojson
+from rowpilot.field.io import format_of, parse_file
+from rowpilot.field.model import FieldDefinition
+from rowpilot.field.textdir import (
+    FIELD_FILE,
+    HEADLAND_FILES,
+    PATH_FILE,
+    SETTINGS_FILE,
+    definition_from_texts,
+)
+from rowpilot.field.validate import build_field
+
+FOLDER_FILES = (FIELD_FILE, *HEADLAND_FILES, PATH_FILE, SETTINGS_FILE)
+DOCUMENTS = (".geojson", ".json", ".kml", ".xml")
+
+
+@dataclass(frozen=True)
+class PreparedField:
+    """A checked upload, ready to store: its name as checked, its GeoJSON, its pass count.
+
+    Only text crosses back from the worker process: unpickling the checked geometry of a
+    large field would hold the server's interpreter lock for a fifth of a second.
+    """
+
+    name: str
+    geojson: str
+    passes: int
+
+
+def upload_definition(files: list[tuple[str, bytes]], name: str | None) -> FieldDefinition:
+    """The field definition in uploaded files (``(file name, bytes)``); ``name`` wins over the
+    files' own name.
+
+    Raises:
+        FieldError: naming the file and the line or feature of the problem.
+    """
+    if not files:
+        raise FieldError(Where("upload"), "no file uploaded")
+    names = [n for n, _ in files]
+    if len(files) == 1 and not names[0].lower().endswith((".txt", ".toml")):
+        fname, data = files[0]
+        if not fname.lower().endswith(DOCUMENTS):
+            format_of(Path(fname))  # raises: names the format it does not know
+        defn = parse_file(data, fname, format_of(Path(fname)))
+        if name or defn.name in ("", "field"):
+            defn = FieldDefinition(
+                name or Path(fname).stem, defn.boundary, defn.headlands, defn.rows, defn.settings
+            )
+        return defn
+    unknown = [n for n in names if n not in FOLDER_FILES]
+    if unknown:
+        raise FieldError(
+            Where(unknown[0]),
+            "not a file of the field folder (field.txt, headland1.txt, headland2.txt, path.txt, "
+            "field.toml) — upload either the folder's files or one GeoJSON/KML/TASKDATA file",
+        )
+    texts = {}
+    for fname, data in files:
+        try:
+            texts[fname] = data.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise FieldError(Where(fname), f"not UTF-8 text ({exc.reason})") from None
+    defn = definition_from_texts(texts, name or "field")
+    if name and defn.name != name:  # the upload's name wins over field.toml's
+        defn = FieldDefinition(name, defn.boundary, defn.headlands, defn.rows, defn.settings)
+    return defn
+
+
+def prepare_upload(files: list[tuple[str, bytes]], name: str | None) -> PreparedField | str:
+    """Parse, check and plan an upload: the field ready to store, or the problem in words
+    (a string, not an exception: it crosses a process boundary)."""
+    # Imported here: the worker process pays for the planner only when it needs it.
+    from rowpilot.planning import plan_passes
+
+    try:
+        defn = upload_definition(files, name)
+        built = build_field(defn)
+        passes = len(plan_passes(built).passes)
+    except FieldError as exc:
+        return str(exc)
+    return PreparedField(built.definition.name, to_geojson(built.definition), passes)
