@@ -16,6 +16,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rowpilot.api.guard import DEFAULT_BODY_LIMIT, UPLOAD_BODY_LIMIT, HostPolicy
 from rowpilot.runs.store import RunStore, RunWriter
@@ -374,43 +376,68 @@ def test_drive_is_refused_during_an_estop(server):
 # --- 7: the run lifecycle is one serialised state machine --------------------------------
 
 
-def test_parallel_pause_resume_stop_leave_a_consistent_run(server):
-    """Pause, resume and stop fired at once from many clients, many times: the stored status
-    always agrees with how the run ended, and its field can be deleted after."""
-    for _round in range(8):
-        run_id = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth).json()[
-            "id"
-        ]
-        barrier = threading.Barrier(12)
-        answers: list[tuple[str, int]] = []
+ACTIONS = st.sampled_from(["pause", "resume", "stop", "estop", "reset"])
 
-        def fire(
-            action: str, run_id: int, barrier: threading.Barrier, answers: list[tuple[str, int]]
-        ) -> None:
-            with httpx.Client(base_url=server.url, headers=server.auth, timeout=30) as c:
-                barrier.wait()
-                r = c.post(f"/api/runs/{run_id}/{action}")
-                answers.append((action, r.status_code))
 
-        actions = ["pause", "resume"] * 5 + ["stop", "stop"]
-        threads = [
-            threading.Thread(target=fire, args=(a, run_id, barrier, answers)) for a in actions
-        ]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        assert all(code in (200, 409) for _, code in answers), answers
-        assert [a for a, c in answers if a == "stop" and c == 200] == ["stop"]
-        assert server.system.loop.run is None
-        run = server.http.get(f"/api/runs/{run_id}").json()
-        assert run["status"] == "stopped" and run["outcome"] == "stopped by the operator"
-        assert run["stats"] is not None
-    # no run is left running or paused: the field can go (after the server's default field
-    # is re-added under another name, it is not in use)
-    runs = server.http.get("/api/runs").json()
-    assert {r["status"] for r in runs} == {"stopped"}
-    assert [r["id"] for r in runs] == sorted((r["id"] for r in runs), reverse=True)  # newest first
+@given(actions=st.lists(ACTIONS, min_size=2, max_size=10))
+@settings(
+    max_examples=12,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+def test_lifecycle_transitions_fired_in_parallel_leave_one_consistent_run(server, actions):
+    """Pause, resume, stop, e-stop and reset fired at once from as many clients: at most one
+    stop wins; the store's status, once written, is the loop's; an e-stop always leaves the run
+    paused (never running); the field can be deleted once the run is over."""
+    _reset(server)
+    run_id = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth).json()["id"]
+    barrier = threading.Barrier(len(actions))
+    answers: list[tuple[str, int]] = []
+
+    def fire(action: str) -> None:
+        with httpx.Client(base_url=server.url, headers=server.auth, timeout=30) as c:
+            path = {
+                "estop": "/api/estop",
+                "reset": "/api/estop/reset",
+            }.get(action, f"/api/runs/{run_id}/{action}")
+            barrier.wait()
+            answers.append((action, c.post(path).status_code))
+
+    threads = [threading.Thread(target=fire, args=(a,)) for a in actions]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(code in (200, 409) for _, code in answers), answers
+    stops = [a for a, c in answers if a == "stop" and c == 200]
+    assert len(stops) == (1 if "stop" in actions else 0), answers
+    loop = server.system.loop
+    server.system.writer.flush()
+    stored = server.http.get(f"/api/runs/{run_id}").json()
+    if stops:
+        assert loop.run is None
+        assert stored["status"] == "stopped" and stored["outcome"] == "stopped by the operator"
+    else:
+        assert loop.run is not None and loop.run.id == run_id
+        assert stored["status"] == loop.run.status, (stored["status"], loop.run.status, answers)
+        assert stored["outcome"] is None
+        if "estop" in actions:
+            assert loop.run.status == "paused" and loop.run.pause_reason
+        r = server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
+        assert r.status_code == 200
+    assert server.http.get(f"/api/runs/{run_id}").json()["status"] == "stopped"
+    _reset(server)
+
+
+def test_runs_are_listed_newest_first_and_an_ended_run_frees_its_field(server):
+    ids = []
+    for _ in range(3):
+        ids.append(
+            server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth).json()["id"]
+        )
+        assert server.http.post(f"/api/runs/{ids[-1]}/stop", headers=server.auth).status_code == 200
+    assert [r["id"] for r in server.http.get("/api/runs").json()] == ids[::-1]
     assert server.http.delete("/api/fields/1", headers=server.auth).status_code == 204
 
 
