@@ -13,6 +13,9 @@ frame that shows it; then reset and resume) and records every gap between teleme
 * ``reads-20``: 20 clients reading every sample of a one-hour run (36 000 samples), page by
   page, over and over.
 
+With each phase, how late the control loop started its ticks (``GET /api/health``, the last
+30 s: the phase, when phases last 30 s).
+
 Goals on loopback: e-stop p99 <= 50 ms, no telemetry gap over 200 ms, in every phase.
 
 Run: make bench  (or .venv/bin/python bench/bench_estop_under_load.py [--seconds S]).
@@ -184,6 +187,7 @@ async def phase(url: str, name: str, seconds: float, run_field: int) -> dict[str
                 await http.post("/api/estop/reset")
                 await ensure_run()
                 next_press = time.perf_counter() + 0.4
+        health = (await http.get("/api/health")).json()
     return {
         "trials": len(estop_ms),
         "estop_p50": statistics.median(estop_ms) if estop_ms else float("nan"),
@@ -192,12 +196,14 @@ async def phase(url: str, name: str, seconds: float, run_field: int) -> dict[str
         "gap_p99": pct(gaps_ms, 0.99),
         "gap_max": max(gaps_ms, default=float("nan")),
         "rate_hz": frames / seconds,
+        "late_p99": health.get("control_late_p99_ms") or float("nan"),
+        "late_max": health.get("control_late_max_ms") or float("nan"),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=20.0, help="length of each phase (s)")
+    ap.add_argument("--seconds", type=float, default=30.0, help="length of each phase (s)")
     args = ap.parse_args()
     from make_long_run import build  # beside this script
 
@@ -243,7 +249,7 @@ def main() -> None:
         }
         print(
             f"{'phase':<14} {'trials':>6} {'e-stop p50':>11} {'p99':>8} {'max':>8} "
-            f"{'gap p99':>8} {'gap max':>8} {'frames/s':>9}"
+            f"{'gap p99':>8} {'gap max':>8} {'frames/s':>9} {'loop late p99':>14} {'max':>8}"
         )
         for name, load in loads.items():
             stop = ctx.Event()
@@ -264,7 +270,7 @@ def main() -> None:
             print(
                 f"{name:<14} {r['trials']:>6} {r['estop_p50']:>8.1f} ms {r['estop_p99']:>5.1f} ms "
                 f"{r['estop_max']:>5.1f} ms {r['gap_p99']:>5.0f} ms {r['gap_max']:>5.0f} ms "
-                f"{r['rate_hz']:>9.1f}"
+                f"{r['rate_hz']:>9.1f} {r['late_p99']:>11.1f} ms {r['late_max']:>5.1f} ms"
             )
     finally:
         server.terminate()

@@ -61,6 +61,13 @@ class Health(ResponseModel):
     mode: Mode | None = Field(description="mode in the latest frame; null before it")
     estop: bool | None = Field(description="emergency stop engaged in the latest frame")
     telemetry_clients: int = Field(description="connected telemetry WebSocket clients")
+    control_late_p99_ms: float | None = Field(
+        default=None,
+        description="how late the control loop started its ticks over the last 30 s: p99 (ms)",
+    )
+    control_late_max_ms: float | None = Field(
+        default=None, description="the same, the latest start (ms); null before 10 ticks"
+    )
 
 
 # --- telemetry -----------------------------------------------------------------------------

@@ -1204,6 +1204,16 @@ export interface components {
              * @description connected telemetry WebSocket clients
              */
             telemetry_clients: number;
+            /**
+             * Control Late P99 Ms
+             * @description how late the control loop started its ticks over the last 30 s: p99 (ms)
+             */
+            control_late_p99_ms: number | null;
+            /**
+             * Control Late Max Ms
+             * @description the same, the latest start (ms); null before 10 ticks
+             */
+            control_late_max_ms: number | null;
         };
         /**
          * Hitch

@@ -12,6 +12,9 @@ from rowpilot.api.deps import Sys
 from rowpilot.api.hub import clean
 
 router = APIRouter(prefix="/api", tags=["health"])
+
+#: The control loop's timing in health covers this much of the latest past (s).
+LATENESS_WINDOW_S = 30.0
 root_router = APIRouter()
 
 
@@ -22,6 +25,8 @@ def health(system: Sys) -> dict[str, Any]:
     frame = loop.last_frame or {}
     store = system.writer.health
     problems = [] if store.ok else [f"the run store cannot write: {store.reason}"]
+    window = max(10, round(LATENESS_WINDOW_S / loop.control_dt))
+    late = sorted(abs(j) * 1e3 for j in list(loop.jitter_s)[-window:])
     return {
         "status": "degraded" if problems else "ok",
         "problems": problems,
@@ -33,6 +38,8 @@ def health(system: Sys) -> dict[str, Any]:
         "mode": frame.get("mode"),
         "estop": frame.get("estop"),
         "telemetry_clients": system.hub.client_count,
+        "control_late_p99_ms": late[int(0.99 * (len(late) - 1))] if len(late) >= 10 else None,
+        "control_late_max_ms": late[-1] if len(late) >= 10 else None,
     }
 
 
