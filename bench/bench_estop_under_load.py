@@ -168,7 +168,9 @@ async def phase(url: str, name: str, seconds: float, run_field: int) -> dict[str
             if waiting is None and now >= next_press:
                 waiting = time.perf_counter()
                 # the press itself, not waiting for its answer: the frame is the measure
-                press = asyncio.create_task(http.post("/api/estop", json={"source": "bench"}))
+                press = asyncio.create_task(
+                    http.post("/api/estop", json={"source": "console", "reason": "bench"})
+                )
             try:
                 msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1.0))
             except TimeoutError:
@@ -204,6 +206,7 @@ async def phase(url: str, name: str, seconds: float, run_field: int) -> dict[str
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0, help="length of each phase (s)")
+    ap.add_argument("--phases", nargs="*", help="run only these phases (default: all)")
     args = ap.parse_args()
     from make_long_run import build  # beside this script
 
@@ -252,6 +255,8 @@ def main() -> None:
             f"{'gap p99':>8} {'gap max':>8} {'frames/s':>9} {'loop late p99':>14} {'max':>8}"
         )
         for name, load in loads.items():
+            if args.phases and name not in args.phases:
+                continue
             stop = ctx.Event()
             proc = None
             if load is not None:

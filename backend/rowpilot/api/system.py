@@ -107,7 +107,7 @@ class System:
                 f"a field named {name!r} exists already (id {same[0]}): give the new one "
                 "another name, or delete the old one first"
             )
-        return self.store.add_field(name, geojson)
+        return self.store.add_field(name, geojson, checked=True)
 
     def start(self) -> None:
         """Start the control loop, and the worker process for field imports."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import multiprocessing
+import os
 import signal
 import threading
 from collections.abc import Callable
@@ -26,8 +27,15 @@ class WorkerError(RuntimeError):
     """A worker process died under a call (the server answers 503 and starts another)."""
 
 
-def _ignore_interrupts() -> None:
-    """In the worker: Ctrl-C is for the server, which stops the worker itself."""
+#: How much lower than the server the workers run (``nice``): on a machine of two cores an
+#: import's seconds of parsing must not take the core the control loop needs.
+WORKER_NICENESS = 10
+
+
+def _worker_init() -> None:
+    """In each worker: below the server's priority; Ctrl-C is for the server, which stops the
+    workers itself."""
+    os.nice(WORKER_NICENESS)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -50,7 +58,7 @@ class WorkerProcess:
                 self._pool = ProcessPoolExecutor(
                     max_workers=self.workers,
                     mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_ignore_interrupts,
+                    initializer=_worker_init,
                 )
             return self._pool
 

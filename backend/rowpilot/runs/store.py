@@ -705,12 +705,16 @@ class RunStore:
 
     # fields
 
-    def add_field(self, name: str, geojson: str | Mapping[str, Any]) -> int:
+    def add_field(
+        self, name: str, geojson: str | Mapping[str, Any], *, checked: bool = False
+    ) -> int:
         """Store a field definition.
 
         Args:
             name: what the operator calls it.
             geojson: the definition as GeoJSON text (or a dict, encoded here).
+            checked: the text is known to be JSON (``to_geojson`` made it): not parsed again,
+                which for a large field would hold the interpreter lock for a tenth of a second.
 
         Returns:
             The field's id.
@@ -720,7 +724,8 @@ class RunStore:
         """
         if isinstance(geojson, str):
             try:
-                json.loads(geojson)
+                if not checked:
+                    json.loads(geojson)
             except ValueError as exc:
                 raise StoreError(f"field {name!r}: geojson is not JSON: {exc}") from exc
             text = geojson

@@ -165,6 +165,10 @@ MAX_SAMPLES = 10_000
 #: The most events one call returns.
 MAX_EVENTS = 10_000
 
+#: A time window's ends (s on the run's clock), finite.
+TimeFrom = Annotated[float | None, Query(alias="from", allow_inf_nan=False)]
+TimeTo = Annotated[float | None, Query(alias="to", allow_inf_nan=False)]
+
 _PAGED = {
     200: {
         "description": "the rows, in time order",
@@ -202,8 +206,8 @@ async def get_samples(
     run_id: RunId,
     system: Sys,
     request: Request,
-    t_from: Annotated[float | None, Query(alias="from", allow_inf_nan=False)] = None,
-    t_to: Annotated[float | None, Query(alias="to", allow_inf_nan=False)] = None,
+    t_from: TimeFrom = None,
+    t_to: TimeTo = None,
     max_points: Annotated[int | None, Query(alias="max", ge=2, le=MAX_SAMPLES)] = None,
 ) -> Response:
     """Samples in a time window: decimated on the server to at most ``max``; without ``max``
@@ -218,8 +222,8 @@ async def get_events(
     run_id: RunId,
     system: Sys,
     request: Request,
-    t_from: Annotated[float | None, Query(alias="from", allow_inf_nan=False)] = None,
-    t_to: Annotated[float | None, Query(alias="to", allow_inf_nan=False)] = None,
+    t_from: TimeFrom = None,
+    t_to: TimeTo = None,
 ) -> Response:
     """Events (behaviour switches, headland paths, stops) in a time window, at most 10 000 a
     call (a ``Link`` header to the next page)."""
