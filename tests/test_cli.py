@@ -226,3 +226,113 @@ def test_openapi_schema_names_the_fixed_paths(tmp_path):
     ):
         assert path in schema["paths"], path
     assert set(schema["paths"]["/api/runs"]) == {"get", "post"}
+
+
+# A parcel register as QGIS exports it: no roles, names in the attribute table.
+REGISTER = """{
+"type": "FeatureCollection",
+"name": "percelen_2024",
+"crs": { "type": "name", "properties": { "name": "urn:ogc:def:crs:OGC:1.3:CRS84" } },
+"features": [
+{ "type": "Feature", "properties": { "fid": 1, "name": "Achter de schuur", "gewas": "Suikerbieten" }, "geometry": { "type": "MultiPolygon", "coordinates": [ [ [ [ 5.66, 51.987 ], [ 5.662, 51.987 ], [ 5.662, 51.988 ], [ 5.66, 51.988 ], [ 5.66, 51.987 ] ] ] ] } },
+{ "type": "Feature", "properties": { "fid": 2, "name": "Dijkstuk", "gewas": "Grasland" }, "geometry": { "type": "Polygon", "coordinates": [ [ [ 5.664, 51.987 ], [ 5.665, 51.987 ], [ 5.665, 51.9875 ], [ 5.664, 51.9875 ], [ 5.664, 51.987 ] ] ] } },
+{ "type": "Feature", "properties": { "fid": 3, "name": null, "gewas": "Mais" }, "geometry": { "type": "Polygon", "coordinates": [ [ [ 5.67, 51.99 ], [ 5.672, 51.99 ], [ 5.672, 51.991 ], [ 5.67, 51.991 ], [ 5.67, 51.99 ] ] ] } }
+]
+}
+"""
+PICK = "pick one with --feature N|NAME"
+LISTING = (
+    "   1        1.53 ha  Achter de schuur\n"
+    "   2        0.38 ha  Dijkstuk\n"
+    "   3        1.53 ha  (no name)\n"
+)
+
+
+def test_field_check_lists_the_fields_of_a_register_and_asks_for_one(tmp_path):
+    path = tmp_path / "percelen.geojson"
+    path.write_text(REGISTER, encoding="utf-8")
+    res = run("field", "check", str(path))
+    assert res.returncode == 1
+    assert res.stdout == f"fields in {path}:\n{LISTING}"
+    assert res.stderr == f"error: {path}: 3 fields in the file: {PICK}\n"
+    res = run("field", "check", str(path), "--feature", "4")
+    assert (res.returncode, res.stdout) == (1, f"fields in {path}:\n{LISTING}")
+    assert res.stderr == (
+        f"error: {path}: no field 4 in the file (they are numbered 1 to 3): {PICK}\n"
+    )
+    res = run("field", "convert", str(path), str(tmp_path / "out"), "--feature", "Wei")
+    assert res.returncode == 1 and res.stdout.endswith(LISTING)
+    assert res.stderr == f"error: {path}: no field named 'Wei' in the file: {PICK}\n"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_picked_boundary_alone_says_everything_it_lacks(tmp_path):
+    path = tmp_path / "percelen.geojson"
+    path.write_text(REGISTER, encoding="utf-8")
+    res = run("field", "check", str(path), "--feature", "dijkstuk")
+    assert (res.returncode, res.stdout) == (1, "")
+    assert res.stderr == (
+        f"error: {path}: field 2 of 3 (Dijkstuk), no headlands, no rows: this needs the "
+        'paper\'s two end headlands (Polygons with properties.role "headland") and a surveyed '
+        'row A→B (a LineString of 2 positions, with properties.role "row" or without a role); '
+        "deriving headlands from the boundary alone is not available yet\n"
+    )
+    res = run("field", "check", str(EXAMPLE), "--feature", "1")
+    assert res.stderr == (
+        f"error: {EXAMPLE}: picking one field of several works in GeoJSON and KML files only\n"
+    )
+
+
+def _ge(points) -> str:
+    return " ".join(f"{p.lon:.8f},{p.lat:.8f},0" for p in points)
+
+
+def test_a_google_earth_register_with_headlands_and_ab_lines_is_checked_and_converted(tmp_path):
+    g = layout_geopoints(FieldLayout())
+    far = layout_geopoints(FieldLayout(lat_deg=51.99, lon_deg=5.67))
+
+    def polygon(name: str, pts, *labels: str) -> str:
+        ring = _ge([pts[k] for k in (*labels, labels[0])])
+        return (
+            f"<Placemark><name>{name}</name><styleUrl>#m_ylw-pushpin</styleUrl><Polygon>"
+            "<tessellate>1</tessellate><outerBoundaryIs><LinearRing><coordinates>\n"
+            f"        {ring}\n      </coordinates></LinearRing></outerBoundaryIs></Polygon>"
+            "</Placemark>\n"
+        )
+
+    def line(name: str, a, b) -> str:
+        return (
+            f"<Placemark><name>{name}</name><LineString><tessellate>1</tessellate>"
+            f"<coordinates>{_ge([a, b])}</coordinates></LineString></Placemark>\n"
+        )
+
+    kml = f"""<?xml version="1.0" encoding="UTF-8"?>
+<kml xmlns="http://www.opengis.net/kml/2.2" xmlns:gx="http://www.google.com/kml/ext/2.2">
+<Document>
+  <name>Bedrijf.kml</name>
+  <Style id="m_ylw-pushpin"><LineStyle><color>ff00ffff</color></LineStyle></Style>
+  <Folder><name>Percelen</name>
+{polygon("Kavel 12", far, "P3", "P4", "P6", "P5")}{polygon("Beet 2008", g, "P3", "P4", "P6", "P5")}  </Folder>
+  <Folder><name>Kopakkers</name>
+{polygon("headland 1", g, "P1", "P2", "P4", "P3")}{polygon("headland 2", g, "P5", "P6", "P8", "P7")}  </Folder>
+{line("AB", g["A"], g["B"])}{line("CD", g["C"], g["D"])}</Document>
+</kml>
+"""
+    path = tmp_path / "bedrijf.kml"
+    path.write_text(kml, encoding="utf-8")
+    res = run("field", "check", str(path))
+    assert res.returncode == 1
+    assert res.stdout == (
+        f"fields in {path}:\n   1        0.04 ha  Kavel 12\n   2        0.04 ha  Beet 2008\n"
+    )
+    assert res.stderr == f"error: {path}: 2 fields in the file: {PICK}\n"
+    res = run("field", "check", str(path), "--feature", "2")
+    assert res.returncode == 0, res.stderr
+    assert "passes: 6\n" in res.stdout and "main field area: 405.0 m²" in res.stdout
+    dst = tmp_path / "beet.geojson"
+    res = run("field", "convert", str(path), str(dst), "--feature", "beet 2008")
+    assert res.returncode == 0, res.stderr
+    res = run("field", "check", str(dst))
+    assert res.returncode == 0, res.stderr
+    assert "passes: 6\n" in res.stdout
+    assert json.loads(dst.read_text())["name"] == "Beet 2008"

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from rowpilot import __version__
 from rowpilot.field import FieldError, FieldSettings
+from rowpilot.field.choice import FieldChoiceError
 from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
 from rowpilot.planning import plan_passes
 from rowpilot.planning.summary import summarize, summary_lines
@@ -32,12 +33,24 @@ if TYPE_CHECKING:
     import numpy as np
 
 EXIT_ERROR = 1
+FEATURE_HELP = "which field of several in a GeoJSON or KML file: its number (from 1) or name"
 #: Exit status when standard output is closed early (``| head``): a shell's for SIGPIPE.
 EXIT_PIPE = 128 + signal.SIGPIPE
 
 
+def _field_choice(exc: FieldChoiceError) -> int:
+    """List the fields of a farm register and say how to pick one."""
+    print(f"fields in {exc.where.file}:")
+    print("\n".join(str(c) for c in exc.choices))
+    print(f"error: {exc.where}: {exc.problem}: pick one with --feature N|NAME", file=sys.stderr)
+    return EXIT_ERROR
+
+
 def _field_check(args: argparse.Namespace) -> int:
-    field = load_field(Path(args.path))
+    try:
+        field = load_field(Path(args.path), args.feature)
+    except FieldChoiceError as exc:
+        return _field_choice(exc)
     plan = plan_passes(field, args.first_turn)
     s = summarize(field, plan)
     if args.json:
@@ -50,7 +63,10 @@ def _field_check(args: argparse.Namespace) -> int:
 
 def _field_convert(args: argparse.Namespace) -> int:
     src, dst = Path(args.src), Path(args.dst)
-    defn = read_definition(src)
+    try:
+        defn = read_definition(src, args.feature)
+    except FieldChoiceError as exc:
+        return _field_choice(exc)
     save_field(defn, dst, overwrite=args.force)
     print(f"wrote {dst} ({format_of(dst) if dst.suffix else 'folder'}) from {src}")
     return 0
@@ -509,11 +525,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", help="a field folder or a .geojson, .kml or TASKDATA.XML file")
     p.add_argument("--first-turn", choices=("left", "right"), help="override the first turn")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--feature", metavar="N|NAME", help=FEATURE_HELP)
     p.set_defaults(func=_field_check)
     p = field.add_parser("convert", help=f"convert between formats ({', '.join(FORMATS)})")
     p.add_argument("src", help="source field folder or file")
     p.add_argument("dst", help="destination: a folder, or a .geojson, .kml or .xml file")
     p.add_argument("--force", action="store_true", help="replace an existing destination")
+    p.add_argument("--feature", metavar="N|NAME", help=FEATURE_HELP)
     p.set_defaults(func=_field_convert)
 
     p = sub.add_parser("simulate", help="drive a field autonomously in the simulator")

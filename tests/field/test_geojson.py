@@ -87,7 +87,10 @@ def test_geometry_errors():
     doc["features"][0]["geometry"]["coordinates"] = (
         doc["features"][0]["geometry"]["coordinates"] * 2
     )
-    assert _err(doc).endswith("feature 1 (role field): Polygon holes are not supported")
+    assert _err(doc) == (
+        "f.geojson: feature 1 (role field): "
+        "inner rings (no-go zones) are not supported yet: this Polygon has 1"
+    )
     doc = _doc()
     doc["features"][3]["geometry"]["coordinates"].append([5.66, 51.98])
     assert _err(doc).endswith(
@@ -100,11 +103,16 @@ def test_geometry_errors():
     )
     doc = _doc()
     del doc["features"][0]
-    assert _err(doc) == "f.geojson: no feature with role field (the main field area)"
+    assert _err(doc) == (
+        'f.geojson: no field boundary in the file (a Polygon with properties.role "field", '
+        "or without a role)"
+    )
     doc = _doc()
     del doc["features"][2]
-    assert _err(doc).endswith(
-        "a field needs exactly 2 headlands (one at each end of the rows), found 1"
+    assert _err(doc) == (
+        "f.geojson: 1 polygon, 1 headland, 2 rows: this needs a second end headland "
+        '(Polygons with properties.role "headland"); '
+        "deriving headlands from the boundary alone is not available yet"
     )
 
 

@@ -262,7 +262,10 @@ def test_missing_coordinates() -> None:
 def test_missing_field() -> None:
     text = _valid_text().replace("<value>field</value>", "<value>pasture</value>")
     message = _error(text)
-    assert message == "bad.kml: no placemark with role field (the main field area)"
+    assert message == (
+        "bad.kml: no field boundary in the file "
+        "(a Polygon placemark with role field, or without a role)"
+    )
 
 
 def test_second_field() -> None:
@@ -280,8 +283,10 @@ def test_polygon_hole() -> None:
     )
     text = _valid_text().replace("</outerBoundaryIs>", hole, 1)
     message = _error(text)
-    assert "placemark 1 (synthetic)" in message
-    assert "Polygon holes are not supported" in message
+    assert message == (
+        "bad.kml: placemark 1 (synthetic): "
+        "inner rings (no-go zones) are not supported yet: this Polygon has 1"
+    )
 
 
 def test_row_with_three_positions() -> None:
@@ -318,7 +323,7 @@ def test_negative_setting() -> None:
     [
         ("", "x/y.kml:1: malformed XML: no element found"),
         ("<kml", "x/y.kml:1: malformed XML: unclosed token"),
-        ("<kml><Document/></kml>", "x/y.kml: no placemark with role field"),
+        ("<kml><Document/></kml>", "x/y.kml: no field boundary in the file"),
     ],
 )
 def test_empty_and_truncated_documents(text: str, expected: str) -> None:

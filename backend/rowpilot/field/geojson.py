@@ -1,6 +1,12 @@
-"""GeoJSON field files: a FeatureCollection of Polygons with ``properties.role`` ``field`` or
-``headland`` and LineStrings with role ``row``. Settings ride on the ``field`` feature's
-properties (``name``, ``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``).
+"""GeoJSON field files: a FeatureCollection, a single Feature or a bare geometry.
+
+Polygons with ``properties.role`` ``field`` or ``headland`` and LineStrings with role ``row``,
+as rowpilot writes them; settings ride on the ``field`` feature's properties (``name``,
+``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``). Features without a role,
+as GIS and public parcel registers write them: a Polygon is a field boundary (named by
+``properties.name``), a LineString of two positions a guidance line (a row A→B); Points and
+features without geometry are ignored. Several boundaries make a farm register, from which one
+is picked (``FieldFile.pick``).
 """
 
 from __future__ import annotations
@@ -9,21 +15,46 @@ import json
 import math
 from typing import Any
 
+from rowpilot.field.choice import Boundary, FieldFile, Supplies, inner_rings_refused
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
 
 ROLES = ("field", "headland", "row")
+GEOMETRIES = (
+    "Point",
+    "MultiPoint",
+    "LineString",
+    "MultiLineString",
+    "Polygon",
+    "MultiPolygon",
+    "GeometryCollection",
+)
+#: Geometries a feature without a role may have that say nothing about the field (markers).
+_IGNORED = ("Point", "MultiPoint")
+SUPPLIES = Supplies(
+    boundary='a Polygon with properties.role "field", or without a role',
+    headland='Polygons with properties.role "headland"',
+    row='a LineString of 2 positions, with properties.role "row" or without a role',
+)
+
+
+def _show(value: Any) -> str:
+    """A JSON value as the file spells it (``null``, ``true``), strings quoted as before."""
+    if isinstance(value, str):
+        return repr(value)
+    text = json.dumps(value, ensure_ascii=False)
+    return text if len(text) <= 40 else text[:40] + "…"
 
 
 def _position(value: Any, where: Where) -> GeoPoint:
     if not isinstance(value, list) or len(value) < 2:
-        raise FieldError(where, f"position {value!r} is not [lon, lat]")
+        raise FieldError(where, f"position {_show(value)} is not [lon, lat]")
     lon, lat = value[0], value[1]
     for name, v in (("longitude", lon), ("latitude", lat)):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise FieldError(where, f"{name} {v!r} is not a number")
+            raise FieldError(where, f"{name} {_show(v)} is not a number")
     check_lat_lon(float(lat), float(lon), where)
     return GeoPoint(float(lat), float(lon))
 
@@ -33,9 +64,12 @@ def _settings(props: dict[str, Any], where: Where) -> FieldSettings:
     for key in SETTING_KEYS:
         if key in props and props[key] is not None:
             v = props[key]
-            if key != "first_turn":
+            if key == "first_turn":
+                if not isinstance(v, str):
+                    raise FieldError(where, f"first_turn must be 'left' or 'right', not {_show(v)}")
+            else:
                 if isinstance(v, bool) or not isinstance(v, int | float):
-                    raise FieldError(where, f"{key} must be a number, not {v!r}")
+                    raise FieldError(where, f"{key} must be a number, not {_show(v)}")
                 v = float(v)
             values[key] = v
     settings = FieldSettings(**values)
@@ -43,68 +77,153 @@ def _settings(props: dict[str, Any], where: Where) -> FieldSettings:
     return settings
 
 
-def parse_geojson(text: str, display: str) -> FieldDefinition:
-    """Parse a GeoJSON field file (syntax checked; geometry is checked by build_field)."""
+def _features(doc: Any, display: str) -> list[Any]:
+    """The features of a FeatureCollection, a Feature or a bare geometry."""
+    kind = doc.get("type") if isinstance(doc, dict) else None
+    if kind == "FeatureCollection":
+        features = doc.get("features")
+        if not isinstance(features, list):
+            raise FieldError(Where(display), "FeatureCollection has no 'features' list")
+        return features
+    if kind == "Feature":
+        return [doc]
+    if kind in GEOMETRIES:
+        return [{"type": "Feature", "properties": {}, "geometry": doc}]
+    shown = f"type {_show(kind)}" if isinstance(doc, dict) and "type" in doc else "no type"
+    raise FieldError(
+        Where(display), f"not GeoJSON: {shown} (a FeatureCollection, a Feature or a geometry)"
+    )
+
+
+def _name(props: dict[str, Any]) -> str:
+    """``properties.name`` (any capitalisation, as GIS attribute tables have it), or ``""``."""
+    for key, value in props.items():
+        if key.lower() == "name" and isinstance(value, str | int) and not isinstance(value, bool):
+            return str(value)  # as written: build_field checks the name
+    return ""
+
+
+def _polygon(coords: Any, where: Where) -> tuple[Ring, int]:
+    """A Polygon's outer ring and its number of inner rings."""
+    if not isinstance(coords, list) or not coords:
+        raise FieldError(where, "Polygon has no rings")
+    if not isinstance(coords[0], list):
+        raise FieldError(where, "Polygon ring is not a list of positions")
+    points = [_position(c, where) for c in coords[0]]
+    if len(points) > 1 and points[0] == points[-1]:
+        points.pop()  # GeoJSON closes its rings; a Ring's closing vertex is implicit
+    return Ring(tuple(points), where), len(coords) - 1
+
+
+def _kind(gtype: Any) -> str:
+    return gtype if isinstance(gtype, str) else _show(gtype)
+
+
+def _line(coords: Any, where: Where, *, guidance: bool) -> Row:
+    n = len(coords) if isinstance(coords, list) else 0
+    if guidance and n > 2:
+        raise FieldError(
+            where,
+            f"a guidance line of {n} positions is a curve: curved passes are not supported yet "
+            "(a straight line A→B is 2 positions)",
+        )
+    if n != 2:
+        raise FieldError(where, f"a row is its begin and end position, found {n} positions")
+    return Row(_position(coords[0], where), _position(coords[1], where), where)
+
+
+def read_geojson(text: str, display: str) -> FieldFile:
+    """Read a GeoJSON file's boundaries, headlands and rows (syntax checked only).
+
+    Raises:
+        FieldError: invalid JSON (naming the line) or a feature that is not a field's piece
+            (naming the feature).
+    """
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise FieldError(Where(display, exc.lineno), f"invalid JSON: {exc.msg}") from None
-    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
-        raise FieldError(Where(display), "not a GeoJSON FeatureCollection")
-    features = doc.get("features")
-    if not isinstance(features, list):
-        raise FieldError(Where(display), "FeatureCollection has no 'features' list")
-    boundary: Ring | None = None
-    settings = FieldSettings()
-    name: str | None = None
+    boundaries: list[Boundary] = []
     headlands: list[Ring] = []
     rows: list[Row] = []
-    for i, feat in enumerate(features, start=1):
+    tagged_field = False
+    for i, feat in enumerate(_features(doc, display), start=1):
         props = (feat.get("properties") or {}) if isinstance(feat, dict) else {}
-        role = props.get("role") if isinstance(props, dict) else None
-        where = Where(display, feature=f"feature {i}" + (f" (role {role})" if role else ""))
+        if not isinstance(props, dict):
+            props = {}
+        role = props.get("role")
+        if role == "":
+            role = None
+        name = _name(props)
+        label = f"role {role}" if isinstance(role, str) else " ".join(name.split())
+        where = Where(display, feature=f"feature {i}" + (f" ({label})" if label else ""))
         if not isinstance(feat, dict) or feat.get("type") != "Feature":
             raise FieldError(where, "is not a GeoJSON Feature")
-        if role not in ROLES:
+        if role is not None and role not in ROLES:
             raise FieldError(
-                where, f"properties.role must be one of {', '.join(ROLES)}, not {role!r}"
+                where, f"properties.role must be one of {', '.join(ROLES)}, not {_show(role)}"
             )
         geom = feat.get("geometry")
         gtype = geom.get("type") if isinstance(geom, dict) else None
         coords = geom.get("coordinates") if isinstance(geom, dict) else None
-        if role in ("field", "headland"):
+        if gtype is None:
+            if role is None:
+                continue  # a feature without geometry (GIS attribute rows) holds no field piece
+            raise FieldError(where, f"role {role} needs a geometry, the feature has none")
+        if role is None:
+            if gtype == "MultiPolygon" and isinstance(coords, list) and len(coords) == 1:
+                gtype, coords = "Polygon", coords[0]
+            if gtype == "Polygon":
+                ring, inner = _polygon(coords, where)
+                boundaries.append(Boundary(name, ring, _settings(props, where), inner))
+            elif gtype == "LineString":
+                rows.append(_line(coords, where, guidance=True))
+            elif gtype not in _IGNORED:
+                raise FieldError(
+                    where,
+                    f"a {_kind(gtype)} geometry is not supported "
+                    "(a field is Polygons and LineStrings)",
+                )
+        elif role in ("field", "headland"):
             if gtype != "Polygon":
-                raise FieldError(where, f"role {role} needs a Polygon geometry, not {gtype}")
-            if not isinstance(coords, list) or not coords:
-                raise FieldError(where, "Polygon has no rings")
-            if len(coords) > 1:
-                raise FieldError(where, "Polygon holes are not supported")
-            if not isinstance(coords[0], list):
-                raise FieldError(where, "Polygon ring is not a list of positions")
-            points = [_position(c, where) for c in coords[0]]
-            if len(points) > 1 and points[0] == points[-1]:
-                points.pop()  # GeoJSON closes its rings; a Ring's closing vertex is implicit
-            ring = Ring(tuple(points), where)
+                raise FieldError(where, f"role {role} needs a Polygon geometry, not {_kind(gtype)}")
+            ring, inner = _polygon(coords, where)
             if role == "field":
-                if boundary is not None:
+                if tagged_field:
                     raise FieldError(where, "a second feature with role field")
-                boundary = ring
-                settings = _settings(props, where)
-                if isinstance(props.get("name"), str):
-                    name = props["name"]
+                tagged_field = True
+                boundaries.append(Boundary(name, ring, _settings(props, where), inner))
+            elif inner:
+                raise FieldError(where, inner_rings_refused(inner))
             else:
                 headlands.append(ring)
         else:
             if gtype != "LineString":
-                raise FieldError(where, f"role row needs a LineString geometry, not {gtype}")
-            if not isinstance(coords, list) or len(coords) != 2:
-                n = len(coords) if isinstance(coords, list) else 0
-                raise FieldError(where, f"a row is its begin and end position, found {n} positions")
-            rows.append(Row(_position(coords[0], where), _position(coords[1], where), where))
-    if boundary is None:
-        raise FieldError(Where(display), "no feature with role field (the main field area)")
-    fname = name or (doc.get("name") if isinstance(doc.get("name"), str) else None)
-    return FieldDefinition(fname or "field", boundary, tuple(headlands), tuple(rows), settings)
+                raise FieldError(where, f"role row needs a LineString geometry, not {_kind(gtype)}")
+            rows.append(_line(coords, where, guidance=False))
+    doc_name = doc.get("name") if isinstance(doc, dict) else None
+    return FieldFile(
+        display,
+        doc_name.strip() if isinstance(doc_name, str) else "",
+        tuple(boundaries),
+        tuple(headlands),
+        tuple(rows),
+        SUPPLIES,
+    )
+
+
+def parse_geojson(text: str, display: str, feature: int | str | None = None) -> FieldDefinition:
+    """Parse a GeoJSON field file (syntax checked; geometry is checked by build_field).
+
+    Args:
+        text: the document.
+        display: the file name used in error messages.
+        feature: which boundary, when the file holds several (``FieldFile.pick``).
+
+    Raises:
+        FieldError: naming the file and the line or feature at fault, or everything missing.
+    """
+    return read_geojson(text, display).definition(feature)
 
 
 def _ring_coords(ring: Ring) -> list[list[float]]:

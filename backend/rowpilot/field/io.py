@@ -13,11 +13,13 @@ import tempfile
 from pathlib import Path
 
 from rowpilot.field import geojson, isoxml, kml, textdir
+from rowpilot.field.choice import FieldFile
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import Field, FieldDefinition
 from rowpilot.field.validate import build_field
 
 FORMATS = ("folder", "geojson", "kml", "isoxml")
+_ONE_FIELD = "picking one field of several works in GeoJSON and KML files only"
 
 
 def format_of(path: Path) -> str:
@@ -37,37 +39,63 @@ def format_of(path: Path) -> str:
     )
 
 
-def parse_file(data: bytes, display: str, fmt: str) -> FieldDefinition:
-    """Parse one field file's bytes (GeoJSON, KML or ISO 11783-10)."""
+def read_field_file(data: bytes, display: str, fmt: str) -> FieldFile:
+    """Read a GeoJSON or KML file's boundaries, headlands and rows, before one field is picked
+    (``FieldFile.choices`` lists them, ``FieldFile.definition`` picks one)."""
     if fmt == "geojson":
         try:
             text = data.decode("utf-8-sig")
         except UnicodeDecodeError as exc:
             raise FieldError(Where(display), f"not UTF-8 text ({exc.reason})") from None
-        return geojson.parse_geojson(text, display)
+        return geojson.read_geojson(text, display)
     if fmt == "kml":
-        return kml.parse_kml(data, display)
+        return kml.read_kml(data, display)
+    raise FieldError(Where(display), f"a {fmt} file holds one field: it has none to pick from")
+
+
+def parse_file(
+    data: bytes, display: str, fmt: str, feature: int | str | None = None
+) -> FieldDefinition:
+    """Parse one field file's bytes (GeoJSON, KML or ISO 11783-10).
+
+    Args:
+        data: the file's bytes.
+        display: the file name used in error messages.
+        fmt: one of ``FORMATS`` but folder.
+        feature: which field of several in a GeoJSON or KML file: its number (from 1) or name.
+
+    Raises:
+        FieldError: naming the file and the place at fault; a ``FieldChoiceError`` listing the
+            fields when there are several and ``feature`` picks none of them.
+    """
+    if fmt in ("geojson", "kml"):
+        return read_field_file(data, display, fmt).definition(feature)
+    if feature is not None:
+        raise FieldError(Where(display), _ONE_FIELD)
     if fmt == "isoxml":
         return isoxml.parse_isoxml(data, display)
     raise FieldError(Where(display), f"unknown field format {fmt!r}")
 
 
-def read_definition(path: Path) -> FieldDefinition:
-    """Read a field definition from a folder or a file (syntax checked only)."""
+def read_definition(path: Path, feature: int | str | None = None) -> FieldDefinition:
+    """Read a field definition from a folder or a file (syntax checked only); ``feature``
+    picks one field of several in a GeoJSON or KML file (see ``parse_file``)."""
     fmt = format_of(path)
     if fmt == "folder":
+        if feature is not None:
+            raise FieldError(Where(str(path)), _ONE_FIELD)
         return textdir.read_folder(path)
     if not path.is_file():
         raise FieldError(Where(str(path)), "file is missing")
-    defn = parse_file(path.read_bytes(), str(path), fmt)
+    defn = parse_file(path.read_bytes(), str(path), fmt, feature)
     if defn.name in ("field", ""):
         defn = FieldDefinition(path.stem, defn.boundary, defn.headlands, defn.rows, defn.settings)
     return defn
 
 
-def load_field(path: Path) -> Field:
+def load_field(path: Path, feature: int | str | None = None) -> Field:
     """Read and check a field: every geometric rule applied."""
-    return build_field(read_definition(path))
+    return build_field(read_definition(path, feature))
 
 
 def render(defn: FieldDefinition, fmt: str) -> dict[str, str] | str:

@@ -3,7 +3,10 @@ two-position LineString for each surveyed row, anywhere under Documents and Fold
 
 A Placemark's role is ``<ExtendedData><Data name="role"><value>field|headland|row</value>``
 (or a ``SimpleData`` of that name); without one, its ``<name>`` decides ("field"/"main field",
-"headland ...", "row ..."). Placemarks without a recognisable role are ignored. Settings
+"headland ...", "row ..."). A placemark with some other role is ignored. Without any, as Google
+Earth writes them: a Polygon is a field boundary (named by its ``<name>``), a LineString a
+guidance line (a row A→B); Points are ignored. Several boundaries make a farm register, from
+which one is picked (``FieldFile.pick``). Inner rings are refused, never dropped. Settings
 (``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``) are ExtendedData on the
 field placemark. Parsing uses defusedxml, so entity bombs and external entities are refused.
 """
@@ -14,8 +17,9 @@ import re
 import xml.etree.ElementTree as ET
 from typing import Any
 
+from rowpilot.field.choice import Boundary, FieldFile, Supplies, inner_rings_refused
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.model import SETTING_KEYS, FieldDefinition, Ring, Row
 from rowpilot.field.validate import check_lat_lon
 from rowpilot.field.xmlread import NUMBER, read_xml, settings_from_text
 from rowpilot.geometry import GeoPoint
@@ -30,6 +34,11 @@ KML_NAMESPACES = (
     "http://earth.google.com/kml/2.0",
 )
 ROLES = ("field", "headland", "row")
+SUPPLIES = Supplies(
+    boundary="a Polygon placemark with role field, or without a role",
+    headland="Polygon placemarks with role headland",
+    row="a LineString placemark of 2 positions, with role row or without a role",
+)
 
 _FIELD_NAME = re.compile(r"(?:main\s*)?field(?:\s*area)?")
 _HEADLAND_NAME = re.compile(r"headland(?![a-z])")
@@ -119,10 +128,9 @@ def _single(placemark: ET.Element, geometry: str, role: str, where: Where) -> ET
     return found[0]
 
 
-def _ring(placemark: ET.Element, role: str, where: Where) -> Ring:
-    polygon = _single(placemark, "Polygon", role, where)
-    if _children(polygon, "innerBoundaryIs"):
-        raise FieldError(where, "Polygon holes are not supported")
+def _ring(polygon: ET.Element, where: Where) -> tuple[Ring, int]:
+    """A Polygon's outer ring and its number of inner rings (``innerBoundaryIs``)."""
+    inner = len(_children(polygon, "innerBoundaryIs"))
     outer = _child(polygon, "outerBoundaryIs")
     ring = _child(outer, "LinearRing") if outer is not None else None
     coords = _child(ring, "coordinates") if ring is not None else None
@@ -134,15 +142,20 @@ def _ring(placemark: ET.Element, role: str, where: Where) -> Ring:
     vertex_where = tuple(
         Where(where.file, feature=f"{where.feature}, vertex {k}") for k in range(1, len(points) + 1)
     )
-    return Ring(tuple(points), where, vertex_where)
+    return Ring(tuple(points), where, vertex_where), inner
 
 
-def _row(placemark: ET.Element, where: Where) -> Row:
-    line = _single(placemark, "LineString", "row", where)
+def _row(line: ET.Element, where: Where, *, guidance: bool) -> Row:
     coords = _child(line, "coordinates")
     if coords is None:
         raise FieldError(where, "LineString has no coordinates")
     points = _coordinates(coords, where)
+    if guidance and len(points) > 2:
+        raise FieldError(
+            where,
+            f"a guidance line of {len(points)} positions is a curve: curved passes are not "
+            "supported yet (a straight line A→B is 2 positions)",
+        )
     if len(points) != 2:
         raise FieldError(
             where, f"a row is its begin and end position, found {len(points)} positions"
@@ -150,15 +163,17 @@ def _row(placemark: ET.Element, where: Where) -> Row:
     return Row(points[0], points[1], where)
 
 
-def parse_kml(data: bytes, display: str) -> FieldDefinition:
-    """Parse a KML field file (syntax checked; geometry is checked by build_field).
+def read_kml(data: bytes, display: str) -> FieldFile:
+    """Read a KML file's boundaries, headlands and rows (syntax checked only).
 
     Args:
         data: the file's bytes (the XML declaration names the encoding).
         display: the file name used in error messages.
 
     Returns:
-        The field definition: main field, headlands and rows in document order.
+        Every boundary candidate (role field, or a Polygon placemark without a role), the
+        headlands and the rows (role row, or a LineString placemark without a role), in
+        document order.
 
     Raises:
         FieldError: naming the file and the line (malformed XML) or the placemark at fault.
@@ -166,37 +181,73 @@ def parse_kml(data: bytes, display: str) -> FieldDefinition:
     root = read_xml(data, display)
     if _local(root.tag) != "kml":
         raise FieldError(Where(display), f"not a KML document (root element is <{root.tag}>)")
-    boundary: Ring | None = None
-    settings = FieldSettings()
-    name: str | None = None
+    boundaries: list[Boundary] = []
     headlands: list[Ring] = []
     rows: list[Row] = []
+    tagged_field = False
     for i, placemark in enumerate(_descendants(root, "Placemark"), start=1):
         values = _extended_data(placemark)
         label = _text(_child(placemark, "name"))
-        role = _role_of(values["role"]) if values.get("role") else _role_of(label)
+        if values.get("role"):
+            role = _role_of(values["role"])
+            if role is None:
+                continue  # a role of some other software's (a ditch, a gate)
+        else:
+            role = _role_of(label)
+        shown = " ".join(label.split()) or role  # one line, whatever the file holds
+        where = Where(display, feature=f"placemark {i}" + (f" ({shown})" if shown else ""))
         if role is None:
-            continue
-        where = Where(display, feature=f"placemark {i} ({label or role})")
+            polygons = _descendants(placemark, "Polygon")
+            lines = _descendants(placemark, "LineString")
+            if len(polygons) + len(lines) > 1:
+                raise FieldError(
+                    where,
+                    f"{len(polygons)} Polygons and {len(lines)} LineStrings in one placemark: "
+                    "a placemark without a role is one Polygon (a field boundary) or one "
+                    "LineString (a guidance line)",
+                )
+            if polygons:
+                ring, inner = _ring(polygons[0], where)
+                settings = settings_from_text(values, where)
+                boundaries.append(Boundary(label, ring, settings, inner))
+            elif lines:
+                rows.append(_row(lines[0], where, guidance=True))
+            continue  # a Point or an empty placemark: a marker, nothing of the field
         if role == "row":
-            rows.append(_row(placemark, where))
+            rows.append(_row(_single(placemark, "LineString", "row", where), where, guidance=False))
             continue
-        ring = _ring(placemark, role, where)
+        ring, inner = _ring(_single(placemark, "Polygon", role, where), where)
         if role == "headland":
+            if inner:
+                raise FieldError(where, inner_rings_refused(inner))
             headlands.append(ring)
             continue
-        if boundary is not None:
+        if tagged_field:
             raise FieldError(where, "a second placemark with role field")
-        boundary = ring
-        settings = settings_from_text(values, where)
-        if label and _role_of(label) != "field":
-            name = label
-    if boundary is None:
-        raise FieldError(Where(display), "no placemark with role field (the main field area)")
-    if name is None:
-        document = next(iter(_descendants(root, "Document")), None)
-        name = _text(_child(document, "name")) if document is not None else ""
-    return FieldDefinition(name or "field", boundary, tuple(headlands), tuple(rows), settings)
+        tagged_field = True
+        name = label if label and _role_of(label) != "field" else ""
+        boundaries.append(Boundary(name, ring, settings_from_text(values, where), inner))
+    document = next(iter(_descendants(root, "Document")), None)
+    doc_name = _text(_child(document, "name")) if document is not None else ""
+    return FieldFile(display, doc_name, tuple(boundaries), tuple(headlands), tuple(rows), SUPPLIES)
+
+
+def parse_kml(data: bytes, display: str, feature: int | str | None = None) -> FieldDefinition:
+    """Parse a KML field file (syntax checked; geometry is checked by build_field).
+
+    Args:
+        data: the file's bytes (the XML declaration names the encoding).
+        display: the file name used in error messages.
+        feature: which boundary, when the file holds several (``FieldFile.pick``).
+
+    Returns:
+        The field definition: main field, headlands and rows in document order.
+
+    Raises:
+        FieldError: naming the file and the line (malformed XML) or the placemark at fault, or
+            everything the field lacks.
+    """
+    return read_kml(data, display).definition(feature)
 
 
 def _coordinate_text(points: list[GeoPoint]) -> str:

@@ -165,14 +165,13 @@ def build_field(defn: FieldDefinition) -> Field:
         defn = dataclasses.replace(defn, name=name)
     boundary = _dedupe(defn.boundary)
     headlands = tuple(_dedupe(h) for h in defn.headlands)
+    needs = []
     if len(headlands) != 2:
-        raise FieldError(
-            defn.boundary.where,
-            "a field needs exactly 2 headlands (one at each end of the rows), "
-            f"found {len(headlands)}",
-        )
+        needs.append(f"exactly 2 headlands (one at each end of the rows), found {len(headlands)}")
     if not defn.rows:
-        raise FieldError(defn.boundary.where, "no surveyed row (A→B) found")
+        needs.append("a surveyed row (A→B), found none")
+    if needs:  # everything missing in one message
+        raise FieldError(defn.boundary.where, f"a field needs {', and '.join(needs)}")
     for ring in (boundary, *headlands):
         for i, p in enumerate(ring.points):
             check_lat_lon(p.lat, p.lon, ring.where_of_vertex(i))
