@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from rowpilot.field.choice import FieldChoiceError
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.geojson import to_geojson
 from rowpilot.field.io import format_of, parse_file
@@ -39,9 +40,11 @@ class PreparedField:
     passes: int
 
 
-def upload_definition(files: list[tuple[str, bytes]], name: str | None) -> FieldDefinition:
+def upload_definition(
+    files: list[tuple[str, bytes]], name: str | None, feature: int | str | None = None
+) -> FieldDefinition:
     """The field definition in uploaded files (``(file name, bytes)``); ``name`` wins over the
-    files' own name.
+    files' own name; ``feature`` picks one field of several in a GeoJSON or KML file.
 
     Raises:
         FieldError: naming the file and the line or feature of the problem.
@@ -53,7 +56,7 @@ def upload_definition(files: list[tuple[str, bytes]], name: str | None) -> Field
         fname, data = files[0]
         if not fname.lower().endswith(DOCUMENTS):
             format_of(Path(fname))  # raises: names the format it does not know
-        defn = parse_file(data, fname, format_of(Path(fname)))
+        defn = parse_file(data, fname, format_of(Path(fname)), feature)
         if name or defn.name in ("", "field"):
             defn = FieldDefinition(
                 name or Path(fname).stem, defn.boundary, defn.headlands, defn.rows, defn.settings
@@ -78,16 +81,22 @@ def upload_definition(files: list[tuple[str, bytes]], name: str | None) -> Field
     return defn
 
 
-def prepare_upload(files: list[tuple[str, bytes]], name: str | None) -> PreparedField | str:
+def prepare_upload(
+    files: list[tuple[str, bytes]], name: str | None, feature: int | str | None = None
+) -> PreparedField | str:
     """Parse, check and plan an upload: the field ready to store, or the problem in words
-    (a string, not an exception: it crosses a process boundary)."""
+    (a string, not an exception: it crosses a process boundary); several fields in one file
+    are listed, with how to pick one."""
     # Imported here: the worker process pays for the planner only when it needs it.
     from rowpilot.planning import plan_passes
 
     try:
-        defn = upload_definition(files, name)
+        defn = upload_definition(files, name, feature)
         built = build_field(defn)
         passes = len(plan_passes(built).passes)
+    except FieldChoiceError as exc:
+        listed = "; ".join(" ".join(str(c).split()) for c in exc.choices)
+        return f"{exc.where}: {exc.problem}: send the form field feature=N|NAME ({listed})"
     except FieldError as exc:
         return str(exc)
     return PreparedField(built.definition.name, to_geojson(built.definition), passes)

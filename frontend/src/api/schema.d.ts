@@ -691,6 +691,11 @@ export interface components {
             files: string[];
             /** Name */
             name?: string | null;
+            /**
+             * Feature
+             * @description which field of several in a GeoJSON or KML file: its number (from 1) or its name
+             */
+            feature?: string | null;
         };
         /**
          * Capture

@@ -37,12 +37,21 @@ async def upload_field(
         list[UploadFile], File(description="the folder's files, or one file", min_length=1)
     ],
     name: Annotated[str | None, Form()] = None,
+    feature: Annotated[
+        str | None,
+        Form(
+            max_length=200,
+            description="which field of several in a GeoJSON or KML file: its number (from 1) "
+            "or its name",
+        ),
+    ] = None,
 ) -> dict[str, Any]:
     """Import a field; validation errors come back as 422 naming file and line or feature."""
     # The guard refused a body over UPLOAD_BODY_LIMIT before it was read; what came is parsed
     # and checked in the worker process, so a large file never holds up the e-stop or the loop.
     got = [(f.filename or "upload", await f.read()) for f in files]
-    prepared = await system.worker.run(prepare_upload, got, name)
+    pick: int | str | None = int(feature) if feature and feature.isdigit() else feature
+    prepared = await system.worker.run(prepare_upload, got, name, pick)
     if isinstance(prepared, str):
         raise HTTPException(422, detail=prepared)
     try:
