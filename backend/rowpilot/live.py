@@ -126,6 +126,8 @@ class ControlLoop:
         self.last_frame: dict[str, Any] | None = None
         self.jitter_s: deque[float] = deque(maxlen=10_000)
         self.tick_s: deque[float] = deque(maxlen=10_000)
+        # Time between the starts of successive ticks (s): a stall shows here, not in jitter.
+        self.period_s: deque[float] = deque(maxlen=10_000)
         self._heartbeat_wall = -math.inf
         self._joystick_wall = -math.inf
         self._readings: deque[GnssReading] = deque(maxlen=200)
@@ -144,16 +146,25 @@ class ControlLoop:
 
     # --- set-up --------------------------------------------------------------------------
 
+    def _navigator(self, field_: Field, mission: Mission | None, kind: MissionKind) -> Navigator:
+        """A navigator for a mission (or none) of a kind on a field. Slow on a large field (its
+        rings): a run's is built outside the loop's lock."""
+        params = NavigatorParams(
+            speed_mps=field_.settings.speed_mps, mission=kind, emergency=self.emergency
+        )
+        return Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
+
     def _place(
         self,
         field_: Field,
         mission: Mission | None,
         kind: MissionKind = "gps",
         camera: tuple[ThreadedRowCamera, Any] | None = None,
+        navigator: Navigator | None = None,
     ) -> None:
         """The robot at the start of a field's first pass (placed there if it can be, else a
-        new one in the field's frame), a navigator for the mission (or none) of that kind, and
-        the row camera for it (or none)."""
+        new one in the field's frame), a navigator for the mission (or none) of that kind (the
+        one given, built outside the lock), and the row camera for it (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
         start = plan_mission.start_pose(self.vehicle)
         robot: Robot | None = getattr(self, "robot", None)
@@ -169,11 +180,8 @@ class ControlLoop:
                 robot.frame = field_.frame
             robot.place(start)
         self.control_dt = self.robot.control_dt
-        params = NavigatorParams(
-            speed_mps=field_.settings.speed_mps, mission=kind, emergency=self.emergency
-        )
         old = getattr(self, "navigator", None)
-        self.navigator = Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
+        self.navigator = navigator or self._navigator(field_, mission, kind)
         if old is not None:
             # The emergency state belongs to the robot, not to a run: carry it over.
             self.navigator.stop_emergency.active = old.stop_emergency.active
@@ -245,9 +253,13 @@ class ControlLoop:
     def _loop(self) -> None:
         period = self.control_dt
         next_t = time.perf_counter()
+        last_start: float | None = None
         while not self._stop.is_set():
             now = time.perf_counter()
             self.jitter_s.append(now - next_t)
+            if last_start is not None:
+                self.period_s.append(now - last_start)
+            last_start = now
             t0 = now
             self.tick()
             self.tick_s.append(time.perf_counter() - t0)
@@ -465,11 +477,7 @@ class ControlLoop:
                 "images_added": fr.images_added,
                 "mapped_points": run.mapped_points,
             }
-        end_t = self.robot.now()
-        event = Event(end_t, EventKind.MODE, f"run {status}: {outcome}", None, {"status": status})
-        self.navigator.events.append(event)
-        if self.writer is not None:
-            self.writer.add_event(run.id, event)
+        self._run_event(run, f"run {status}: {outcome}", {"status": status})
         ended_at = time.time()
         self._store_run_status(run.id, status, outcome=outcome, ended_at=ended_at)
         if self.store is not None:
@@ -516,10 +524,32 @@ class ControlLoop:
 
     def _store_health(self) -> dict[str, Any]:
         """The run store's health as telemetry shows it."""
+        problem = self._store_problem()
+        return {"ok": problem is None, "reason": problem}
+
+    def _store_problem(self) -> str | None:
+        """Why the run store cannot write now, or None."""
         health = self.writer.health if self.writer is not None else None
-        if health is None or health.ok:
-            return {"ok": True, "reason": None}
-        return {"ok": False, "reason": health.reason}
+        return None if health is None or health.ok else health.reason or "unknown"
+
+    def _emergency_refusal(self) -> str | None:
+        """Why nothing may start driving now because of an emergency stop, or None."""
+        active = self.navigator.stop_emergency.active
+        return (
+            f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+            if active
+            else None
+        )
+
+    def start_refusal(self) -> str | None:
+        """Why a run cannot start now (a run in progress, an emergency stop, a store that cannot
+        write), or None. Call under the lock."""
+        if self.run is not None:
+            return f"run {self.run.id} is in progress: stop it first"
+        problem = self._store_problem()
+        return self._emergency_refusal() or (
+            f"the run store cannot write: {problem}" if problem else None
+        )
 
     def _flush(self, timeout_s: float = 2.0) -> bool:
         """Wait (outside the lock) until the writer has stored what is queued; False when the
@@ -563,9 +593,9 @@ class ControlLoop:
             source, cause = next(iter(emergency.items()))
             self._pause(run, PauseCause.EMERGENCY, f"emergency stop ({source}): {cause}")
             return
-        health = self.writer.health if self.writer is not None else None
-        if health is not None and not health.ok:
-            self._pause(run, PauseCause.STORE, f"the run store cannot write: {health.reason}")
+        problem = self._store_problem()
+        if problem is not None:
+            self._pause(run, PauseCause.STORE, f"the run store cannot write: {problem}")
 
     # --- commands (any thread) -----------------------------------------------------------
 
@@ -579,6 +609,9 @@ class ControlLoop:
         with self.lock:
             self.navigator.stop_emergency.engage(self.robot.now(), source, reason)
             self.robot.neutral()
+            # The joystick's last command is void: after a reset only a new one drives.
+            self.remote.speed_mps = self.remote.steer_rad = 0.0
+            self._joystick_wall = -math.inf
             run = self.run
             paused = run.id if run is not None and run.status == "running" else None
             self._safety_pause()
@@ -638,11 +671,9 @@ class ControlLoop:
         with self.lock:
             if self.remote.autonomous:
                 raise ControlError("the robot is in autonomous mode: stop the run to drive it")
-            active = self.navigator.stop_emergency.active
-            if active:
-                raise ControlError(
-                    f"emergency stop active ({', '.join(sorted(active))}): reset it first"
-                )
+            refusal = self._emergency_refusal()
+            if refusal:
+                raise ControlError(refusal)
             self.remote.speed_mps = speed_mps
             self.remote.steer_rad = steer_rad
             self.remote.mode = mode
@@ -672,8 +703,12 @@ class ControlLoop:
         ):
             camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
         try:
+            # The plan and the navigator (seconds on a large field) outside the lock: the loop
+            # ticks and the e-stop engages meanwhile.
+            plan = Mission.for_run(field_, first_turn, passes)
+            navigator = self._navigator(field_, plan, mission)
             return self._start_run(
-                run_id, field_id, field_, first_turn, speed_mps, passes, mission, camera
+                run_id, field_id, field_, plan, speed_mps, mission, camera, navigator
             )
         except BaseException:
             if camera is not None and camera[0] is not self.row_camera:
@@ -685,27 +720,18 @@ class ControlLoop:
         run_id: int,
         field_id: int,
         field_: Field,
-        first_turn: TurnDirection | None,
+        plan: Mission,
         speed_mps: float,
-        passes: int | None,
         mission: MissionKind,
         camera: tuple[ThreadedRowCamera, Any] | None,
+        navigator: Navigator,
     ) -> LiveRun:
         with self.lock:
-            if self.run is not None:
-                raise ControlError(f"run {self.run.id} is in progress: stop it first")
-            if self.navigator.stop_emergency.engaged:
-                raise ControlError(
-                    "emergency stop active ("
-                    + ", ".join(sorted(self.navigator.stop_emergency.active))
-                    + "): reset it first"
-                )
-            health = self.writer.health if self.writer is not None else None
-            if health is not None and not health.ok:
-                raise ControlError(f"the run store cannot write: {health.reason}")
-            plan = Mission.for_run(field_, first_turn, passes)
+            refusal = self.start_refusal()
+            if refusal:
+                raise ControlError(refusal)
             turn, count = plan.first_turn, plan.pass_count
-            self._place(field_, plan, mission, camera)
+            self._place(field_, plan, mission, camera, navigator)
             self.navigator.follow_path.speed_mps = speed_mps
             self.navigator.follow_headland.speed_mps = speed_mps
             self.navigator.follow_row.speed_mps = speed_mps
@@ -735,7 +761,8 @@ class ControlLoop:
                 self._pause(run, PauseCause.OPERATOR, "paused by the operator")
             except TransitionError as exc:
                 raise ControlError(str(exc)) from None
-        return {"status": "paused", "reason": run.pause_reason, "stored": self._flush()}
+            reason = run.pause_reason
+        return {"status": "paused", "reason": reason, "stored": self._flush()}
 
     def resume(self, run_id: int | None = None) -> dict[str, Any]:
         """Go on after a pause: the only way a paused run drives again.
@@ -746,14 +773,13 @@ class ControlLoop:
         """
         with self.lock:
             run = self._current(run_id)
-            active = self.navigator.stop_emergency.active
-            if active and run.status == "paused":
-                raise ControlError(
-                    f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+            if run.status == "paused":
+                problem = self._store_problem()
+                refusal = self._emergency_refusal() or (
+                    f"the run store cannot write: {problem}" if problem else None
                 )
-            health = self.writer.health if self.writer is not None else None
-            if health is not None and not health.ok and run.status == "paused":
-                raise ControlError(f"the run store cannot write: {health.reason}")
+                if refusal:
+                    raise ControlError(refusal)
             try:
                 run.status = next_status(run.id, run.status, RunAction.RESUME)
             except TransitionError as exc:

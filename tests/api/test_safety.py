@@ -373,6 +373,59 @@ def test_drive_is_refused_during_an_estop(server):
     assert r.status_code == 200
 
 
+def test_a_reset_in_manual_mode_does_not_replay_the_last_joystick_command(server):
+    """The joystick's last command before an e-stop is void: within its 0.5 s deadman a reset
+    must not bring it back."""
+    r = server.http.post(
+        "/api/control/drive", json={"speed_mps": 0.8, "steer_rad": 0.0}, headers=server.auth
+    )
+    assert r.status_code == 200
+    server.http.post("/api/estop")
+    _reset(server)  # well within 0.5 s of the drive command
+    with server.ws() as ws:
+        frames = server.frames(ws, 5)
+    assert all(f["speed_setpoint_mps"] == 0.0 for f in frames), [
+        f["speed_setpoint_mps"] for f in frames
+    ]
+
+
+def test_the_joystick_deadman_takes_a_lone_command_back_to_zero(server):
+    with server.ws() as ws:
+        r = server.http.post(
+            "/api/control/drive", json={"speed_mps": 0.8, "steer_rad": 0.0}, headers=server.auth
+        )
+        assert r.status_code == 200
+        setpoints = [f["speed_setpoint_mps"] for f in server.frames(ws, 15)]  # 1.5 s
+    assert any(abs(sp - 0.8) < 1e-9 for sp in setpoints[:5]), setpoints  # it drove
+    # no further command: the 0.5 s deadman takes it back to zero, and it stays there
+    assert setpoints[-5:] == [0.0] * 5 and setpoints.count(0.0) >= 7, setpoints
+
+
+def test_pages_do_not_repeat_or_lose_rows_that_share_a_time(tmp_path):
+    """Samples two by two at the same t, 25 001 of them: the pages' Link (from=, skip=) gives
+    every row exactly once, in order."""
+    db = tmp_path / "runs.sqlite"
+    store = RunStore(db)
+    run_id = store.create_run(None, {"speed_mps": 0.3}, 0.0)
+    with RunWriter(db, batch_rows=5000) as writer:
+        for k in range(25_001):
+            writer.add_sample(run_id, {"t": 0.1 * ((k + 1) // 2), "x": float(k)})
+    store.close()
+    with running_server(tmp_path) as server:
+        url: str | None = f"/api/runs/{run_id}/samples"
+        xs: list[float] = []
+        links = []
+        while url:
+            r = server.http.get(url)
+            assert r.status_code == 200, r.text
+            xs.extend(s["x"] for s in r.json())
+            link = r.headers.get("link")
+            url = link.split(";")[0].strip("<>") if link else None
+            links.append(url)
+    assert xs == [float(k) for k in range(25_001)]
+    assert len(links) == 3 and "skip=1" in links[0]  # the 10 000th row shares its t
+
+
 # --- 7: the run lifecycle is one serialised state machine --------------------------------
 
 

@@ -323,3 +323,23 @@ def test_which_errors_mean_the_store_cannot_write() -> None:
     assert is_cannot_write(wrapped)
     assert not is_cannot_write(StoreError("a bad row"))
     assert not is_cannot_write(ValueError("x"))
+
+
+def test_a_writer_thread_that_dies_is_an_alarm(tmp_path):
+    """A bug that kills the writer thread leaves no row stored silently: health says so."""
+    writer = RunWriter(tmp_path / "runs.sqlite")
+
+    def broken(item):  # type: ignore[no-untyped-def]
+        raise RuntimeError("a bug")
+
+    writer._row = broken  # type: ignore[method-assign]
+    writer.add_sample(1, {"t": 0.0})
+    deadline = time.monotonic() + 5
+    while writer.health.ok and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not writer.health.ok
+    assert writer.health.reason == (
+        "runs.sqlite: the writer thread failed (RuntimeError('a bug')); restart the server"
+    )
+    with pytest.raises(StoreError):
+        writer.close()

@@ -24,7 +24,7 @@ from rowpilot.runs import export
 from rowpilot.runs.store import RunStore
 
 _stores: dict[str, RunStore] = {}
-_fields: dict[tuple[str, int], Field] = {}
+_fields: dict[tuple[str, int, float, int, int], Field] = {}
 _FIELD: TypeAdapter[schemas.FieldDetail] = TypeAdapter(schemas.FieldDetail)
 _SAMPLES: TypeAdapter[list[schemas.Sample]] = TypeAdapter(list[schemas.Sample])
 _EVENTS: TypeAdapter[list[schemas.RunEvent]] = TypeAdapter(list[schemas.RunEvent])
@@ -65,11 +65,12 @@ def field_detail(db: str, field_id: int) -> bytes | None:
     row = _store(db).get_field(field_id)
     if row is None:
         return None
-    built = _fields.get((db, field_id))
-    if built is None:  # ids are never reused: a field once built stays right
-        built = _fields[(db, field_id)] = build_field(
-            parse_geojson(row["geojson"], f"field {field_id}")
-        )
+    # An id is used again after a delete (SQLite reuses the highest): the row's time and
+    # text tell one field from another.
+    key = (db, field_id, row["created_at"], len(row["geojson"]), hash(row["geojson"]))
+    built = _fields.get(key)
+    if built is None:
+        built = _fields[key] = build_field(parse_geojson(row["geojson"], f"field {field_id}"))
     return _json(_FIELD, field_dict(field_id, built))
 
 
@@ -96,29 +97,47 @@ def samples(
     t_to: float | None,
     max_points: int | None,
     page: int,
-) -> tuple[bytes, float | None] | None:
-    """A run's samples as JSON: decimated to ``max_points``, or (None) the first ``page`` in
-    the window and the time of the next one (None: no more)."""
+    skip: int = 0,
+) -> Page | None:
+    """A run's samples as JSON: decimated to ``max_points``, or (None) one page of the window
+    (after ``skip`` rows at ``t_from``) and where the next starts."""
     store = _store(db)
     if store.get_run(run_id) is None:
         return None
     if max_points is not None:
-        return _json(_SAMPLES, store.samples(run_id, t_from, t_to, max_points)), None
-    rows = store.samples(run_id, t_from, t_to, limit=page + 1)
-    t_next = rows[page]["t"] if len(rows) > page else None
-    return _json(_SAMPLES, rows[:page]), t_next
+        return _json(_SAMPLES, store.samples(run_id, t_from, t_to, max_points)), None, 0
+    rows = store.samples(run_id, t_from, t_to, limit=skip + page + 1)
+    body, t_next, same = _paged(rows, page, skip)
+    return _json(_SAMPLES, body), t_next, same
 
 
 def events(
-    db: str, run_id: int, t_from: float | None, t_to: float | None, page: int
-) -> tuple[bytes, float | None] | None:
-    """A run's events as JSON, at most ``page``, and the time of the next one (None: no more)."""
+    db: str, run_id: int, t_from: float | None, t_to: float | None, page: int, skip: int = 0
+) -> Page | None:
+    """A run's events as JSON, one page (after ``skip`` events at ``t_from``), and where the
+    next starts."""
     store = _store(db)
     if store.get_run(run_id) is None:
         return None
-    rows = store.events(run_id, t_from, t_to)
-    t_next = rows[page]["t"] if len(rows) > page else None
-    return _json(_EVENTS, rows[:page]), t_next
+    body, t_next, same = _paged(store.events(run_id, t_from, t_to), page, skip)
+    return _json(_EVENTS, body), t_next, same
+
+
+#: A page's JSON, the ``t`` the next page starts at (None: no more), and how many rows at that
+#: ``t`` this page and those before it hold (the next page skips them: rows share a ``t``).
+Page = tuple[bytes, float | None, int]
+
+
+def _paged(
+    rows: list[dict[str, Any]], page: int, skip: int
+) -> tuple[list[dict[str, Any]], float | None, int]:
+    """One page of rows in time order after ``skip`` of them; the next page's ``t`` and the
+    rows at that ``t`` already given (the skipped ones included, when it is the same ``t``)."""
+    body = rows[skip : skip + page]
+    if len(rows) <= skip + page:
+        return body, None, 0
+    t_next = rows[skip + page]["t"]
+    return body, t_next, sum(1 for r in rows[: skip + page] if r["t"] == t_next)
 
 
 def exported(db: str, run_id: int, kind: str) -> bytes | None:

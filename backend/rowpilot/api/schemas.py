@@ -63,7 +63,8 @@ class Health(ResponseModel):
     telemetry_clients: int = Field(description="connected telemetry WebSocket clients")
     control_late_p99_ms: float | None = Field(
         default=None,
-        description="how late the control loop started its ticks over the last 30 s: p99 (ms)",
+        description="how much longer than its period the control loop took from one tick's "
+        "start to the next, over the last 30 s: p99 (ms)",
     )
     control_late_max_ms: float | None = Field(
         default=None, description="the same, the latest start (ms); null before 10 ticks"

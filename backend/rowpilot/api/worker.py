@@ -76,11 +76,13 @@ class WorkerProcess:
         Raises:
             WorkerError: the worker process died (it is replaced for the next call).
         """
+        pool = self._get()
         try:
-            return await asyncio.wrap_future(self.submit(fn, *args))
+            return await asyncio.wrap_future(pool.submit(fn, *args))
         except BrokenProcessPool as exc:
             with self._lock:
-                self._pool = None  # the next call starts new workers
+                if self._pool is pool:
+                    self._pool = None  # the next call starts new workers
             raise WorkerError(f"a worker process of the server stopped: {exc}") from None
 
     def close(self) -> None:

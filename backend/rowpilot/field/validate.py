@@ -100,6 +100,12 @@ def check_settings(settings: FieldSettings, where: Where) -> None:
         )
 
 
+#: A vertex closer than this to the line through its neighbours is dropped (m).
+SIMPLIFY_M = 0.001
+#: The most vertices a ring may keep: the control loop tests the robot against them each tick.
+MAX_VERTICES = 5000
+
+
 def _dedupe(ring: Ring) -> Ring:
     """Drop a repeated closing vertex and consecutive duplicates."""
     pts: list[GeoPoint] = []
@@ -128,6 +134,16 @@ def _local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
     poly = Polygon(coords)
     if poly.area <= 1e-6:
         raise FieldError(ring.where, f"{role} has no area (its vertices are collinear)")
+    # Vertices within a millimetre of the line through their neighbours change nothing a robot
+    # can follow, and every control tick tests the robot's contour against these rings.
+    poly = poly.simplify(SIMPLIFY_M, preserve_topology=True)
+    vertices = len(poly.exterior.coords) - 1
+    if vertices > MAX_VERTICES:
+        raise FieldError(
+            ring.where,
+            f"{role} has {vertices} vertices (besides those on straight lines): at most "
+            f"{MAX_VERTICES} are supported; simplify it in your GIS (to 5 cm, say)",
+        )
     return orient(poly, 1.0)
 
 

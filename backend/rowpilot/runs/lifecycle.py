@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+from rowpilot.runs.store import ACTIVE_STATUSES, RunStatus
+
 
 class RunAction(StrEnum):
     """What may happen to a run in progress."""
@@ -28,8 +30,7 @@ class PauseCause(StrEnum):
     STORE = "store"
 
 
-ACTIVE = ("running", "paused")
-TERMINAL = ("completed", "stopped", "aborted")
+TERMINAL = frozenset(RunStatus) - ACTIVE_STATUSES
 
 #: (status, action) → the status after it.
 TRANSITIONS: dict[tuple[str, RunAction], str] = {
@@ -49,7 +50,7 @@ def next_status(run_id: int, status: str, action: RunAction, end: str | None = N
         TransitionError: the run's status does not allow it.
     """
     if action is RunAction.FINISH:
-        if status not in ACTIVE or end not in TERMINAL:
+        if status not in ACTIVE_STATUSES or end not in TERMINAL:
             raise TransitionError(f"run {run_id} is {status}: it cannot end {end}")
         return end
     after = TRANSITIONS.get((status, action))

@@ -1429,6 +1429,12 @@ class RunWriter:
         except BaseException as exc:  # a bug here must not pass unseen
             self._failed = True
             self._dropped += len(pending)
+            self._health = WriterHealth(
+                False,
+                f"{self.path.name}: the writer thread failed ({exc!r}); restart the server",
+                0,
+                time.time(),
+            )
             _log.exception("run writer %s: thread failed", self.path)
             self._record(f"writer thread failed, {len(pending)} rows lost: {exc!r}", exc)
             for _, marker in waiting:

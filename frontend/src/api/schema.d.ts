@@ -1211,7 +1211,7 @@ export interface components {
             telemetry_clients: number;
             /**
              * Control Late P99 Ms
-             * @description how late the control loop started its ticks over the last 30 s: p99 (ms)
+             * @description how much longer than its period the control loop took from one tick's start to the next, over the last 30 s: p99 (ms)
              */
             control_late_p99_ms: number | null;
             /**
@@ -3540,6 +3540,7 @@ export interface operations {
                 from?: number | null;
                 to?: number | null;
                 max?: number | null;
+                skip?: number;
             };
             header?: never;
             path: {
@@ -3604,6 +3605,7 @@ export interface operations {
             query?: {
                 from?: number | null;
                 to?: number | null;
+                skip?: number;
             };
             header?: never;
             path: {

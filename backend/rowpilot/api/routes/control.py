@@ -12,7 +12,7 @@ import logging
 import math
 from typing import Any, Literal
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request, Response
 from pydantic import Field as PydField
 from starlette.requests import ClientDisconnect
 
@@ -78,16 +78,20 @@ ESTOP_BODY_SCHEMA = {
 }
 
 
-async def _estop_metadata(request: Request) -> tuple[str, str]:
+async def _estop_metadata(request: Request) -> tuple[str, str, bool]:
     """``source`` and ``reason`` from whatever the e-stop's body holds (read after the stop is
-    engaged: at most a few KiB, for at most a second), trimmed for the log."""
+    engaged: at most a few KiB, for at most a second), trimmed for the log; and whether the
+    body was read to its end."""
     data = b""
+    complete = False
     try:
         async with asyncio.timeout(1.0):
             async for chunk in request.stream():
                 data += chunk
                 if len(data) >= ESTOP_BODY_LIMIT:
                     break
+            else:
+                complete = True
     except (TimeoutError, ClientDisconnect):
         pass
     source, reason = "", ""
@@ -97,7 +101,7 @@ async def _estop_metadata(request: Request) -> tuple[str, str]:
         body = {"reason": data[:ESTOP_BODY_LIMIT].decode("utf-8", "replace")}
     if isinstance(body, dict):
         source, reason = body.get("source", ""), body.get("reason", "")
-    return _printable(source, 40), _printable(reason, 200)
+    return _printable(source, 40), _printable(reason, 200), complete
 
 
 def _printable(value: Any, limit: int) -> str:
@@ -117,14 +121,16 @@ def _printable(value: Any, limit: int) -> str:
         }
     },
 )
-async def estop(request: Request) -> dict[str, Any]:
+async def estop(request: Request, response: Response) -> dict[str, Any]:
     """Engage the emergency stop at once, whatever the body says (no token needed; the body's
     ``source`` and ``reason`` are only logged). Every HTTP e-stop latches as ``console``."""
     system: System = request.app.state.system
     client = request.client.host if request.client else "unknown"
     # Engage first, before a byte of the body is read: nothing the client sends can delay it.
     result = system.loop.estop("console", f"emergency stop pressed over HTTP at {client}")
-    source, reason = await _estop_metadata(request)
+    source, reason, complete = await _estop_metadata(request)
+    if not complete:
+        response.headers["Connection"] = "close"  # not read to its end: the rest is not wanted
     text = f"emergency stop from {source or 'the console'} at {client}" + (
         f": {reason}" if reason else ""
     )

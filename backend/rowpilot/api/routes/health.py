@@ -26,7 +26,7 @@ def health(system: Sys) -> dict[str, Any]:
     store = system.writer.health
     problems = [] if store.ok else [f"the run store cannot write: {store.reason}"]
     window = max(10, round(LATENESS_WINDOW_S / loop.control_dt))
-    late = sorted(abs(j) * 1e3 for j in list(loop.jitter_s)[-window:])
+    late = sorted(max(0.0, p - loop.control_dt) * 1e3 for p in list(loop.period_s)[-window:])
     return {
         "status": "degraded" if problems else "ok",
         "problems": problems,

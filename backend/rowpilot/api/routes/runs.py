@@ -62,7 +62,8 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     turn = body.first_turn or field.first_turn
     mission: MissionKind = body.mission or "gps"
     loop = system.loop
-    busy = _busy(loop)
+    with loop.lock:
+        busy = loop.start_refusal()
     if busy:
         raise HTTPException(409, detail=busy)
     settings = {
@@ -86,20 +87,6 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
             system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())
         raise HTTPException(409, detail=str(exc)) from None
     return {"id": run_id}
-
-
-def _busy(loop: Any) -> str | None:
-    """Why a run cannot start now, or None."""
-    with loop.lock:
-        if loop.run is not None:
-            return f"run {loop.run.id} is in progress: stop it first"
-        active = loop.navigator.stop_emergency.active
-        if active:
-            return f"emergency stop active ({', '.join(sorted(active))}): reset it first"
-    health = loop.writer.health if loop.writer is not None else None
-    if health is not None and not health.ok:
-        return f"the run store cannot write: {health.reason}"
-    return None
 
 
 #: What stop, pause and resume may answer besides their result.
@@ -156,7 +143,8 @@ def get_run(run_id: RunId, system: Sys) -> dict[str, Any]:
     out = _run(system, run_id)
     live = system.loop.run
     if live is not None and live.id == run_id:
-        out["pause_reason"] = live.pause_reason
+        # The loop's word: the store may not have the latest transition yet (or cannot write).
+        out["status"], out["pause_reason"] = live.status, live.pause_reason
     return out
 
 
@@ -168,6 +156,8 @@ MAX_EVENTS = 10_000
 #: A time window's ends (s on the run's clock), finite.
 TimeFrom = Annotated[float | None, Query(alias="from", allow_inf_nan=False)]
 TimeTo = Annotated[float | None, Query(alias="to", allow_inf_nan=False)]
+#: Rows at ``from`` that an earlier page gave already (the ``Link`` header says how many).
+Skip = Annotated[int, Query(ge=0, le=10_000_000)]
 
 _PAGED = {
     200: {
@@ -183,13 +173,15 @@ _PAGED = {
 }
 
 
-def _page(request: Request, run_id: int, got: tuple[bytes, float | None] | None) -> Response:
+def _page(request: Request, run_id: int, got: reads.Page | None) -> Response:
     if got is None:
         raise HTTPException(404, detail=f"no run {run_id}")
-    body, t_next = got
+    body, t_next, same = got
     headers = None
     if t_next is not None:
-        url = request.url.include_query_params(**{"from": repr(t_next)})
+        url = request.url.include_query_params(**{"from": repr(t_next), "skip": same})
+        if not same:
+            url = url.remove_query_params("skip")
         headers = {"Link": f'<{url.path}?{url.query}>; rel="next"'}
     return Response(body, media_type="application/json", headers=headers)
 
@@ -209,11 +201,14 @@ async def get_samples(
     t_from: TimeFrom = None,
     t_to: TimeTo = None,
     max_points: Annotated[int | None, Query(alias="max", ge=2, le=MAX_SAMPLES)] = None,
+    skip: Skip = 0,
 ) -> Response:
     """Samples in a time window: decimated on the server to at most ``max``; without ``max``
     every sample, at most 10 000 a call, and a ``Link`` header to the next page."""
     db = str(system.settings.db_path)
-    got = await system.worker.run(reads.samples, db, run_id, t_from, t_to, max_points, MAX_SAMPLES)
+    got = await system.worker.run(
+        reads.samples, db, run_id, t_from, t_to, max_points, MAX_SAMPLES, skip
+    )
     return _page(request, run_id, got)
 
 
@@ -224,11 +219,12 @@ async def get_events(
     request: Request,
     t_from: TimeFrom = None,
     t_to: TimeTo = None,
+    skip: Skip = 0,
 ) -> Response:
     """Events (behaviour switches, headland paths, stops) in a time window, at most 10 000 a
     call (a ``Link`` header to the next page)."""
     db = str(system.settings.db_path)
-    got = await system.worker.run(reads.events, db, run_id, t_from, t_to, MAX_EVENTS)
+    got = await system.worker.run(reads.events, db, run_id, t_from, t_to, MAX_EVENTS, skip)
     return _page(request, run_id, got)
 
 
