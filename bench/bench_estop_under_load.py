@@ -61,17 +61,10 @@ def big_field(path: Path, per_edge: int = 19_300) -> int:
     """The example field with its boundary densified to ``4 * per_edge`` vertices, as GeoJSON."""
     from rowpilot.field.geojson import to_geojson
     from rowpilot.field.io import read_definition
-    from rowpilot.geometry.frame import GeoPoint
+    from rowpilot.field.synthetic import densified
 
     d = read_definition(REPO / "fields" / "wageningen-2008")
-    pts = list(d.boundary.points)
-    out = []
-    for i, a in enumerate(pts):
-        b = pts[(i + 1) % len(pts)]
-        for k in range(per_edge):
-            f = k / per_edge
-            out.append(GeoPoint(a.lat + (b.lat - a.lat) * f, a.lon + (b.lon - a.lon) * f))
-    text = to_geojson(replace(d, name="big", boundary=replace(d.boundary, points=tuple(out))))
+    text = to_geojson(replace(densified(d, per_edge), name="big"))
     path.write_text(text)
     return len(text)
 

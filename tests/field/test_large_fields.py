@@ -11,26 +11,16 @@ import pytest
 from rowpilot.field import FieldError, build_field
 from rowpilot.field.io import read_definition
 from rowpilot.field.model import polygon_xy
+from rowpilot.field.synthetic import densified
 from rowpilot.field.validate import MAX_VERTICES
 from rowpilot.geometry import GeoPoint
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 
 
-def _densified(per_edge: int):  # type: ignore[no-untyped-def]
-    d = read_definition(EXAMPLE)
-    pts = list(d.boundary.points)
-    out = []
-    for i, a in enumerate(pts):
-        b = pts[(i + 1) % len(pts)]
-        for k in range(per_edge):
-            f = k / per_edge
-            out.append(GeoPoint(a.lat + (b.lat - a.lat) * f, a.lon + (b.lon - a.lon) * f))
-    return d, replace(d, boundary=replace(d.boundary, points=tuple(out)))
-
-
 def test_a_boundary_densified_along_its_edges_builds_as_the_plain_one():
-    plain, dense = _densified(20_000)  # 80 000 vertices, as a GIS export of 4.5 MB has
+    plain = read_definition(EXAMPLE)
+    dense = densified(plain, 20_000)  # 80 000 vertices, as a GIS export of 4.5 MB has
     assert len(dense.boundary.points) == 80_000
     a, b = build_field(plain), build_field(dense)
     assert len(polygon_xy(b.main)) == len(polygon_xy(a.main)) == 4

@@ -3,16 +3,13 @@
 // build on each other: survey → import → run → replay. Screenshots go to test-artifacts/ui/.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { spawn } from "node:child_process";
 import { mkdirSync, mkdtempSync } from "node:fs";
-import { createServer } from "node:net";
 import { createServer as createHttpServer } from "node:http";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { chromium } from "playwright-core";
+import { REPO, sleep, freePort, serve, launchChromium, openConsole } from "./lib.mjs";
 
 const TOKEN = "ui-test-token";
-const REPO = new URL("../..", import.meta.url).pathname;
 const SHOTS = join(REPO, "test-artifacts", "ui");
 let server, browser, page, base;
 
@@ -25,46 +22,23 @@ const POINTS = {
   A: [51.9875120276, 5.6610363306], B: [51.9878642691, 5.6612106802], C: [51.9875079086, 5.6610570833], D: [51.9878604887, 5.6612318258],
 };
 
-const freePort = () => new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
-
-async function waitUp(url) {
-  for (let i = 0; i < 300; i++) {
-    try { if ((await fetch(url)).ok) return; } catch { /* not yet */ }
-    await new Promise((r) => setTimeout(r, 100));
-  }
-  throw new Error(`server did not come up at ${url}`);
-}
-
 const api = async (path, init = {}) => {
   const r = await fetch(base + path, { ...init, headers: { Authorization: `Bearer ${TOKEN}`, "Content-Type": "application/json", ...(init.headers ?? {}) } });
   return r.headers.get("content-type")?.includes("json") ? r.json() : r;
 };
 const frame = () => page.evaluate(() => window.rowpilot.app.frame);
 const shot = (name) => page.screenshot({ path: join(SHOTS, `${name}.png`) });
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 before(async () => {
   mkdirSync(SHOTS, { recursive: true });
-  const [port, viewerPort] = [await freePort(), await freePort()];
+  const viewerPort = await freePort();
   const dir = mkdtempSync(join(tmpdir(), "rowpilot-ui-"));
-  server = spawn(join(REPO, ".venv/bin/rowpilot"), ["serve", "--port", String(port), "--db", join(dir, "r.sqlite"),
-    "--token", TOKEN, "--fields", join(REPO, "fields"), "--surveys", join(dir, "surveys"), "--viewer-port", String(viewerPort)],
-    { stdio: "ignore" });
-  base = `http://127.0.0.1:${port}`;
-  await waitUp(`${base}/api/health`);
-  browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-      "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  });
+  ({ server, base } = await serve(["--db", join(dir, "r.sqlite"), "--token", TOKEN, "--fields", join(REPO, "fields"),
+    "--surveys", join(dir, "surveys"), "--viewer-port", String(viewerPort)]));
+  browser = await launchChromium();
   page = await browser.newPage({ viewport: { width: 1440, height: 900 } });
   page.on("dialog", (d) => void d.accept());
-  await page.goto(base + "/");
-  await page.fill("#token", TOKEN);
-  await page.dispatchEvent("#token", "change");
-  await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
+  await openConsole(page, base, TOKEN);
 });
 
 after(async () => {

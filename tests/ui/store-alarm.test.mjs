@@ -5,30 +5,15 @@
 // the operator resumes it. Real browser (Debian's chromium through playwright-core).
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { spawn, spawnSync } from "node:child_process";
+import { spawnSync } from "node:child_process";
 import { mkdirSync, mkdtempSync, openSync, writeSync, closeSync, rmSync } from "node:fs";
-import { createServer } from "node:net";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { chromium } from "playwright-core";
+import { REPO, serve, launchChromium, openConsole } from "./lib.mjs";
 
 const TOKEN = "ui-store-token";
-const REPO = new URL("../..", import.meta.url).pathname;
 const auth = { Authorization: `Bearer ${TOKEN}` };
 let server, browser, page, base, disk, mounted = false, skip = "";
-
-const freePort = () => new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-async function waitUp(url) {
-  for (let i = 0; i < 300; i++) {
-    try { if ((await fetch(url)).ok) return; } catch { /* not yet */ }
-    await sleep(100);
-  }
-  throw new Error(`server did not come up at ${url}`);
-}
 
 /** Write zeros until the filesystem is full. */
 function fill(path) {
@@ -44,21 +29,11 @@ before(async () => {
   const m = spawnSync("mount", ["-t", "tmpfs", "-o", "size=16m", "tmpfs", disk]);
   if (m.status !== 0) { skip = `cannot mount a tmpfs here: ${String(m.stderr).trim()}`; return; }
   mounted = true;
-  const port = await freePort();
-  server = spawn(join(REPO, ".venv/bin/rowpilot"), ["serve", "--port", String(port), "--db", join(disk, "r.sqlite"),
-    "--token", TOKEN, "--fields", join(REPO, "fields"), "--surveys", join(dir, "surveys"), "--viewer-port", "0"], { stdio: "ignore" });
-  base = `http://127.0.0.1:${port}`;
-  await waitUp(`${base}/api/health`);
-  browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-      "--disable-component-update", "--disable-sync"],
-  });
+  ({ server, base } = await serve(["--db", join(disk, "r.sqlite"), "--token", TOKEN,
+    "--fields", join(REPO, "fields"), "--surveys", join(dir, "surveys"), "--viewer-port", "0"]));
+  browser = await launchChromium();
   page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-  await page.goto(base + "/");
-  await page.fill("#token", TOKEN);
-  await page.dispatchEvent("#token", "change");
-  await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
+  await openConsole(page, base, TOKEN);
 });
 
 after(async () => {

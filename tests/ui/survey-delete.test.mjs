@@ -4,32 +4,17 @@
 // serving the built console (npm run build).
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { spawn } from "node:child_process";
 import { mkdirSync, mkdtempSync, readFileSync, writeFileSync, existsSync } from "node:fs";
-import { createServer } from "node:net";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { chromium } from "playwright-core";
+import { REPO, serve, launchChromium, openConsole } from "./lib.mjs";
 
 const TOKEN = "ui-delete-token";
-const REPO = new URL("../..", import.meta.url).pathname;
 const EVIL = `<img src=x onerror="window.__pwned=1">`;
 let server, browser, page, base, surveys;
 /** What the next confirm dialog answers, and the dialogs seen. */
 let answer = true;
 const dialogs = [];
-
-const freePort = () => new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
-
-async function waitUp(url) {
-  for (let i = 0; i < 300; i++) {
-    try { if ((await fetch(url)).ok) return; } catch { /* not yet */ }
-    await new Promise((r) => setTimeout(r, 100));
-  }
-  throw new Error(`server did not come up at ${url}`);
-}
 
 const auth = { Authorization: `Bearer ${TOKEN}` };
 const listed = async () => (await (await fetch(`${base}/api/surveys`)).json());
@@ -42,11 +27,8 @@ before(async () => {
   writeFileSync(join(surveys, "good.json"), JSON.stringify({ name: "good", created: "", settings: {}, points: {} }));
   // What an older server wrote for POST /api/surveys {"working_width_m": Infinity}.
   writeFileSync(join(surveys, "old-inf.json"), '{"name": "old-inf", "settings": {"working_width_m": Infinity}, "points": {}}\n');
-  const port = await freePort();
-  server = spawn(join(REPO, ".venv/bin/rowpilot"), ["serve", "--port", String(port), "--db", join(dir, "r.sqlite"),
-    "--token", TOKEN, "--fields", join(REPO, "fields"), "--surveys", surveys, "--viewer-port", "0"], { stdio: "ignore" });
-  base = `http://127.0.0.1:${port}`;
-  await waitUp(`${base}/api/health`);
+  ({ server, base } = await serve(["--db", join(dir, "r.sqlite"), "--token", TOKEN,
+    "--fields", join(REPO, "fields"), "--surveys", surveys, "--viewer-port", "0"]));
   // A field whose name is HTML: the console must show it as text.
   const form = new FormData();
   form.append("files", new Blob([readFileSync(join(REPO, "fields/wageningen-2008/field.toml"))]), "field.toml");
@@ -57,17 +39,10 @@ before(async () => {
   const up = await fetch(`${base}/api/fields`, { method: "POST", body: form, headers: auth });
   assert.equal(up.status, 201, await up.text());
 
-  browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-      "--disable-component-update", "--disable-sync"],
-  });
+  browser = await launchChromium();
   page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
   page.on("dialog", (d) => { dialogs.push(d.message()); void (answer ? d.accept() : d.dismiss()); });
-  await page.goto(base + "/");
-  await page.fill("#token", TOKEN);
-  await page.dispatchEvent("#token", "change");
-  await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
+  await openConsole(page, base, TOKEN);
   await page.click("nav.tabs button[data-tab=survey]");
   await page.waitForFunction(() => document.querySelectorAll("#survey-select option").length === 3);
 });

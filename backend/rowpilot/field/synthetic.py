@@ -8,7 +8,7 @@ working width apart starting ``first_row_offset_m`` from the P1-P7 side.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rowpilot.field.errors import Where
 from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row, TurnDirection
@@ -119,3 +119,16 @@ def make_field(
             first_turn=first_turn,
         ),
     )
+
+
+def densified(defn: FieldDefinition, per_edge: int) -> FieldDefinition:
+    """The same field with every boundary edge cut into ``per_edge`` pieces (a GIS export of a
+    traced boundary: many vertices, most of them on straight lines)."""
+    pts = defn.boundary.points
+    out = []
+    for i, a in enumerate(pts):
+        b = pts[(i + 1) % len(pts)]
+        for k in range(per_edge):
+            f = k / per_edge
+            out.append(GeoPoint(a.lat + (b.lat - a.lat) * f, a.lon + (b.lon - a.lon) * f))
+    return replace(defn, boundary=replace(defn.boundary, points=tuple(out)))
