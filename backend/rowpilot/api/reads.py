@@ -119,7 +119,8 @@ def events(
     store = _store(db)
     if store.get_run(run_id) is None:
         return None
-    body, t_next, same = _paged(store.events(run_id, t_from, t_to), page, skip)
+    rows = store.events(run_id, t_from, t_to, limit=skip + page + 1)
+    body, t_next, same = _paged(rows, page, skip)
     return _json(_EVENTS, body), t_next, same
 
 

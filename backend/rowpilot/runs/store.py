@@ -936,6 +936,8 @@ class RunStore:
         t_from: float | None = None,
         t_to: float | None = None,
         kinds: Sequence[str] | None = None,
+        *,
+        limit: int | None = None,
     ) -> list[dict[str, Any]]:
         """A run's events in ``t_from <= t <= t_to``, in time order.
 
@@ -944,6 +946,7 @@ class RunStore:
             t_from: start of the window (s), inclusive.
             t_to: end of the window (s), inclusive.
             kinds: only these kinds (None for all).
+            limit: only the first this many (a page).
 
         Returns:
             Dicts with ``t``, ``kind``, ``behaviour`` (or None), ``reason`` and ``data``
@@ -956,9 +959,11 @@ class RunStore:
                 return []
             where += f" AND kind IN ({', '.join('?' * len(kinds))})"
             params.extend(kinds)
+        page = "" if limit is None else f" LIMIT {int(limit)}"
         with self._read() as conn:
             rows = conn.execute(
-                f"SELECT {', '.join(EVENT_COLUMNS)} FROM events WHERE {where} ORDER BY t, rowid",
+                f"SELECT {', '.join(EVENT_COLUMNS)} FROM events WHERE {where} "
+                f"ORDER BY t, rowid{page}",
                 params,
             ).fetchall()
         out = []
