@@ -112,13 +112,15 @@ def _pnts(points: list[GeoPoint], kind: int = 2) -> str:
     return "".join(f'<PNT A="{kind}" C="{p.lat:.9f}" D="{p.lon:.9f}"/>' for p in points)
 
 
-def farm_taskdata(layout: FieldLayout | None = None) -> str:
+def farm_taskdata(layout: FieldLayout | None = None, *, obstacle: bool = False) -> str:
     """A TASKDATA.XML as a farm management system exports it: customer, farm, a partfield with a
-    boundary (no mainfield), two headland polygons, an obstacle and an AB guidance line."""
+    boundary (no mainfield), two headland polygons, an AB guidance line and perhaps an obstacle."""
     g = layout_geopoints(layout or FieldLayout())
 
     def ring(*labels: str) -> str:
         return _pnts([g[k] for k in (*labels, labels[0])])
+
+    pole = f'<PLN A="6" B="Pole"><LSG A="1">{ring("A", "B", "C")}</LSG></PLN>' if obstacle else ""
 
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <ISO11783_TaskData VersionMajor="4" VersionMinor="2" ManagementSoftwareManufacturer="FarmCo"
@@ -131,7 +133,7 @@ def farm_taskdata(layout: FieldLayout | None = None) -> str:
     </PLN>
     <PLN A="10" B="Headland west"><LSG A="1">{ring("P1", "P2", "P4", "P3")}</LSG></PLN>
     <PLN A="10" B="Headland east"><LSG A="1">{ring("P5", "P6", "P8", "P7")}</LSG></PLN>
-    <PLN A="6" B="Pole"><LSG A="1">{ring("A", "B", "C")}</LSG></PLN>
+    {pole}
     <GGP A="GGP1" B="AB lines">
       <GPN A="GPN1" B="AB 1" C="1" G="17.0">
         <LSG A="5" C="1500">
@@ -159,7 +161,7 @@ def test_farm_software_export_with_a_mainfield_builds() -> None:
     g = layout_geopoints(FieldLayout())
     main = _pnts([g[k] for k in ("P3", "P4", "P6", "P5")])
     text = farm_taskdata().replace(
-        '<PLN A="6"', f'<PLN A="9" B="Mainfield"><LSG A="1">{main}</LSG></PLN>\n    <PLN A="6"'
+        "<GGP", f'<PLN A="9" B="Mainfield"><LSG A="1">{main}</LSG></PLN>\n    <GGP'
     )
     parsed = parse_isoxml(text.encode("utf-8"), "TASKDATA.XML")
     field = build_field(parsed)

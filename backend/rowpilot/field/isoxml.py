@@ -3,15 +3,18 @@
 ``TASKDATA.XML`` holds partfields (PFD). Of a partfield, rowpilot reads the Mainfield polygon
 (PLN A=9, or the PartfieldBoundary PLN A=1 when there is no mainfield), the Headland polygons
 (PLN A=10), each an exterior line string (LSG A=1) of points (PNT, C north and D east in decimal
-degrees), and rows: guidance patterns (GGP > GPN > LSG A=5, from the GuidanceReferenceA/B points
-PNT A=6/A=7 or else the first and last point) and tram lines (LSG A=3) of the partfield. The
-working width is the guidance line's width (LSG C, millimetres). The settings ISOXML has no place
-for ride in a ``rowpilot settings:`` comment in the partfield. Of several partfields the first
-with a main field polygon is read. Parsing uses defusedxml.
+degrees), and rows: AB guidance patterns (v4: GGP > GPN C=1 > LSG A=5; v3: LSG A=5 directly
+under the PFD), from the GuidanceReferenceA/B points PNT A=6/A=7 or else the first and last
+point, and tram lines (LSG A=3) of the partfield. A+ lines, curves, pivots and spirals (GPN C=2
+to 5) and no-go polygons (PLN A=3 water surface, A=4 building, A=6 obstacle) are refused by
+name, all in one message. The working width is the guidance line's width (LSG C, millimetres).
+The settings ISOXML has no place for ride in a ``rowpilot settings:`` comment in the partfield.
+Of several partfields the first with a main field polygon is read. Parsing uses defusedxml.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import xml.etree.ElementTree as ET
 
@@ -27,12 +30,24 @@ from rowpilot.geometry import FieldFrame, GeoPoint
 ROOT = "ISO11783_TaskData"
 #: PolygonType (PLN A) values read.
 PLN_BOUNDARY, PLN_MAINFIELD, PLN_HEADLAND = 1, 9, 10
+#: PolygonType (PLN A) values of areas the robot must not enter, refused until no-go zones exist.
+PLN_NO_GO = {3: "water surface", 4: "building", 6: "obstacle"}
 #: LineStringType (LSG A) values read.
 LSG_EXTERIOR, LSG_INTERIOR, LSG_TRAMLINE, LSG_GUIDANCE = 1, 2, 3, 5
 #: PointType (PNT A) values of a guidance line's ends.
 PNT_OTHER, PNT_GUIDANCE_A, PNT_GUIDANCE_B = 2, 6, 7
 #: GuidancePatternType (GPN C) values: AB line, and the ones that are no straight row.
-GPN_AB, GPN_PIVOT, GPN_SPIRAL = 1, 4, 5
+GPN_AB, GPN_A_PLUS, GPN_CURVE, GPN_PIVOT, GPN_SPIRAL = 1, 2, 3, 4, 5
+_AS_AB = "give it as an AB line (two points)"
+_GPN_REFUSED = {
+    GPN_A_PLUS: f"an A+ guidance line (a point and a heading) is not supported yet: {_AS_AB}",
+    GPN_CURVE: f"an AB curve is not supported yet (curved passes): {_AS_AB}",
+    GPN_PIVOT: f"a pivot guidance pattern (circles) is not supported yet: {_AS_AB}",
+    GPN_SPIRAL: f"a spiral guidance pattern is not supported yet: {_AS_AB}",
+}
+#: How far (m) the inner points of a v3 guidance line without A/B points may lie off the line
+#: from its first to its last point for it to count as straight (the rows' 0.1 m tolerance).
+STRAIGHT_TOL_M = 0.1
 #: Longest designator (PFD C, PLN B, GPN B) the standard allows.
 MAX_DESIGNATOR = 32
 SETTINGS_COMMENT = "rowpilot settings:"
@@ -115,6 +130,32 @@ def _row(lsg: ET.Element, where: Where, *, ab: bool) -> Row:
         _point(pnt, Where(where.file, feature=f"{where.feature} PNT {k}")) for k, pnt in ends
     )
     return Row(start, end, where)
+
+
+def _off_line_m(lsg: ET.Element, row: Row, where: Where) -> float:
+    """How far (m) the line string's points lie off the straight row from its A to its B."""
+    points = [
+        _point(pnt, Where(where.file, feature=f"{where.feature} PNT {k}"))
+        for k, pnt in enumerate(_children(lsg, "PNT"), start=1)
+    ]
+    frame = FieldFrame.around([row.start, row.end, *points])
+    ends_x, ends_y = frame.to_local([row.start.lat, row.end.lat], [row.start.lon, row.end.lon])
+    (ax, bx), (ay, by) = ends_x.tolist(), ends_y.tolist()
+    lx, ly = frame.to_local([p.lat for p in points], [p.lon for p in points])
+    xs, ys = lx.tolist(), ly.tolist()
+    length = math.hypot(bx - ax, by - ay)
+    if length == 0.0:
+        return 0.0  # a zero-length row is refused by the field checks, by name
+    return max(
+        abs((bx - ax) * (y - ay) - (by - ay) * (x - ax)) / length
+        for x, y in zip(xs, ys, strict=True)
+    )
+
+
+def _label(el: ET.Element, ident: str, designator: str = "C") -> str:
+    """An element as a farmer knows it: its id and, if it has one, its name."""
+    name = (el.get(designator) or "").strip()
+    return f"{ident} ({name})" if name else ident
 
 
 def _width_m(lsg: ET.Element, where: Where) -> float | None:
@@ -209,6 +250,17 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
     if boundary is None:  # not reached: _choose_partfield found one
         raise FieldError(pfd_where, "no main field polygon")
 
+    refusals: list[str] = []  # everything not supported yet, named together in one message
+    pfd_label = _label(pfd, pid)
+    for i, pln in enumerate(_children(pfd, "PLN"), start=1):
+        kind = _integer(pln, "A", Where(display, feature=f"PFD {pid} PLN {i}"))
+        if kind in PLN_NO_GO:
+            pln_label = _label(pln, pln.get("E") or f"PLN {i}", designator="B")
+            refusals.append(
+                f"{pfd_label} / {pln_label}: no-go zones (PLN A={kind} {PLN_NO_GO[kind]}) "
+                "are not supported yet"
+            )
+
     rows: list[Row] = []
     width_m: float | None = None
     for g, ggp in enumerate(_children(pfd, "GGP"), start=1):
@@ -216,7 +268,14 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
         for p, gpn in enumerate(_children(ggp, "GPN"), start=1):
             where = Where(display, feature=f"PFD {pid} GGP {gid} GPN {gpn.get('A') or f'#{p}'}")
             pattern = _integer(gpn, "C", where)
-            if pattern in (GPN_PIVOT, GPN_SPIRAL):
+            if pattern is not None and pattern != GPN_AB:
+                gpn_label = _label(gpn, gpn.get("A") or f"GPN #{p}", designator="B")
+                refusal = _GPN_REFUSED.get(
+                    pattern,
+                    f"guidance pattern type GPN C={pattern} is not one of "
+                    "1 AB, 2 A+, 3 curve, 4 pivot, 5 spiral",
+                )
+                refusals.append(f"{pfd_label} / {gpn_label}: {refusal}")
                 continue
             for lsg in _children(gpn, "LSG"):
                 if _integer(lsg, "A", where) != LSG_GUIDANCE:
@@ -225,9 +284,26 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
                 if width_m is None:
                     width_m = _width_m(lsg, where)
     for j, lsg in enumerate(_children(pfd, "LSG"), start=1):
-        where = Where(display, feature=f"PFD {pid} LSG {j} (tramline)")
-        if _integer(lsg, "A", where) == LSG_TRAMLINE:
-            rows.append(_row(lsg, where, ab=False))
+        kind = _integer(lsg, "A", Where(display, feature=f"PFD {pid} LSG {j}"))
+        if kind == LSG_TRAMLINE:
+            rows.append(
+                _row(lsg, Where(display, feature=f"PFD {pid} LSG {j} (tramline)"), ab=False)
+            )
+        elif kind == LSG_GUIDANCE:  # v3: an AB line directly under the partfield
+            where = Where(display, feature=f"PFD {pid} LSG {j} (guidance)")
+            row = _row(lsg, where, ab=False)
+            if _off_line_m(lsg, row, where) > STRAIGHT_TOL_M:
+                lsg_label = _label(lsg, f"LSG {j}", designator="B")
+                refusals.append(
+                    f"{pfd_label} / {lsg_label}: a guidance line that is not straight "
+                    "(an AB curve) is not supported yet (curved passes): " + _AS_AB
+                )
+                continue
+            rows.append(row)
+            if width_m is None:
+                width_m = _width_m(lsg, where)
+    if refusals:
+        raise FieldError(Where(display), "; ".join(refusals))
 
     values = {} if width_m is None else {"working_width_m": repr(width_m)}
     values.update(_comment_settings(pfd))
