@@ -183,6 +183,14 @@ def test_serve_makes_a_readable_token_file_private_with_one_warning(tmp_path):
             time.sleep(0.05)
         assert "operator token: shared-secret" in out_path.read_text()
         assert token.stat().st_mode & 0o777 == 0o600
+        # The token line comes just before uvicorn binds its port: wait until it answers.
+        while True:
+            try:
+                httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1)
+                break
+            except httpx.TransportError:
+                assert time.monotonic() < deadline and proc.poll() is None, err_path.read_text()
+                time.sleep(0.05)
         # The scheme in lower case is accepted (RFC 7235: case-insensitive).
         r = httpx.post(
             f"http://127.0.0.1:{port}/api/heartbeat",
