@@ -7,6 +7,7 @@ a failed save leaves nothing behind and an existing field untouched.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -89,7 +90,7 @@ def read_definition(path: Path, feature: int | str | None = None) -> FieldDefini
         raise FieldError(Where(str(path)), "file is missing")
     defn = parse_file(path.read_bytes(), str(path), fmt, feature)
     if defn.name in ("field", ""):
-        defn = FieldDefinition(path.stem, defn.boundary, defn.headlands, defn.rows, defn.settings)
+        defn = dataclasses.replace(defn, name=path.stem)
     return defn
 
 

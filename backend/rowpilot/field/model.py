@@ -58,11 +58,51 @@ class Ring:
 
 @dataclass(frozen=True, slots=True)
 class Row:
-    """A surveyed crop row: its begin and end position (A→B or C→D)."""
+    """A surveyed crop row or a guidance line: its begin and end position (A→B or C→D), and
+    for a curve (an AB curve, a LineString of more than two positions) the positions between.
+    """
 
     start: GeoPoint
     end: GeoPoint
     where: Where
+    via: tuple[GeoPoint, ...] = ()
+
+    @property
+    def points(self) -> tuple[GeoPoint, ...]:
+        """Every position, begin to end."""
+        return (self.start, *self.via, self.end)
+
+    @property
+    def curved(self) -> bool:
+        """Whether the row is a curve (has positions between its ends)."""
+        return bool(self.via)
+
+
+HeadlandLayout = Literal["end headlands", "headland ring"]
+DirectionSource = Literal["guidance line", "row bearing", "longest edge"]
+
+
+@dataclass(frozen=True, slots=True)
+class Derivation:
+    """How a field was derived from a boundary alone (a farm export), so that it can be
+    derived again after an edit.
+
+    Attributes:
+        outline: the whole boundary as exported (main field and headlands together).
+        headland_width_m: the headland width asked for.
+        row_bearing_deg: the rows' bearing, clockwise from north, as derived.
+        direction_from: what gave the rows' direction.
+        layout: the paper's two end headlands, or a headland ring (the boundary shrunk by the
+            headland width) split into two halves where the passes end.
+        guidance: the guidance line the rows follow, if the file had one.
+    """
+
+    outline: Ring
+    headland_width_m: float
+    row_bearing_deg: float
+    direction_from: DirectionSource
+    layout: HeadlandLayout
+    guidance: Row | None = None
 
 
 @dataclass(frozen=True)
@@ -74,6 +114,10 @@ class FieldDefinition:
     headlands: tuple[Ring, ...]
     rows: tuple[Row, ...]
     settings: FieldSettings = field(default_factory=FieldSettings)
+    #: Inner boundaries the robot must not enter (ponds, buildings, power poles).
+    no_go: tuple[Ring, ...] = ()
+    #: How the headlands and rows were derived from a boundary alone; None when surveyed.
+    derived: Derivation | None = None
 
     def all_points(self) -> list[GeoPoint]:
         """Every boundary vertex, main field and headlands."""

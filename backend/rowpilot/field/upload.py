@@ -6,7 +6,7 @@ pure Python to parse and check): it returns the checked field, or the problem in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from rowpilot.field.choice import FieldChoiceError
@@ -58,9 +58,7 @@ def upload_definition(
             format_of(Path(fname))  # raises: names the format it does not know
         defn = parse_file(data, fname, format_of(Path(fname)), feature)
         if name or defn.name in ("", "field"):
-            defn = FieldDefinition(
-                name or Path(fname).stem, defn.boundary, defn.headlands, defn.rows, defn.settings
-            )
+            defn = replace(defn, name=name or Path(fname).stem)
         return defn
     unknown = [n for n in names if n not in FOLDER_FILES]
     if unknown:
@@ -77,7 +75,7 @@ def upload_definition(
             raise FieldError(Where(fname), f"not UTF-8 text ({exc.reason})") from None
     defn = definition_from_texts(texts, name or "field")
     if name and defn.name != name:  # the upload's name wins over field.toml's
-        defn = FieldDefinition(name, defn.boundary, defn.headlands, defn.rows, defn.settings)
+        defn = replace(defn, name=name)
     return defn
 
 
