@@ -99,11 +99,11 @@ def test_bad_field_gives_one_error_line_and_no_traceback(tmp_path, breakage, exp
 
 
 def test_unknown_format_and_unreadable_file(tmp_path):
-    res = run("field", "check", str(tmp_path / "field.shp"))
+    res = run("field", "check", str(tmp_path / "field.gpkg"))
     assert (
         res.returncode == 1
         and res.stderr.startswith("error: ")
-        and "unknown field format '.shp'" in res.stderr
+        and "unknown field format '.gpkg'" in res.stderr
     )
     (tmp_path / "x.kml").write_bytes(b"\xff\xfe<kml")
     res = run("field", "check", str(tmp_path / "x.kml"))
@@ -272,15 +272,48 @@ def test_a_picked_boundary_alone_says_everything_it_lacks(tmp_path):
     res = run("field", "check", str(path), "--feature", "dijkstuk")
     assert (res.returncode, res.stdout) == (1, "")
     assert res.stderr == (
-        f"error: {path}: field 2 of 3 (Dijkstuk), no headlands, no rows: this needs the "
-        'paper\'s two end headlands (Polygons with properties.role "headland") and a surveyed '
-        'row A→B (a LineString of 2 positions, with properties.role "row" or without a role); '
-        "deriving headlands from the boundary alone is not available yet\n"
+        f"error: {path}: field 2 of 3 (Dijkstuk), no headlands, no rows: give --headland-width "
+        "M (and --row-bearing DEG, or a guidance line) to derive them\n"
+    )
+    res = run("field", "check", str(path), "--feature", "dijkstuk", "--row-bearing", "10")
+    assert (res.returncode, res.stdout) == (1, "")
+    assert res.stderr == (
+        f"error: {path}: --row-bearing sets the rows of a derived field: give --headland-width "
+        "M too\n"
     )
     res = run("field", "check", str(EXAMPLE), "--feature", "1")
     assert res.stderr == (
         f"error: {EXAMPLE}: picking one field of several works in GeoJSON and KML files only\n"
     )
+
+
+def test_a_boundary_becomes_a_field_with_a_headland_width(tmp_path):
+    path = tmp_path / "percelen.geojson"
+    path.write_text(REGISTER, encoding="utf-8")
+    res = run(
+        "field", "check", str(path), "--feature", "dijkstuk", "--headland-width", "12", "--json"
+    )
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["headlands"]["headland_width_m"] == 12.0
+    assert summary["headlands"]["layout"] in ("end headlands", "headland ring")
+    assert summary["passes"] == len(summary["pass_plan"]) >= 2
+    text = run("field", "check", str(path), "--feature", "2", "--headland-width", "12")
+    assert text.returncode == 0, text.stderr
+    line = next(ln for ln in text.stdout.splitlines() if ln.startswith("headlands: "))
+    assert line.startswith(
+        f"headlands: derived from the boundary, {summary['headlands']['layout']}"
+    )
+    # convert writes the derived field; it checks again as it is, with the same passes.
+    out = tmp_path / "dijkstuk.geojson"
+    res = run("field", "convert", str(path), str(out), "--feature", "2", "--headland-width", "12")
+    assert res.returncode == 0, res.stderr
+    again = json.loads(run("field", "check", str(out), "--json").stdout)
+    assert again["passes"] == summary["passes"]
+    assert again["headlands"] == summary["headlands"]
+    shallow = run("field", "check", str(path), "--feature", "2", "--headland-width", "5")
+    assert shallow.returncode == 1
+    assert "a headland of 5 m is too shallow for the robot's turns" in shallow.stderr
 
 
 def _ge(points) -> str:

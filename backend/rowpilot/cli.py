@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 from rowpilot import __version__
 from rowpilot.field import FieldError, FieldSettings
 from rowpilot.field.choice import FieldChoiceError
+from rowpilot.field.derive import DeriveOptions
+from rowpilot.field.errors import Where
 from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
 from rowpilot.planning import plan_passes
 from rowpilot.planning.summary import summarize, summary_lines
@@ -46,9 +48,25 @@ def _field_choice(exc: FieldChoiceError) -> int:
     return EXIT_ERROR
 
 
+def _derive_options(args: argparse.Namespace) -> DeriveOptions | None:
+    """The headland derivation the command line asks for (``--headland-width``), if any."""
+    width = getattr(args, "headland_width", None)
+    bearing = getattr(args, "row_bearing", None)
+    if width is None:
+        if bearing is not None:
+            raise FieldError(
+                Where(getattr(args, "path", None) or getattr(args, "src", None) or args.field),
+                "--row-bearing sets the rows of a derived field: give --headland-width M too",
+            )
+        return None
+    from rowpilot.planning.route import turn_room
+
+    return DeriveOptions(width, bearing, turn_room)
+
+
 def _field_check(args: argparse.Namespace) -> int:
     try:
-        field = load_field(Path(args.path), args.feature)
+        field = load_field(Path(args.path), args.feature, _derive_options(args))
     except FieldChoiceError as exc:
         return _field_choice(exc)
     plan = plan_passes(field, args.first_turn)
@@ -64,7 +82,7 @@ def _field_check(args: argparse.Namespace) -> int:
 def _field_convert(args: argparse.Namespace) -> int:
     src, dst = Path(args.src), Path(args.dst)
     try:
-        defn = read_definition(src, args.feature)
+        defn = read_definition(src, args.feature, _derive_options(args))
     except FieldChoiceError as exc:
         return _field_choice(exc)
     save_field(defn, dst, overwrite=args.force)
@@ -158,7 +176,10 @@ def _simulate(args: argparse.Namespace) -> int:
     from rowpilot.sim.report import build_report, report_lines
     from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
 
-    field = load_field(_resolve_field(args.field))
+    try:
+        field = load_field(_resolve_field(args.field), args.feature, _derive_options(args))
+    except FieldChoiceError as exc:
+        return _field_choice(exc)
     gnss = default_gnss(
         rate_hz=args.gnss_rate,
         sigma_rtk_fixed_m=args.rtk_sigma,
@@ -512,6 +533,25 @@ def _gnss_timeouts(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _field_options(p: argparse.ArgumentParser) -> None:
+    """Picking a field of several in a file, and deriving headlands from a boundary alone."""
+    p.add_argument("--feature", metavar="N|NAME", help=FEATURE_HELP)
+    p.add_argument(
+        "--headland-width",
+        type=float,
+        metavar="M",
+        help="derive the headlands (and rows) from the field's boundary: the headland width in "
+        "metres, square to the boundary (a farm export has a boundary only)",
+    )
+    p.add_argument(
+        "--row-bearing",
+        type=float,
+        metavar="DEG",
+        help="with --headland-width: the rows' bearing, degrees clockwise from north (default: "
+        "the file's guidance line, else the longest boundary edge)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__)
@@ -525,19 +565,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", help="a field folder or a .geojson, .kml or TASKDATA.XML file")
     p.add_argument("--first-turn", choices=("left", "right"), help="override the first turn")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--feature", metavar="N|NAME", help=FEATURE_HELP)
+    _field_options(p)
     p.set_defaults(func=_field_check)
     p = field.add_parser("convert", help=f"convert between formats ({', '.join(FORMATS)})")
     p.add_argument("src", help="source field folder or file")
     p.add_argument("dst", help="destination: a folder, or a .geojson, .kml or .xml file")
     p.add_argument("--force", action="store_true", help="replace an existing destination")
-    p.add_argument("--feature", metavar="N|NAME", help=FEATURE_HELP)
+    _field_options(p)
     p.set_defaults(func=_field_convert)
 
     p = sub.add_parser("simulate", help="drive a field autonomously in the simulator")
     p.add_argument("field", help="a field folder or file, or the name of one under fields/")
     p.add_argument("--first-turn", choices=("left", "right"), help="operator's first turn")
     p.add_argument("--speed", type=float, help="speed setpoint in m/s (default: the field's)")
+    _field_options(p)
     p.add_argument("--passes", type=int, help="passes to drive (default: all)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--report", help="write the figures as JSON to this file")

@@ -16,17 +16,8 @@ from rowpilot.field.io import parse_file, read_field_file
 from rowpilot.field.kml import parse_kml, read_kml
 from rowpilot.field.synthetic import FieldLayout, layout_geopoints, make_field
 
-DERIVING = "deriving headlands from the boundary alone is not available yet"
-GEOJSON_NEEDS = (
-    'this needs the paper\'s two end headlands (Polygons with properties.role "headland") and '
-    'a surveyed row A→B (a LineString of 2 positions, with properties.role "row" or without a '
-    f"role); {DERIVING}"
-)
-KML_NEEDS = (
-    "this needs the paper's two end headlands (Polygon placemarks with role headland) and a "
-    "surveyed row A→B (a LineString placemark of 2 positions, with role row or without a role); "
-    f"{DERIVING}"
-)
+GEOJSON_NEEDS = "give --headland-width M (and --row-bearing DEG, or a guidance line) to derive them"
+KML_NEEDS = GEOJSON_NEEDS
 
 # A parcel register as QGIS exports it (layer name, CRS84 member, attribute table as
 # properties, MultiPolygons of one part, a parcel with a ditch-side pond as an inner ring).
@@ -162,25 +153,24 @@ def test_missing_pieces_are_named_together():
     doc = _without_roles(json.loads(to_geojson(make_field(FieldLayout()))), 0)
     rows_only = {**doc, "features": [doc["features"][0], doc["features"][3]]}
     assert _error(parse_geojson, json.dumps(rows_only), "f.geojson") == (
-        "f.geojson: 1 polygon, no headlands, 1 row: this needs the paper's two end headlands "
-        f'(Polygons with properties.role "headland"); {DERIVING}'
+        "f.geojson: 1 polygon, no headlands, 1 row: give --headland-width M to derive them"
     )
     headlands_only = {**doc, "features": doc["features"][:3]}
     assert _error(parse_geojson, json.dumps(headlands_only), "f.geojson") == (
         "f.geojson: 1 polygon, 2 headlands, no rows: this needs a surveyed row A→B "
-        '(a LineString of 2 positions, with properties.role "row" or without a role)'
+        '(a LineString (an AB line or curve), with properties.role "row" or without a role)'
     )
 
 
-def test_a_curved_guidance_line_is_refused_by_name():
+def test_a_curved_guidance_line_is_a_curved_row():
     doc = _without_roles(json.loads(to_geojson(make_field(FieldLayout()))), 0, 3)
     doc["features"][3]["properties"]["name"] = "AB curve 1"
     coords = doc["features"][3]["geometry"]["coordinates"]
-    coords.insert(1, [(a + b) / 2 + 1e-6 for a, b in zip(*coords, strict=True)])
-    assert _error(parse_geojson, json.dumps(doc), "c.geojson") == (
-        "c.geojson: feature 4 (AB curve 1): a guidance line of 3 positions is a curve: "
-        "curved passes are not supported yet (a straight line A→B is 2 positions)"
-    )
+    middle = [(a + b) / 2 + 1e-6 for a, b in zip(*coords, strict=True)]
+    coords.insert(1, middle)
+    (row, _) = parse_geojson(json.dumps(doc), "c.geojson").rows
+    assert row.curved and [(p.lon, p.lat) for p in row.via] == [tuple(middle)]
+    assert [row.start.lon, row.start.lat] == coords[0] and [row.end.lon, row.end.lat] == coords[2]
 
 
 @pytest.mark.parametrize(
@@ -188,7 +178,7 @@ def test_a_curved_guidance_line_is_refused_by_name():
     [
         (
             lambda d: d["features"][2]["properties"].update(role=5),
-            "feature 3 (headland 2): properties.role must be one of field, headland, row, not 5",
+            "feature 3 (headland 2): properties.role must be one of field, headland, row, boundary, guidance, not 5",
         ),
         (
             lambda d: d["features"][1].update(geometry=None),
@@ -327,8 +317,7 @@ def test_a_drawn_polygon_and_path_say_what_is_missing():
         _line("AB lijn", [G["A"], G["B"]]),
     )
     assert _error(parse_kml, data, "schuur.kml") == (
-        "schuur.kml: 1 polygon, no headlands, 1 row: this needs the paper's two end headlands "
-        f"(Polygon placemarks with role headland); {DERIVING}"
+        "schuur.kml: 1 polygon, no headlands, 1 row: give --headland-width M to derive them"
     )
     only = read_kml(data, "schuur.kml")
     assert only.name == "Mijn plaatsen.kml" and only.boundaries[0].name == "Achter de schuur"
@@ -381,15 +370,14 @@ def test_kml_inner_rings_are_refused_by_name():
     )
 
 
-def test_kml_curves_and_mixed_placemarks_are_refused_by_name():
+def test_kml_curves_are_read_and_mixed_placemarks_refused_by_name():
     data = google_earth(
         _placemark("Perceel", _ring(G, "P3", "P4", "P6", "P5")),
         _line("Spoor 1", [G["A"], G["C"], G["B"]]),
     )
-    assert _error(parse_kml, data, "s.kml") == (
-        "s.kml: placemark 2 (Spoor 1): a guidance line of 3 positions is a curve: "
-        "curved passes are not supported yet (a straight line A→B is 2 positions)"
-    )
+    (row,) = read_kml(data, "s.kml").rows
+    assert row.curved and len(row.via) == 1
+    assert abs(row.via[0].lat - G["C"].lat) < 1e-8 and abs(row.via[0].lon - G["C"].lon) < 1e-8
     both = _placemark("Twee", _ring(G, "P3", "P4", "P6", "P5")).replace(
         "<Polygon>", "<MultiGeometry><Polygon>"
     )

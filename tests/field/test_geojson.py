@@ -67,7 +67,7 @@ def test_unknown_role_names_the_feature():
     doc = _doc()
     doc["features"][2]["properties"]["role"] = "hedland"
     assert _err(doc) == (
-        "f.geojson: feature 3 (role hedland): properties.role must be one of field, headland, row, not 'hedland'"
+        "f.geojson: feature 3 (role hedland): properties.role must be one of field, headland, row, boundary, guidance, not 'hedland'"
     )
 
 
@@ -92,9 +92,10 @@ def test_geometry_errors():
         "inner rings (no-go zones) are not supported yet: this Polygon has 1"
     )
     doc = _doc()
-    doc["features"][3]["geometry"]["coordinates"].append([5.66, 51.98])
+    del doc["features"][3]["geometry"]["coordinates"][1:]
     assert _err(doc).endswith(
-        "feature 4 (role row): a row is its begin and end position, found 3 positions"
+        "feature 4 (role row): a row is its begin and end position (and, for a curve, the "
+        "positions between), found 1 position"
     )
     doc = _doc()
     doc["features"][1]["geometry"]["type"] = "MultiPolygon"
@@ -111,8 +112,8 @@ def test_geometry_errors():
     del doc["features"][2]
     assert _err(doc) == (
         "f.geojson: 1 polygon, 1 headland, 2 rows: this needs a second end headland "
-        '(Polygons with properties.role "headland"); '
-        "deriving headlands from the boundary alone is not available yet"
+        '(Polygons with properties.role "headland"); or remove the headlands and give '
+        "--headland-width M to derive them"
     )
 
 

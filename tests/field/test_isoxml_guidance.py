@@ -1,5 +1,5 @@
-"""ISOXML guidance lines as farm software writes them: v3 and v4 AB lines read, A+ lines,
-curves, pivots, spirals and no-go polygons refused by name, all of them in one message."""
+"""ISOXML guidance lines as farm software writes them: v3 and v4 AB lines and AB curves read,
+A+ lines, pivots, spirals and no-go polygons refused by name, all of them in one message."""
 
 from __future__ import annotations
 
@@ -119,14 +119,13 @@ def test_v3_ab_line_of_plain_points_runs_first_to_last() -> None:
     assert _close(52.52081, 5.70010, parsed.rows[0].end)
 
 
-def test_v3_guidance_line_that_bends_is_refused_as_a_curve() -> None:
+def test_v3_guidance_line_that_bends_is_an_ab_curve() -> None:
     # The middle point lies ~7 m east of the line from the first to the last point.
     guidance = """<LSG A="5" B="Slinger" C="1500"><PNT A="2" C="52.52009" D="5.70010"/>
    <PNT A="2" C="52.52045" D="5.70020"/><PNT A="2" C="52.52081" D="5.70010"/></LSG>"""
-    assert _error(v3_geobird(guidance)) == (
-        "TASKDATA.XML: PFD1 (Beet) / LSG 1 (Slinger): a guidance line that is not straight "
-        "(an AB curve) is not supported yet (curved passes): give it as an AB line (two points)"
-    )
+    (row,) = parse_isoxml(v3_geobird(guidance), "TASKDATA.XML").rows
+    assert _close(52.52009, 5.70010, row.start) and _close(52.52081, 5.70010, row.end)
+    assert len(row.via) == 1 and _close(52.52045, 5.70020, row.via[0])
 
 
 def test_a_plus_line_is_refused_by_name() -> None:
@@ -145,11 +144,17 @@ def test_a_plus_line_does_not_mask_an_ab_line_error() -> None:
     )
 
 
-def test_ab_curve_is_refused_by_name() -> None:
-    assert _error(v4_task(CURVE)) == (
-        "TASKDATA.XML: PFD1 (Beet) / GPN3 (Slinger): an AB curve is not supported yet "
-        "(curved passes): give it as an AB line (two points)"
-    )
+def test_ab_curve_is_a_curved_row_from_a_to_b() -> None:
+    parsed = parse_isoxml(v4_task(CURVE), "TASKDATA.XML")
+    (row,) = parsed.rows
+    assert _close(52.52009, 5.70010, row.start) and _close(52.52081, 5.70010, row.end)
+    assert [(p.lat, p.lon) for p in row.via] == [(52.52030, 5.70020), (52.52060, 5.70015)]
+    field = build_field(parsed)
+    assert field.rows[0].curved and field.working_width_m == 1.5
+    # Written B first, the curve still runs from A to B.
+    flipped = CURVE.replace('A="6"', 'A="x"').replace('A="7"', 'A="6"').replace('A="x"', 'A="7"')
+    (back,) = parse_isoxml(v4_task(flipped), "TASKDATA.XML").rows
+    assert back.start == row.end and back.end == row.start and back.via == row.via[::-1]
 
 
 @pytest.mark.parametrize(
@@ -191,12 +196,11 @@ def test_water_and_buildings_are_refused_as_no_go_zones(kind: str, what: str) ->
 
 
 def test_every_unsupported_part_is_named_in_one_message() -> None:
+    # The AB curve among them is read, not refused.
     assert _error(v4_task(A_PLUS + CURVE, extra=OBSTACLE)) == (
         "TASKDATA.XML: PFD1 (Beet) / PLN9 (Mast): no-go zones (PLN A=6 obstacle) are not "
         "supported yet; PFD1 (Beet) / GPN2 (A+ north): an A+ guidance line (a point and a "
-        "heading) is not supported yet: give it as an AB line (two points); PFD1 (Beet) / "
-        "GPN3 (Slinger): an AB curve is not supported yet (curved passes): give it as an AB "
-        "line (two points)"
+        "heading) is not supported yet: give it as an AB line (two points)"
     )
 
 

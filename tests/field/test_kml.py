@@ -289,12 +289,16 @@ def test_polygon_hole() -> None:
     )
 
 
-def test_row_with_three_positions() -> None:
+def test_row_with_one_position() -> None:
     text = _valid_text()
-    head, tail = text.rsplit("</coordinates>", 1)
-    message = _error(f"{head} 5.6612,51.9877</coordinates>{tail}")
+    head, tail = text.rsplit("<coordinates>", 1)
+    tail = tail[tail.index("</coordinates>") :]
+    message = _error(f"{head}<coordinates>5.6612,51.9877{tail}")
     assert "placemark 5 (row 2)" in message
-    assert "a row is its begin and end position, found 3 positions" in message
+    assert (
+        "a row is its begin and end position (and, for a curve, the positions between), "
+        "found 1 position" in message
+    )
 
 
 def test_row_without_line_string() -> None:

@@ -10,8 +10,10 @@ from typing import Any
 
 from shapely.geometry import Polygon
 
-from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.derive import CLI_OPTIONS, DeriveOptions, OptionNames, complete
+from rowpilot.field.derive import count_of as _count
+from rowpilot.field.errors import FieldError, Supplies, Where
+from rowpilot.field.model import Derivation, FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.geometry import FieldFrame
 
 
@@ -33,15 +35,6 @@ class Boundary:
 
 
 @dataclass(frozen=True, slots=True)
-class Supplies:
-    """What supplies each piece of a field in one format, for errors that say what to add."""
-
-    boundary: str
-    headland: str
-    row: str
-
-
-@dataclass(frozen=True, slots=True)
 class FieldChoice:
     """One field of several in a file: its number (from 1), name and area."""
 
@@ -49,6 +42,8 @@ class FieldChoice:
     name: str
     area_ha: float
     inner_rings: int = 0
+    #: The boundary's vertices as (longitude, latitude), for a map to pick it on.
+    outline: tuple[tuple[float, float], ...] = ()
 
     def __str__(self) -> str:
         note = (
@@ -88,10 +83,6 @@ def _area_ha(ring: Ring) -> float:
     return float(Polygon(list(zip(xs.tolist(), ys.tolist(), strict=True))).area) / 10_000.0
 
 
-def _count(n: int, noun: str) -> str:
-    return f"no {noun}s" if n == 0 else f"1 {noun}" if n == 1 else f"{n} {noun}s"
-
-
 @dataclass(frozen=True)
 class FieldFile:
     """What a GeoJSON or KML file holds before one field is picked from it: every boundary
@@ -104,12 +95,20 @@ class FieldFile:
     headlands: tuple[Ring, ...]
     rows: tuple[Row, ...]
     supplies: Supplies
+    #: The record of a derivation, in a field rowpilot derived and wrote.
+    derived: Derivation | None = None
 
     def choices(self) -> tuple[FieldChoice, ...]:
         """Every boundary candidate, numbered from 1, with its area (computed in its own
         field frame)."""
         return tuple(
-            FieldChoice(k, b.name, _area_ha(b.ring), b.inner_rings)
+            FieldChoice(
+                k,
+                b.name,
+                _area_ha(b.ring),
+                b.inner_rings,
+                tuple((p.lon, p.lat) for p in b.ring.points),
+            )
             for k, b in enumerate(self.boundaries, start=1)
         )
 
@@ -159,36 +158,35 @@ class FieldFile:
             raise FieldError(boundary.ring.where, inner_rings_refused(boundary.inner_rings))
         return k, boundary
 
-    def definition(self, feature: int | str | None = None) -> FieldDefinition:
-        """The field ``feature`` picks (see ``pick``), with the file's headlands and rows.
+    def definition(
+        self,
+        feature: int | str | None = None,
+        derive: DeriveOptions | None = None,
+        names: OptionNames = CLI_OPTIONS,
+    ) -> FieldDefinition:
+        """The field ``feature`` picks (see ``pick``), with the file's headlands and rows, or
+        with headlands derived from its boundary (``derive``).
 
         Raises:
             FieldError: as ``pick``, or when headlands or rows are missing: one message naming
-                everything missing and what in this format supplies it.
+                everything missing and the option (``names``) or piece that supplies it.
         """
         k, boundary = self.pick(feature)
         defn = FieldDefinition(
-            boundary.name or self.name, boundary.ring, self.headlands, self.rows, boundary.settings
+            boundary.name or self.name,
+            boundary.ring,
+            self.headlands,
+            self.rows,
+            boundary.settings,
+            derived=self.derived,
         )
-        needs = []
-        if len(self.headlands) == 0:
-            needs.append(f"the paper's two end headlands ({self.supplies.headland})")
-        elif len(self.headlands) == 1:
-            needs.append(f"a second end headland ({self.supplies.headland})")
-        if not self.rows:
-            needs.append(f"a surveyed row A→B ({self.supplies.row})")
-        if needs:
-            n = len(self.boundaries)
-            picked = (
-                "1 polygon"
-                if n == 1
-                else f"field {k} of {n}" + (f" ({boundary.name})" if boundary.name else "")
-            )
-            found = ", ".join(
-                (picked, _count(len(self.headlands), "headland"), _count(len(self.rows), "row"))
-            )
-            message = f"{found}: this needs {' and '.join(needs)}"
-            if len(self.headlands) < 2:
-                message += "; deriving headlands from the boundary alone is not available yet"
-            raise FieldError(Where(self.display), message)
-        return defn
+        n = len(self.boundaries)
+        picked = (
+            "1 polygon"
+            if n == 1
+            else f"field {k} of {n}" + (f" ({boundary.name})" if boundary.name else "")
+        )
+        found = ", ".join(
+            (picked, _count(len(self.headlands), "headland"), _count(len(self.rows), "row"))
+        )
+        return complete(defn, derive, names, found, self.supplies)

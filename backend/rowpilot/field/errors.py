@@ -38,3 +38,12 @@ class FieldError(ValueError):
     def __reduce__(self) -> tuple[type[FieldError], tuple[Where, str]]:
         # Picklable with its two arguments: it crosses from the server's worker processes.
         return (type(self), (self.where, self.message))
+
+
+@dataclass(frozen=True, slots=True)
+class Supplies:
+    """What supplies each piece of a field in one format, for errors that say what to add."""
+
+    boundary: str
+    headland: str
+    row: str

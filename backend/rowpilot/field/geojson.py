@@ -4,24 +4,35 @@ Polygons with ``properties.role`` ``field`` or ``headland`` and LineStrings with
 as rowpilot writes them; settings ride on the ``field`` feature's properties (``name``,
 ``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``). Features without a role,
 as GIS and public parcel registers write them: a Polygon is a field boundary (named by
-``properties.name``), a LineString of two positions a guidance line (a row A→B); Points and
-features without geometry are ignored. Several boundaries make a farm register, from which one
-is picked (``FieldFile.pick``).
+``properties.name``), a LineString a guidance line (a row A→B; of more than two positions an
+AB curve, a curved row); Points and features without geometry are ignored. Several boundaries
+make a farm register, from which one is picked (``FieldFile.pick``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, cast, get_args
 
 from rowpilot.field.choice import Boundary, FieldFile, Supplies, inner_rings_refused
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.model import (
+    SETTING_KEYS,
+    Derivation,
+    DirectionSource,
+    FieldDefinition,
+    FieldSettings,
+    HeadlandLayout,
+    Ring,
+    Row,
+)
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
 
-ROLES = ("field", "headland", "row")
+ROLES = ("field", "headland", "row", "boundary", "guidance")
+#: The properties a derived field's ``boundary`` feature carries (``field/derive.py``).
+_DERIVATION_KEYS = ("headland_width_m", "row_bearing_deg", "direction_from", "layout")
 GEOMETRIES = (
     "Point",
     "MultiPoint",
@@ -36,7 +47,7 @@ _IGNORED = ("Point", "MultiPoint")
 SUPPLIES = Supplies(
     boundary='a Polygon with properties.role "field", or without a role',
     headland='Polygons with properties.role "headland"',
-    row='a LineString of 2 positions, with properties.role "row" or without a role',
+    row='a LineString (an AB line or curve), with properties.role "row" or without a role',
 )
 
 
@@ -120,16 +131,17 @@ def _kind(gtype: Any) -> str:
 
 
 def _line(coords: Any, where: Where, *, guidance: bool) -> Row:
+    """A row A→B; of more than two positions a curve through them (an AB curve)."""
     n = len(coords) if isinstance(coords, list) else 0
-    if guidance and n > 2:
+    if n < 2:
+        what = "a guidance line" if guidance else "a row"
         raise FieldError(
             where,
-            f"a guidance line of {n} positions is a curve: curved passes are not supported yet "
-            "(a straight line A→B is 2 positions)",
+            f"{what} is its begin and end position (and, for a curve, the positions between), "
+            f"found {n} position{'' if n == 1 else 's'}",
         )
-    if n != 2:
-        raise FieldError(where, f"a row is its begin and end position, found {n} positions")
-    return Row(_position(coords[0], where), _position(coords[1], where), where)
+    points = [_position(c, where) for c in coords]
+    return Row(points[0], points[-1], where, tuple(points[1:-1]))
 
 
 def read_geojson(text: str, display: str) -> FieldFile:
@@ -147,6 +159,8 @@ def read_geojson(text: str, display: str) -> FieldFile:
     headlands: list[Ring] = []
     rows: list[Row] = []
     tagged_field = False
+    outline: tuple[Ring, dict[str, Any], Where] | None = None
+    guidance: Row | None = None
     for i, feat in enumerate(_features(doc, display), start=1):
         props = (feat.get("properties") or {}) if isinstance(feat, dict) else {}
         if not isinstance(props, dict):
@@ -184,6 +198,23 @@ def read_geojson(text: str, display: str) -> FieldFile:
                     f"a {_kind(gtype)} geometry is not supported "
                     "(a field is Polygons and LineStrings)",
                 )
+        elif role == "boundary":  # the outline a derived field came from, as rowpilot writes it
+            if gtype != "Polygon":
+                raise FieldError(
+                    where, f"role boundary needs a Polygon geometry, not {_kind(gtype)}"
+                )
+            ring, inner = _polygon(coords, where)
+            if inner:
+                raise FieldError(where, inner_rings_refused(inner))
+            if outline is not None:
+                raise FieldError(where, "a second feature with role boundary")
+            outline = (ring, props, where)
+        elif role == "guidance":
+            if gtype != "LineString":
+                raise FieldError(
+                    where, f"role guidance needs a LineString geometry, not {_kind(gtype)}"
+                )
+            guidance = _line(coords, where, guidance=True)
         elif role in ("field", "headland"):
             if gtype != "Polygon":
                 raise FieldError(where, f"role {role} needs a Polygon geometry, not {_kind(gtype)}")
@@ -209,6 +240,44 @@ def read_geojson(text: str, display: str) -> FieldFile:
         tuple(headlands),
         tuple(rows),
         SUPPLIES,
+        derived=None if outline is None else _derivation(*outline, guidance),
+    )
+
+
+def _derivation(
+    ring: Ring, props: dict[str, Any], where: Where, guidance: Row | None
+) -> Derivation:
+    """The record of a derivation, from a ``boundary`` feature's properties."""
+    numbers: list[float] = []
+    for key in ("headland_width_m", "row_bearing_deg"):
+        value = props.get(key)
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise FieldError(where, f"properties.{key} must be a number, not {_show(value)}")
+        numbers.append(float(value))
+    source, layout = props.get("direction_from"), props.get("layout")
+    if source not in get_args(DirectionSource):
+        raise FieldError(
+            where,
+            "properties.direction_from must be one of "
+            f"{', '.join(get_args(DirectionSource))}, not {_show(source)}",
+        )
+    if layout not in get_args(HeadlandLayout):
+        raise FieldError(
+            where,
+            f"properties.layout must be one of {', '.join(get_args(HeadlandLayout))}, "
+            f"not {_show(layout)}",
+        )
+    return Derivation(
+        ring,
+        numbers[0],
+        numbers[1],
+        cast(DirectionSource, source),
+        cast(HeadlandLayout, layout),
+        guidance,
     )
 
 
@@ -260,12 +329,38 @@ def to_geojson(defn: FieldDefinition) -> str:
                 "properties": {"role": "row", "name": f"row {k}"},
                 "geometry": {
                     "type": "LineString",
-                    "coordinates": [
-                        [round(row.start.lon, 10), round(row.start.lat, 10)],
-                        [round(row.end.lon, 10), round(row.end.lat, 10)],
-                    ],
+                    "coordinates": [[round(p.lon, 10), round(p.lat, 10)] for p in row.points],
                 },
             }
         )
+    d = defn.derived
+    if d is not None:
+        features.append(
+            {
+                "type": "Feature",
+                "properties": {
+                    "role": "boundary",
+                    "name": "field boundary",
+                    "headland_width_m": d.headland_width_m,
+                    "row_bearing_deg": d.row_bearing_deg,
+                    "direction_from": d.direction_from,
+                    "layout": d.layout,
+                },
+                "geometry": {"type": "Polygon", "coordinates": [_ring_coords(d.outline)]},
+            }
+        )
+        if d.guidance is not None:
+            features.append(
+                {
+                    "type": "Feature",
+                    "properties": {"role": "guidance", "name": "guidance line"},
+                    "geometry": {
+                        "type": "LineString",
+                        "coordinates": [
+                            [round(p.lon, 10), round(p.lat, 10)] for p in d.guidance.points
+                        ],
+                    },
+                }
+            )
     doc = {"type": "FeatureCollection", "name": defn.name, "features": features}
     return json.dumps(doc, indent=1, ensure_ascii=False) + "\n"

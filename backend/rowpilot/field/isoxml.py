@@ -5,8 +5,9 @@
 (PLN A=10), each an exterior line string (LSG A=1) of points (PNT, C north and D east in decimal
 degrees), and rows: AB guidance patterns (v4: GGP > GPN C=1 > LSG A=5; v3: LSG A=5 directly
 under the PFD), from the GuidanceReferenceA/B points PNT A=6/A=7 or else the first and last
-point, and tram lines (LSG A=3) of the partfield. A+ lines, curves, pivots and spirals (GPN C=2
-to 5) and no-go polygons (PLN A=3 water surface, A=4 building, A=6 obstacle) are refused by
+point, AB curves (GPN C=3, or a v3 guidance line that is not straight) through all their points
+from A to B, and tram lines (LSG A=3) of the partfield. A+ lines, pivots and spirals (GPN C=2,
+4, 5) and no-go polygons (PLN A=3 water surface, A=4 building, A=6 obstacle) are refused by
 name, all in one message. The working width is the guidance line's width (LSG C, millimetres).
 The settings ISOXML has no place for ride in a ``rowpilot settings:`` comment in the partfield.
 Of several partfields the first with a main field polygon is read. Parsing uses defusedxml.
@@ -34,19 +35,18 @@ PLN_BOUNDARY, PLN_MAINFIELD, PLN_HEADLAND = 1, 9, 10
 PLN_NO_GO = {3: "water surface", 4: "building", 6: "obstacle"}
 #: LineStringType (LSG A) values read.
 LSG_EXTERIOR, LSG_INTERIOR, LSG_TRAMLINE, LSG_GUIDANCE = 1, 2, 3, 5
-#: PointType (PNT A) values of a guidance line's ends.
-PNT_OTHER, PNT_GUIDANCE_A, PNT_GUIDANCE_B = 2, 6, 7
+#: PointType (PNT A) values of a guidance line's ends and of an AB curve's points between.
+PNT_OTHER, PNT_GUIDANCE_A, PNT_GUIDANCE_B, PNT_GUIDANCE_POINT = 2, 6, 7, 9
 #: GuidancePatternType (GPN C) values: AB line, and the ones that are no straight row.
 GPN_AB, GPN_A_PLUS, GPN_CURVE, GPN_PIVOT, GPN_SPIRAL = 1, 2, 3, 4, 5
 _AS_AB = "give it as an AB line (two points)"
 _GPN_REFUSED = {
     GPN_A_PLUS: f"an A+ guidance line (a point and a heading) is not supported yet: {_AS_AB}",
-    GPN_CURVE: f"an AB curve is not supported yet (curved passes): {_AS_AB}",
     GPN_PIVOT: f"a pivot guidance pattern (circles) is not supported yet: {_AS_AB}",
     GPN_SPIRAL: f"a spiral guidance pattern is not supported yet: {_AS_AB}",
 }
-#: How far (m) the inner points of a v3 guidance line without A/B points may lie off the line
-#: from its first to its last point for it to count as straight (the rows' 0.1 m tolerance).
+#: How far (m) the inner points of a v3 guidance line may lie off the line from its A to its B
+#: point for it to count as straight (the rows' 0.1 m tolerance); else it is an AB curve.
 STRAIGHT_TOL_M = 0.1
 #: Longest designator (PFD C, PLN B, GPN B) the standard allows.
 MAX_DESIGNATOR = 32
@@ -130,6 +130,23 @@ def _row(lsg: ET.Element, where: Where, *, ab: bool) -> Row:
         _point(pnt, Where(where.file, feature=f"{where.feature} PNT {k}")) for k, pnt in ends
     )
     return Row(start, end, where)
+
+
+def _curve(lsg: ET.Element, where: Where) -> Row:
+    """An AB curve: all the line string's points in order, from its A point (PNT A=6) to its B
+    point (A=7) when it has them."""
+    pnts = list(enumerate(_children(lsg, "PNT"), start=1))
+    if len(pnts) < 2:
+        raise FieldError(where, f"an AB curve needs at least two points, found {len(pnts)}")
+    points, kinds = [], []
+    for k, pnt in pnts:
+        at = Where(where.file, feature=f"{where.feature} PNT {k}")
+        points.append(_point(pnt, at))
+        kinds.append(_integer(pnt, "A", at))
+    a, b = PNT_GUIDANCE_A, PNT_GUIDANCE_B
+    if a in kinds and b in kinds and kinds.index(a) > kinds.index(b):
+        points.reverse()  # written B first: the row still runs A to B
+    return Row(points[0], points[-1], where, tuple(points[1:-1]))
 
 
 def _off_line_m(lsg: ET.Element, row: Row, where: Where) -> float:
@@ -268,7 +285,7 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
         for p, gpn in enumerate(_children(ggp, "GPN"), start=1):
             where = Where(display, feature=f"PFD {pid} GGP {gid} GPN {gpn.get('A') or f'#{p}'}")
             pattern = _integer(gpn, "C", where)
-            if pattern is not None and pattern != GPN_AB:
+            if pattern is not None and pattern not in (GPN_AB, GPN_CURVE):
                 gpn_label = _label(gpn, gpn.get("A") or f"GPN #{p}", designator="B")
                 refusal = _GPN_REFUSED.get(
                     pattern,
@@ -280,7 +297,10 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
             for lsg in _children(gpn, "LSG"):
                 if _integer(lsg, "A", where) != LSG_GUIDANCE:
                     continue
-                rows.append(_row(lsg, where, ab=pattern == GPN_AB))
+                if pattern == GPN_CURVE:
+                    rows.append(_curve(lsg, where))
+                else:
+                    rows.append(_row(lsg, where, ab=pattern == GPN_AB))
                 if width_m is None:
                     width_m = _width_m(lsg, where)
     for j, lsg in enumerate(_children(pfd, "LSG"), start=1):
@@ -293,12 +313,7 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
             where = Where(display, feature=f"PFD {pid} LSG {j} (guidance)")
             row = _row(lsg, where, ab=False)
             if _off_line_m(lsg, row, where) > STRAIGHT_TOL_M:
-                lsg_label = _label(lsg, f"LSG {j}", designator="B")
-                refusals.append(
-                    f"{pfd_label} / {lsg_label}: a guidance line that is not straight "
-                    "(an AB curve) is not supported yet (curved passes): " + _AS_AB
-                )
-                continue
+                row = _curve(lsg, where)  # an AB curve, as v3 writes one
             rows.append(row)
             if width_m is None:
                 width_m = _width_m(lsg, where)
@@ -347,8 +362,9 @@ def to_isoxml(defn: FieldDefinition) -> str:
 
     Returns:
         The document text: one partfield with its Mainfield and Headland polygons (rings
-        explicitly closed), a guidance group with one AB guidance pattern per row, the working
-        width as the guidance lines' width and all settings in a ``rowpilot settings:`` comment.
+        explicitly closed), a guidance group with one AB guidance pattern per row (an AB curve
+        for a curved row), the working width as the guidance lines' width and all settings in a
+        ``rowpilot settings:`` comment.
     """
     root = ET.Element(
         ROOT,
@@ -371,9 +387,12 @@ def to_isoxml(defn: FieldDefinition) -> str:
         ggp = ET.SubElement(pfd, "GGP", A="GGP1", B="Rows")
         width = {} if s.working_width_m is None else {"C": str(round(s.working_width_m * 1000))}
         for k, row in enumerate(defn.rows, start=1):
-            gpn = ET.SubElement(ggp, "GPN", A=f"GPN{k}", B=f"row {k}", C=str(GPN_AB))
+            kind = GPN_CURVE if row.curved else GPN_AB
+            gpn = ET.SubElement(ggp, "GPN", A=f"GPN{k}", B=f"row {k}", C=str(kind))
             lsg = ET.SubElement(gpn, "LSG", {"A": str(LSG_GUIDANCE), **width})
             _pnt(lsg, PNT_GUIDANCE_A, row.start)
+            for p in row.via:
+                _pnt(lsg, PNT_GUIDANCE_POINT, p)
             _pnt(lsg, PNT_GUIDANCE_B, row.end)
     ET.indent(root, space=" ")
     body = ET.tostring(root, encoding="unicode")

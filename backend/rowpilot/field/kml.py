@@ -1,5 +1,6 @@
 """KML 2.2 field files: Placemarks with a Polygon for the main field and each headland and a
-two-position LineString for each surveyed row, anywhere under Documents and Folders.
+LineString for each surveyed row (two positions; more for a curved row, an AB curve), anywhere
+under Documents and Folders.
 
 A Placemark's role is ``<ExtendedData><Data name="role"><value>field|headland|row</value>``
 (or a ``SimpleData`` of that name); without one, its ``<name>`` decides ("field"/"main field",
@@ -37,7 +38,7 @@ ROLES = ("field", "headland", "row")
 SUPPLIES = Supplies(
     boundary="a Polygon placemark with role field, or without a role",
     headland="Polygon placemarks with role headland",
-    row="a LineString placemark of 2 positions, with role row or without a role",
+    row="a LineString placemark (an AB line or curve), with role row or without a role",
 )
 
 _FIELD_NAME = re.compile(r"(?:main\s*)?field(?:\s*area)?")
@@ -150,17 +151,14 @@ def _row(line: ET.Element, where: Where, *, guidance: bool) -> Row:
     if coords is None:
         raise FieldError(where, "LineString has no coordinates")
     points = _coordinates(coords, where)
-    if guidance and len(points) > 2:
+    if len(points) < 2:
+        what = "a guidance line" if guidance else "a row"
         raise FieldError(
             where,
-            f"a guidance line of {len(points)} positions is a curve: curved passes are not "
-            "supported yet (a straight line A→B is 2 positions)",
+            f"{what} is its begin and end position (and, for a curve, the positions between), "
+            f"found {len(points)} position",
         )
-    if len(points) != 2:
-        raise FieldError(
-            where, f"a row is its begin and end position, found {len(points)} positions"
-        )
-    return Row(points[0], points[1], where)
+    return Row(points[0], points[-1], where, tuple(points[1:-1]))
 
 
 def read_kml(data: bytes, display: str) -> FieldFile:
@@ -296,7 +294,7 @@ def to_kml(defn: FieldDefinition) -> str:
     for k, row in enumerate(defn.rows, start=1):
         line = ET.SubElement(_placemark(document, f"row {k}", "row"), "LineString")
         ET.SubElement(line, "tessellate").text = "1"
-        ET.SubElement(line, "coordinates").text = _coordinate_text([row.start, row.end])
+        ET.SubElement(line, "coordinates").text = _coordinate_text(list(row.points))
     ET.indent(root, space=" ")
     body = ET.tostring(root, encoding="unicode")
     return f'<?xml version="1.0" encoding="UTF-8"?>\n{body}\n'

@@ -14,7 +14,7 @@ import numpy as np
 from shapely.geometry import LineString, Polygon
 
 from rowpilot.field.errors import Where
-from rowpilot.geometry import FieldFrame, GeoPoint
+from rowpilot.geometry import FieldFrame, GeoPoint, polyline
 
 TurnDirection = Literal["left", "right"]
 TURN_DIRECTIONS: tuple[TurnDirection, ...] = ("left", "right")
@@ -133,25 +133,61 @@ class FieldDefinition:
 
 @dataclass(frozen=True)
 class LocalRow:
-    """A surveyed row in field-frame metres."""
+    """A surveyed row in field-frame metres: straight from start to end or, for a curve, the
+    polyline through the positions ``via`` between them.
+
+    Headings of a curve are those of its end segments (``geometry.polyline``): ``heading_rad``
+    the tangent at the start, where pass 0 begins (for a straight row the direction
+    start→end, as ever), ``end_heading_rad`` the tangent at the end.
+    """
 
     start: tuple[float, float]
     end: tuple[float, float]
+    via: tuple[tuple[float, float], ...] = ()
+
+    @property
+    def points(self) -> tuple[tuple[float, float], ...]:
+        """Every position, start to end."""
+        return (self.start, *self.via, self.end)
+
+    @property
+    def curved(self) -> bool:
+        """Whether the row is a curve (has positions between its ends)."""
+        return bool(self.via)
 
     @property
     def heading_rad(self) -> float:
-        """Heading of start→end, CCW from east."""
-        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+        """Heading at the start (of start→end for a straight row), CCW from east."""
+        nxt = self.via[0] if self.via else self.end
+        return math.atan2(nxt[1] - self.start[1], nxt[0] - self.start[0])
+
+    @property
+    def end_heading_rad(self) -> float:
+        """Heading at the end, CCW from east (the start's for a straight row)."""
+        prev = self.via[-1] if self.via else self.start
+        return math.atan2(self.end[1] - prev[1], self.end[0] - prev[0])
 
     @property
     def length_m(self) -> float:
-        """Length of the row segment."""
-        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+        """Length along the row."""
+        if not self.via:
+            return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+        return polyline.length_m(self.points)
 
     @property
     def line(self) -> LineString:
         """The row as a shapely line."""
-        return LineString([self.start, self.end])
+        return LineString(self.points)
+
+    def extended(self, by_m: float) -> tuple[tuple[float, float], ...]:
+        """The row continued straight along its end tangents by ``by_m`` at both ends."""
+        return tuple(polyline.extended(self.points, by_m))
+
+    def side_offset(self, point: tuple[float, float], reach_m: float) -> float:
+        """Signed distance of a point from the row continued ``reach_m`` beyond its ends along
+        its end tangents, positive to the left of A→B: from the line of the row's segment
+        nearest to it (``polyline.side_offset``)."""
+        return polyline.side_offset(self.extended(reach_m), point[0], point[1])
 
 
 @dataclass(frozen=True)
@@ -186,12 +222,20 @@ class Field:
 
     @property
     def row_heading_rad(self) -> float:
-        """Heading of the first row, A→B."""
+        """Heading of the first row, A→B (of a curve, its tangent at A)."""
         return self.rows[0].heading_rad
 
     def natural_first_turn(self) -> TurnDirection:
-        """The first turn towards the second row (or into the larger part of the field)."""
+        """The first turn towards the second row (or into the larger part of the field); of a
+        curved row 1, towards the side of it the second row's middle (or the centroid) lies."""
         first = self.rows[0]
+        if first.curved:
+            if len(self.rows) > 1:
+                second = self.rows[1].line.interpolate(0.5, normalized=True)
+                target = (second.x, second.y)
+            else:
+                target = (self.main.centroid.x, self.main.centroid.y)
+            return "left" if first.side_offset(target, self.main.length) > 0.0 else "right"
         ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
         if len(self.rows) > 1:
             second = self.rows[1]

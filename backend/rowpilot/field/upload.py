@@ -1,4 +1,5 @@
-"""Uploaded files as a field: the plain-text folder's files, or one GeoJSON/KML/TASKDATA file.
+"""Uploaded files as a field: the plain-text folder's files, one GeoJSON/KML/TASKDATA file, or
+a shapefile (one .zip, or its .shp, .dbf and .prj uploaded together).
 
 A pure function of bytes, run in the server's worker process (a large file takes seconds of
 pure Python to parse and check): it returns the checked field, or the problem in words.
@@ -9,11 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from rowpilot.field.choice import FieldChoiceError
+from rowpilot.field.choice import FieldChoice, FieldChoiceError
+from rowpilot.field.derive import FORM_OPTIONS, DeriveOptions, complete
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.geojson import to_geojson
 from rowpilot.field.io import format_of, parse_file
 from rowpilot.field.model import FieldDefinition
+from rowpilot.field.shapefile import MEMBERS, read_shapefile
 from rowpilot.field.textdir import (
     FIELD_FILE,
     HEADLAND_FILES,
@@ -24,7 +27,10 @@ from rowpilot.field.textdir import (
 from rowpilot.field.validate import build_field
 
 FOLDER_FILES = (FIELD_FILE, *HEADLAND_FILES, PATH_FILE, SETTINGS_FILE)
-DOCUMENTS = (".geojson", ".json", ".kml", ".xml")
+DOCUMENTS = (".geojson", ".json", ".kml", ".xml", ".zip", ".shp")
+#: A shapefile's files uploaded together; the indexes and metadata GIS writes beside them
+#: (.sbn, .qix, .shp.xml) are taken and ignored.
+SHAPEFILE_FILES = (*MEMBERS, ".sbn", ".sbx", ".qix", ".qmd", ".xml")
 
 
 @dataclass(frozen=True)
@@ -41,7 +47,10 @@ class PreparedField:
 
 
 def upload_definition(
-    files: list[tuple[str, bytes]], name: str | None, feature: int | str | None = None
+    files: list[tuple[str, bytes]],
+    name: str | None,
+    feature: int | str | None = None,
+    derive: DeriveOptions | None = None,
 ) -> FieldDefinition:
     """The field definition in uploaded files (``(file name, bytes)``); ``name`` wins over the
     files' own name; ``feature`` picks one field of several in a GeoJSON or KML file.
@@ -56,16 +65,20 @@ def upload_definition(
         fname, data = files[0]
         if not fname.lower().endswith(DOCUMENTS):
             format_of(Path(fname))  # raises: names the format it does not know
-        defn = parse_file(data, fname, format_of(Path(fname)), feature)
+        defn = parse_file(data, fname, format_of(Path(fname)), feature, derive, FORM_OPTIONS)
         if name or defn.name in ("", "field"):
             defn = replace(defn, name=name or Path(fname).stem)
         return defn
+    if any(n.lower().endswith(".shp") for n in names):
+        defn = _shapefile_files(files, feature, derive)
+        return replace(defn, name=name) if name else defn
     unknown = [n for n in names if n not in FOLDER_FILES]
     if unknown:
         raise FieldError(
             Where(unknown[0]),
             "not a file of the field folder (field.txt, headland1.txt, headland2.txt, path.txt, "
-            "field.toml) — upload either the folder's files or one GeoJSON/KML/TASKDATA file",
+            "field.toml) — upload either the folder's files, one GeoJSON/KML/TASKDATA file or a "
+            "shapefile",
         )
     texts = {}
     for fname, data in files:
@@ -74,14 +87,45 @@ def upload_definition(
         except UnicodeDecodeError as exc:
             raise FieldError(Where(fname), f"not UTF-8 text ({exc.reason})") from None
     defn = definition_from_texts(texts, name or "field")
+    if derive is not None:
+        defn = complete(defn, derive, FORM_OPTIONS)
     if name and defn.name != name:  # the upload's name wins over field.toml's
         defn = replace(defn, name=name)
     return defn
 
 
+def _shapefile_files(
+    files: list[tuple[str, bytes]], feature: int | str | None, derive: DeriveOptions | None
+) -> FieldDefinition:
+    """A shapefile uploaded as its files side by side (several: the one of Polygons)."""
+    names = [n for n, _ in files]
+    unknown = [n for n in names if not n.lower().endswith(SHAPEFILE_FILES)]
+    if unknown:
+        raise FieldError(
+            Where(unknown[0]),
+            "not a file of a shapefile (.shp, .dbf, .prj, .shx, .cpg) — upload either the "
+            "shapefile's files or one .zip of them",
+        )
+    shps = [n for n in names if n.lower().endswith(".shp")]
+    display = shps[0] if len(shps) == 1 else "upload"
+    return read_shapefile(dict(files), display).definition(feature, derive, FORM_OPTIONS)
+
+
+@dataclass(frozen=True)
+class ChoiceNeeded:
+    """An upload of several fields with none picked: the problem in words, and the fields to
+    pick from (number, name, area, outline in longitude and latitude)."""
+
+    message: str
+    choices: tuple[FieldChoice, ...]
+
+
 def prepare_upload(
-    files: list[tuple[str, bytes]], name: str | None, feature: int | str | None = None
-) -> PreparedField | str:
+    files: list[tuple[str, bytes]],
+    name: str | None,
+    feature: int | str | None = None,
+    derive: DeriveOptions | None = None,
+) -> PreparedField | ChoiceNeeded | str:
     """Parse, check and plan an upload: the field ready to store, or the problem in words
     (a string, not an exception: it crosses a process boundary); several fields in one file
     are listed, with how to pick one."""
@@ -89,12 +133,15 @@ def prepare_upload(
     from rowpilot.planning import plan_passes
 
     try:
-        defn = upload_definition(files, name, feature)
+        defn = upload_definition(files, name, feature, derive)
         built = build_field(defn)
         passes = len(plan_passes(built).passes)
     except FieldChoiceError as exc:
         listed = "; ".join(" ".join(str(c).split()) for c in exc.choices)
-        return f"{exc.where}: {exc.problem}: send the form field feature=N|NAME ({listed})"
+        return ChoiceNeeded(
+            f"{exc.where}: {exc.problem}: send the form field feature=N|NAME ({listed})",
+            exc.choices,
+        )
     except FieldError as exc:
         return str(exc)
     return PreparedField(built.definition.name, to_geojson(built.definition), passes)

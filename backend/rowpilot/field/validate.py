@@ -25,8 +25,9 @@ from rowpilot.field.model import (
     FieldSettings,
     LocalRow,
     Ring,
+    Row,
 )
-from rowpilot.geometry import FieldFrame, GeoPoint
+from rowpilot.geometry import FieldFrame, GeoPoint, polyline
 
 #: A headland must share an edge with the main field within this distance (surveying tolerance).
 SHARED_EDGE_TOLERANCE_M = 0.5
@@ -34,6 +35,12 @@ SHARED_EDGE_TOLERANCE_M = 0.5
 MIN_SHARED_EDGE_M = 1.0
 #: Rows must be parallel within this angle.
 MAX_ROW_ANGLE_DEG = 5.0
+#: A curved row may turn by at most MAX_CURVE_TURN_DEG within CURVE_WINDOW_M: more is a radius
+#: under 1.9 m (the robot's wheelbase), a row that turns back rather than one to hoe along; the
+#: robot middle's tightest turn (planning.headland.turn_limits) is 0.65 m, and the passes inside
+#: such a bend would be tighter still.
+MAX_CURVE_TURN_DEG = 90.0
+CURVE_WINDOW_M = 3.0
 #: Rows may stick out of field ∪ headlands by this much (GNSS and surveying noise).
 ROW_INSIDE_TOLERANCE_M = 0.1
 #: The longest field name (it names the field in the console, the CLI and file headers).
@@ -106,7 +113,7 @@ SIMPLIFY_M = 0.001
 MAX_VERTICES = 5000
 
 
-def _dedupe(ring: Ring) -> Ring:
+def dedupe_ring(ring: Ring) -> Ring:
     """Drop a repeated closing vertex and consecutive duplicates."""
     pts: list[GeoPoint] = []
     wh: list[Where] = []
@@ -121,7 +128,7 @@ def _dedupe(ring: Ring) -> Ring:
     return Ring(tuple(pts), ring.where, tuple(wh) if ring.vertex_where else ())
 
 
-def _local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
+def local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
     if len(ring.points) < 3:
         raise FieldError(
             ring.where, f"{role} has {len(ring.points)} distinct vertices, at least 3 are needed"
@@ -159,19 +166,20 @@ def _crossing_where(ring: Ring, coords: list[tuple[float, float]], lr: LinearRin
 
 
 def _shared_edge_length(headland: Polygon, main: Polygon) -> float:
-    """Length of the longest headland edge lying within tolerance of the main field boundary."""
-    band = main.exterior.buffer(SHARED_EDGE_TOLERANCE_M)
-    coords = list(headland.exterior.coords)
-    best = 0.0
-    for a, b in itertools.pairwise(coords):
-        edge = LineString([a, b])
-        if band.contains(edge):
-            best = max(best, edge.length)
-    return best
+    """Length of the longest main-field edge piece lying within tolerance of the headland: the
+    common boundary (a headland edge may run on beyond the main field's, as a derived one
+    does along the field's end)."""
+    band = headland.buffer(SHARED_EDGE_TOLERANCE_M)
+    coords = list(main.exterior.coords)
+    return max(
+        (LineString([a, b]).intersection(band).length for a, b in itertools.pairwise(coords)),
+        default=0.0,
+    )
 
 
-def build_field(defn: FieldDefinition) -> Field:
-    """Check a definition and project it into its field frame.
+def build_field(defn: FieldDefinition, frame: FieldFrame | None = None) -> Field:
+    """Check a definition and project it into its field frame (or into ``frame``: an edit is
+    shown in the frame of the field it edits).
 
     Raises:
         FieldError: naming the file and the line or feature of the first problem found.
@@ -179,8 +187,8 @@ def build_field(defn: FieldDefinition) -> Field:
     name = check_field_name(defn.name, defn.boundary.where)
     if name != defn.name:
         defn = dataclasses.replace(defn, name=name)
-    boundary = _dedupe(defn.boundary)
-    headlands = tuple(_dedupe(h) for h in defn.headlands)
+    boundary = dedupe_ring(defn.boundary)
+    headlands = tuple(dedupe_ring(h) for h in defn.headlands)
     needs = []
     if len(headlands) != 2:
         needs.append(f"exactly 2 headlands (one at each end of the rows), found {len(headlands)}")
@@ -192,15 +200,16 @@ def build_field(defn: FieldDefinition) -> Field:
         for i, p in enumerate(ring.points):
             check_lat_lon(p.lat, p.lon, ring.where_of_vertex(i))
     for row in defn.rows:
-        check_lat_lon(row.start.lat, row.start.lon, row.where)
-        check_lat_lon(row.end.lat, row.end.lon, row.where)
+        for p in row.points:
+            check_lat_lon(p.lat, p.lon, row.where)
     check_settings(defn.settings, defn.boundary.where)
 
-    frame = FieldFrame.around([*boundary.points, *(p for h in headlands for p in h.points)])
-    main = _local_polygon(boundary, frame, "main field")
+    if frame is None:
+        frame = FieldFrame.around([*boundary.points, *(p for h in headlands for p in h.points)])
+    main = local_polygon(boundary, frame, "main field")
     local_headlands = []
     for k, ring in enumerate(headlands, start=1):
-        poly = _local_polygon(ring, frame, f"headland {k}")
+        poly = local_polygon(ring, frame, f"headland {k}")
         shared = _shared_edge_length(poly, main)
         if shared < MIN_SHARED_EDGE_M:
             raise FieldError(
@@ -219,10 +228,9 @@ def build_field(defn: FieldDefinition) -> Field:
 
     rows: list[LocalRow] = []
     region = shapely.union_all([main, *local_headlands]).buffer(ROW_INSIDE_TOLERANCE_M)
+    reach = main.length + 1.0  # rows continued this far along their end tangents reach across
     for k, row in enumerate(defn.rows, start=1):
-        start = frame.point_to_local(row.start)
-        end = frame.point_to_local(row.end)
-        local = LocalRow(start, end)
+        local = _local_row(row, frame)
         if local.length_m < 1.0:
             raise FieldError(
                 row.where, f"row {k} is {local.length_m:.2f} m long, too short to follow"
@@ -234,8 +242,13 @@ def build_field(defn: FieldDefinition) -> Field:
                 f"row {k} is not inside the field and headlands "
                 f"({outside:.2f} m of it lies outside)",
             )
+        if local.curved:
+            _check_curve(local, k, row.where)
         rows.append(local)
     for k, other in enumerate(rows[1:], start=2):
+        if rows[0].curved or other.curved:
+            _check_offset(rows[0], other, k, defn.rows[k - 1].where, reach)
+            continue
         diff = abs(other.heading_rad - rows[0].heading_rad) % math.pi
         angle = math.degrees(min(diff, math.pi - diff))
         if angle > MAX_ROW_ANGLE_DEG:
@@ -252,7 +265,7 @@ def build_field(defn: FieldDefinition) -> Field:
                 defn.rows[0].where,
                 "working width is not set and there is no second row (C→D) to measure it from",
             )
-        width = _row_distance(rows[0], rows[1])
+        width = _row_distance(rows[0], rows[1], reach)
         if width < 0.05:
             raise FieldError(
                 defn.rows[1].where,
@@ -261,8 +274,60 @@ def build_field(defn: FieldDefinition) -> Field:
     return Field(defn, frame, main, tuple(local_headlands), tuple(rows), float(width))
 
 
-def _row_distance(first: LocalRow, second: LocalRow) -> float:
-    """Perpendicular distance from the midpoint of ``second`` to the line through ``first``."""
+def _local_row(row: Row, frame: FieldFrame) -> LocalRow:
+    """A row in the field frame. Of a curve, positions within ``SIMPLIFY_M`` of the line
+    through their neighbours are dropped: positions on one straight line make a straight row."""
+    start, end = frame.point_to_local(row.start), frame.point_to_local(row.end)
+    if not row.curved:
+        return LocalRow(start, end)
+    pts = polyline.without_repeats([frame.point_to_local(p) for p in row.points])
+    if len(pts) < 3:
+        return LocalRow(start, end)
+    kept = list(LineString(pts).simplify(SIMPLIFY_M, preserve_topology=False).coords)
+    return LocalRow(start, end, tuple((float(x), float(y)) for x, y in kept[1:-1]))
+
+
+def _check_curve(row: LocalRow, k: int, where: Where) -> None:
+    """Refuse a curved row the robot cannot follow: one that turns back or crosses itself."""
+    turn, at = polyline.largest_turn_within(row.points, CURVE_WINDOW_M)
+    if math.degrees(turn) > MAX_CURVE_TURN_DEG:
+        raise FieldError(
+            where,
+            f"row {k} turns back: its heading changes by {math.degrees(turn):.0f}° within "
+            f"{CURVE_WINDOW_M:.0f} m, {at:.1f} m from its start (at most "
+            f"{MAX_CURVE_TURN_DEG:.0f}° within {CURVE_WINDOW_M:.0f} m)",
+        )
+    if not row.line.is_simple:
+        raise FieldError(where, f"row {k} crosses itself")
+
+
+def _check_offset(first: LocalRow, other: LocalRow, k: int, where: Where, reach_m: float) -> None:
+    """Refuse a row whose distance from a curved row 1 (or a curved row beside a straight row 1)
+    varies by more than ``MAX_ROW_ANGLE_DEG`` would make it vary over the row's length."""
+    ref = first.extended(reach_m)
+    line = other.line
+    samples = max(2, math.ceil(line.length / 0.5) + 1)
+    offsets = [
+        polyline.side_offset(ref, q.x, q.y)
+        for q in (line.interpolate(i / (samples - 1), normalized=True) for i in range(samples))
+    ]
+    varies = max(offsets) - min(offsets)
+    allowed = other.length_m * math.tan(math.radians(MAX_ROW_ANGLE_DEG))
+    if varies > allowed:
+        raise FieldError(
+            where,
+            f"row {k} is not parallel to row 1: its distance from row 1 varies by {varies:.2f} m "
+            f"along it (at most {allowed:.2f} m, {MAX_ROW_ANGLE_DEG:.0f}° over its length)",
+        )
+
+
+def _row_distance(first: LocalRow, second: LocalRow, reach_m: float) -> float:
+    """Perpendicular distance from the midpoint of ``second`` to the line through ``first``;
+    of curves, from the point halfway along ``second`` to ``first`` continued along its end
+    tangents."""
+    if first.curved or second.curved:
+        mid = second.line.interpolate(0.5, normalized=True)
+        return abs(first.side_offset((mid.x, mid.y), reach_m))
     ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
     mx = 0.5 * (second.start[0] + second.end[0]) - first.start[0]
     my = 0.5 * (second.start[1] + second.end[1]) - first.start[1]

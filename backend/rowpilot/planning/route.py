@@ -1,0 +1,98 @@
+"""How much room the robot's body needs beside a pass: its contour swept along the headland
+turns it would drive, for the layout of a field derived from a boundary alone.
+
+The 1.75 × 2.80 m robot turning from one pass to the next swings its body beyond the pass it
+leaves (and beyond the pass it enters): in the paper's B-spline turn at 1.5 m working width
+by 1.47 m, in the smooth turn by 1.38–1.67 m at 0.3–1.0 m/s. A side boundary closer to the
+outer pass than that, plus the tracking error in the turn, stops the robot outside the field.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from rowpilot.field.derive import TurnRoom
+from rowpilot.planning import headland
+from rowpilot.vehicle.params import VehicleParams
+
+#: Tracking error allowed for in a headland turn: the paper reports up to 52 cm (§4.2).
+TURN_TRACKING_ALLOWANCE_M = 0.5
+#: The speeds the smooth turn is swept at (its shape depends on the speed's limits).
+_SPEEDS_MPS = (0.3, 0.5, 1.0)
+
+
+def _outward_sweep(path: list[tuple[float, float]], vehicle: VehicleParams) -> float:
+    """How far the contour, heading along the path's tangent, reaches to -x (the turn starts
+    at x = 0 heading +y and turns right, towards +x)."""
+    xy = np.asarray(path, dtype=float)
+    tangent = np.gradient(xy, axis=0)
+    heading = np.arctan2(tangent[:, 1], tangent[:, 0])
+    contour = np.asarray(vehicle.contour, dtype=float)
+    px = (
+        xy[:, :1]
+        + np.cos(heading)[:, None] * contour[:, 0]
+        - np.sin(heading)[:, None] * (contour[:, 1])
+    )
+    return float(-px.min())
+
+
+@functools.lru_cache(maxsize=64)
+def turn_sweep_m(working_width_m: float, vehicle: VehicleParams | None = None) -> float:
+    """The furthest the robot's contour reaches beyond the pass it leaves, over the paper's
+    turn and the smooth turn at 0.3, 0.5 and 1.0 m/s, for a working width (nominal paths)."""
+    v = vehicle or VehicleParams()
+    start = (0.0, 0.0)
+    heading = math.pi / 2.0
+    boundary = [(-100.0, 3.0), (100.0 + working_width_m, 3.0)]
+    pts = headland.headland_points(start, heading, boundary, working_width_m, "right", 6.5, 1.5)
+    sweeps = [_outward_sweep(headland.paper_headland_path(pts), v)]
+    for speed in _SPEEDS_MPS:
+        try:
+            path = headland.smooth_headland_path(
+                start,
+                heading,
+                boundary,
+                working_width_m,
+                "right",
+                headland.turn_limits(v, speed),
+                overshoot_m=6.5,
+                extension_m=1.5,
+            )
+        except ValueError:
+            continue  # no smooth turn fits this width at this speed: the paper's turn is driven
+        sweeps.append(_outward_sweep(path, v))
+    return max(sweeps)
+
+
+def turn_depth_m(working_width_m: float, vehicle: VehicleParams | None = None) -> float:
+    """How far past the main field the robot's contour reaches in the paper's turn (the
+    deepest of the generators: c and f lie 8 m past the boundary, the rear overhang beyond)."""
+    v = vehicle or VehicleParams()
+    start = (0.0, 0.0)
+    boundary = [(-100.0, 3.0), (100.0 + working_width_m, 3.0)]
+    pts = headland.headland_points(
+        start, math.pi / 2.0, boundary, working_width_m, "right", 6.5, 1.5
+    )
+    xy = np.asarray(headland.paper_headland_path(pts), dtype=float)
+    tangent = np.gradient(xy, axis=0)
+    heading = np.arctan2(tangent[:, 1], tangent[:, 0])
+    contour = np.asarray(v.contour, dtype=float)
+    py = (
+        xy[:, 1:]
+        + np.sin(heading)[:, None] * contour[:, 0]
+        + np.cos(heading)[:, None] * (contour[:, 1])
+    )
+    return float(py.max()) - 3.0
+
+
+def turn_room(working_width_m: float) -> TurnRoom:
+    """The room the paper's robot needs for its turns at a working width: the turns' sweep
+    beside the pass and reach past the main field, each with ``TURN_TRACKING_ALLOWANCE_M``."""
+    w = float(working_width_m)
+    return TurnRoom(
+        side_m=turn_sweep_m(w) + TURN_TRACKING_ALLOWANCE_M,
+        depth_m=turn_depth_m(w) + TURN_TRACKING_ALLOWANCE_M,
+    )
