@@ -181,10 +181,13 @@ class Navigator:
         self.paused = False
 
     def _along(self, sensed: Sensed, k: int) -> bool:
-        """Whether the robot heads along pass k (within 60°), not across or against it."""
-        if sensed.pose is None or self.mission is None:
+        """Whether the robot heads along pass k (within 60°), not across or against it: along
+        the tangent of the pass where it runs nearest to the robot (its start, in the headland
+        the robot turns in towards it)."""
+        pose = sensed.pose
+        if pose is None or self.mission is None:
             return False
-        diff = normalize_angle(sensed.pose.heading - self.mission.line(k).heading_rad)
+        diff = normalize_angle(pose.heading - self.mission.line(k).heading_at(pose.x, pose.y))
         return abs(diff) < math.radians(60.0)
 
     def _mission_bookkeeping(self, m: Mission, sensed: Sensed, act: bool, prev_act: bool) -> None:
@@ -211,9 +214,8 @@ class Navigator:
             along = -math.inf
             if sensed.pose is not None:
                 hx, hy = sensed.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
-                h = line.heading_rad
-                along = (hx - line.start[0]) * math.cos(h) + (hy - line.start[1]) * math.sin(h)
-            if along >= 0.5 * math.dist(line.start, line.end):
+                along = line.along_m(hx, hy)
+            if along >= 0.5 * line.length_m:
                 self._entered_current = False
                 m.completed += 1
                 self.events.append(

@@ -11,10 +11,21 @@ It is initialised when it becomes suppressed on entering the main field.
 Two generators: ``paper`` — the quadratic uniform B-spline of 157 points over {b, c, f, e} with
 a and d added, the reference; ``smooth`` — a continuous-curvature turn within the wheel-angle and
 steering-rate limits, followed with curvature feed-forward.
+
+At the end of a curved pass the heading of the last 3 m still decides when the path is
+generated, but a curve has no one heading to build the turn on: b and c lie on the pass's end
+tangent, e and f on the next pass's start tangent, d on the next pass beside a, and the path
+follows the passes up to the boundary and back from it (:func:`headland.pass_ends`).
+
+Transmitted without a path after its turn was forgotten on a suppression that came before the
+hoe reached the next pass (RowsInViewOfCam on and off again in the headland: the camera's view
+can leave a curved field's main field on the outside of a bend), it leads the robot onto the
+pass it turned to rather than standing still there.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -25,6 +36,7 @@ from rowpilot.behaviours.base import Behaviour, Motion, Sensed
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
+from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission, PassLine
@@ -81,6 +93,7 @@ def generate_turn(
     heading_rad: float,
     params: HeadlandParams,
     limits: headland.TurnLimits,
+    next_line: PassLine | None = None,
 ) -> HeadlandTurn:
     """The headland turn at the end of a pass, as FollowHeadlandPath generates it (§3.4).
 
@@ -89,9 +102,11 @@ def generate_turn(
         boundary: the main-field edge the pass ends at (``Mission.boundary_ahead``).
         working_width_m: the offset to the next pass.
         a: the robot middle where the path starts (field frame, m).
-        heading_rad: the robot's heading there (CCW from east).
+        heading_rad: the robot's heading there (CCW from east); unused between curved passes.
         params: the behaviour's settings (generator, overshoot, extension).
         limits: the curvature limits for ``smooth`` (:func:`headland.turn_limits`).
+        next_line: the pass the turn leads to; between curved passes the turn joins it (default:
+            the current pass offset by the working width to the turn side).
 
     Returns:
         The construction points, the path and, for ``smooth``, its curvature.
@@ -100,6 +115,8 @@ def generate_turn(
         ValueError: a pass line that does not cross the boundary ahead, or a smooth turn that
             does not fit.
     """
+    if line.curved or (next_line is not None and next_line.curved):
+        return _curved_turn(line, boundary, working_width_m, a, params, limits, next_line)
     if params.generator == "smooth":
         # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
         # start from the robot middle's foot on the current pass, along the pass, so the
@@ -132,16 +149,53 @@ def generate_turn(
     return HeadlandTurn(pts, headland.paper_headland_path(pts), [])
 
 
+def _curved_turn(
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    working_width_m: float,
+    a: tuple[float, float],
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+    next_line: PassLine | None,
+) -> HeadlandTurn:
+    """The turn from a curved pass: on the passes' tangents (:func:`headland.pass_ends`)."""
+    path = line.waypoints
+    if next_line is not None:
+        next_path = next_line.waypoints
+    else:
+        side = 1.0 if line.turn == "left" else -1.0
+        next_path = polyline.offset(path, side * working_width_m)[::-1]
+    ends = headland.pass_ends(a, path, next_path, boundary, params.overshoot_m, params.extension_m)
+    if params.generator == "smooth":
+        turn_path = headland.curved_smooth_headland_path(
+            ends,
+            boundary,
+            working_width_m,
+            line.turn,
+            limits,
+            overshoot_m=params.overshoot_m,
+            extension_m=params.extension_m,
+        )
+        pts = dataclasses.replace(ends.points, a=ends.foot)
+        return HeadlandTurn(pts, turn_path, headland.path_curvature(turn_path))
+    return HeadlandTurn(ends.points, headland.curved_paper_headland_path(ends), [])
+
+
 def ideal_turn_start(
     line: PassLine, boundary: Sequence[tuple[float, float]], params: HeadlandParams
 ) -> tuple[tuple[float, float], float] | None:
     """Where a robot driving the pass exactly generates its turn: the robot middle on the pass
     line, heading along it, ``generate_within_m`` before the boundary ahead (or at the pass
-    start if the pass is shorter than that).
+    start if the pass is shorter than that); on a curved pass, that far along the path before
+    its end, heading along its tangent there.
 
     Returns:
         The position and heading, or None when the pass line does not cross the boundary ahead.
     """
+    if line.curved:
+        path = line.waypoints
+        at = polyline.point_at(path, max(0.0, line.length_m - params.generate_within_m))
+        return at, line.heading_at(*at)
     heading = line.heading_rad
     d = headland.distance_to_boundary(line.start, heading, boundary)
     if d is None:
@@ -183,6 +237,7 @@ class FollowHeadlandPath(Behaviour):
         self.projection: Projection | None = None
         self._idle_reported = False
         self.generation = 0  # headland paths generated so far
+        self._turned_to: int | None = None  # the pass the last generated turn leads to
 
     def initialise(self) -> None:
         """Forget the last turn and the heading history."""
@@ -230,11 +285,13 @@ class FollowHeadlandPath(Behaviour):
             heading,
             p,
             self._limits,
+            mission.line(mission.current + 1),
         )
         path = turn.path
         curv = turn.curvature
         self._curvature = [curv[0], *curv, curv[-1]] if curv else []
         self.generation += 1
+        self._turned_to = line.index + 1
         self.points = pts = turn.points
         self.path = path
         self._projector = PathProjector(path)
@@ -255,6 +312,32 @@ class FollowHeadlandPath(Behaviour):
             )
         )
 
+    def _onto_pass(self, mission: Mission, pose: Pose, t_s: float) -> PathProjector | None:
+        """The pass to lead the robot onto when it is transmitted with no path, though its last
+        turn led to the current pass and the hoe has not reached that pass yet, the robot heading
+        along it: the turn was forgotten on a suppression before the hoe entered the main field
+        (the camera's view entered it and left it again: on the outside of a curved field's
+        bend the edge comes nearer to the view ahead than it is beside the robot)."""
+        k = mission.current
+        if mission.done or mission.completed != k or self._turned_to != k:
+            return None
+        line = mission.line(k)
+        h = line.heading_rad
+        hx, hy = pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+        along = (hx - line.start[0]) * math.cos(h) + (hy - line.start[1]) * math.sin(h)
+        if along >= 0.0 or abs(normalize_angle(pose.heading - h)) >= math.radians(60.0):
+            return None
+        self._curvature = []
+        self.events.append(
+            Event(
+                t_s,
+                EventKind.MODE,
+                f"no turn to follow: leading the robot onto pass {k + 1}, which it turned to",
+                self.name,
+            )
+        )
+        return PathProjector(line.waypoints)
+
     def step(self, sensed: Sensed) -> Motion | None:
         """Track the headland while suppressed; follow the turn when transmitted."""
         pose = sensed.pose
@@ -272,6 +355,8 @@ class FollowHeadlandPath(Behaviour):
                 if d is not None and d < self.params.generate_within_m:
                     self._generate(mission, sensed.t_s, (pose.x, pose.y), heading)
             return None
+        if self._projector is None:
+            self._projector = self._onto_pass(mission, pose, sensed.t_s)
         if self._projector is None:
             # Nothing to follow: the mission is over, or the robot reached the headland without
             # a turn generated ahead of it. Stand still.

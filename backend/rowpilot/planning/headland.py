@@ -11,6 +11,10 @@ finite rate and a delay cannot follow it: the paper reports up to 52 cm lateral 
 turn (§4.2). :func:`smooth_headland_path` builds a turn for the same start and end from
 straights, clothoids and arcs whose curvature and curvature rate stay within limits derived
 from the vehicle by :func:`turn_limits`.
+
+Between curved passes, :func:`pass_ends` puts the same points on the passes' tangents — b and c
+on the current pass's end tangent, e and f on the next pass's start tangent — and the turn
+follows the passes themselves up to the boundary and back from it.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from rowpilot.geometry import polyline
 from rowpilot.vehicle.kinematics import DriveCommand, body_velocity, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
@@ -632,3 +637,150 @@ def path_curvature(points: Sequence[Point]) -> list[float]:
         den = math.hypot(ax, ay) * math.hypot(bx, by) * math.hypot(x2 - x0, y2 - y0)
         out.append(0.0 if den == 0.0 else 2.0 * (ax * by - ay * bx) / den)
     return out
+
+
+# --- turns between curved passes ----------------------------------------------------------------
+
+#: Joined path pieces drop a point this close to the one before it.
+_JOIN_TOL_M = 0.01
+
+
+@dataclass(frozen=True, slots=True)
+class PassEnds:
+    """Where a turn between two curved passes leaves the one and joins the other.
+
+    Attributes:
+        points: the construction points a–f (§3.4, Fig. 3) on the passes' tangents: b and c on
+            the current pass's end tangent, ``overshoot_m`` and ``extension_m`` more past where
+            it crosses the boundary; e and f likewise on the next pass's start tangent, continued
+            back into the headland; d on the next pass beside a.
+        foot: a's nearest point on the current pass.
+        lead_in: the current pass's waypoints after the foot, up to its end.
+        lead_out: the next pass's waypoints from its start up to (not including) d.
+    """
+
+    points: HeadlandPoints
+    foot: Point
+    lead_in: list[Point]
+    lead_out: list[Point]
+
+
+def _unit(p: Point, q: Point) -> Point:
+    d = math.dist(p, q)
+    return ((q[0] - p[0]) / d, (q[1] - p[1]) / d)
+
+
+def _crossing_nearest(
+    origin: Point, direction: Point, boundary: Sequence[Point], name: str
+) -> float:
+    """Distance along ``direction`` to the boundary crossing nearest to ``origin`` (negative
+    when it lies behind: a pass beyond the plan ends outside the field)."""
+    crossings = _line_crossings(origin, direction, boundary)
+    if not crossings:
+        raise ValueError(f"the tangent at {name} runs parallel to the headland boundary")
+    return min(crossings, key=abs)
+
+
+def pass_ends(
+    a: Point,
+    path: Sequence[Point],
+    next_path: Sequence[Point],
+    boundary: Sequence[Point],
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> PassEnds:
+    """The construction points of a turn from a curved pass to the next (§3.4 on tangents).
+
+    The paper builds b, c on the robot's heading and d, e, f one working width beside it; a
+    curved pass has no single heading, so its end tangent (the last segment, which FollowPath
+    continues into the headland) takes the place of the heading for b and c, and the next
+    pass's start tangent (the line the robot comes back along) for e and f. d is the next
+    pass's point nearest to a's foot on the current pass: one working width beside it.
+
+    Args:
+        a: the robot middle where the turn starts (field frame, m).
+        path: the current pass, start to end (ending on the boundary ahead).
+        next_path: the next pass, start (on the same boundary) to end.
+        boundary: the main-field/headland boundary, as for :func:`headland_points`.
+        overshoot_m, extension_m: as for :func:`headland_points`.
+
+    Raises:
+        ValueError: a tangent parallel to the boundary.
+    """
+    end, start = path[-1], next_path[0]
+    u = _unit(path[-2], path[-1])
+    v = _unit(next_path[1], next_path[0])  # from the next pass's start back into the headland
+    tb = _crossing_nearest(end, u, boundary, "the end of the pass") + overshoot_m
+    te = _crossing_nearest(start, v, boundary, "the start of the next pass") + overshoot_m
+    b = (end[0] + tb * u[0], end[1] + tb * u[1])
+    c = (b[0] + extension_m * u[0], b[1] + extension_m * u[1])
+    e = (start[0] + te * v[0], start[1] + te * v[1])
+    f = (e[0] + extension_m * v[0], e[1] + extension_m * v[1])
+    s_a = polyline.station_of(path, a[0], a[1])
+    foot = polyline.point_at(path, s_a)
+    s_d = polyline.station_of(next_path, foot[0], foot[1])
+    d = polyline.point_at(next_path, s_d)
+    return PassEnds(
+        points=HeadlandPoints(a=a, b=b, c=c, d=d, e=e, f=f),
+        foot=foot,
+        lead_in=polyline.between(path, s_a, math.inf),
+        lead_out=polyline.between(next_path, -math.inf, s_d),
+    )
+
+
+def _joined(*pieces: Sequence[Point]) -> list[Point]:
+    return polyline.without_repeats([p for piece in pieces for p in piece], _JOIN_TOL_M)
+
+
+def curved_paper_headland_path(ends: PassEnds, n: int = 157) -> list[Point]:
+    """The paper's headland path between curved passes: a, along the current pass to its end,
+    the B-spline over {b, c, f, e}, back to the next pass's start and along it to d."""
+    p = ends.points
+    spline = quadratic_uniform_bspline([p.b, p.c, p.f, p.e], n)
+    return _joined([p.a], ends.lead_in, spline, ends.lead_out, [p.d])
+
+
+def curved_smooth_headland_path(
+    ends: PassEnds,
+    boundary: Sequence[Point],
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    limits: TurnLimits,
+    step_m: float = 0.05,
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> list[Point]:
+    """The continuous-curvature turn between curved passes, from a's foot to d.
+
+    :func:`smooth_headland_path` is built on the current pass's end tangent (from the point as
+    far before the pass end along it as the foot is along the pass) and kept where it lies in
+    the headland, past the pass end on the way out and past the next pass's start on the way
+    back; the passes themselves lead in and out.
+    """
+    p = ends.points
+    end = ends.lead_in[-1] if ends.lead_in else ends.foot
+    start = ends.lead_out[0] if ends.lead_out else p.d
+    u = _unit(p.b, p.c)
+    heading = math.atan2(u[1], u[0])
+    back = polyline.length_m([ends.foot, *ends.lead_in]) if ends.lead_in else 0.0
+    a_virtual = (end[0] - back * u[0], end[1] - back * u[1])
+    turn_path = smooth_headland_path(
+        a_virtual,
+        heading,
+        boundary,
+        working_width_m,
+        turn,
+        limits,
+        step_m=step_m,
+        overshoot_m=overshoot_m,
+        extension_m=extension_m,
+    )
+    depth = [(x - end[0]) * u[0] + (y - end[1]) * u[1] for x, y in turn_path]
+    apex = max(range(len(depth)), key=depth.__getitem__)
+    back_depth = (start[0] - end[0]) * u[0] + (start[1] - end[1]) * u[1]
+    kept = [
+        q
+        for i, q in enumerate(turn_path)
+        if (depth[i] > 0.0 if i <= apex else depth[i] > back_depth)
+    ]
+    return _joined([ends.foot], ends.lead_in, kept, ends.lead_out, [p.d])

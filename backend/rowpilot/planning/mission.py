@@ -5,7 +5,8 @@ The passes come from the pass plan. The operator's first turning direction decid
 robot turns; it is the operator's word, not checked against the geometry here. A turn towards
 the outside of the field leads to a next pass beyond the main field, which the mission lays out
 all the same (the pass lines continue one working width apart) so that the robot really drives
-there and StopOutsideField, the safety behaviour, stops it — as on the real robot.
+there and StopOutsideField, the safety behaviour, stops it — as on the real robot. On a curved
+field the passes beyond the plan are offsets of pass 0's curve.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from dataclasses import field as dc_field
 from shapely.geometry import LineString
 
 from rowpilot.field.model import Field, TurnDirection
-from rowpilot.geometry import Pose
+from rowpilot.geometry import Pose, polyline
 from rowpilot.planning.passes import PassPlan, opposite, plan_passes
 from rowpilot.vehicle.params import VehicleParams
 
@@ -27,7 +28,7 @@ EDGE_TOLERANCE_M = 0.5
 
 @dataclass(frozen=True, slots=True)
 class PassLine:
-    """A straight pass: its path and where it ends.
+    """A pass, straight or curved: its path and where it ends.
 
     Attributes:
         index: driving order.
@@ -35,6 +36,7 @@ class PassLine:
         end_headland: index of the headland it ends in.
         turn: turning direction at its end.
         planned: False for a pass beyond the plan (outside the field).
+        path: the waypoints from start to end; (start, end) or empty for a straight pass.
     """
 
     index: int
@@ -43,16 +45,47 @@ class PassLine:
     end_headland: int
     turn: TurnDirection
     planned: bool
+    path: tuple[tuple[float, float], ...] = ()
+
+    @property
+    def curved(self) -> bool:
+        """Whether the pass has waypoints between its ends."""
+        return len(self.path) > 2
 
     @property
     def heading_rad(self) -> float:
-        """Driving direction."""
+        """Driving direction at the start (a curve's start tangent)."""
+        if self.curved:
+            return polyline.start_heading(self.path)
         return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+
+    @property
+    def end_heading_rad(self) -> float:
+        """Driving direction at the end (a curve's end tangent)."""
+        return polyline.end_heading(self.path) if self.curved else self.heading_rad
+
+    def heading_at(self, x: float, y: float) -> float:
+        """Driving direction where the pass runs nearest to a point (a curve's tangent there;
+        before its start or past its end the tangent at that end)."""
+        return polyline.heading_at(self.path, x, y) if self.curved else self.heading_rad
+
+    @property
+    def length_m(self) -> float:
+        """Length along the path."""
+        return polyline.length_m(self.path) if self.curved else math.dist(self.start, self.end)
+
+    def along_m(self, x: float, y: float) -> float:
+        """How far along the pass a point lies: the distance from the start along the path of
+        its nearest point (along the line, before the start negative, of a straight pass)."""
+        if self.curved:
+            return polyline.station_of(self.path, x, y)
+        h = self.heading_rad
+        return (x - self.start[0]) * math.cos(h) + (y - self.start[1]) * math.sin(h)
 
     @property
     def waypoints(self) -> list[tuple[float, float]]:
         """The path FollowPath follows."""
-        return [self.start, self.end]
+        return list(self.path) if self.curved else [self.start, self.end]
 
 
 def headland_edges(field: Field) -> tuple[list[tuple[float, float]], ...]:
@@ -101,6 +134,9 @@ class Mission:
     current: int = 0
     completed: int = 0
     edges: tuple[list[tuple[float, float]], ...] = dc_field(default=(), repr=False)
+    _beyond: dict[tuple[int, TurnDirection], PassLine] = dc_field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if not self.edges:
@@ -141,12 +177,23 @@ class Mission:
         turn = self.first_turn if h == first_h else opposite(self.first_turn)
         if k < len(self.plan.passes):
             p = self.plan.passes[k]
-            return PassLine(k, p.start, p.end, p.end_headland, turn, True)
+            return PassLine(k, p.start, p.end, p.end_headland, turn, True, p.path)
+        side = 1.0 if self.first_turn == "left" else -1.0
+        off = k * self.plan.working_width_m
+        if p0.curved:
+            # Beyond the plan: pass 0's curve offset k working widths to the operator's side.
+            key = (k, self.first_turn)
+            line = self._beyond.get(key)
+            if line is None:
+                path = polyline.offset(p0.path, side * off)
+                if k % 2 == 1:
+                    path.reverse()
+                line = PassLine(k, path[0], path[-1], h, turn, False, tuple(path))
+                self._beyond[key] = line
+            return line
         # Beyond the plan: pass 0 shifted k working widths towards the operator's turn side.
         ux, uy = math.cos(p0.heading_rad), math.sin(p0.heading_rad)
-        side = 1.0 if self.first_turn == "left" else -1.0
         nx, ny = -uy * side, ux * side
-        off = k * self.plan.working_width_m
         a = (p0.start[0] + nx * off, p0.start[1] + ny * off)
         b = (p0.end[0] + nx * off, p0.end[1] + ny * off)
         start, end = (a, b) if k % 2 == 0 else (b, a)

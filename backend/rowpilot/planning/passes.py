@@ -6,18 +6,28 @@ to the main field (whose ends are the headland boundaries, which need
 not be perpendicular to the rows), in driving order with alternating direction. The turning
 direction given for the first headland the robot arrives at stays with that headland; the other
 headland gets the opposite one. Passes are laid out on the side the first turn leads to.
+
+A curved first row (a guidance curve) gives curved passes: offsets of the row, continued
+straight along its end tangents, k working widths to the turn side (mitred, so each pass has a
+vertex beside each of the row's), clipped to the main field the same way. A pass that would
+loop (an offset beyond a bend's radius) or bend tighter than the robot can turn is refused.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from shapely.geometry import LineString, Point
+from shapely.geometry.base import BaseGeometry
 
 from rowpilot.field.errors import FieldError
-from rowpilot.field.model import Field, TurnDirection, polygon_xy
+from rowpilot.field.model import Field, LocalRow, TurnDirection, polygon_xy
+from rowpilot.geometry import polyline
+from rowpilot.planning.headland import turn_limits
+from rowpilot.vehicle.params import VehicleParams
 
 #: A pass shorter than this inside the main field is not worth driving.
 MIN_PASS_LENGTH_M = 1.0
@@ -32,7 +42,7 @@ def opposite(turn: TurnDirection) -> TurnDirection:
 
 @dataclass(frozen=True, slots=True)
 class Pass:
-    """One straight pass over the main field.
+    """One pass over the main field, straight or curved.
 
     Attributes:
         index: driving order, 0 for the first row A→B.
@@ -41,6 +51,7 @@ class Pass:
         offset_m: distance from the first row, across the rows.
         end_headland: index into ``Field.headlands`` of the headland the pass ends in.
         turn: turning direction at its end towards the next pass; ``None`` for the last pass.
+        path: the waypoints from start to end: (start, end) for a straight pass (the default).
     """
 
     index: int
@@ -49,16 +60,37 @@ class Pass:
     offset_m: float
     end_headland: int
     turn: TurnDirection | None
+    path: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.path:
+            object.__setattr__(self, "path", (self.start, self.end))
+
+    @property
+    def curved(self) -> bool:
+        """Whether the pass has waypoints between its ends."""
+        return len(self.path) > 2
 
     @property
     def heading_rad(self) -> float:
-        """Driving direction, CCW from east."""
-        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+        """Driving direction at the start (the start tangent of a curve), CCW from east."""
+        if not self.curved:
+            return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+        return polyline.start_heading(self.path)
+
+    @property
+    def end_heading_rad(self) -> float:
+        """Driving direction at the end (the end tangent of a curve), CCW from east."""
+        if not self.curved:
+            return self.heading_rad
+        return polyline.end_heading(self.path)
 
     @property
     def length_m(self) -> float:
-        """Length inside the main field."""
-        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+        """Length inside the main field, along the path."""
+        if not self.curved:
+            return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+        return polyline.length_m(self.path)
 
 
 @dataclass(frozen=True)
@@ -97,19 +129,23 @@ def _clip(field: Field, origin: np.ndarray, u: np.ndarray, grow_m: float) -> lis
     return [p for p in parts if isinstance(p, LineString) and p.length > 1e-9]
 
 
-def plan_passes(field: Field, first_turn: TurnDirection | None = None) -> PassPlan:
-    """Plan the passes of a field.
+def _refuse_crossings(field: Field, k: int, parts: list[LineString]) -> None:
+    if len(parts) > 1:
+        raise FieldError(
+            field.definition.boundary.where,
+            f"pass {k + 1} crosses the main field {len(parts)} times: the field must be "
+            "convex across the rows",
+        )
 
-    Args:
-        field: a checked field.
-        first_turn: turning direction at the first headland; defaults to the field's setting,
-            else towards the second surveyed row.
 
-    Raises:
-        FieldError: when a pass would cross the main field more than once (a field that is not
-            convex across the rows) or the first row does not cross the main field.
-    """
-    turn = first_turn or field.first_turn
+Path = list[tuple[float, float]]
+
+
+def _straight_paths(
+    field: Field, turn: TurnDirection
+) -> tuple[list[tuple[float, Path]], float, float]:
+    """Straight passes: (offset, [start, end] along A→B) each, and the main field's extent
+    across the rows behind and beyond row 1."""
     row = field.rows[0]
     a = np.array(row.start)
     u = np.array([math.cos(row.heading_rad), math.sin(row.heading_rad)])
@@ -119,7 +155,7 @@ def plan_passes(field: Field, first_turn: TurnDirection | None = None) -> PassPl
 
     across = (polygon_xy(field.main) - a) @ n
     far, near = float(across.max()), float(across.min())
-    segments: list[tuple[float, LineString]] = []
+    segments: list[tuple[float, Path]] = []
     k = 0
     while True:
         offset = k * width
@@ -129,44 +165,161 @@ def plan_passes(field: Field, first_turn: TurnDirection | None = None) -> PassPl
         parts = _clip(field, origin, u, 1e-6)
         if k == 0 and not parts:
             parts = _clip(field, origin, u, ROW_TOLERANCE_M)
-        if len(parts) > 1:
-            raise FieldError(
-                field.definition.boundary.where,
-                f"pass {k + 1} crosses the main field {len(parts)} times: the field must be "
-                "convex across the rows",
-            )
+        _refuse_crossings(field, k, parts)
         if not parts or parts[0].length < MIN_PASS_LENGTH_M:
             if k == 0:
                 raise FieldError(
                     field.definition.rows[0].where, "row 1 does not cross the main field"
                 )
             break
-        segments.append((offset, parts[0]))
+        c = np.asarray(parts[0].coords, dtype=float)
+        s = (c - a) @ u
+        lo, hi = c[int(np.argmin(s))], c[int(np.argmax(s))]
+        segments.append((offset, [(float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))]))
         k += 1
+    return segments, near, far
+
+
+def _curved_paths(
+    field: Field, turn: TurnDirection, min_radius_m: float
+) -> tuple[list[tuple[float, Path]], float, float]:
+    """Curved passes, as :func:`_straight_paths`: offsets of row 1 continued along its end
+    tangents, each path along A→B."""
+    row = field.rows[0]
+    side = 1.0 if turn == "left" else -1.0
+    width = field.working_width_m
+    ref = list(row.extended(field.main.length + 1.0))
+    across = [side * polyline.side_offset(ref, x, y) for x, y in polygon_xy(field.main)]
+    far, near = max(across), min(across)
+    xy = np.asarray(ref)
+    kappa = polyline.vertex_curvature(ref)
+    normals = polyline.vertex_normals(ref)
+    inside = field.main.buffer(width)
+    segments: list[tuple[float, Path]] = []
+    k = 0
+    while True:
+        offset = k * width
+        if k > 0 and offset + width / 2.0 > far + 1e-6:
+            break  # this pass's swath would reach beyond the main field
+        _refuse_tight(field, k, side * offset, xy, kappa, normals, inside, min_radius_m)
+        curve = LineString(polyline.offset(ref, side * offset))
+        parts = _clip_curve(field, curve, 1e-6)
+        if k == 0 and not parts:
+            parts = _clip_curve(field, curve, ROW_TOLERANCE_M)
+        _refuse_crossings(field, k, parts)
+        if not parts or parts[0].length < MIN_PASS_LENGTH_M:
+            if k == 0:
+                raise FieldError(
+                    field.definition.rows[0].where, "row 1 does not cross the main field"
+                )
+            break
+        # A vertex of the curve next to where the boundary cuts it would leave a segment too
+        # short to have a direction.
+        path = polyline.without_repeats(list(parts[0].coords), 1e-3)
+        if curve.project(Point(path[0])) > curve.project(Point(path[-1])):
+            path.reverse()
+        segments.append((offset, path))
+        k += 1
+    return segments, near, far
+
+
+def _clip_curve(field: Field, curve: LineString, grow_m: float) -> list[LineString]:
+    hit = curve.intersection(field.main.buffer(grow_m, join_style="mitre"))
+    if hit.is_empty:
+        return []
+    parts = list(getattr(hit, "geoms", [hit]))
+    return [p for p in parts if isinstance(p, LineString) and p.length > 1e-9]
+
+
+def _refuse_tight(
+    field: Field,
+    k: int,
+    offset_m: float,
+    xy: np.ndarray,
+    kappa: np.ndarray,
+    normals: np.ndarray,
+    near_main: BaseGeometry,
+    min_radius_m: float,
+) -> None:
+    """Refuse pass k when, beside a vertex of row 1 whose offset lies on or near the main
+    field, it would loop (an offset beyond the bend's radius) or turn tighter than the robot
+    can: an offset δ (left positive) of a curve of curvature κ has the radius (1 − κδ)/|κ|."""
+    f = 1.0 - kappa * offset_m
+    with np.errstate(divide="ignore"):
+        radius = np.where(kappa != 0.0, f / np.abs(kappa), np.inf)
+    for i in np.flatnonzero(radius < min_radius_m):
+        x, y = xy[i] + offset_m * normals[i]
+        if not near_main.contains(Point(float(x), float(y))):
+            continue
+        along = float(polyline.stations(xy)[i] - np.hypot(*(xy[1] - xy[0])))
+        bend = 1.0 / abs(float(kappa[i]))
+        limit = f"tighter than the robot's smallest path radius of {min_radius_m:.2f} m"
+        if offset_m == 0.0:
+            why = f"row 1 bends with a radius of {bend:.2f} m, {limit}"
+        else:
+            what = "loop" if f[i] <= 0.0 else f"bend with a radius of {radius[i]:.2f} m, {limit}"
+            why = (
+                f"pass {k + 1} would {what}: it lies {abs(offset_m):.2f} m inside a bend of "
+                f"row 1 of radius {bend:.2f} m"
+            )
+        raise FieldError(field.definition.rows[0].where, f"{why}, {along:.1f} m from its start")
+
+
+def _from_the_other_side(field: Field, vehicle: VehicleParams | None) -> Field:
+    """A derived field whose row A→B is its other outer pass: a derived field has no surveyed
+    rows, so a first turn away from its row C→D starts at the far side instead of leading
+    out of the field."""
+    natural = plan_passes(field, field.natural_first_turn(), vehicle).passes
+    path = natural[-1].path if (len(natural) - 1) % 2 == 0 else natural[-1].path[::-1]
+    row = LocalRow(path[0], path[-1], tuple(path[1:-1]))
+    return dataclasses.replace(field, rows=(row,))
+
+
+def plan_passes(
+    field: Field, first_turn: TurnDirection | None = None, vehicle: VehicleParams | None = None
+) -> PassPlan:
+    """Plan the passes of a field.
+
+    Args:
+        field: a checked field.
+        first_turn: turning direction at the first headland; defaults to the field's setting,
+            else towards the second surveyed row. On a field derived from a boundary alone,
+            the other direction starts at the other outer pass.
+        vehicle: the robot, whose smallest path radius (:func:`headland.turn_limits`) bounds
+            how tightly a curved pass may bend; default the paper's.
+
+    Raises:
+        FieldError: when a pass would cross the main field more than once (a field that is not
+            convex across the rows), the first row does not cross the main field, or a curved
+            pass would loop or bend tighter than the robot can turn.
+    """
+    turn = first_turn or field.first_turn
+    if field.definition.derived is not None and turn != field.natural_first_turn():
+        return plan_passes(_from_the_other_side(field, vehicle), turn, vehicle)
+    width = field.working_width_m
+    if field.rows[0].curved:
+        limits = turn_limits(vehicle or VehicleParams(), field.settings.speed_mps)
+        segments, near, far = _curved_paths(field, turn, 1.0 / limits.max_curvature_per_m)
+    else:
+        segments, near, far = _straight_paths(field, turn)
 
     # The first headland reached is the one at the end of pass 0 (driven A→B).
     def end_headland(point: tuple[float, float]) -> int:
         p = Point(point)
         return min(range(len(field.headlands)), key=lambda i: field.headlands[i].distance(p))
 
-    passes_raw = []
-    for k, (offset, seg) in enumerate(segments):
-        c = np.asarray(seg.coords, dtype=float)
-        s = (c - a) @ u
-        lo, hi = c[int(np.argmin(s))], c[int(np.argmax(s))]
-        start, end = (lo, hi) if k % 2 == 0 else (hi, lo)
-        passes_raw.append(
-            (k, (float(start[0]), float(start[1])), (float(end[0]), float(end[1])), offset)
-        )
-    first_headland = end_headland(passes_raw[0][2])
+    paths = [path if k % 2 == 0 else path[::-1] for k, (_, path) in enumerate(segments)]
+    first_headland = end_headland(paths[0][-1])
     turns = {
         i: (turn if i == first_headland else opposite(turn)) for i in range(len(field.headlands))
     }
     passes = []
-    for k, start, end, offset in passes_raw:
-        h = end_headland(end)
-        last = k == len(passes_raw) - 1
-        passes.append(Pass(k, start, end, offset, h, None if last else turns[h]))
+    for k, ((offset, _), path) in enumerate(zip(segments, paths, strict=True)):
+        h = end_headland(path[-1])
+        last = k == len(paths) - 1
+        passes.append(
+            Pass(k, path[0], path[-1], offset, h, None if last else turns[h], tuple(path))
+        )
     last_offset = segments[-1][0]
     return PassPlan(
         passes=tuple(passes),

@@ -27,6 +27,7 @@ def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
         "first_headland": plan.passes[0].end_headland + 1,
         "first_turn_leads_into_field": plan.first_turn == natural or len(plan.passes) > 1,
         "headland_turns": {str(k + 1): v for k, v in plan.headland_turns.items()},
+        "headlands": _headlands(field),
         "passes": len(plan.passes),
         "total_pass_length_m": plan.total_length_m,
         "uncovered_behind_first_row_m": plan.uncovered_behind_m,
@@ -36,6 +37,7 @@ def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
                 "index": p.index,
                 "start": list(p.start),
                 "end": list(p.end),
+                "path": [list(q) for q in p.path],
                 "offset_m": p.offset_m,
                 "length_m": p.length_m,
                 "heading_rad": p.heading_rad,
@@ -44,6 +46,23 @@ def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
             }
             for p in plan.passes
         ],
+    }
+
+
+def _headlands(field: Field) -> dict[str, Any]:
+    d = field.definition.derived
+    if d is None:
+        return {
+            "layout": "surveyed",
+            "headland_width_m": None,
+            "row_bearing_deg": None,
+            "direction_from": None,
+        }
+    return {
+        "layout": d.layout,
+        "headland_width_m": d.headland_width_m,
+        "row_bearing_deg": d.row_bearing_deg,
+        "direction_from": d.direction_from,
     }
 
 
@@ -59,8 +78,21 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
     ]
     for k, a in enumerate(s["headland_areas_m2"], start=1):
         lines.append(f"headland {k} area: {a:.1f} m²")
+    h = s["headlands"]
+    if h["layout"] == "surveyed":
+        lines.append("headlands: as surveyed")
+    else:
+        lines.append(
+            f"headlands: derived from the boundary, {h['layout']} {h['headland_width_m']:g} m "
+            + (
+                "at both ends of the rows (the side margins join them)"
+                if h["layout"] == "end headlands"
+                else "all round, cut in two where the passes end"
+            )
+            + f"; rows from the {h['direction_from']}"
+        )
     lines += [
-        f"row bearing: {s['row_bearing_deg']:.2f}° (A→B, clockwise from north)",
+        f"row bearing: {round(s['row_bearing_deg'], 2) % 360.0:.2f}° (A→B, clockwise from north)",
         f"surveyed rows: {s['rows']}",
         f"row spacing: {s['row_spacing_m']:.2f} m",
         f"working width: {s['working_width_m']:.3f} m",

@@ -1,0 +1,103 @@
+"""Fields derived from a boundary alone, as farm software exports them, driven whole in the
+simulator: a register parcel (end headlands), a Google Earth trapezoid turning right first (end
+headlands, a leaning side), an ISOXML hexagon (headland ring) — no StopOutsideField, every pass,
+the straight-pass figures."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from rowpilot.field import build_field
+from rowpilot.field.derive import DeriveOptions
+from rowpilot.field.io import parse_file
+from rowpilot.geometry import FieldFrame
+from rowpilot.planning.route import turn_room
+from rowpilot.sim.report import build_report
+from rowpilot.sim.simulation import SimConfig, Simulation
+
+FRAME = FieldFrame(-34.61, -58.95)  # a farm west of Buenos Aires: the southern hemisphere
+
+
+def _lonlat(xy):
+    pts = [FRAME.point_to_wgs84(x, y) for x, y in xy]
+    return [[round(p.lon, 9), round(p.lat, 9)] for p in [*pts, pts[0]]]
+
+
+def register_parcel(xy) -> bytes:
+    """A parcel as a public register's GeoJSON download has it: one Feature, its attributes."""
+    return json.dumps(
+        {
+            "type": "Feature",
+            "properties": {"partida": "04-123456", "superficie_ha": 0.14},
+            "geometry": {"type": "Polygon", "coordinates": [_lonlat(xy)]},
+        }
+    ).encode()
+
+
+def google_earth(xy, name: str) -> bytes:
+    coords = " ".join(f"{lon:.9f},{lat:.9f},0" for lon, lat in _lonlat(xy))
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<kml xmlns="http://www.opengis.net/kml/2.2" xmlns:gx="http://www.google.com/kml/ext/2.2">
+<Document><name>Lotes.kml</name>
+ <Placemark><name>{name}</name><Polygon><tessellate>1</tessellate><outerBoundaryIs><LinearRing>
+  <coordinates>{coords}</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>
+</Document></kml>
+""".encode()
+
+
+def isoxml_boundary(xy, name: str) -> bytes:
+    """A task file as a terminal exports a field it recorded: the boundary (PLN A=1) only."""
+    pnts = "".join(f'<PNT A="2" C="{lat:.9f}" D="{lon:.9f}"/>' for lon, lat in _lonlat(xy)[:-1])
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ISO11783_TaskData VersionMajor="4" VersionMinor="3" ManagementSoftwareManufacturer="Terminal"
+ ManagementSoftwareVersion="2.1" DataTransferOrigin="2">
+ <PFD A="PFD1" C="{name}" D="2400"><PLN A="1" B="Grenze"><LSG A="1">{pnts}</LSG></PLN></PFD>
+</ISO11783_TaskData>
+""".encode()
+
+
+CASES = {
+    "register parcel, end headlands": (
+        register_parcel([(0, 0), (24, 0), (24, 60), (0, 60)]),
+        "parcela.geojson",
+        "geojson",
+        DeriveOptions(12.0, 0.0, turn_room),
+        {},
+        "end headlands",
+    ),
+    "Google Earth trapezoid, first turn right": (
+        google_earth([(0, 0), (30, 0), (26, 70), (3, 75)], "Lote 7"),
+        "lotes.kml",
+        "kml",
+        DeriveOptions(12.0, None, turn_room),
+        {"first_turn": "right"},
+        "end headlands",
+    ),
+    "terminal hexagon, headland ring": (
+        isoxml_boundary([(10, 0), (30, 0), (40, 30), (30, 60), (10, 60), (0, 30)], "Hex"),
+        "TASKDATA.XML",
+        "isoxml",
+        DeriveOptions(12.0, 90.0, turn_room),
+        {},
+        "headland ring",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_derived_field_is_driven_whole(case):
+    data, name, fmt, opts, settings, layout = CASES[case]
+    defn = parse_file(data, name, fmt, derive=opts)
+    assert defn.derived is not None and defn.derived.layout == layout
+    field = build_field(replace(defn, name=defn.name or "lote"))
+    result = Simulation(field, SimConfig(seed=4, **settings)).run()
+    report = build_report(result)
+    assert not report["stopped_outside_field"], report["stop_outside_field_events"]
+    assert report["emergency"] == {}
+    assert report["passes_completed"] == report["pass_count"] >= 10
+    for p in report["passes"]:
+        assert p["lateral_error_cm"]["std"] <= 2.0, p
+        assert p["true_lateral_error_cm"]["std"] <= 2.5, p
