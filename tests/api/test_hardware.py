@@ -118,7 +118,7 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         stop = frames[-1]
         # No position for 1 s: from the last tick with a position (the fix's time of
         # validity lies a little before it) to the tick that stops.
-        assert 0.8 <= stop["t"] - t_last_fix <= 1.2, stop["t"] - t_last_fix
+        assert 0.8 - 1e-9 <= stop["t"] - t_last_fix <= 1.2, stop["t"] - t_last_fix
         reason = stop["emergency_sources"]["gnss"]
         assert reason.startswith("no GNSS position for") and float(reason.split()[4]) >= 1.0
         assert stop["speed_setpoint_mps"] == 0.0

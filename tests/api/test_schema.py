@@ -66,6 +66,16 @@ generation.max-examples = 100
 include-name = "POST /api/fields"
 checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
 
+# an edited boundary's geometry (a ring that does not cross itself, a headland deep enough for
+# the turns) is no JSON Schema either
+[[operations]]
+include-name = "POST /api/fields/{{field_id}}/preview"
+checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
+
+[[operations]]
+include-name = "POST /api/fields/{{field_id}}/versions"
+checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
+
 # the simulator places the robot within 10 km of the field's origin, which a schema cannot know
 [[operations]]
 include-name = "POST /api/sim/place"

@@ -113,7 +113,7 @@ def test_file_validation_errors(server):
             "f.geojson:2: invalid JSON",
         ),
         ("f.kml", b"<kml><Document>", "f.kml:1: malformed XML"),
-        ("f.shp", b"xx", "unknown field format '.shp'"),
+        ("f.gpkg", b"xx", "unknown field format '.gpkg'"),
         ("headland.txt", b"1 2", "headland.txt: not a file of the field folder"),
     ]
     for fname, data, message in cases:

@@ -92,8 +92,8 @@ def bulk_insert(db: Path, run_id: int, ts: list[float]) -> None:
 
 def test_a_fresh_file_is_migrated_and_in_wal_mode(db: Path) -> None:
     store = RunStore(db)
-    assert store.migrated == [1, 2]
-    assert store.schema_version() == len(MIGRATIONS) == 2
+    assert store.migrated == [1, 2, 3]
+    assert store.schema_version() == len(MIGRATIONS) == 3
     store.close()
 
     raw = sqlite3.connect(db)
@@ -126,10 +126,10 @@ def test_an_old_file_gets_only_the_new_migrations(db: Path) -> None:
     def applied_again(conn: sqlite3.Connection) -> None:
         raise AssertionError("a migration applied twice")
 
-    history = (applied_again, applied_again, _extra)
+    history = (*[applied_again] * len(MIGRATIONS), _extra)
     new = RunStore(db, migrations=history)
-    assert new.migrated == [3]
-    assert new.schema_version() == 3
+    assert new.migrated == [len(MIGRATIONS) + 1]
+    assert new.schema_version() == len(MIGRATIONS) + 1
     run = new.get_run(run_id)
     assert run is not None
     assert run["operator"] is None
@@ -177,7 +177,7 @@ def test_a_version_1_file_with_runs_migrates_to_version_2(db: Path) -> None:
     raw.close()
 
     store = RunStore(db)
-    assert store.migrated == [2] and store.schema_version() == 2
+    assert store.migrated == [2, 3] and store.schema_version() == 3
     raw = connect(db)
     assert [r[1] for r in raw.execute("PRAGMA table_info(samples)")] == ["run_id", *SAMPLE_COLUMNS]
     raw.close()
@@ -212,12 +212,26 @@ def test_the_sample_nearest_a_time_comes_from_two_index_lookups(store: RunStore,
 # --- fields and runs ----------------------------------------------------------------------------
 
 
+def test_an_edited_field_is_the_next_version_of_its_lineage(store: RunStore) -> None:
+    a = store.add_field("north", POLYGON)
+    b = store.add_field("north (v2)", POLYGON, version_of=a)
+    c = store.add_field("north (v3)", POLYGON, version_of=a)  # from v1 again: still v3
+    d = store.add_field("north (v4)", POLYGON, version_of=c)
+    other = store.add_field("south", POLYGON)
+    got = {f["id"]: (f["version"], f["lineage"]) for f in store.list_fields()}
+    assert got == {a: (1, a), b: (2, a), c: (3, a), d: (4, a), other: (1, other)}
+    run = store.create_run(b, {}, 1.0)
+    assert store.get_run(run)["field_id"] == b  # a run keeps the version it drove
+    with pytest.raises(NotFoundError):
+        store.add_field("x", POLYGON, version_of=999)
+
+
 def test_fields_round_trip_and_deleting_one_keeps_its_ended_runs(store: RunStore) -> None:
     a = store.add_field("north", POLYGON)
     b = store.add_field("south", {"type": "FeatureCollection", "features": []})
     assert store.list_fields() == [
-        {"id": a, "name": "north", "created_at": 1234.5},
-        {"id": b, "name": "south", "created_at": 1234.5},
+        {"id": a, "name": "north", "created_at": 1234.5, "version": 1, "lineage": a},
+        {"id": b, "name": "south", "created_at": 1234.5, "version": 1, "lineage": b},
     ]
     field = store.get_field(a)
     assert field is not None

@@ -10,15 +10,18 @@ A run that does not exist is ``None`` (the route answers 404).
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any
 
 from pydantic import TypeAdapter
 
 from rowpilot.api import schemas
-from rowpilot.field import Field, build_field
+from rowpilot.field import Field, FieldError, build_field
+from rowpilot.field.derive import DeriveOptions, outline_of, rederive
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.model import polygon_xy
 from rowpilot.planning import plan_passes
+from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
 from rowpilot.runs import export
 from rowpilot.runs.store import RunStore
@@ -33,13 +36,25 @@ _GEOJSON: TypeAdapter[schemas.GeoJsonFeatureCollection] = TypeAdapter(
 )
 
 
-def field_dict(field_id: int, field: Field) -> dict[str, Any]:
-    """A field's geometry (WGS84 GeoJSON and field frame) and pass plan."""
+def field_dict(
+    field_id: int, field: Field, version: int = 1, lineage: int | None = None
+) -> dict[str, Any]:
+    """A field's geometry (WGS84 GeoJSON and field frame), pass plan, and what the console's
+    editor starts from."""
     plan = plan_passes(field)
     summary = summarize(field, plan)
+    d = field.definition.derived
     return {
         "id": field_id,
         "name": field.name,
+        "version": version,
+        "lineage": field_id if lineage is None else lineage,
+        "edit": {
+            "outline": outline_of(field.definition, field.frame),
+            "headland_width_m": None if d is None else d.headland_width_m,
+            "row_bearing_deg": summary["row_bearing_deg"] if d is None else d.row_bearing_deg,
+            "guidance": d is not None and d.guidance is not None,
+        },
         "summary": {k: v for k, v in summary.items() if k != "pass_plan"},
         "pass_plan": summary["pass_plan"],
         "geojson": _field_geojson(field),
@@ -52,6 +67,7 @@ def field_dict(field_id: int, field: Field) -> dict[str, Any]:
             "main": polygon_xy(field.main).tolist(),
             "headlands": [polygon_xy(h).tolist() for h in field.headlands],
             "rows": [[list(r.start), list(r.end)] for r in field.rows],
+            "row_paths": [[list(q) for q in r.points] for r in field.rows],
         },
     }
 
@@ -65,13 +81,57 @@ def field_detail(db: str, field_id: int) -> bytes | None:
     row = _store(db).get_field(field_id)
     if row is None:
         return None
+    built = _built(db, field_id, row)
+    return _json(_FIELD, field_dict(field_id, built, row["version"], row["lineage"]))
+
+
+def _built(db: str, field_id: int, row: dict[str, Any]) -> Field:
     # An id is used again after a delete (SQLite reuses the highest): the row's time and
     # text tell one field from another.
     key = (db, field_id, row["created_at"], len(row["geojson"]), hash(row["geojson"]))
     built = _fields.get(key)
     if built is None:
         built = _fields[key] = build_field(parse_geojson(row["geojson"], f"field {field_id}"))
-    return _json(_FIELD, field_dict(field_id, built))
+    return built
+
+
+@dataclass(frozen=True)
+class EditedField:
+    """A field edited in the console, derived and checked: its name, GeoJSON, pass count and
+    detail (in the frame of the field it edits)."""
+
+    name: str
+    geojson: str
+    passes: int
+    detail: bytes
+
+
+def edited_field(db: str, field_id: int, edit: dict[str, Any]) -> EditedField | str | None:
+    """Derive a stored field again after an edit (``schemas.FieldEdit`` as a dict): the new
+    field, or the problem in words; None when there is no such field."""
+    row = _store(db).get_field(field_id)
+    if row is None:
+        return None
+    stored = _built(db, field_id, row)
+    opts = DeriveOptions(edit["headland_width_m"], edit.get("row_bearing_deg"), turn_room)
+    try:
+        defn = rederive(
+            stored.definition,
+            stored.frame,
+            [(float(x), float(y)) for x, y in edit["outline"]],
+            opts,
+            edit.get("name"),
+        )
+        field = build_field(defn, stored.frame)
+        detail = field_dict(field_id, field, row["version"], row["lineage"])
+    except FieldError as exc:
+        return str(exc)
+    return EditedField(
+        field.definition.name,
+        to_geojson(field.definition),
+        len(detail["pass_plan"]),
+        _json(_FIELD, detail),
+    )
 
 
 def warm_up() -> None:

@@ -255,6 +255,8 @@ class FieldListItem(ResponseModel):
     id: int
     name: str
     created_at: float = Field(description="when it was stored (s since the epoch)")
+    version: int = Field(description="1 for a field as imported; an edit stores the next one")
+    lineage: int = Field(description="the id of the field's first version")
 
 
 class FieldCreated(ResponseModel):
@@ -263,6 +265,52 @@ class FieldCreated(ResponseModel):
     id: int
     name: str
     passes: int = Field(description="passes of its pass plan")
+
+
+class FieldChoiceItem(ResponseModel):
+    """One field of several in an uploaded file."""
+
+    index: int = Field(description="its number, from 1: the form field feature picks it")
+    name: str = Field(description="its name in the file, empty when it has none")
+    area_ha: float
+    inner_rings: int = Field(description="inner rings (no-go zones) it has")
+    outline: list[list[float]] = Field(description="its boundary, [longitude, latitude] pairs")
+
+
+class FieldChoices(ResponseModel):
+    """A 422 answer to an upload of several fields with none picked."""
+
+    detail: str
+    choices: list[FieldChoiceItem]
+
+
+class FieldImportError(BaseModel):
+    """A 422 answer to an upload: what is wrong, and for a file of several fields with none
+    picked, the fields to pick from (``choices``, absent otherwise)."""
+
+    detail: str = Field(description="the file and the line or feature, and what is wrong")
+    choices: list[FieldChoiceItem] | None = Field(
+        default=None, description="a file of several fields: each, to pick with feature=N"
+    )
+
+
+class FieldVersionCreated(FieldCreated):
+    """An edited field, stored as the next version of its lineage."""
+
+    version: int
+    lineage: int = Field(description="the id of the field's first version")
+
+
+class FieldEditStart(ResponseModel):
+    """What the console's field editor starts from."""
+
+    outline: list[Point] = Field(
+        description="the whole boundary (main field and headlands), field frame, no closing "
+        "vertex: the one a derived field came from"
+    )
+    headland_width_m: float | None = Field(description="null: the headlands were surveyed")
+    row_bearing_deg: float = Field(description="the rows' bearing, clockwise from north")
+    guidance: bool = Field(description="the rows follow the file's guidance line")
 
 
 class GeoJsonFeature(ResponseModel):
@@ -287,6 +335,24 @@ class FieldGeoJson(GeoJsonFeatureCollection):
     name: str
 
 
+class HeadlandLayoutInfo(ResponseModel):
+    """Where the headlands come from: surveyed, or derived from the boundary alone."""
+
+    layout: Literal["surveyed", "end headlands", "headland ring"] = Field(
+        description="surveyed; end headlands (the two end edges moved in by the headland width, "
+        "the sides by the outer pass clearance); headland ring (every edge moved in)"
+    )
+    headland_width_m: float | None = Field(
+        default=None, description="the headland width asked for (derived only)"
+    )
+    row_bearing_deg: float | None = Field(
+        default=None, description="the rows' bearing, clockwise from north (derived only)"
+    )
+    direction_from: Literal["guidance line", "row bearing", "longest edge"] | None = Field(
+        default=None, description="what gave the rows' direction (derived only)"
+    )
+
+
 class FieldSummary(ResponseModel):
     """Areas, row bearing, widths and pass counts of a field and its pass plan."""
 
@@ -307,6 +373,7 @@ class FieldSummary(ResponseModel):
     headland_turns: dict[str, TurnDirection] = Field(
         description="turning direction per headland ('1', '2')"
     )
+    headlands: HeadlandLayoutInfo
     passes: int
     total_pass_length_m: float
     uncovered_behind_first_row_m: float
@@ -314,14 +381,21 @@ class FieldSummary(ResponseModel):
 
 
 class PlannedPass(ResponseModel):
-    """One straight pass over the main field, in driving order."""
+    """One pass over the main field, straight or curved, in driving order."""
 
     index: int = Field(description="driving order, 0 for the first row A→B")
     start: Point = Field(description="where it enters the main field")
     end: Point = Field(description="where it leaves the main field")
+    path: list[Point] = Field(
+        description="the waypoints from start to end: [start, end] for a straight pass, the "
+        "curve for a curved one"
+    )
     offset_m: float = Field(description="distance from the first row, across the rows")
-    length_m: float
-    heading_rad: float = Field(description="driving direction, counter-clockwise from east")
+    length_m: float = Field(description="length along the path")
+    heading_rad: float = Field(
+        description="driving direction at the start (a curve's start tangent), "
+        "counter-clockwise from east"
+    )
     end_headland: int = Field(description="the headland it ends in (1 or 2)")
     turn: TurnDirection | None = Field(description="turn at its end; null for the last pass")
 
@@ -341,6 +415,9 @@ class FieldFrameGeometry(ResponseModel):
     main: list[Point] = Field(description="main field polygon (no closing vertex)")
     headlands: list[list[Point]] = Field(description="headland polygons (no closing vertex)")
     rows: list[tuple[Point, Point]] = Field(description="surveyed rows, [start, end]")
+    row_paths: list[list[Point]] = Field(
+        description="the rows' vertices, start to end (more than two for a curved row)"
+    )
 
 
 class FieldDetail(ResponseModel):
@@ -348,6 +425,9 @@ class FieldDetail(ResponseModel):
 
     id: int
     name: str
+    version: int = Field(description="1 for a field as imported; an edit stores the next one")
+    lineage: int = Field(description="the id of the field's first version")
+    edit: FieldEditStart
     summary: FieldSummary
     pass_plan: list[PlannedPass]
     geojson: FieldGeoJson

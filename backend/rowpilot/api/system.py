@@ -94,9 +94,9 @@ class System:
         self.fields[field_id] = built
         return field_id, built
 
-    def add_checked(self, name: str, geojson: str) -> int:
+    def add_checked(self, name: str, geojson: str, version_of: int | None = None) -> int:
         """Store a field already checked (``build_field``; ``name`` as checked) as its GeoJSON;
-        it is built here when first used.
+        it is built here when first used. ``version_of``: the field it is an edit of.
 
         Raises:
             ConflictError: a stored field already has its name.
@@ -107,7 +107,7 @@ class System:
                 f"a field named {name!r} exists already (id {same[0]}): give the new one "
                 "another name, or delete the old one first"
             )
-        return self.store.add_field(name, geojson, checked=True)
+        return self.store.add_field(name, geojson, checked=True, version_of=version_of)
 
     def start(self) -> None:
         """Start the control loop, and the worker process for field imports."""

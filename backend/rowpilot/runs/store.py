@@ -275,7 +275,21 @@ def _v2(conn: sqlite3.Connection) -> None:
         conn.execute(statement)
 
 
-MIGRATIONS: tuple[Migration, ...] = (_v1, _v2)
+_V3 = (
+    "ALTER TABLE fields ADD COLUMN lineage INTEGER",
+    "ALTER TABLE fields ADD COLUMN version INTEGER NOT NULL DEFAULT 1",
+)
+
+
+def _v3(conn: sqlite3.Connection) -> None:
+    """Version 3: fields get versions. An edited field is stored as a new field, the next
+    ``version`` of its ``lineage`` (the id of its first version; NULL: the field's own id), so
+    that runs keep pointing at the version they drove. Frozen."""
+    for statement in _V3:
+        conn.execute(statement)
+
+
+MIGRATIONS: tuple[Migration, ...] = (_v1, _v2, _v3)
 """The schema's history: ``MIGRATIONS[i]`` takes a database from version ``i`` to ``i + 1``.
 Append new steps; never edit a released one."""
 
@@ -485,10 +499,30 @@ def insert_rows(conn: sqlite3.Connection, table: str, rows: Sequence[tuple[Any, 
     conn.executemany(_INSERT_SQL[table], rows)
 
 
-def _insert_field(conn: sqlite3.Connection, name: str, geojson: str, created_at: float) -> int:
+def _insert_field(
+    conn: sqlite3.Connection,
+    name: str,
+    geojson: str,
+    created_at: float,
+    version_of: int | None = None,
+) -> int:
+    lineage: int | None = None
+    version = 1
+    if version_of is not None:
+        row = conn.execute(
+            "SELECT COALESCE(lineage, id) FROM fields WHERE id = ?", (version_of,)
+        ).fetchone()
+        if row is None:
+            raise NotFoundError(f"no field {version_of}")
+        lineage = int(row[0])
+        version = 1 + int(
+            conn.execute(
+                "SELECT MAX(version) FROM fields WHERE COALESCE(lineage, id) = ?", (lineage,)
+            ).fetchone()[0]
+        )
     cur = conn.execute(
-        "INSERT INTO fields (name, geojson, created_at) VALUES (?, ?, ?)",
-        (name, geojson, created_at),
+        "INSERT INTO fields (name, geojson, created_at, lineage, version) VALUES (?, ?, ?, ?, ?)",
+        (name, geojson, created_at, lineage, version),
     )
     return int(cur.lastrowid or 0)
 
@@ -706,7 +740,12 @@ class RunStore:
     # fields
 
     def add_field(
-        self, name: str, geojson: str | Mapping[str, Any], *, checked: bool = False
+        self,
+        name: str,
+        geojson: str | Mapping[str, Any],
+        *,
+        checked: bool = False,
+        version_of: int | None = None,
     ) -> int:
         """Store a field definition.
 
@@ -715,12 +754,15 @@ class RunStore:
             geojson: the definition as GeoJSON text (or a dict, encoded here).
             checked: the text is known to be JSON (``to_geojson`` made it): not parsed again,
                 which for a large field would hold the interpreter lock for a tenth of a second.
+            version_of: the field this one is a new version of (an edit): it joins that field's
+                lineage with the next version number.
 
         Returns:
             The field's id.
 
         Raises:
             StoreError: ``geojson`` is not JSON.
+            NotFoundError: no field ``version_of``.
         """
         if isinstance(geojson, str):
             try:
@@ -732,19 +774,26 @@ class RunStore:
         else:
             text = to_json(geojson)
         with self._write() as conn:
-            return _insert_field(conn, name, text, self._clock())
+            return _insert_field(conn, name, text, self._clock(), version_of)
 
     def list_fields(self) -> list[dict[str, Any]]:
-        """Every field's ``id``, ``name`` and ``created_at``, oldest first."""
+        """Every field's ``id``, ``name``, ``created_at``, ``version`` and ``lineage`` (the id
+        of its first version), oldest first."""
         with self._read() as conn:
-            rows = conn.execute("SELECT id, name, created_at FROM fields ORDER BY id").fetchall()
+            rows = conn.execute(
+                "SELECT id, name, created_at, version, COALESCE(lineage, id) AS lineage "
+                "FROM fields ORDER BY id"
+            ).fetchall()
         return [dict(r) for r in rows]
 
     def get_field(self, field_id: int) -> dict[str, Any] | None:
-        """A field's ``id``, ``name``, ``created_at`` and ``geojson`` (text), or None."""
+        """A field's ``id``, ``name``, ``created_at``, ``version``, ``lineage`` and
+        ``geojson`` (text), or None."""
         with self._read() as conn:
             row = conn.execute(
-                "SELECT id, name, created_at, geojson FROM fields WHERE id = ?", (field_id,)
+                "SELECT id, name, created_at, version, COALESCE(lineage, id) AS lineage, "
+                "geojson FROM fields WHERE id = ?",
+                (field_id,),
             ).fetchone()
         return None if row is None else dict(row)
 

@@ -40,7 +40,13 @@ class RunPass(BaseModel):
     index: int = PydField(description="driving order, 0 for the first pass")
     start: XY = PydField(description="where the pass enters the main field")
     end: XY = PydField(description="where it leaves the main field")
-    heading_rad: float = PydField(description="driving direction, CCW from east")
+    path: list[XY] = PydField(
+        description="the waypoints from start to end: [start, end] for a straight pass, the "
+        "curve for a curved one"
+    )
+    heading_rad: float = PydField(
+        description="driving direction at the start (a curve's start tangent), CCW from east"
+    )
     end_headland: int = PydField(description="the headland it ends in, 1 or 2")
     turn: TurnDirection | None = PydField(description="turn at its end; null for the last pass")
     planned: bool = PydField(
@@ -150,6 +156,7 @@ def first_turn_plan(
             index=ln.index,
             start=_xy(ln.start),
             end=_xy(ln.end),
+            path=[_xy(p) for p in ln.waypoints],
             heading_rad=ln.heading_rad,
             end_headland=ln.end_headland + 1,
             turn=ln.turn if ln.index < count - 1 else None,
@@ -169,7 +176,7 @@ def first_turn_plan(
         # The same limits as the navigator's FollowHeadlandPath: for the field's speed.
         limits = headland.turn_limits(vehicle, speed)
         generated = generate_turn(
-            line, boundary, mission.plan.working_width_m, a, heading, params, limits
+            line, boundary, mission.plan.working_width_m, a, heading, params, limits, lines[1]
         )
         pts = generated.points
         distance = headland.distance_to_boundary(a, heading, boundary)

@@ -1,0 +1,110 @@
+"""Editing a stored field over the API, as the console does (a real server on loopback): the
+editor's starting point in the field's detail, a live preview of the derived field, and the edit
+stored as the next version, with runs keeping the version they drove."""
+
+from __future__ import annotations
+
+import pytest
+
+from .test_field_import import _parcel_kml
+
+
+@pytest.fixture
+def parcel(server):
+    files = {"files": ("noordkavel.kml", _parcel_kml(), "application/vnd.google-earth.kml+xml")}
+    r = server.http.post(
+        "/api/fields",
+        files=files,
+        data={"headland_width_m": "12", "row_bearing_deg": "0"},
+        headers=server.auth,
+    )
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def _area(ring) -> float:
+    return 0.5 * abs(
+        sum(
+            x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(ring, [*ring[1:], ring[0]], strict=True)
+        )
+    )
+
+
+def test_the_detail_says_where_an_edit_starts(server, parcel):
+    detail = server.http.get(f"/api/fields/{parcel}").json()
+    assert (detail["version"], detail["lineage"]) == (1, parcel)
+    edit = detail["edit"]
+    assert edit["headland_width_m"] == 12.0 and edit["guidance"] is False
+    assert len(edit["outline"]) == 4
+    # The outline is the whole parcel, 30 m × 80 m as drawn (within the drawing's rounding).
+    assert _area(edit["outline"]) == pytest.approx(30 * 80, rel=0.01)
+    listed = {f["id"]: f for f in server.http.get("/api/fields").json()}
+    assert (listed[parcel]["version"], listed[parcel]["lineage"]) == (1, parcel)
+
+
+def test_a_preview_derives_the_edit_and_stores_nothing(server, parcel):
+    start = server.http.get(f"/api/fields/{parcel}").json()
+    stored = len(server.http.get("/api/fields").json())
+    outline = start["edit"]["outline"]
+    # Drag the north-east corner 6 m east: a trapezoid, wider in the north.
+    k = max(range(4), key=lambda i: outline[i][0] + outline[i][1])
+    dragged = [list(p) for p in outline]
+    dragged[k][0] += 6.0
+    body = {"outline": dragged, "headland_width_m": 12.0}
+    r = server.http.post(f"/api/fields/{parcel}/preview", json=body, headers=server.auth)
+    assert r.status_code == 200, r.text
+    preview = r.json()
+    assert preview["summary"]["main_area_m2"] > start["summary"]["main_area_m2"]
+    assert _area(preview["edit"]["outline"]) == pytest.approx(_area(dragged), rel=1e-6)
+    # Drawn in the frame of the field it edits, so the console overlays the two.
+    for key in ("lat0_deg", "lon0_deg", "x0_m", "y0_m"):
+        assert preview["frame"][key] == start["frame"][key]
+    wider = server.http.post(
+        f"/api/fields/{parcel}/preview",
+        json={**body, "headland_width_m": 16.0},
+        headers=server.auth,
+    ).json()
+    assert wider["summary"]["main_area_m2"] < preview["summary"]["main_area_m2"]
+    assert len(server.http.get("/api/fields").json()) == stored  # nothing stored
+    r = server.http.post(
+        f"/api/fields/{parcel}/preview",
+        json={**body, "headland_width_m": 6.0},
+        headers=server.auth,
+    )
+    assert r.status_code == 422
+    assert "a headland of 6 m is too shallow for the robot's turns" in r.json()["detail"]
+    r = server.http.post(f"/api/fields/{parcel}/preview", json=body)
+    assert r.status_code == 401
+    r = server.http.post("/api/fields/999/preview", json=body, headers=server.auth)
+    assert r.status_code == 404
+    r = server.http.post(
+        f"/api/fields/{parcel}/preview",
+        json={"outline": dragged[:2], "headland_width_m": 12.0},
+        headers=server.auth,
+    )
+    assert r.status_code == 422
+
+
+def test_an_edit_is_stored_as_the_next_version_and_runs_keep_theirs(server, parcel):
+    start = server.http.get(f"/api/fields/{parcel}").json()
+    body = {"outline": start["edit"]["outline"], "headland_width_m": 14.0, "row_bearing_deg": 0.0}
+    r = server.http.post(f"/api/fields/{parcel}/versions", json=body, headers=server.auth)
+    assert r.status_code == 201, r.text
+    v2 = r.json()
+    assert (v2["name"], v2["version"], v2["lineage"]) == ("Noordkavel (v2)", 2, parcel)
+    r = server.http.post(f"/api/fields/{v2['id']}/versions", json=body, headers=server.auth)
+    assert r.status_code == 201, r.text
+    assert (r.json()["name"], r.json()["version"]) == ("Noordkavel (v3)", 3)
+    detail = server.http.get(f"/api/fields/{v2['id']}").json()
+    assert detail["edit"]["headland_width_m"] == 14.0
+    assert detail["summary"]["passes"] == v2["passes"]
+    # The first version is untouched.
+    assert server.http.get(f"/api/fields/{parcel}").json()["edit"]["headland_width_m"] == 12.0
+    r = server.http.post(
+        f"/api/fields/{parcel}/versions",
+        json={**body, "name": "Noordkavel (v2)"},
+        headers=server.auth,
+    )
+    assert r.status_code == 409
+    r = server.http.post(f"/api/fields/{parcel}/versions", json=body)
+    assert r.status_code == 401
