@@ -3,7 +3,7 @@
 import { createApiClient, unwrap, type ApiClient } from "./api/client";
 import { FieldFrame } from "./geo";
 import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
-import { MapView, type FieldShape, type RobotShape, type TurnShape, type XY } from "./map";
+import { MapView, type FieldShape, type PassShape, type RobotShape, type TurnShape, type XY } from "./map";
 import { ErrorPlots, Scrolling } from "./plots";
 import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RunEvent } from "./types";
 
@@ -23,6 +23,10 @@ export class Console {
   replaying = false;
   onTab: (tab: Tab) => void = () => {};
   onFrame: (f: Frame) => void = () => {};
+  /** Before a field is shown (any field, whoever asked): the field editor lets go of its edit. */
+  onFieldShown: (id: number) => void = () => {};
+  /** The field editor is open: the map shows its preview, not the stored field's first turn. */
+  editing = false;
   private liveRun: number | null = null;
   private previewSeq = 0;
 
@@ -102,13 +106,15 @@ export class Console {
 
   async showField(id: number, fit = true) {
     const detail = await this.must(this.api.GET("/api/fields/{field_id}", { params: { path: { field_id: id } } }));
+    this.onFieldShown(id);
     this.field = detail;
     const fr = detail.frame;
     this.map.frame = new FieldFrame(fr.lat0_deg, fr.lon0_deg, fr.x0_m, fr.y0_m);
     this.map.field = fieldShape(detail);
     $<HTMLSelectElement>("field").value = String(id);
     const s = detail.summary;
-    $("field-summary").textContent = `${s.passes} passes · working width ${s.working_width_m} m · first turn ${s.first_turn}`;
+    $("field-summary").textContent = `${s.passes} passes · working width ${s.working_width_m} m · first turn ${s.first_turn}` +
+      ` · ${headlandText(s.headlands)} · version ${detail.version}`;
     if (fit) this.fitField();
     await this.preview();
   }
@@ -123,17 +129,17 @@ export class Console {
   /** The first turn the run will make with the chosen direction, drawn before the start. */
   async preview() {
     const seq = ++this.previewSeq;
-    if (!this.field || this.liveRun != null) return;
+    if (!this.field || this.liveRun != null || this.editing) return;
     const turn = $<HTMLSelectElement>("turn").value;
     const r = await this.must(this.api.GET("/api/fields/{field_id}/first-turn", {
       params: { path: { field_id: this.field.id }, query: turn ? { first_turn: turn as "left" | "right" } : {} },
     }));
-    if (seq !== this.previewSeq) return;
+    if (seq !== this.previewSeq || this.editing) return;
     this.applyPreview(r);
   }
 
   private applyPreview(r: FirstTurn) {
-    if (this.map.field) this.map.field.passes = r.passes.map((p) => ({ start: p.start as XY, end: p.end as XY }));
+    if (this.map.field) this.map.field.passes = r.passes.map(passShape);
     this.map.preview = r.turn ? turnShape(r.turn) : null;
     $("preview").textContent = r.turn
       ? `first turn: ${r.first_turn}, ${r.pass_count} passes` + (r.warning ? ` — ${r.warning}` : "")
@@ -310,8 +316,29 @@ export function fieldShape(d: FieldDetail): FieldShape {
     main: d.frame.main as XY[],
     headlands: d.frame.headlands as XY[][],
     rows: d.frame.rows as XY[][],
-    passes: d.pass_plan.map((p) => ({ start: p.start as XY, end: p.end as XY })),
+    passes: d.pass_plan.map(passShape),
   };
+}
+
+/** A pass to draw: its path when it has one (a curved pass), else start to end. */
+export function passShape(p: { start: number[]; end: number[]; path?: number[][] | null }): PassShape {
+  const start: XY = [p.start[0], p.start[1]], end: XY = [p.end[0], p.end[1]];
+  const path = (p.path ?? []).map((q) => [q[0], q[1]] as XY);
+  return { start, end, path: path.length >= 2 ? path : [start, end] };
+}
+
+/** A bearing to one decimal in [0, 360): 359.99998 is "0.0". */
+export function bearingText(deg: number): string {
+  return ((((Math.round(deg * 10) / 10) % 360) + 360) % 360).toFixed(1);
+}
+
+/** Where the headlands come from, in words: "end headlands 12 m, rows by the longest edge (0.0°)". */
+export function headlandText(h: FieldDetail["summary"]["headlands"]): string {
+  if (h.layout === "surveyed") return "surveyed headlands";
+  const width = h.headland_width_m != null ? ` ${h.headland_width_m} m` : "";
+  const bearing = h.row_bearing_deg != null ? ` (${bearingText(h.row_bearing_deg)}°)` : "";
+  const from = h.direction_from === "row bearing" ? "rows by the bearing given" : h.direction_from ? `rows by the ${h.direction_from}` : "rows";
+  return `${h.layout}${width}, ${from}${bearing}`;
 }
 
 export function turnShape(t: { points?: Record<string, number[]> | null; path?: number[][] | null }): TurnShape {

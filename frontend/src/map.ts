@@ -15,8 +15,12 @@ export type RobotShape = {
   camera: XY[];
 };
 export type RobotPose = { x: number; y: number; heading: number; wheels: (number | null)[]; estop: boolean };
-export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: { start: XY; end: XY }[] };
+/** A planned pass: where it starts and ends, and its path (a curve's waypoints; [start, end] if straight). */
+export type PassShape = { start: XY; end: XY; path: XY[] };
+export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: PassShape[] };
 export type TurnShape = { points: Record<string, XY>; path: XY[] };
+/** One field of several in an imported file, offered to pick: its boundary in the map's frame. */
+export type CandidateShape = { ring: XY[]; label: string; hot: boolean };
 
 /** The robot as the paper gives it (§2.1), until the server's /api/robot geometry arrives. */
 export const DEFAULT_ROBOT: RobotShape = {
@@ -53,11 +57,19 @@ export class MapView {
   mappedRows: XY[][] = [];
   mappedPoints: XY[] = [];
   survey: { points: Record<string, XY>; next: string | null } | null = null;
+  /** Fields of a file to pick one from (the importer), drawn over everything but the robot. */
+  candidates: CandidateShape[] = [];
+  /** The boundary in the field editor (its corners are handles over the map, not drawn here). */
+  outline: XY[] | null = null;
   robot: RobotPose | null = null;
   robotShape: RobotShape = DEFAULT_ROBOT;
   tileUrl = "";
   onCursor: (x: number, y: number) => void = () => {};
   onPick: (x: number, y: number) => void = () => {};
+  /** A click (press and release without panning, no shift) at field (x, y). */
+  onClick: (x: number, y: number) => void = () => {};
+  /** After every redraw: for elements placed over the map (the editor's vertex handles). */
+  onDraw: () => void = () => {};
   private tiles = new Map<string, HTMLImageElement>();
   private dirty = true;
 
@@ -79,7 +91,10 @@ export class MapView {
     canvas.addEventListener("pointercancel", (e) => { lift(e); drag = null; });
     canvas.addEventListener("pointerup", (e) => {
       lift(e);
-      if (drag && moved < 4 && e.shiftKey) this.onPick(...this.toField(e.offsetX, e.offsetY));
+      if (drag && moved < 4) {
+        if (e.shiftKey) this.onPick(...this.toField(e.offsetX, e.offsetY));
+        else this.onClick(...this.toField(e.offsetX, e.offsetY));
+      }
       drag = null;
     });
     canvas.addEventListener("pointermove", (e) => {
@@ -194,7 +209,7 @@ export class MapView {
       this.ctx.setLineDash([2, 3]);
       f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
       this.ctx.setLineDash([8, 5]);
-      f.passes.forEach((p) => this.poly([p.start, p.end], "#3657c0", undefined, false, 1.5));
+      f.passes.forEach((p) => this.poly(p.path.length >= 2 ? p.path : [p.start, p.end], "#3657c0", undefined, false, 1.5));
       this.ctx.setLineDash([]);
       f.passes.forEach((p, i) => this.dot(p.start, 3, "#3657c0", `${i + 1}`));
     }
@@ -220,8 +235,23 @@ export class MapView {
       this.drawTrack(this.track, 1, 0, i);
     }
     if (this.survey) this.drawSurvey(this.survey.points, this.survey.next);
+    this.candidates.forEach((c) => this.drawCandidate(c));
+    if (this.outline) {
+      this.ctx.setLineDash([6, 4]);
+      this.poly(this.outline, "#d35400", undefined, true, 2.5);
+      this.ctx.setLineDash([]);
+    }
     if (this.robot) this.drawRobot(this.robot);
     this.drawScale();
+    this.onDraw();
+  }
+
+  private drawCandidate(c: CandidateShape) {
+    this.poly(c.ring, c.hot ? "#b35900" : "#c77d00", c.hot ? "rgba(230,140,0,0.45)" : "rgba(230,160,0,0.25)", true, c.hot ? 3 : 2);
+    const [sx, sy] = this.toScreen(...ringCentroid(c.ring)), ctx = this.ctx;
+    ctx.font = "bold 13px system-ui, sans-serif"; ctx.textAlign = "center"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
+    ctx.strokeText(c.label, sx, sy); ctx.fillStyle = "#4a2a00"; ctx.fillText(c.label, sx, sy);
+    ctx.textAlign = "start"; ctx.lineWidth = 1;
   }
 
   private drawGrid() {
@@ -338,4 +368,34 @@ export class MapView {
       }
     }
   }
+}
+
+// --- plane geometry for picking on the map (field-frame metres) ---------------------------
+
+/** The area centroid of a simple polygon (no closing vertex); its vertex mean if degenerate. */
+export function ringCentroid(ring: XY[]): XY {
+  let a = 0, cx = 0, cy = 0;
+  ring.forEach(([x0, y0], i) => {
+    const [x1, y1] = ring[(i + 1) % ring.length], k = x0 * y1 - x1 * y0;
+    a += k; cx += (x0 + x1) * k; cy += (y0 + y1) * k;
+  });
+  if (Math.abs(a) < 1e-12) return [ring.reduce((s, p) => s + p[0], 0) / ring.length, ring.reduce((s, p) => s + p[1], 0) / ring.length];
+  return [cx / (3 * a), cy / (3 * a)];
+}
+
+/** Whether p lies inside the polygon (even-odd rule). */
+export function pointInRing(p: XY, ring: XY[]): boolean {
+  let inside = false;
+  for (let i = 0, j = ring.length - 1; i < ring.length; j = i++) {
+    const [xi, yi] = ring[i], [xj, yj] = ring[j];
+    if ((yi > p[1]) !== (yj > p[1]) && p[0] < ((xj - xi) * (p[1] - yi)) / (yj - yi) + xi) inside = !inside;
+  }
+  return inside;
+}
+
+/** The point of segment a–b nearest to p. */
+export function nearestOnSegment(p: XY, a: XY, b: XY): XY {
+  const dx = b[0] - a[0], dy = b[1] - a[1], len2 = dx * dx + dy * dy;
+  const t = len2 > 0 ? Math.max(0, Math.min(1, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2)) : 0;
+  return [a[0] + t * dx, a[1] + t * dy];
 }

@@ -34,6 +34,10 @@ export type NewRun = Schemas["NewRun"];
 export type NewSurvey = Schemas["NewSurvey"];
 /** The multipart body of POST /api/fields (see uploadField). */
 export type FieldUpload = Schemas["Body_upload_field_api_fields_post"];
+/** The form fields of POST /api/fields besides the files: name, feature, headland width, row bearing. */
+export type FieldUploadOptions = Partial<Pick<FieldUpload, "name" | "feature" | "headland_width_m" | "row_bearing_deg">>;
+/** An edit of a stored field (POST /api/fields/{id}/preview and /versions). */
+export type FieldEdit = Schemas["FieldEdit"];
 
 // Responses.
 export type Health = Schemas["Health"];
@@ -43,6 +47,9 @@ export type FieldSummary = Schemas["FieldSummary"];
 /** A field's frame and geometry in field-frame metres (feed lat0/lon0/x0/y0 to geo.FieldFrame). */
 export type FieldFrameGeometry = Schemas["FieldFrameGeometry"];
 export type FieldCreated = Schemas["FieldCreated"];
+export type FieldVersionCreated = Schemas["FieldVersionCreated"];
+export type FieldEditStart = Schemas["FieldEditStart"];
+export type HeadlandLayoutInfo = Schemas["HeadlandLayoutInfo"];
 export type GeoPoint = Schemas["GeoPoint"];
 export type RobotGeometry = Schemas["RobotGeometry"];
 export type Run = Schemas["Run"];
@@ -59,6 +66,19 @@ export type EStopState = Schemas["EStopState"];
 export type EStopResult = Schemas["EStopResult"];
 /** Every error body the server answers (4xx): `{detail: string}`, as the schema documents. */
 export type ApiErrorBody = Schemas["Error"];
+
+/** The 422 of POST /api/fields: `detail`, and for a file of several fields none of which was
+ * picked, the `choices` to pick one of with the form field `feature`. */
+export type FieldImportError = Schemas["FieldImportError"];
+export type FieldChoice = Schemas["FieldChoiceItem"];
+export type FieldChoices = FieldImportError & { choices: FieldChoice[] };
+
+/** Whether an error body is a FieldChoices (every choice with a number and an outline). */
+export function isFieldChoices(body: unknown): body is FieldChoices {
+  const choices = (body as { choices?: unknown } | null)?.choices;
+  return Array.isArray(choices) && choices.length > 0 && choices.every((c) =>
+    c && typeof c === "object" && typeof (c as FieldChoice).index === "number" && Array.isArray((c as FieldChoice).outline));
+}
 
 // ---- Client --------------------------------------------------------------------------------
 // openapi-fetch 0.17 passes response types through its Readable<> helper, which widens tuples
@@ -190,20 +210,25 @@ export type UploadPart = File | { blob: Blob; filename: string };
 
 /**
  * POST /api/fields: import a field from its files (a folder's files or one file, each sent as a
- * repeated `files` part) with an optional `name`. Resolves to the new field's summary; throws
- * ApiError with the server's validation text (file and line) on 422.
+ * repeated `files` part) with an optional `name` (or the form fields `name`, `feature`,
+ * `headland_width_m`, `row_bearing_deg`; unset or empty ones are not sent). Resolves to the new
+ * field's summary; throws ApiError with the server's validation text (file and line) on 422,
+ * its `body` a FieldChoices when the file holds several fields and none was picked.
  */
 export async function uploadField(
   client: ApiClient,
   files: Iterable<UploadPart> | ArrayLike<UploadPart>,
-  name?: string,
+  options?: string | FieldUploadOptions,
 ) {
   const form = new FormData();
   for (const part of Array.from(files)) {
     if (part instanceof File) form.append("files", part, part.name);
     else form.append("files", part.blob, part.filename);
   }
-  if (name) form.append("name", name);
+  const fields: FieldUploadOptions = typeof options === "string" ? { name: options } : (options ?? {});
+  for (const [key, value] of Object.entries(fields)) {
+    if (value != null && value !== "") form.append(key, String(value));
+  }
   return unwrap(
     client.POST("/api/fields", {
       // The generated type says string[] (format: binary); the real body is the FormData below,

@@ -60,6 +60,7 @@ export interface paths {
         /**
          * Upload Field
          * @description Import a field; validation errors come back as 422 naming file and line or feature.
+         *     A boundary alone (as farm software exports it) becomes a field with ``headland_width_m``.
          */
         post: operations["upload_field_api_fields_post"];
         delete?: never;
@@ -88,6 +89,48 @@ export interface paths {
          * @description Delete a field (runs that drove it stay in the history).
          */
         delete: operations["delete_field_api_fields__field_id__delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/fields/{field_id}/preview": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Preview Field
+         * @description The field an edit makes (headlands, rows, pass plan), in the edited field's frame, not
+         *     stored: what the console draws while the operator drags a vertex.
+         */
+        post: operations["preview_field_api_fields__field_id__preview_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/fields/{field_id}/versions": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Save Field Version
+         * @description Store an edit as the next version of the field (a new field: runs keep pointing at the
+         *     version they drove).
+         */
+        post: operations["save_field_version_api_fields__field_id__versions_post"];
+        delete?: never;
         options?: never;
         head?: never;
         patch?: never;
@@ -696,6 +739,16 @@ export interface components {
              * @description which field of several in a GeoJSON or KML file: its number (from 1) or its name
              */
             feature?: string | null;
+            /**
+             * Headland Width M
+             * @description derive the headlands and rows from the file's boundary alone (a farm export): the headland width in metres, square to the boundary
+             */
+            headland_width_m?: number | null;
+            /**
+             * Row Bearing Deg
+             * @description with headland_width_m: the rows' bearing, degrees clockwise from north (default: the file's guidance line, else the longest boundary edge)
+             */
+            row_bearing_deg?: number | null;
         };
         /**
          * Capture
@@ -831,6 +884,34 @@ export interface components {
          */
         EventKind: "released" | "unreleased" | "suppressed" | "unsuppressed" | "perception" | "headland_path" | "stop_outside_field" | "emergency" | "emergency_cleared" | "mode" | "pass_started" | "pass_completed" | "mission_complete" | "mapped_rows";
         /**
+         * FieldChoiceItem
+         * @description One field of several in an uploaded file.
+         */
+        FieldChoiceItem: {
+            /**
+             * Index
+             * @description its number, from 1: the form field feature picks it
+             */
+            index: number;
+            /**
+             * Name
+             * @description its name in the file, empty when it has none
+             */
+            name: string;
+            /** Area Ha */
+            area_ha: number;
+            /**
+             * Inner Rings
+             * @description inner rings (no-go zones) it has
+             */
+            inner_rings: number;
+            /**
+             * Outline
+             * @description its boundary, [longitude, latitude] pairs
+             */
+            outline: number[][];
+        };
+        /**
          * FieldCreated
          * @description A field just stored (from an upload or a survey).
          */
@@ -854,11 +935,75 @@ export interface components {
             id: number;
             /** Name */
             name: string;
+            /**
+             * Version
+             * @description 1 for a field as imported; an edit stores the next one
+             */
+            version: number;
+            /**
+             * Lineage
+             * @description the id of the field's first version
+             */
+            lineage: number;
+            edit: components["schemas"]["FieldEditStart"];
             summary: components["schemas"]["FieldSummary"];
             /** Pass Plan */
             pass_plan: components["schemas"]["PlannedPass"][];
             geojson: components["schemas"]["FieldGeoJson"];
             frame: components["schemas"]["FieldFrameGeometry"];
+        };
+        /**
+         * FieldEdit
+         * @description A stored field edited in the console: its whole boundary, and the headland width and row
+         *     bearing its headlands and rows are derived with.
+         */
+        FieldEdit: {
+            /**
+             * Outline
+             * @description the whole boundary, vertices in the edited field's frame (m), no closing vertex
+             */
+            outline: number[][];
+            /** Headland Width M */
+            headland_width_m: number;
+            /**
+             * Row Bearing Deg
+             * @description null: the field's guidance line if it has one, else its rows' bearing
+             */
+            row_bearing_deg?: number | null;
+            /**
+             * Name
+             * @description the new version's name (default: the field's, with its version number)
+             */
+            name?: string | null;
+        };
+        /**
+         * FieldEditStart
+         * @description What the console's field editor starts from.
+         */
+        FieldEditStart: {
+            /**
+             * Outline
+             * @description the whole boundary (main field and headlands), field frame, no closing vertex: the one a derived field came from
+             */
+            outline: [
+                number,
+                number
+            ][];
+            /**
+             * Headland Width M
+             * @description null: the headlands were surveyed
+             */
+            headland_width_m: number | null;
+            /**
+             * Row Bearing Deg
+             * @description the rows' bearing, clockwise from north
+             */
+            row_bearing_deg: number;
+            /**
+             * Guidance
+             * @description the rows follow the file's guidance line
+             */
+            guidance: boolean;
         };
         /**
          * FieldFrameGeometry
@@ -920,6 +1065,14 @@ export interface components {
                     number
                 ]
             ][];
+            /**
+             * Row Paths
+             * @description the rows' vertices, start to end (more than two for a curved row)
+             */
+            row_paths: [
+                number,
+                number
+            ][][];
         };
         /**
          * FieldGeoJson
@@ -938,6 +1091,23 @@ export interface components {
             name: string;
         };
         /**
+         * FieldImportError
+         * @description A 422 answer to an upload: what is wrong, and for a file of several fields with none
+         *     picked, the fields to pick from (``choices``, absent otherwise).
+         */
+        FieldImportError: {
+            /**
+             * Detail
+             * @description the file and the line or feature, and what is wrong
+             */
+            detail: string;
+            /**
+             * Choices
+             * @description a file of several fields: each, to pick with feature=N
+             */
+            choices?: components["schemas"]["FieldChoiceItem"][] | null;
+        };
+        /**
          * FieldListItem
          * @description A stored field.
          */
@@ -951,6 +1121,16 @@ export interface components {
              * @description when it was stored (s since the epoch)
              */
             created_at: number;
+            /**
+             * Version
+             * @description 1 for a field as imported; an edit stores the next one
+             */
+            version: number;
+            /**
+             * Lineage
+             * @description the id of the field's first version
+             */
+            lineage: number;
         };
         /**
          * FieldSummary
@@ -1010,6 +1190,7 @@ export interface components {
             headland_turns: {
                 [key: string]: "left" | "right";
             };
+            headlands: components["schemas"]["HeadlandLayoutInfo"];
             /** Passes */
             passes: number;
             /** Total Pass Length M */
@@ -1018,6 +1199,28 @@ export interface components {
             uncovered_behind_first_row_m: number;
             /** Uncovered Beyond Last Pass M */
             uncovered_beyond_last_pass_m: number;
+        };
+        /**
+         * FieldVersionCreated
+         * @description An edited field, stored as the next version of its lineage.
+         */
+        FieldVersionCreated: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /**
+             * Passes
+             * @description passes of its pass plan
+             */
+            passes: number;
+            /** Version */
+            version: number;
+            /**
+             * Lineage
+             * @description the id of the field's first version
+             */
+            lineage: number;
         };
         /**
          * FirstTurnPlan
@@ -1105,6 +1308,33 @@ export interface components {
             lat: number;
             /** Lon */
             lon: number;
+        };
+        /**
+         * HeadlandLayoutInfo
+         * @description Where the headlands come from: surveyed, or derived from the boundary alone.
+         */
+        HeadlandLayoutInfo: {
+            /**
+             * Layout
+             * @description surveyed; end headlands (the two end edges moved in by the headland width, the sides by the outer pass clearance); headland ring (every edge moved in)
+             * @enum {string}
+             */
+            layout: "surveyed" | "end headlands" | "headland ring";
+            /**
+             * Headland Width M
+             * @description the headland width asked for (derived only)
+             */
+            headland_width_m: number | null;
+            /**
+             * Row Bearing Deg
+             * @description the rows' bearing, clockwise from north (derived only)
+             */
+            row_bearing_deg: number | null;
+            /**
+             * Direction From
+             * @description what gave the rows' direction (derived only)
+             */
+            direction_from: ("guidance line" | "row bearing" | "longest edge") | null;
         };
         /**
          * HeadlandTurn
@@ -1368,7 +1598,7 @@ export interface components {
         };
         /**
          * PlannedPass
-         * @description One straight pass over the main field, in driving order.
+         * @description One pass over the main field, straight or curved, in driving order.
          */
         PlannedPass: {
             /**
@@ -1393,15 +1623,26 @@ export interface components {
                 number
             ];
             /**
+             * Path
+             * @description the waypoints from start to end: [start, end] for a straight pass, the curve for a curved one
+             */
+            path: [
+                number,
+                number
+            ][];
+            /**
              * Offset M
              * @description distance from the first row, across the rows
              */
             offset_m: number;
-            /** Length M */
+            /**
+             * Length M
+             * @description length along the path
+             */
             length_m: number;
             /**
              * Heading Rad
-             * @description driving direction, counter-clockwise from east
+             * @description driving direction at the start (a curve's start tangent), counter-clockwise from east
              */
             heading_rad: number;
             /**
@@ -1763,8 +2004,16 @@ export interface components {
                 number
             ];
             /**
+             * Path
+             * @description the waypoints from start to end: [start, end] for a straight pass, the curve for a curved one
+             */
+            path: [
+                number,
+                number
+            ][];
+            /**
              * Heading Rad
-             * @description driving direction, CCW from east
+             * @description driving direction at the start (a curve's start tangent), CCW from east
              */
             heading_rad: number;
             /**
@@ -2609,7 +2858,7 @@ export interface operations {
                     "application/json": components["schemas"]["Error"];
                 };
             };
-            /** @description not a field: `detail` names the file and line or feature */
+            /** @description not a field: `detail` names the file and line or feature; a file of several fields also lists them in `choices`, to pick one with the form field feature */
             422: {
                 headers: {
                     [name: string]: unknown;
@@ -2754,6 +3003,159 @@ export interface operations {
             };
             /** @description invalid request: `detail` names each invalid parameter and why */
             422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    preview_field_api_fields__field_id__preview_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored field's id */
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["FieldEdit"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FieldDetail"];
+                };
+            };
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such field */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the edit cannot make a field: `detail` says why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    save_field_version_api_fields__field_id__versions_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored field's id */
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["FieldEdit"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FieldVersionCreated"];
+                };
+            };
+            /** @description the body could not be parsed (not UTF-8, or malformed multipart); or the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the operator token is missing or wrong */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such field */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a field of that name exists */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the edit cannot make a field: `detail` says why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
                 headers: {
                     [name: string]: unknown;
                 };
