@@ -20,7 +20,8 @@ GEOJSON_NEEDS = "give --headland-width M (and --row-bearing DEG, or a guidance l
 KML_NEEDS = GEOJSON_NEEDS
 
 # A parcel register as QGIS exports it (layer name, CRS84 member, attribute table as
-# properties, MultiPolygons of one part, a parcel with a ditch-side pond as an inner ring).
+# properties, MultiPolygons of one part, a parcel with a ditch-side pond as an inner ring: a
+# no-go zone).
 REGISTER_GEOJSON = """{
 "type": "FeatureCollection",
 "name": "percelen_2024",
@@ -66,7 +67,7 @@ def test_a_register_lists_its_fields_with_name_and_area():
     assert [str(c) for c in exc.choices] == [
         "   1        1.53 ha  Achter de schuur",
         "   2        0.38 ha  Dijkstuk",
-        "   3        1.53 ha  (no name)  (1 inner ring(s): not supported yet)",
+        "   3        1.53 ha  (no name)  (1 no-go zone)",
     ]
     back = pickle.loads(pickle.dumps(exc))  # it crosses from the server's worker processes
     assert isinstance(back, FieldChoiceError) and back.choices == exc.choices
@@ -103,15 +104,22 @@ def test_two_fields_of_one_name_are_picked_by_number():
     assert exc.problem == "2 fields are named 'achter de schuur' (numbers 1, 2)"
 
 
-def test_a_polygon_with_a_hole_is_refused_when_picked_never_read_without_it():
+def test_the_hole_of_a_picked_polygon_is_its_no_go_zone():
     assert _error(parse_geojson, REGISTER_GEOJSON, "p.geojson", 3) == (
-        "p.geojson: feature 3: inner rings (no-go zones) are not supported yet: this Polygon has 1"
+        f"p.geojson: field 3 of 3 (1 no-go zone), no headlands, no rows: {GEOJSON_NEEDS}"
     )
+    _, boundary = read_geojson(REGISTER_GEOJSON, "p.geojson").pick(3)
+    (pond,) = boundary.holes
+    assert [(p.lon, p.lat) for p in pond.points] == [
+        (5.6705, 51.9903),
+        (5.6706, 51.9903),
+        (5.6706, 51.9904),
+    ]
+    assert str(pond.where) == "p.geojson: feature 3, inner ring 1"
     one = json.loads(REGISTER_GEOJSON)["features"][2]
     one["properties"]["name"] = "Bij de vijver"
     assert _error(parse_geojson, json.dumps(one), "one.geojson") == (
-        "one.geojson: feature 1 (Bij de vijver): inner rings (no-go zones) are not supported "
-        "yet: this Polygon has 1"
+        f"one.geojson: 1 polygon (1 no-go zone), no headlands, no rows: {GEOJSON_NEEDS}"
     )
 
 
@@ -178,7 +186,8 @@ def test_a_curved_guidance_line_is_a_curved_row():
     [
         (
             lambda d: d["features"][2]["properties"].update(role=5),
-            "feature 3 (headland 2): properties.role must be one of field, headland, row, boundary, guidance, not 5",
+            "feature 3 (headland 2): properties.role must be one of field, headland, row, "
+            "boundary, guidance, obstacle, not 5",
         ),
         (
             lambda d: d["features"][1].update(geometry=None),
@@ -353,21 +362,28 @@ def test_a_register_with_headlands_and_lines_gives_the_picked_field():
     ]
 
 
-def test_kml_inner_rings_are_refused_by_name():
+def test_kml_inner_rings_are_no_go_zones_of_a_boundary_and_of_a_headland():
     hole = _ge([G["A"], G["B"], G["D"], G["A"]])
     data = google_earth(_placemark("Bij de vijver", _ring(G, "P3", "P4", "P6", "P5"), hole))
     assert _error(parse_kml, data, "v.kml") == (
-        "v.kml: placemark 1 (Bij de vijver): inner rings (no-go zones) are not supported yet: "
-        "this Polygon has 1"
+        f"v.kml: 1 polygon (1 no-go zone), no headlands, no rows: {KML_NEEDS}"
+    )
+    (zone,) = read_kml(data, "v.kml").boundaries[0].holes
+    assert [(round(p.lon, 8), round(p.lat, 8)) for p in zone.points] == [
+        (round(G[k].lon, 8), round(G[k].lat, 8)) for k in "ABD"
+    ]
+    assert (
+        str(zone.where_of_vertex(2)) == "v.kml: placemark 1 (Bij de vijver), inner ring 1, vertex 3"
     )
     data = google_earth(
         _placemark("Perceel", _ring(G, "P3", "P4", "P6", "P5")),
         _placemark("headland 1", _ring(G, "P1", "P2", "P4", "P3"), hole),
     )
-    assert _error(parse_kml, data, "v.kml") == (
-        "v.kml: placemark 2 (headland 1): inner rings (no-go zones) are not supported yet: "
-        "this Polygon has 1"
-    )
+    read = read_kml(data, "v.kml")
+    assert read.boundaries[0].holes == () and len(read.headlands) == 1
+    assert [str(z.where) for z in read.obstacles] == [
+        "v.kml: placemark 2 (headland 1), inner ring 1"
+    ]
 
 
 def test_kml_curves_are_read_and_mixed_placemarks_refused_by_name():

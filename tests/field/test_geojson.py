@@ -67,7 +67,8 @@ def test_unknown_role_names_the_feature():
     doc = _doc()
     doc["features"][2]["properties"]["role"] = "hedland"
     assert _err(doc) == (
-        "f.geojson: feature 3 (role hedland): properties.role must be one of field, headland, row, boundary, guidance, not 'hedland'"
+        "f.geojson: feature 3 (role hedland): properties.role must be one of field, headland, "
+        "row, boundary, guidance, obstacle, not 'hedland'"
     )
 
 
@@ -84,12 +85,10 @@ def test_bad_number_and_range():
 
 def test_geometry_errors():
     doc = _doc()
-    doc["features"][0]["geometry"]["coordinates"] = (
-        doc["features"][0]["geometry"]["coordinates"] * 2
-    )
+    doc["features"][0]["geometry"]["coordinates"].append([[5.6612, 51.9877]])
     assert _err(doc) == (
-        "f.geojson: feature 1 (role field): "
-        "inner rings (no-go zones) are not supported yet: this Polygon has 1"
+        "f.geojson: feature 1 (role field), inner ring 1: "
+        "no-go zone 1 has 1 distinct vertices, at least 3 are needed"
     )
     doc = _doc()
     del doc["features"][3]["geometry"]["coordinates"][1:]

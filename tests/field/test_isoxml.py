@@ -284,12 +284,22 @@ def test_external_partfields() -> None:
     assert "external files (XFR)" in _error(text)
 
 
-def test_polygon_hole() -> None:
-    hole = '</LSG><LSG A="2"><PNT A="2" C="51.98752" D="5.66105"/></LSG>'
+def test_a_hole_in_the_boundary_is_a_no_go_zone_and_in_a_headland_refused() -> None:
+    hole = (
+        '</LSG><LSG A="2"><PNT A="2" C="51.98752" D="5.66105"/>'
+        '<PNT A="2" C="51.98753" D="5.66106"/><PNT A="2" C="51.98752" D="5.66107"/></LSG>'
+    )
     text = _valid_text().replace("</LSG>", hole, 1)
-    message = _error(text)
-    assert "PFD PFD1 PLN 1 (mainfield)" in message
-    assert "polygon holes are not supported" in message
+    parsed = parse_isoxml(text.encode(), "TASKDATA.XML")
+    assert len(parsed.no_go) == 1 and len(parsed.no_go[0].points) == 3
+    assert parsed.no_go[0].points[0] == GeoPoint(51.98752, 5.66105)
+    assert str(parsed.no_go[0].where) == "TASKDATA.XML: PFD PFD1 PLN 1 (mainfield) LSG 2 (hole)"
+    in_headland = _valid_text()
+    k = in_headland.index('<PLN A="10"')
+    in_headland = in_headland[:k] + in_headland[k:].replace("</LSG>", hole, 1)
+    message = _error(in_headland)
+    assert "PFD PFD1 PLN 2 (headland)" in message
+    assert message.endswith("polygon holes are supported in the field boundary only (LSG A=2)")
 
 
 def test_headland_without_exterior() -> None:

@@ -1,5 +1,6 @@
 """ISOXML guidance lines as farm software writes them: v3 and v4 AB lines and AB curves read,
-A+ lines, pivots, spirals and no-go polygons refused by name, all of them in one message."""
+A+ lines, pivots and spirals refused by name, all of them in one message; no-go polygons (an
+obstacle, water, a building) read as the field's no-go zones."""
 
 from __future__ import annotations
 
@@ -179,28 +180,34 @@ def test_unknown_pattern_type_is_named() -> None:
     )
 
 
-def test_obstacle_polygon_is_refused_by_name() -> None:
-    assert _error(v4_task(AB_V4, extra=OBSTACLE)) == (
-        "TASKDATA.XML: PFD1 (Beet) / PLN9 (Mast): no-go zones (PLN A=6 obstacle) "
-        "are not supported yet"
-    )
+def test_obstacle_polygon_is_a_no_go_zone() -> None:
+    parsed = parse_isoxml(v4_task(AB_V4, extra=OBSTACLE), "TASKDATA.XML")
+    (zone,) = parsed.no_go
+    assert [(p.lat, p.lon) for p in zone.points] == [
+        (52.52040, 5.70030),
+        (52.52041, 5.70030),
+        (52.52041, 5.70032),
+    ]
+    assert str(zone.where) == "TASKDATA.XML: PFD PFD1 PLN 5 (obstacle Mast)"
+    assert len(build_field(parsed).no_go) == 1
 
 
 @pytest.mark.parametrize(("kind", "what"), [("3", "water surface"), ("4", "building")])
-def test_water_and_buildings_are_refused_as_no_go_zones(kind: str, what: str) -> None:
+def test_water_and_buildings_are_no_go_zones(kind: str, what: str) -> None:
     pln = OBSTACLE.replace('<PLN A="6" B="Mast" E="PLN9">', f'<PLN A="{kind}">')
-    assert _error(v4_task(AB_V4, extra=pln)) == (
-        f"TASKDATA.XML: PFD1 (Beet) / PLN 5: no-go zones (PLN A={kind} {what}) "
-        "are not supported yet"
-    )
+    (zone,) = parse_isoxml(v4_task(AB_V4, extra=pln), "TASKDATA.XML").no_go
+    assert str(zone.where) == f"TASKDATA.XML: PFD PFD1 PLN 5 ({what})"
+    assert _close(52.52041, 5.70032, zone.points[2])
 
 
 def test_every_unsupported_part_is_named_in_one_message() -> None:
-    # The AB curve among them is read, not refused.
-    assert _error(v4_task(A_PLUS + CURVE, extra=OBSTACLE)) == (
-        "TASKDATA.XML: PFD1 (Beet) / PLN9 (Mast): no-go zones (PLN A=6 obstacle) are not "
-        "supported yet; PFD1 (Beet) / GPN2 (A+ north): an A+ guidance line (a point and a "
-        "heading) is not supported yet: give it as an AB line (two points)"
+    # The AB curve among them is read, not refused, and so is the obstacle.
+    pivot = '<GPN A="GPN4" C="4"><LSG A="5"><PNT A="8" C="52.5204" D="5.7003"/></LSG></GPN>'
+    assert _error(v4_task(A_PLUS + CURVE + pivot, extra=OBSTACLE)) == (
+        "TASKDATA.XML: PFD1 (Beet) / GPN2 (A+ north): an A+ guidance line (a point and a "
+        "heading) is not supported yet: give it as an AB line (two points); PFD1 (Beet) / "
+        "GPN4: a pivot guidance pattern (circles) is not supported yet: give it as an AB line "
+        "(two points)"
     )
 
 

@@ -282,10 +282,19 @@ def test_polygon_hole() -> None:
         "</coordinates></LinearRing></innerBoundaryIs>"
     )
     text = _valid_text().replace("</outerBoundaryIs>", hole, 1)
-    message = _error(text)
-    assert message == (
-        "bad.kml: placemark 1 (synthetic): "
-        "inner rings (no-go zones) are not supported yet: this Polygon has 1"
+    (zone,) = parse_kml(text.encode(), "bad.kml").no_go  # a no-go zone of the field
+    assert [(p.lon, p.lat) for p in zone.points] == [
+        (5.66105, 51.98752),
+        (5.66106, 51.98752),
+        (5.66106, 51.98753),
+    ]
+    assert str(zone.where) == "bad.kml: placemark 1 (synthetic), inner ring 1"
+    out = _valid_text().replace("</outerBoundaryIs>", hole.replace("5.66106", "5.6615"), 1)
+    with pytest.raises(FieldError) as info:
+        build_field(parse_kml(out.encode(), "bad.kml"))
+    assert str(info.value) == (
+        "bad.kml: placemark 1 (synthetic), inner ring 1: no-go zone 1 lies partly outside the "
+        "field and headlands (16.4 m² of it)"
     )
 
 

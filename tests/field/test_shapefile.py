@@ -98,7 +98,7 @@ def test_a_zipped_parcel_in_utm_32n_is_reprojected_within_a_centimetre():
         (),
     )
     [boundary] = ff.boundaries
-    assert (boundary.name, boundary.inner_rings) == ("Schlag 12", 0)
+    assert (boundary.name, boundary.holes) == ("Schlag 12", ())
     points = boundary.ring.points
     assert len(points) == 4  # the closing vertex is implicit
     for p, expected in zip(points, _utm(SCHLAG_12[:-1]), strict=True):
@@ -221,19 +221,28 @@ def test_text_without_a_cpg_is_utf8_else_windows_1252():
     )
 
 
-def test_a_hole_is_counted_as_an_inner_ring_whichever_way_the_writer_winds():
+def test_a_hole_is_a_no_go_zone_whichever_way_the_writer_winds():
     outer = rectangle(560_000.0, 5_775_000.0, 200.0, 100.0)
     pond = reversed_ring(rectangle(560_050.0, 5_775_030.0, 20.0, 20.0))
-    for parts in ([outer, pond], [pond, outer], [reversed_ring(outer), reversed_ring(pond)]):
+    for parts, ring in (
+        ([outer, pond], 2),
+        ([pond, outer], 1),
+        ([reversed_ring(outer), reversed_ring(pond)], 2),
+    ):
         files = esri_files("p", POLYGON, [parts], NAME_FIELD, [["Teichwiese"]], prj=UTM32N_PRJ)
         ff = read_shapefile(files, "p.shp")
         [boundary] = ff.boundaries
-        assert boundary.inner_rings == 1
+        (zone,) = boundary.holes  # the pond, as written, within a centimetre
+        for p, lon_lat in zip(zone.points, _utm(parts[ring - 1][:-1]), strict=True):
+            assert _apart_m(p, lon_lat) < 0.01
+        assert str(zone.where_of_vertex(3)) == (
+            f"p.shp: record 1 (Teichwiese), ring {ring}, vertex 4"
+        )
         assert round(ff.choices()[0].area_ha, 2) == 2.0  # the outer ring, not the pond
-        assert str(ff.choices()[0]).endswith("Teichwiese  (1 inner ring(s): not supported yet)")
+        assert str(ff.choices()[0]).endswith("Teichwiese  (1 no-go zone)")
         assert _error(ff.definition) == (
-            "p.shp: record 1 (Teichwiese): inner rings (no-go zones) are not supported yet: "
-            "this Polygon has 1"
+            "p.shp: 1 polygon (1 no-go zone), no headlands, no rows: give --headland-width M "
+            "(and --row-bearing DEG, or a guidance line) to derive them"
         )
 
 

@@ -1,6 +1,7 @@
-"""One field out of a file that may hold several: what a GeoJSON or KML file holds before a
-field is picked from it (every boundary candidate, the headlands and rows it carries), the
-choices as a farm register lists them, and the error that asks for a pick.
+"""One field out of a file that may hold several: what a GeoJSON, KML or shapefile holds before
+a field is picked from it (every boundary candidate with its holes, the headlands, rows and
+obstacles it carries), the choices as a farm register lists them, and the error that asks for
+a pick.
 """
 
 from __future__ import annotations
@@ -25,18 +26,19 @@ class Boundary:
         name: the feature's own name, ``""`` when it has none.
         ring: the outer ring.
         settings: the settings the feature carries.
-        inner_rings: how many inner rings (no-go zones) it has; refused when it is picked.
+        holes: its inner rings, no-go zones of the field when it is picked (a pond, a mast).
     """
 
     name: str
     ring: Ring
     settings: FieldSettings = field(default_factory=FieldSettings)
-    inner_rings: int = 0
+    holes: tuple[Ring, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
 class FieldChoice:
-    """One field of several in a file: its number (from 1), name and area."""
+    """One field of several in a file: its number (from 1), name, area and how many inner
+    rings (no-go zones) its boundary has."""
 
     index: int
     name: str
@@ -46,9 +48,8 @@ class FieldChoice:
     outline: tuple[tuple[float, float], ...] = ()
 
     def __str__(self) -> str:
-        note = (
-            f"  ({self.inner_rings} inner ring(s): not supported yet)" if self.inner_rings else ""
-        )
+        n = self.inner_rings
+        note = f"  ({n} no-go zone{'' if n == 1 else 's'})" if n else ""
         name = " ".join(self.name.split()) or "(no name)"  # one line, whatever the file holds
         return f"{self.index:>4}  {self.area_ha:10.2f} ha  {name}{note}"
 
@@ -70,9 +71,12 @@ class FieldChoiceError(FieldError):
         return (type(self), (self.where, self.problem, self.choices))
 
 
-def inner_rings_refused(count: int) -> str:
-    """The message refusing a Polygon with inner rings (until no-go zones are supported)."""
-    return f"inner rings (no-go zones) are not supported yet: this Polygon has {count}"
+def zone_with_holes_refused(count: int) -> str:
+    """The message refusing an obstacle polygon with inner rings: a no-go zone is all of it."""
+    return (
+        f"a no-go zone is one outer ring, this one has {count} inner "
+        f"ring{'' if count == 1 else 's'} (the robot keeps out of all of it)"
+    )
 
 
 def _area_ha(ring: Ring) -> float:
@@ -85,8 +89,9 @@ def _area_ha(ring: Ring) -> float:
 
 @dataclass(frozen=True)
 class FieldFile:
-    """What a GeoJSON or KML file holds before one field is picked from it: every boundary
-    candidate (a farm register holds hundreds), and the headlands and rows it carries.
+    """What a GeoJSON, KML or shapefile holds before one field is picked from it: every
+    boundary candidate (a farm register holds hundreds), and the headlands, rows and obstacles
+    it carries.
     """
 
     display: str
@@ -97,6 +102,9 @@ class FieldFile:
     supplies: Supplies
     #: The record of a derivation, in a field rowpilot derived and wrote.
     derived: Derivation | None = None
+    #: No-go zones the file gives apart from a boundary's holes (role obstacle): the picked
+    #: field's, whichever is picked.
+    obstacles: tuple[Ring, ...] = ()
 
     def choices(self) -> tuple[FieldChoice, ...]:
         """Every boundary candidate, numbered from 1, with its area (computed in its own
@@ -106,7 +114,7 @@ class FieldFile:
                 k,
                 b.name,
                 _area_ha(b.ring),
-                b.inner_rings,
+                len(b.holes),
                 tuple((p.lon, p.lat) for p in b.ring.points),
             )
             for k, b in enumerate(self.boundaries, start=1)
@@ -117,7 +125,7 @@ class FieldFile:
         ``None`` for the only one.
 
         Raises:
-            FieldError: no boundary in the file, or one with inner rings picked.
+            FieldError: no boundary in the file.
             FieldChoiceError: several and none picked, or an unknown one.
         """
         where = Where(self.display)
@@ -153,10 +161,7 @@ class FieldFile:
                     self.choices(),
                 )
             k = found[0]
-        boundary = self.boundaries[k - 1]
-        if boundary.inner_rings:
-            raise FieldError(boundary.ring.where, inner_rings_refused(boundary.inner_rings))
-        return k, boundary
+        return k, self.boundaries[k - 1]
 
     def definition(
         self,
@@ -165,7 +170,8 @@ class FieldFile:
         names: OptionNames = CLI_OPTIONS,
     ) -> FieldDefinition:
         """The field ``feature`` picks (see ``pick``), with the file's headlands and rows, or
-        with headlands derived from its boundary (``derive``).
+        with headlands derived from its boundary (``derive``); its no-go zones are its
+        boundary's holes, then the file's obstacles.
 
         Raises:
             FieldError: as ``pick``, or when headlands or rows are missing: one message naming
@@ -178,6 +184,7 @@ class FieldFile:
             self.headlands,
             self.rows,
             boundary.settings,
+            no_go=(*boundary.holes, *self.obstacles),
             derived=self.derived,
         )
         n = len(self.boundaries)
@@ -186,6 +193,9 @@ class FieldFile:
             if n == 1
             else f"field {k} of {n}" + (f" ({boundary.name})" if boundary.name else "")
         )
+        zones = len(defn.no_go)
+        if zones:
+            picked += f" ({_count(zones, 'no-go zone')})"
         found = ", ".join(
             (picked, _count(len(self.headlands), "headland"), _count(len(self.rows), "row"))
         )

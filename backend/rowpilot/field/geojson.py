@@ -1,12 +1,15 @@
 """GeoJSON field files: a FeatureCollection, a single Feature or a bare geometry.
 
-Polygons with ``properties.role`` ``field`` or ``headland`` and LineStrings with role ``row``,
-as rowpilot writes them; settings ride on the ``field`` feature's properties (``name``,
-``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``). Features without a role,
-as GIS and public parcel registers write them: a Polygon is a field boundary (named by
-``properties.name``), a LineString a guidance line (a row A→B; of more than two positions an
-AB curve, a curved row); Points and features without geometry are ignored. Several boundaries
-make a farm register, from which one is picked (``FieldFile.pick``).
+Polygons with ``properties.role`` ``field``, ``headland`` or ``obstacle`` (a no-go zone) and
+LineStrings with role ``row``, as rowpilot writes them; settings ride on the ``field`` feature's
+properties (``name``, ``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``).
+Features without a role, as GIS and public parcel registers write them: a Polygon is a field
+boundary (named by ``properties.name``), a LineString a guidance line (a row A→B; of more than
+two positions an AB curve, a curved row); Points and features without geometry are ignored.
+Several boundaries make a farm register, from which one is picked (``FieldFile.pick``). The
+holes of the picked boundary (a pond) and of the headlands are no-go zones, and so is every
+Polygon (or MultiPolygon part) with role ``obstacle``; holes of a derived field's ``boundary``
+feature are too when the file has no obstacle features (which rowpilot writes them as).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import json
 import math
 from typing import Any, cast, get_args
 
-from rowpilot.field.choice import Boundary, FieldFile, Supplies, inner_rings_refused
+from rowpilot.field.choice import Boundary, FieldFile, Supplies, zone_with_holes_refused
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import (
     SETTING_KEYS,
@@ -30,7 +33,7 @@ from rowpilot.field.model import (
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
 
-ROLES = ("field", "headland", "row", "boundary", "guidance")
+ROLES = ("field", "headland", "row", "boundary", "guidance", "obstacle")
 #: The properties a derived field's ``boundary`` feature carries (``field/derive.py``).
 _DERIVATION_KEYS = ("headland_width_m", "row_bearing_deg", "direction_from", "layout")
 GEOMETRIES = (
@@ -114,16 +117,50 @@ def _name(props: dict[str, Any]) -> str:
     return ""
 
 
-def _polygon(coords: Any, where: Where) -> tuple[Ring, int]:
-    """A Polygon's outer ring and its number of inner rings."""
+def _polygon(coords: Any, where: Where) -> tuple[Ring, tuple[Ring, ...]]:
+    """A Polygon's outer ring and its inner rings (holes), each named ``inner ring k``."""
     if not isinstance(coords, list) or not coords:
         raise FieldError(where, "Polygon has no rings")
-    if not isinstance(coords[0], list):
-        raise FieldError(where, "Polygon ring is not a list of positions")
-    points = [_position(c, where) for c in coords[0]]
-    if len(points) > 1 and points[0] == points[-1]:
-        points.pop()  # GeoJSON closes its rings; a Ring's closing vertex is implicit
-    return Ring(tuple(points), where), len(coords) - 1
+    rings = []
+    for j, ring_coords in enumerate(coords):
+        at = where if j == 0 else Where(where.file, feature=f"{where.feature}, inner ring {j}")
+        if not isinstance(ring_coords, list):
+            raise FieldError(at, "Polygon ring is not a list of positions")
+        points = [_position(c, at) for c in ring_coords]
+        if len(points) > 1 and points[0] == points[-1]:
+            points.pop()  # GeoJSON closes its rings; a Ring's closing vertex is implicit
+        rings.append(Ring(tuple(points), at))
+    return rings[0], tuple(rings[1:])
+
+
+def _obstacles(gtype: Any, coords: Any, where: Where) -> list[Ring]:
+    """The no-go zones of a feature with role obstacle: a Polygon, or each part of a
+    MultiPolygon (as QGIS exports every polygon layer)."""
+    if gtype == "Polygon":
+        parts = [(coords, where)]
+    elif gtype == "MultiPolygon":
+        if not isinstance(coords, list) or not coords:
+            raise FieldError(where, "MultiPolygon has no polygons")
+        parts = [
+            (
+                part,
+                where
+                if len(coords) == 1
+                else Where(where.file, feature=f"{where.feature}, part {k}"),
+            )
+            for k, part in enumerate(coords, start=1)
+        ]
+    else:
+        raise FieldError(
+            where, f"role obstacle needs a Polygon or MultiPolygon geometry, not {_kind(gtype)}"
+        )
+    zones = []
+    for part, at in parts:
+        ring, holes = _polygon(part, at)
+        if holes:
+            raise FieldError(at, zone_with_holes_refused(len(holes)))
+        zones.append(ring)
+    return zones
 
 
 def _kind(gtype: Any) -> str:
@@ -158,6 +195,9 @@ def read_geojson(text: str, display: str) -> FieldFile:
     boundaries: list[Boundary] = []
     headlands: list[Ring] = []
     rows: list[Row] = []
+    obstacles: list[Ring] = []
+    headland_holes: list[Ring] = []
+    outline_holes: tuple[Ring, ...] = ()
     tagged_field = False
     outline: tuple[Ring, dict[str, Any], Where] | None = None
     guidance: Row | None = None
@@ -188,8 +228,8 @@ def read_geojson(text: str, display: str) -> FieldFile:
             if gtype == "MultiPolygon" and isinstance(coords, list) and len(coords) == 1:
                 gtype, coords = "Polygon", coords[0]
             if gtype == "Polygon":
-                ring, inner = _polygon(coords, where)
-                boundaries.append(Boundary(name, ring, _settings(props, where), inner))
+                ring, holes = _polygon(coords, where)
+                boundaries.append(Boundary(name, ring, _settings(props, where), holes))
             elif gtype == "LineString":
                 rows.append(_line(coords, where, guidance=True))
             elif gtype not in _IGNORED:
@@ -203,12 +243,12 @@ def read_geojson(text: str, display: str) -> FieldFile:
                 raise FieldError(
                     where, f"role boundary needs a Polygon geometry, not {_kind(gtype)}"
                 )
-            ring, inner = _polygon(coords, where)
-            if inner:
-                raise FieldError(where, inner_rings_refused(inner))
+            ring, outline_holes_here = _polygon(coords, where)
             if outline is not None:
                 raise FieldError(where, "a second feature with role boundary")
-            outline = (ring, props, where)
+            outline, outline_holes = (ring, props, where), outline_holes_here
+        elif role == "obstacle":
+            obstacles.extend(_obstacles(gtype, coords, where))
         elif role == "guidance":
             if gtype != "LineString":
                 raise FieldError(
@@ -218,16 +258,15 @@ def read_geojson(text: str, display: str) -> FieldFile:
         elif role in ("field", "headland"):
             if gtype != "Polygon":
                 raise FieldError(where, f"role {role} needs a Polygon geometry, not {_kind(gtype)}")
-            ring, inner = _polygon(coords, where)
+            ring, holes = _polygon(coords, where)
             if role == "field":
                 if tagged_field:
                     raise FieldError(where, "a second feature with role field")
                 tagged_field = True
-                boundaries.append(Boundary(name, ring, _settings(props, where), inner))
-            elif inner:
-                raise FieldError(where, inner_rings_refused(inner))
+                boundaries.append(Boundary(name, ring, _settings(props, where), holes))
             else:
                 headlands.append(ring)
+                headland_holes.extend(holes)
         else:
             if gtype != "LineString":
                 raise FieldError(where, f"role row needs a LineString geometry, not {_kind(gtype)}")
@@ -241,6 +280,8 @@ def read_geojson(text: str, display: str) -> FieldFile:
         tuple(rows),
         SUPPLIES,
         derived=None if outline is None else _derivation(*outline, guidance),
+        # The boundary feature's holes say again what the obstacle features say, when written.
+        obstacles=(*headland_holes, *(obstacles or outline_holes)),
     )
 
 
@@ -331,6 +372,14 @@ def to_geojson(defn: FieldDefinition) -> str:
                     "type": "LineString",
                     "coordinates": [[round(p.lon, 10), round(p.lat, 10)] for p in row.points],
                 },
+            }
+        )
+    for k, ring in enumerate(defn.no_go, start=1):
+        features.append(
+            {
+                "type": "Feature",
+                "properties": {"role": "obstacle", "name": f"no-go zone {k}"},
+                "geometry": {"type": "Polygon", "coordinates": [_ring_coords(ring)]},
             }
         )
     d = defn.derived

@@ -3,14 +3,15 @@
 ``TASKDATA.XML`` holds partfields (PFD). Of a partfield, rowpilot reads the Mainfield polygon
 (PLN A=9, or the PartfieldBoundary PLN A=1 when there is no mainfield), the Headland polygons
 (PLN A=10), each an exterior line string (LSG A=1) of points (PNT, C north and D east in decimal
-degrees), and rows: AB guidance patterns (v4: GGP > GPN C=1 > LSG A=5; v3: LSG A=5 directly
+degrees), the no-go zones (PLN A=6 obstacle, A=3 water surface, A=4 building, in document
+order), and rows: AB guidance patterns (v4: GGP > GPN C=1 > LSG A=5; v3: LSG A=5 directly
 under the PFD), from the GuidanceReferenceA/B points PNT A=6/A=7 or else the first and last
 point, AB curves (GPN C=3, or a v3 guidance line that is not straight) through all their points
 from A to B, and tram lines (LSG A=3) of the partfield. A+ lines, pivots and spirals (GPN C=2,
-4, 5) and no-go polygons (PLN A=3 water surface, A=4 building, A=6 obstacle) are refused by
-name, all in one message. The working width is the guidance line's width (LSG C, millimetres).
-The settings ISOXML has no place for ride in a ``rowpilot settings:`` comment in the partfield.
-Of several partfields the first with a main field polygon is read. Parsing uses defusedxml.
+4, 5) are refused by name, all in one message. The working width is the guidance line's width
+(LSG C, millimetres). The settings ISOXML has no place for ride in a ``rowpilot settings:``
+comment in the partfield. Of several partfields the first with a main field polygon is read.
+Parsing uses defusedxml.
 """
 
 from __future__ import annotations
@@ -31,8 +32,10 @@ from rowpilot.geometry import FieldFrame, GeoPoint
 ROOT = "ISO11783_TaskData"
 #: PolygonType (PLN A) values read.
 PLN_BOUNDARY, PLN_MAINFIELD, PLN_HEADLAND = 1, 9, 10
-#: PolygonType (PLN A) values of areas the robot must not enter, refused until no-go zones exist.
+#: PolygonType (PLN A) values of areas the robot must not enter: the field's no-go zones.
 PLN_NO_GO = {3: "water surface", 4: "building", 6: "obstacle"}
+#: The PolygonType a no-go zone is written as.
+PLN_OBSTACLE = 6
 #: LineStringType (LSG A) values read.
 LSG_EXTERIOR, LSG_INTERIOR, LSG_TRAMLINE, LSG_GUIDANCE = 1, 2, 3, 5
 #: PointType (PNT A) values of a guidance line's ends and of an AB curve's points between.
@@ -83,27 +86,38 @@ def _point(pnt: ET.Element, where: Where) -> GeoPoint:
     return GeoPoint(lat, lon)
 
 
-def _ring(pln: ET.Element, where: Where) -> Ring:
-    """The exterior ring of a PLN."""
+def _ring(pln: ET.Element, where: Where, holes: list[Ring] | None = None) -> Ring:
+    """The exterior ring of a PLN; its interior rings (LSG A=2) go to ``holes`` as no-go zones
+    (refused when there is no such list: a hole in a headland or in a no-go zone)."""
     exteriors = []
     for j, lsg in enumerate(_children(pln, "LSG"), start=1):
-        kind = _integer(lsg, "A", Where(where.file, feature=f"{where.feature} LSG {j}"))
+        lwhere = Where(where.file, feature=f"{where.feature} LSG {j}")
+        kind = _integer(lsg, "A", lwhere)
         if kind == LSG_INTERIOR:
-            raise FieldError(where, "polygon holes are not supported (LSG A=2, interior)")
+            if holes is None:
+                raise FieldError(
+                    where, "polygon holes are supported in the field boundary only (LSG A=2)"
+                )
+            holes.append(_points_ring(lsg, Where(where.file, feature=f"{lwhere.feature} (hole)")))
         if kind == LSG_EXTERIOR:
             exteriors.append(lsg)
     if not exteriors:
         raise FieldError(where, "polygon has no exterior line string (LSG A=1)")
     if len(exteriors) > 1:
         raise FieldError(where, f"polygon has {len(exteriors)} exterior line strings, expected 1")
+    return _points_ring(exteriors[0], where)
+
+
+def _points_ring(lsg: ET.Element, where: Where) -> Ring:
+    """The ring of an LSG's points (the closing point dropped)."""
     points: list[GeoPoint] = []
     vertex_where: list[Where] = []
-    for k, pnt in enumerate(_children(exteriors[0], "PNT"), start=1):
+    for k, pnt in enumerate(_children(lsg, "PNT"), start=1):
         wk = Where(where.file, feature=f"{where.feature} PNT {k}")
         points.append(_point(pnt, wk))
         vertex_where.append(wk)
     if not points:
-        raise FieldError(where, "polygon exterior has no points (PNT)")
+        raise FieldError(where, "polygon ring has no points (PNT)")
     if len(points) > 1 and points[0] == points[-1]:
         points.pop()
         vertex_where.pop()
@@ -251,13 +265,19 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
 
     boundary: Ring | None = None
     headlands: list[Ring] = []
+    no_go: list[Ring] = []
     for i, pln in enumerate(_children(pfd, "PLN"), start=1):
         where = Where(display, feature=f"PFD {pid} PLN {i}")
         kind = _integer(pln, "A", where)
+        if kind in PLN_NO_GO:
+            designator = " ".join((pln.get("B") or "").split())
+            what = PLN_NO_GO[kind] + (f" {designator}" if designator else "")
+            no_go.append(_ring(pln, Where(display, feature=f"PFD {pid} PLN {i} ({what})")))
+            continue
         if kind not in (main_kind, PLN_HEADLAND):
             continue
         where = Where(display, feature=f"PFD {pid} PLN {i} ({_POLYGON_KINDS[kind]})")
-        ring = _ring(pln, where)
+        ring = _ring(pln, where, None if kind == PLN_HEADLAND else no_go)
         if kind == PLN_HEADLAND:
             headlands.append(ring)
         elif boundary is None:
@@ -269,14 +289,6 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
 
     refusals: list[str] = []  # everything not supported yet, named together in one message
     pfd_label = _label(pfd, pid)
-    for i, pln in enumerate(_children(pfd, "PLN"), start=1):
-        kind = _integer(pln, "A", Where(display, feature=f"PFD {pid} PLN {i}"))
-        if kind in PLN_NO_GO:
-            pln_label = _label(pln, pln.get("E") or f"PLN {i}", designator="B")
-            refusals.append(
-                f"{pfd_label} / {pln_label}: no-go zones (PLN A={kind} {PLN_NO_GO[kind]}) "
-                "are not supported yet"
-            )
 
     rows: list[Row] = []
     width_m: float | None = None
@@ -324,7 +336,9 @@ def parse_isoxml(data: bytes, display: str) -> FieldDefinition:
     values.update(_comment_settings(pfd))
     settings = settings_from_text(values, pfd_where)
     name = (pfd.get("C") or "").strip() or "field"
-    return FieldDefinition(name, boundary, tuple(headlands), tuple(rows), settings)
+    return FieldDefinition(
+        name, boundary, tuple(headlands), tuple(rows), settings, no_go=tuple(no_go)
+    )
 
 
 def _area_m2(ring: Ring) -> int:
@@ -361,10 +375,10 @@ def to_isoxml(defn: FieldDefinition) -> str:
         defn: the field to write.
 
     Returns:
-        The document text: one partfield with its Mainfield and Headland polygons (rings
-        explicitly closed), a guidance group with one AB guidance pattern per row (an AB curve
-        for a curved row), the working width as the guidance lines' width and all settings in a
-        ``rowpilot settings:`` comment.
+        The document text: one partfield with its Mainfield and Headland polygons and its
+        no-go zones as Obstacle polygons (PLN A=6; rings explicitly closed), a guidance group
+        with one AB guidance pattern per row (an AB curve for a curved row), the working width
+        as the guidance lines' width and all settings in a ``rowpilot settings:`` comment.
     """
     root = ET.Element(
         ROOT,
@@ -383,6 +397,8 @@ def to_isoxml(defn: FieldDefinition) -> str:
     _pln(pfd, PLN_MAINFIELD, "Mainfield", defn.boundary, 1)
     for k, ring in enumerate(defn.headlands, start=1):
         _pln(pfd, PLN_HEADLAND, f"Headland {k}", ring, k + 1)
+    for k, ring in enumerate(defn.no_go, start=1):
+        _pln(pfd, PLN_OBSTACLE, f"no-go zone {k}", ring, len(defn.headlands) + 1 + k)
     if defn.rows:
         ggp = ET.SubElement(pfd, "GGP", A="GGP1", B="Rows")
         width = {} if s.working_width_m is None else {"C": str(round(s.working_width_m * 1000))}

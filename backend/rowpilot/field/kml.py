@@ -2,14 +2,17 @@
 LineString for each surveyed row (two positions; more for a curved row, an AB curve), anywhere
 under Documents and Folders.
 
-A Placemark's role is ``<ExtendedData><Data name="role"><value>field|headland|row</value>``
-(or a ``SimpleData`` of that name); without one, its ``<name>`` decides ("field"/"main field",
-"headland ...", "row ..."). A placemark with some other role is ignored. Without any, as Google
-Earth writes them: a Polygon is a field boundary (named by its ``<name>``), a LineString a
-guidance line (a row A→B); Points are ignored. Several boundaries make a farm register, from
-which one is picked (``FieldFile.pick``). Inner rings are refused, never dropped. Settings
-(``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``) are ExtendedData on the
-field placemark. Parsing uses defusedxml, so entity bombs and external entities are refused.
+A Placemark's role (field, headland, row or obstacle) is
+``<ExtendedData><Data name="role"><value>obstacle</value>`` (or a ``SimpleData`` of that name);
+without one, its ``<name>`` decides ("field"/"main field", "headland ...", "row ...",
+"obstacle ..."/"no-go zone ..."). A placemark with some other role is ignored. Without any, as
+Google Earth writes them: a Polygon is a field boundary (named by its ``<name>``), a LineString
+a guidance line (a row A→B); Points are ignored. Several boundaries make a farm register, from
+which one is picked (``FieldFile.pick``). No-go zones are the inner rings (``innerBoundaryIs``)
+of the picked boundary and of the headlands, and every Polygon of a placemark with role
+obstacle. Settings (``row_spacing_m``, ``working_width_m``, ``speed_mps``, ``first_turn``) are
+ExtendedData on the field placemark. Parsing uses defusedxml, so entity bombs and external
+entities are refused.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import re
 import xml.etree.ElementTree as ET
 from typing import Any
 
-from rowpilot.field.choice import Boundary, FieldFile, Supplies, inner_rings_refused
+from rowpilot.field.choice import Boundary, FieldFile, Supplies, zone_with_holes_refused
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import SETTING_KEYS, FieldDefinition, Ring, Row
 from rowpilot.field.validate import check_lat_lon
@@ -34,7 +37,7 @@ KML_NAMESPACES = (
     "http://earth.google.com/kml/2.1",
     "http://earth.google.com/kml/2.0",
 )
-ROLES = ("field", "headland", "row")
+ROLES = ("field", "headland", "row", "obstacle")
 SUPPLIES = Supplies(
     boundary="a Polygon placemark with role field, or without a role",
     headland="Polygon placemarks with role headland",
@@ -44,6 +47,7 @@ SUPPLIES = Supplies(
 _FIELD_NAME = re.compile(r"(?:main\s*)?field(?:\s*area)?")
 _HEADLAND_NAME = re.compile(r"headland(?![a-z])")
 _ROW_NAME = re.compile(r"row(?![a-z])")
+_OBSTACLE_NAME = re.compile(r"(?:obstacle|no[- ]?go(?:\s*(?:zone|area))?)(?![a-z])")
 
 
 def _local(tag: Any) -> str | None:
@@ -98,6 +102,8 @@ def _role_of(text: str) -> str | None:
         return "headland"
     if _ROW_NAME.match(words):
         return "row"
+    if _OBSTACLE_NAME.match(words):
+        return "obstacle"
     return None
 
 
@@ -129,21 +135,54 @@ def _single(placemark: ET.Element, geometry: str, role: str, where: Where) -> ET
     return found[0]
 
 
-def _ring(polygon: ET.Element, where: Where) -> tuple[Ring, int]:
-    """A Polygon's outer ring and its number of inner rings (``innerBoundaryIs``)."""
-    inner = len(_children(polygon, "innerBoundaryIs"))
-    outer = _child(polygon, "outerBoundaryIs")
-    ring = _child(outer, "LinearRing") if outer is not None else None
+def _linear_ring(boundary: ET.Element | None, where: Where, what: str) -> Ring:
+    """The ring of an ``outerBoundaryIs`` or ``innerBoundaryIs``, vertices named."""
+    ring = _child(boundary, "LinearRing") if boundary is not None else None
     coords = _child(ring, "coordinates") if ring is not None else None
     if coords is None:
-        raise FieldError(where, "Polygon has no outerBoundaryIs/LinearRing/coordinates")
+        raise FieldError(where, f"Polygon has no {what}/LinearRing/coordinates")
     points = _coordinates(coords, where)
     if len(points) > 1 and points[0] == points[-1]:
         points.pop()
     vertex_where = tuple(
         Where(where.file, feature=f"{where.feature}, vertex {k}") for k in range(1, len(points) + 1)
     )
-    return Ring(tuple(points), where, vertex_where), inner
+    return Ring(tuple(points), where, vertex_where)
+
+
+def _ring(polygon: ET.Element, where: Where) -> tuple[Ring, tuple[Ring, ...]]:
+    """A Polygon's outer ring and its inner rings (``innerBoundaryIs``, each named
+    ``inner ring k``)."""
+    outer = _linear_ring(_child(polygon, "outerBoundaryIs"), where, "outerBoundaryIs")
+    holes = tuple(
+        _linear_ring(
+            inner,
+            Where(where.file, feature=f"{where.feature}, inner ring {j}"),
+            "innerBoundaryIs",
+        )
+        for j, inner in enumerate(_children(polygon, "innerBoundaryIs"), start=1)
+    )
+    return outer, holes
+
+
+def _obstacles(placemark: ET.Element, where: Where) -> list[Ring]:
+    """The no-go zones of a placemark with role obstacle: each of its Polygons (a
+    MultiGeometry may hold several)."""
+    polygons = _descendants(placemark, "Polygon")
+    if not polygons:
+        raise FieldError(where, "role obstacle needs a Polygon geometry, none found")
+    zones = []
+    for k, polygon in enumerate(polygons, start=1):
+        at = (
+            where
+            if len(polygons) == 1
+            else Where(where.file, feature=f"{where.feature}, polygon {k}")
+        )
+        ring, holes = _ring(polygon, at)
+        if holes:
+            raise FieldError(at, zone_with_holes_refused(len(holes)))
+        zones.append(ring)
+    return zones
 
 
 def _row(line: ET.Element, where: Where, *, guidance: bool) -> Row:
@@ -182,6 +221,7 @@ def read_kml(data: bytes, display: str) -> FieldFile:
     boundaries: list[Boundary] = []
     headlands: list[Ring] = []
     rows: list[Row] = []
+    obstacles: list[Ring] = []
     tagged_field = False
     for i, placemark in enumerate(_descendants(root, "Placemark"), start=1):
         values = _extended_data(placemark)
@@ -205,29 +245,39 @@ def read_kml(data: bytes, display: str) -> FieldFile:
                     "LineString (a guidance line)",
                 )
             if polygons:
-                ring, inner = _ring(polygons[0], where)
+                ring, holes = _ring(polygons[0], where)
                 settings = settings_from_text(values, where)
-                boundaries.append(Boundary(label, ring, settings, inner))
+                boundaries.append(Boundary(label, ring, settings, holes))
             elif lines:
                 rows.append(_row(lines[0], where, guidance=True))
             continue  # a Point or an empty placemark: a marker, nothing of the field
         if role == "row":
             rows.append(_row(_single(placemark, "LineString", "row", where), where, guidance=False))
             continue
-        ring, inner = _ring(_single(placemark, "Polygon", role, where), where)
+        if role == "obstacle":
+            obstacles.extend(_obstacles(placemark, where))
+            continue
+        ring, holes = _ring(_single(placemark, "Polygon", role, where), where)
         if role == "headland":
-            if inner:
-                raise FieldError(where, inner_rings_refused(inner))
             headlands.append(ring)
+            obstacles.extend(holes)
             continue
         if tagged_field:
             raise FieldError(where, "a second placemark with role field")
         tagged_field = True
         name = label if label and _role_of(label) != "field" else ""
-        boundaries.append(Boundary(name, ring, settings_from_text(values, where), inner))
+        boundaries.append(Boundary(name, ring, settings_from_text(values, where), holes))
     document = next(iter(_descendants(root, "Document")), None)
     doc_name = _text(_child(document, "name")) if document is not None else ""
-    return FieldFile(display, doc_name, tuple(boundaries), tuple(headlands), tuple(rows), SUPPLIES)
+    return FieldFile(
+        display,
+        doc_name,
+        tuple(boundaries),
+        tuple(headlands),
+        tuple(rows),
+        SUPPLIES,
+        obstacles=tuple(obstacles),
+    )
 
 
 def parse_kml(data: bytes, display: str, feature: int | str | None = None) -> FieldDefinition:
@@ -279,8 +329,9 @@ def to_kml(defn: FieldDefinition) -> str:
         defn: the field to write.
 
     Returns:
-        The document text: one Placemark per main field, headland and row, each with its role
-        in ExtendedData, the settings on the field placemark, rings explicitly closed.
+        The document text: one Placemark per main field, headland, row and no-go zone (role
+        obstacle), each with its role in ExtendedData, the settings on the field placemark,
+        rings explicitly closed.
     """
     root = ET.Element("kml", xmlns=KML_NS)
     document = ET.SubElement(root, "Document")
@@ -295,6 +346,8 @@ def to_kml(defn: FieldDefinition) -> str:
         line = ET.SubElement(_placemark(document, f"row {k}", "row"), "LineString")
         ET.SubElement(line, "tessellate").text = "1"
         ET.SubElement(line, "coordinates").text = _coordinate_text(list(row.points))
+    for k, ring in enumerate(defn.no_go, start=1):
+        _polygon(_placemark(document, f"no-go zone {k}", "obstacle"), ring)
     ET.indent(root, space=" ")
     body = ET.tostring(root, encoding="unicode")
     return f'<?xml version="1.0" encoding="UTF-8"?>\n{body}\n'

@@ -201,6 +201,8 @@ class Field:
         headlands: the two headland polygons, in file order.
         rows: the surveyed rows, first row first.
         working_width_m: the resolved working width.
+        no_go: the no-go zones, in definition order: areas inside the field the robot must
+            not enter (oriented counter-clockwise, as the other polygons).
     """
 
     definition: FieldDefinition
@@ -209,6 +211,7 @@ class Field:
     headlands: tuple[Polygon, ...]
     rows: tuple[LocalRow, ...]
     working_width_m: float
+    no_go: tuple[Polygon, ...] = ()
 
     @property
     def name(self) -> str:

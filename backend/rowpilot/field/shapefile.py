@@ -6,11 +6,11 @@ Read with pyshp. The ``.prj``'s WKT (ESRI WKT1 as ArcGIS and QGIS write it, or O
 parsed by pyproj, and every coordinate is converted from it to WGS84; without a ``.prj`` the
 coordinates are taken as WGS84 longitude and latitude only if they all are in range. Each
 Polygon record (PolygonZ and PolygonM too) is a field boundary, named by the first attribute of
-``NAME_ATTRIBUTES`` the table has; each PolyLine record is a guidance line (a row A→B, or a
-curve through its points); Points are ignored, MultiPatches refused. A shapefile holds one kind
-of shape and has no roles, so it supplies no headlands. Several polygons make a farm register,
-from which one is picked (``FieldFile.pick``). Of a zip with several layers, the one of polygons
-is read.
+``NAME_ATTRIBUTES`` the table has, its holes (a pond) the field's no-go zones; each PolyLine
+record is a guidance line (a row A→B, or a curve through its points); Points are ignored,
+MultiPatches refused. A shapefile holds one kind of shape and has no roles, so it supplies no
+headlands. Several polygons make a farm register, from which one is picked
+(``FieldFile.pick``). Of a zip with several layers, the one of polygons is read.
 """
 
 from __future__ import annotations
@@ -444,8 +444,11 @@ def _signed_area(ring: list[XY]) -> float:
     )
 
 
-def _outer_and_holes(parts: list[list[XY]], where: Where) -> tuple[list[XY], int]:
-    """A Polygon record's outer ring (closing vertex dropped) and how many holes it has.
+def _outer_and_holes(
+    parts: list[list[XY]], where: Where
+) -> tuple[list[XY], list[tuple[int, list[XY]]]]:
+    """A Polygon record's outer ring and its holes with their part numbers (from 1), closing
+    vertices dropped.
 
     ESRI's rule is the winding: outer rings clockwise, holes counter-clockwise. Writers that
     wind the other way are caught by containment (a hole lies inside an outer ring): then a ring
@@ -462,7 +465,7 @@ def _outer_and_holes(parts: list[list[XY]], where: Where) -> tuple[list[XY], int
             )
         rings.append(ring)
     if len(rings) == 1:
-        return rings[0], 0
+        return rings[0], []
     areas = [_signed_area(r) for r in rings]
     shapes = [ShapelyPolygon(r) for r in rings]
 
@@ -481,7 +484,16 @@ def _outer_and_holes(parts: list[list[XY]], where: Where) -> tuple[list[XY], int
             f"a multipolygon of {len(outer)} separate areas: a field is one area "
             "(split the record into one per area in your GIS)",
         )
-    return rings[outer[0]], len(rings) - 1
+    return rings[outer[0]], [(i + 1, ring) for i, ring in enumerate(rings) if i != outer[0]]
+
+
+def _ring(points: list[XY], to_wgs84: Transformer | None, prj: str, where: Where) -> Ring:
+    """A ring of the shapefile's points in WGS84, each vertex named."""
+    geo = _geo(points, to_wgs84, prj, where)
+    vertex_where = tuple(
+        Where(where.file, feature=f"{where.feature}, vertex {k}") for k in range(1, len(geo) + 1)
+    )
+    return Ring(tuple(geo), where, vertex_where)
 
 
 # --- reading ------------------------------------------------------------------------------------
@@ -592,13 +604,12 @@ def _read(files: dict[str, bytes], display: str, among: str) -> FieldFile:
     for where, name, parts in shapes:
         if kind in POLYGONS:
             outer, holes = _outer_and_holes(parts, where)
-            points = _geo(outer, to_wgs84, prj, where)
-            vertex_where = tuple(
-                Where(display, feature=f"{where.feature}, vertex {k}")
-                for k in range(1, len(points) + 1)
+            ring = _ring(outer, to_wgs84, prj, where)
+            zones = tuple(
+                _ring(hole, to_wgs84, prj, Where(display, feature=f"{where.feature}, ring {k}"))
+                for k, hole in holes
             )
-            ring = Ring(tuple(points), where, vertex_where)
-            boundaries.append(Boundary(name, ring, inner_rings=holes))
+            boundaries.append(Boundary(name, ring, holes=zones))
             continue
         if len(parts) > 1:
             raise FieldError(
