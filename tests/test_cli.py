@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -369,3 +370,49 @@ def test_a_google_earth_register_with_headlands_and_ab_lines_is_checked_and_conv
     assert res.returncode == 0, res.stderr
     assert "passes: 6\n" in res.stdout
     assert json.loads(dst.read_text())["name"] == "Beet 2008"
+
+
+def test_a_parcel_with_a_pond_is_checked_in_cells(tmp_path):
+    # A parcel as QGIS exports one with a hole for a pond (the hole clockwise, as RFC 7946 has).
+    from rowpilot.geometry import FieldFrame
+
+    frame = FieldFrame(52.52, 5.70)
+
+    def lonlat(xy):
+        pts = [frame.point_to_wgs84(x, y) for x, y in xy]
+        return [[round(p.lon, 9), round(p.lat, 9)] for p in [*pts, pts[0]]]
+
+    pond = [
+        (32 + 4 * math.cos(k * math.pi / 12), 45 - 4 * math.sin(k * math.pi / 12))
+        for k in range(24)
+    ]
+    doc = {
+        "type": "FeatureCollection",
+        "name": "percelen",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"NAME": "Vijverkamp"},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [lonlat([(0, 0), (64, 0), (64, 90), (0, 90)]), lonlat(pond)],
+                },
+            }
+        ],
+    }
+    path = tmp_path / "vijver.geojson"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    res = run("field", "check", str(path), "--headland-width", "12", "--row-bearing", "0")
+    assert res.returncode == 0, res.stderr
+    assert "no-go zones: 1 (each with its own headland; outside the field)\n" in res.stdout
+    assert "cells: 4 (the main field is worked in parts, one after another, with 2 transit(s)" in (
+        res.stdout
+    )
+    summary = json.loads(
+        run(
+            "field", "check", str(path), "--headland-width", "12", "--row-bearing", "0", "--json"
+        ).stdout
+    )
+    assert (summary["cells"], summary["transits"], summary["no_go_zones"]) == (4, 2, 1)
+    assert summary["passes"] == len(summary["pass_plan"])
+    assert sum(1 for p in summary["pass_plan"] if p["transit"]) == 2

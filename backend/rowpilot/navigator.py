@@ -96,6 +96,16 @@ class Actuation:
 Ring = list[tuple[float, float]]
 
 
+def _no_go(mission: Mission | None) -> list[Ring]:
+    """The no-go zones' rings, which StopOutsideField treats as outside."""
+    if mission is None:
+        return []
+    return [
+        [(float(x), float(y)) for x, y in polygon_xy(z).tolist()]
+        for z in getattr(mission.field, "no_go", ())
+    ]
+
+
 def _rings(mission: Mission | None) -> tuple[Ring, list[Ring]]:
     """The main field's ring and the rings StopOutsideField tests (empty without a mission)."""
     if mission is None:
@@ -133,7 +143,7 @@ class Navigator:
         self.mission_spec: MissionSpec = MISSIONS[p.mission]
         self.follow_row = FollowRow(vehicle, camera, dt_s, p.speed_mps, p.follow_row)
         self.remote = Listen2RemoteControl()
-        self.stop_outside = StopOutsideField(rings, vehicle)
+        self.stop_outside = StopOutsideField(rings, vehicle, exclusions=_no_go(mission))
         self.stop_emergency = StopOnEmergency(p.emergency)
         self.hitch = OperateHitch(vehicle)
         self.lamp = OperateLamp()
@@ -174,6 +184,7 @@ class Navigator:
         self.check_actuator.ring = main_ring
         self.check_rows.ring = main_ring
         self.stop_outside.rings = rings
+        self.stop_outside.exclusions = _no_go(mission)
         self.follow_path.mission = mission
         self.follow_headland.mission = mission
         self._entered_current = False
@@ -256,6 +267,12 @@ class Navigator:
             self.events.extend(
                 sup.update(sensed.t_s, autonomous, prev_act, prev_rows, sup.row_fitted)
             )
+        if self.mission is not None and self.mission.plan.in_cells:
+            # A field in cells: the hoe is in mid-field in the part the current pass works.
+            ring = self.mission.cell_ring(self.mission.current)
+            if ring is not None and ring != self.check_actuator.ring:
+                self.check_actuator.ring = ring
+                self.check_rows.ring = ring
         act = self.check_actuator.step(sensed) if self.check_actuator.released else False
         rows = self.check_rows.step(sensed) if self.check_rows.released else False
         fitted = False

@@ -108,3 +108,36 @@ def test_an_edit_is_stored_as_the_next_version_and_runs_keep_theirs(server, parc
     assert r.status_code == 409
     r = server.http.post(f"/api/fields/{parcel}/versions", json=body)
     assert r.status_code == 401
+
+
+def test_a_no_go_zone_drawn_in_an_edit_is_worked_round_in_cells(server, parcel):
+    import math
+
+    outline = [[0.0, 0.0], [64.0, 0.0], [64.0, 90.0], [0.0, 90.0]]
+    pond = [
+        [32 + 4 * math.cos(k * math.pi / 12), 45 + 4 * math.sin(k * math.pi / 12)]
+        for k in range(24)
+    ]
+    body = {"outline": outline, "headland_width_m": 12.0, "row_bearing_deg": 0.0, "no_go": [pond]}
+    r = server.http.post(f"/api/fields/{parcel}/preview", json=body, headers=server.auth)
+    assert r.status_code == 200, r.text
+    preview = r.json()
+    assert preview["summary"]["cells"] == 4
+    assert len(preview["frame"]["no_go"]) == 1 and len(preview["edit"]["no_go"]) == 1
+    assert len(preview["frame"]["headlands"]) == 3  # the ends, and round the pond
+    transits = [p for p in preview["pass_plan"] if p["transit"]]
+    assert len(transits) == 2
+    assert {p["cell"] for p in preview["pass_plan"]} == {0, 1, 2, 3}
+    without = server.http.post(
+        f"/api/fields/{parcel}/preview", json={**body, "no_go": []}, headers=server.auth
+    ).json()
+    assert without["summary"]["cells"] == 1 and without["frame"]["no_go"] == []
+    r = server.http.post(f"/api/fields/{parcel}/versions", json=body, headers=server.auth)
+    assert r.status_code == 201, r.text
+    stored = server.http.get(f"/api/fields/{r.json()['id']}").json()
+    assert stored["summary"]["cells"] == 4 and len(stored["frame"]["no_go"]) == 1
+    # A zone of two vertices is no ring.
+    r = server.http.post(
+        f"/api/fields/{parcel}/preview", json={**body, "no_go": [pond[:2]]}, headers=server.auth
+    )
+    assert r.status_code == 422

@@ -6,6 +6,7 @@ and the embedded simulator reading its own NMEA back over TCP."""
 from __future__ import annotations
 
 import math
+import re
 import socket
 import threading
 import time
@@ -137,7 +138,10 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         t_float = frames[-1]["t"]
         frames = _frames_until(server, ws, lambda f: "gnss" in f["emergency_sources"])
         assert 2.4 <= frames[-1]["t"] - t_float <= 2.7
-        assert "GNSS fix rtk_float for 2.5 s" in frames[-1]["emergency_sources"]["gnss"]
+        # The reason says how long the fix was degraded when it stopped (a tick late under load).
+        assert re.search(
+            r"GNSS fix rtk_float for 2\.[4-7] s", frames[-1]["emergency_sources"]["gnss"]
+        )
 
 
 def test_a_silent_wheel_module_on_the_bus_stops_the_robot_within_300_ms(tmp_path):

@@ -60,6 +60,25 @@ def test_half_width_sticking_out_of_the_side_engages_and_names_the_point():
     assert not any(point_in_ring(fx, fy, r) for r in all_rings())
 
 
+def test_a_no_go_zone_counts_as_outside_the_field():
+    line = mission().line(0)
+    ahead = middle_pose(line, 20.0)
+    # A 2 m square "pole" 2.5 m to the left of the robot middle, inside the main field.
+    h = line.heading_rad
+    cx, cy = ahead.x - 2.5 * math.sin(h), ahead.y + 2.5 * math.cos(h)
+    pole = [(cx - 1, cy - 1), (cx + 1, cy - 1), (cx + 1, cy + 1), (cx - 1, cy + 1)]
+    b = StopOutsideField(all_rings(), VEHICLE, exclusions=[pole])
+    b.set_state(True, False)
+    assert b.step(sensed(ahead)).engaged is False  # 0.6 m clear of its left side
+    assert b.take_events() == []
+    closer = middle_pose(line, 20.0, left=1.0)
+    m = b.step(sensed(closer, t_s=4.0))
+    assert m.engaged is True and m.command == STOP
+    (event,) = b.take_events()
+    assert event.reason.endswith("is in a no-go zone")
+    assert point_in_ring(*event.data["point"], pole)
+
+
 def test_only_just_inside_the_side_not_engaged():
     b = _stop_outside()
     # The middle 1.1 m left of the pass is 0.9 m from the side: its left side 0.025 m inside.

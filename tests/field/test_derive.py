@@ -288,31 +288,33 @@ def test_a_file_with_headlands_of_its_own_is_not_derived_again():
     )
 
 
-def test_a_dent_in_a_side_is_left_to_the_headland():
+def test_a_dent_in_a_side_is_worked_round_in_cells():
     # 120 m × 300 m, an 8 m deep, 20 m long dent in the east side (as a ditch bay would make).
     xy = [(0, 0), (120, 0), (120, 140), (112, 145), (112, 155), (120, 160), (120, 300), (0, 300)]
     derived, field, plan = _derive(xy, bearing=0.0)
     assert derived.derived is not None and derived.derived.layout == "headland ring"
-    xs = [_local(field, [p.start])[0][0] for p in plan.passes]
-    # The passes stop short of the dent (shrunk by the 12 m headland: x = 100), each crossing
-    # the main field once; without the dent there would be (120 − 24) / 1.5 = 64.
-    assert 100.0 - 1.5 < max(xs) < 100.0 and 12.75 - 0.01 < min(xs) < 12.75 + 1.5
-    assert len(plan.passes) == math.floor((max(xs) - min(xs)) / 1.5 + 1e-6) + 1 == 59
-    for p in plan.passes:
-        assert p.length_m == pytest.approx(300 - 24, abs=0.01)
-
-
-def test_a_field_concave_across_the_rows_names_the_passes_that_cross_twice():
-    u_shape = [(0, 0), (90, 0), (90, 100), (60, 100), (60, 30), (30, 30), (30, 100), (0, 100)]
-    _, _, along = _derive(u_shape, bearing=0.0)  # rows along the arms: every pass crosses once
-    assert len(along.passes) == math.floor((90 - 24 - 1.5) / 1.5 + 1e-9) + 1
-    message = _message(u_shape, 12.0, 90.0)
-    assert message.startswith("t.geojson: feature 1: passes 5 to 43 (of 43, counted across the ")
-    assert message.endswith(
-        "rows) would cross the main field twice: the boundary is concave across the rows, and "
-        "working it in parts (cells) is not supported yet; give --row-bearing along its arms, "
-        "or split the field in your farm software"
+    # The lines beside the dent (shrunk by the 12 m headland: x from 100 to 108) are split
+    # round its headland: one cell south of it, one north, and the rest of the field.
+    assert len(plan.cells) == 3
+    lines = {round(p.offset_m, 3) for p in plan.passes}
+    assert len(lines) == math.floor((120 - 24 - 1.5) / 1.5 + 1e-6) + 1 == 64
+    sizes = sorted(sum(p.cell == c for p in plan.passes) for c in plan.cells)
+    assert sizes == [5, 5, 59]  # five lines beside the dent, each in two pieces
+    split = [p for p in plan.passes if sum(q.cell == p.cell for q in plan.passes) == 5]
+    assert all(p.length_m < (300 - 24) / 2 + 10 for p in split)
+    # The dent's strip is left out; all the rest is worked.
+    assert sum(p.length_m for p in plan.passes) == pytest.approx(
+        64 * (300 - 24) - 5 * (20 + 2 * 8 / 5 * 5 + 24), rel=0.03
     )
+
+
+def test_a_field_concave_across_the_rows_is_worked_in_cells_too():
+    u_shape = [(0, 0), (100, 0), (100, 80), (64, 80), (64, 36), (36, 36), (36, 80), (0, 80)]
+    _, _, along = _derive(u_shape, bearing=0.0)  # rows along the arms: one cell
+    assert not along.in_cells
+    assert len(along.passes) == math.floor((100 - 24 - 1.5) / 1.5 + 1e-9) + 1
+    _, _, across = _derive(u_shape, bearing=90.0)
+    assert len(across.cells) == 3
 
 
 def test_an_isoxml_boundary_and_ab_line_from_a_terminal_become_a_field():

@@ -101,3 +101,39 @@ def test_a_derived_field_is_driven_whole(case):
     for p in report["passes"]:
         assert p["lateral_error_cm"]["std"] <= 2.0, p
         assert p["true_lateral_error_cm"]["std"] <= 2.5, p
+
+
+def test_a_field_with_a_pond_is_driven_whole_in_cells():
+    import math
+
+    from rowpilot.field.errors import Where
+    from rowpilot.field.model import FieldDefinition, Ring
+    from rowpilot.planning import plan_passes
+
+    def ring(xy) -> Ring:
+        return Ring(tuple(FRAME.point_to_wgs84(x, y) for x, y in xy), Where("vijver.geojson"))
+
+    pond = [
+        (32 + 4 * math.cos(a / 12 * math.pi), 45 + 4 * math.sin(a / 12 * math.pi))
+        for a in range(24)
+    ]
+    defn = FieldDefinition(
+        "met vijver", ring([(0, 0), (64, 0), (64, 90), (0, 90)]), (), (), no_go=(ring(pond),)
+    )
+    from rowpilot.field.derive import derive_field
+
+    field = build_field(derive_field(defn, DeriveOptions(12.0, 0.0, turn_room)))
+    plan = plan_passes(field)
+    assert len(plan.cells) == 4 and len(plan.transits) == 2
+    result = Simulation(field, SimConfig(seed=1)).run()
+    report = build_report(result)
+    assert not report["stopped_outside_field"], report["stop_outside_field_events"]
+    assert report["emergency"] == {}
+    assert report["passes_completed"] == report["pass_count"] == len(plan.passes)
+    for p in report["passes"]:
+        assert p["lateral_error_cm"]["std"] <= 2.0, p
+        assert p["true_lateral_error_cm"]["std"] <= 2.5, p
+    transits = [
+        e for e in result.events if e.kind.value == "headland_path" and "transit" in e.reason
+    ]
+    assert len(transits) == 2

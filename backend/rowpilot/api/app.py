@@ -73,7 +73,12 @@ class ConsoleMount(Mount):
 
 
 #: Body limits above the guard's default, by (method, path).
-BODY_LIMITS = {("POST", "/api/fields"): UPLOAD_BODY_LIMIT}
+BODY_LIMITS = {
+    ("POST", "/api/fields"): UPLOAD_BODY_LIMIT,
+    # An edit carries a boundary of up to 5 000 vertices, and its no-go zones, as JSON.
+    ("POST", "/api/fields/{field_id}/preview"): UPLOAD_BODY_LIMIT,
+    ("POST", "/api/fields/{field_id}/versions"): UPLOAD_BODY_LIMIT,
+}
 
 
 def needs_operator(route: Any) -> bool:

@@ -54,6 +54,7 @@ def field_dict(
             "headland_width_m": None if d is None else d.headland_width_m,
             "row_bearing_deg": summary["row_bearing_deg"] if d is None else d.row_bearing_deg,
             "guidance": d is not None and d.guidance is not None,
+            "no_go": [polygon_xy(z).tolist() for z in field.no_go],
         },
         "summary": {k: v for k, v in summary.items() if k != "pass_plan"},
         "pass_plan": summary["pass_plan"],
@@ -68,6 +69,7 @@ def field_dict(
             "headlands": [polygon_xy(h).tolist() for h in field.headlands],
             "rows": [[list(r.start), list(r.end)] for r in field.rows],
             "row_paths": [[list(q) for q in r.points] for r in field.rows],
+            "no_go": [polygon_xy(z).tolist() for z in field.no_go],
         },
     }
 
@@ -121,6 +123,9 @@ def edited_field(db: str, field_id: int, edit: dict[str, Any]) -> EditedField | 
             [(float(x), float(y)) for x, y in edit["outline"]],
             opts,
             edit.get("name"),
+            None
+            if edit.get("no_go") is None
+            else [[(float(x), float(y)) for x, y in zone] for zone in edit["no_go"]],
         )
         field = build_field(defn, stored.frame)
         detail = field_dict(field_id, field, row["version"], row["lineage"])

@@ -311,6 +311,7 @@ class FieldEditStart(ResponseModel):
     headland_width_m: float | None = Field(description="null: the headlands were surveyed")
     row_bearing_deg: float = Field(description="the rows' bearing, clockwise from north")
     guidance: bool = Field(description="the rows follow the file's guidance line")
+    no_go: list[list[Point]] = Field(description="no-go zones, field frame, no closing vertex")
 
 
 class GeoJsonFeature(ResponseModel):
@@ -374,6 +375,9 @@ class FieldSummary(ResponseModel):
         description="turning direction per headland ('1', '2')"
     )
     headlands: HeadlandLayoutInfo
+    cells: int = Field(description="parts of the main field worked one after another")
+    transits: int = Field(description="drives through the headland from one cell to the next")
+    no_go_zones: int = Field(description="no-go zones (ponds, poles): outside the field")
     passes: int
     total_pass_length_m: float
     uncovered_behind_first_row_m: float
@@ -396,8 +400,15 @@ class PlannedPass(ResponseModel):
         description="driving direction at the start (a curve's start tangent), "
         "counter-clockwise from east"
     )
-    end_headland: int = Field(description="the headland it ends in (1 or 2)")
+    end_headland: int = Field(
+        description="the headland it ends in (1 or 2; 3 and on: around a no-go zone)"
+    )
     turn: TurnDirection | None = Field(description="turn at its end; null for the last pass")
+    cell: int = Field(description="the part of the main field it works (0 for a field in one)")
+    transit: list[Point] = Field(
+        description="the path through the headland from its end to the next pass, in another "
+        "cell (empty: a headland turn leads there)"
+    )
 
 
 class FieldFrameGeometry(ResponseModel):
@@ -418,6 +429,7 @@ class FieldFrameGeometry(ResponseModel):
     row_paths: list[list[Point]] = Field(
         description="the rows' vertices, start to end (more than two for a curved row)"
     )
+    no_go: list[list[Point]] = Field(description="no-go zones (no closing vertex)")
 
 
 class FieldDetail(ResponseModel):

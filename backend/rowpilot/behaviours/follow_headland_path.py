@@ -277,16 +277,25 @@ class FollowHeadlandPath(Behaviour):
     ) -> None:
         p = self.params
         line = mission.line(mission.current)
-        turn = generate_turn(
-            line,
-            mission.boundary_ahead(),
-            mission.plan.working_width_m,
-            a,
-            heading,
-            p,
-            self._limits,
-            mission.line(mission.current + 1),
-        )
+        transit = mission.transit_after(mission.current)
+        if transit is not None:
+            # To a pass in another cell: the planned path through the headland (cells.py).
+            turn = HeadlandTurn(
+                headland.HeadlandPoints(a, transit[0], transit[0], *(transit[-1],) * 3),
+                [a, *transit],
+                [],
+            )
+        else:
+            turn = generate_turn(
+                line,
+                mission.boundary_ahead(),
+                mission.plan.working_width_m,
+                a,
+                heading,
+                p,
+                self._limits,
+                mission.line(mission.current + 1),
+            )
         path = turn.path
         curv = turn.curvature
         self._curvature = [curv[0], *curv, curv[-1]] if curv else []
@@ -299,14 +308,19 @@ class FollowHeadlandPath(Behaviour):
             Event(
                 t_s,
                 EventKind.HEADLAND_PATH,
-                f"headland path generated {self.distance_m:.2f} m before headland "
-                f"{line.end_headland + 1}, turning {line.turn} ({p.generator})",
+                (
+                    f"transit path generated {self.distance_m:.2f} m before headland "
+                    f"{line.end_headland + 1}, to pass {line.index + 2} in another cell"
+                    if transit is not None
+                    else f"headland path generated {self.distance_m:.2f} m before headland "
+                    f"{line.end_headland + 1}, turning {line.turn} ({p.generator})"
+                ),
                 self.name,
                 {
                     "points": {k: list(getattr(pts, k)) for k in "abcdef"},
                     "path": [list(q) for q in path],
                     "turn": line.turn,
-                    "generator": p.generator,
+                    "generator": "transit" if transit is not None else p.generator,
                     "pass": line.index,
                 },
             )

@@ -1,5 +1,5 @@
 """StopOutsideField (paper §3.6): stop when any point of the robot contour lies outside the
-main field and outside both headlands.
+main field and outside both headlands, or inside a no-go zone (a pond, a pole).
 
 Rowpilot also checks the contour where the robot will be after ``lookahead_s`` at its present
 motion (from the measured wheels), about the time it takes to stop: so the robot stops at the
@@ -38,9 +38,12 @@ class StopOutsideField(Behaviour):
         rings: Sequence[Sequence[tuple[float, float]]],
         vehicle: VehicleParams,
         lookahead_s: float = LOOKAHEAD_S,
+        exclusions: Sequence[Sequence[tuple[float, float]]] = (),
     ) -> None:
         super().__init__()
         self.rings = [list(r) for r in rings]
+        #: No-go zones: a contour point inside one is outside the field.
+        self.exclusions = [list(r) for r in exclusions]
         self._contour = vehicle.contour
         self._body = BodyFromWheels(vehicle)
         self.lookahead_s = lookahead_s
@@ -58,7 +61,20 @@ class StopOutsideField(Behaviour):
         return any(
             point_in_ring(pose.x, pose.y, r) and distance_to_ring(pose.x, pose.y, r) > reach
             for r in self.rings
+        ) and all(
+            not point_in_ring(pose.x, pose.y, z) and distance_to_ring(pose.x, pose.y, z) > reach
+            for z in self.exclusions
         )
+
+    def _outside(self, points: Sequence[tuple[float, float]]) -> tuple[float, float] | None:
+        """The first contour point outside field ∪ headlands or inside a no-go zone."""
+        out = first_outside(points, self.rings)
+        if out is None and self.exclusions:
+            out = next(
+                (q for q in points if any(point_in_ring(q[0], q[1], z) for z in self.exclusions)),
+                None,
+            )
+        return out
 
     def _ahead(self, sensed: Sensed) -> Pose | None:
         """The pose after ``lookahead_s`` at the motion the wheels measure now."""
@@ -87,21 +103,25 @@ class StopOutsideField(Behaviour):
         if not self.engaged and sensed.pose is not None and self.rings:
             if self._clear(sensed):
                 return _IDLE
-            out = first_outside(sensed.pose.transform_all(self._contour), self.rings)
+            out = self._outside(sensed.pose.transform_all(self._contour))
             when = "is"
             if out is None:
                 ahead = self._ahead(sensed)
                 if ahead is not None:
-                    out = first_outside(ahead.transform_all(self._contour), self.rings)
+                    out = self._outside(ahead.transform_all(self._contour))
                     when = f"would be within {self.lookahead_s:.1f} s"
             if out is not None:
                 self.engaged = True
+                where = (
+                    "in a no-go zone"
+                    if any(point_in_ring(out[0], out[1], z) for z in self.exclusions)
+                    else "outside the field and both headlands"
+                )
                 self.events.append(
                     Event(
                         sensed.t_s,
                         EventKind.STOP_OUTSIDE_FIELD,
-                        f"robot contour point ({out[0]:.2f}, {out[1]:.2f}) {when} outside the "
-                        "field and both headlands",
+                        f"robot contour point ({out[0]:.2f}, {out[1]:.2f}) {when} {where}",
                         self.name,
                         {"point": [out[0], out[1]], "predicted": when != "is"},
                     )

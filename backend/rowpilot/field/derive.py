@@ -156,7 +156,8 @@ def complete(
                 "new ones",
             )
         return derive_field(defn, derive)
-    if heads == 2 and rows:
+    extra = len(defn.no_go)  # a field may have a headland round each no-go zone
+    if 2 <= heads <= 2 + extra and rows:
         return defn
     if heads == 0:
         ask = f"give {names.headland_width}"
@@ -262,15 +263,24 @@ def _half_plane(p: np.ndarray, inward: np.ndarray, depth: float, span: float) ->
 
 
 def _main_field(
-    outline: Polygon, u: np.ndarray, opts: DeriveOptions, where: Where
+    outline: Polygon,
+    u: np.ndarray,
+    opts: DeriveOptions,
+    where: Where,
+    zones: list[Polygon] | None = None,
 ) -> tuple[Polygon, HeadlandLayout]:
     """The boundary with its ends (end headlands) or all its edges (headland ring) moved in by
-    the headland width; the sides are trimmed to the outer passes later."""
+    the headland width, and each no-go zone grown by it (its own headland, for the turns
+    there); the sides are trimmed to the outer passes later."""
     width = opts.headland_width_m
     layout: HeadlandLayout
-    if _end_edges(outline, u) == (1, 1):
+    if zones:
+        main: BaseGeometry = outline.buffer(-width, join_style="mitre", mitre_limit=10.0)
+        main = main.difference(ops.unary_union([z.buffer(width) for z in zones]))
+        layout = "headland ring"
+    elif _end_edges(outline, u) == (1, 1):
         layout = "end headlands"
-        main: BaseGeometry = outline
+        main = outline
         span = 10.0 * (outline.length + width)
         c = np.asarray(outline.exterior.coords, dtype=float)
         s = c @ u
@@ -289,11 +299,15 @@ def _main_field(
             f"{_extent(outline, np.array([-u[1], u[0]])):.1f} m across them",
         )
     if len(parts) > 1:
+        why = (
+            "a no-go zone's headland reaches across it, or the boundary narrows"
+            if zones
+            else "the boundary is concave where it narrows"
+        )
         raise FieldError(
             where,
-            f"a headland of {width:g} m splits the main field into {len(parts)} parts (the "
-            "boundary is concave where it narrows): give a smaller --headland-width, or split "
-            "the field in your farm software",
+            f"a headland of {width:g} m splits the main field into {len(parts)} parts ({why}): "
+            "give a smaller --headland-width, or split the field in your farm software",
         )
     return orient(parts[0], 1.0), layout
 
@@ -361,14 +375,11 @@ def _outer_passes(
     u: np.ndarray,
     width: float,
     room: TurnRoom | None,
-    dent_m: float,
     where: Where,
 ) -> tuple[float, float]:
     """The lateral positions of the two outer passes: half a working width inside the main
     field (on the guidance line's grid if there is one), moved in until the pass is long enough
-    to drive, crosses the main field once (past a dent in the side no deeper than ``dent_m``,
-    whose strip is left to the headland) and, without a headland beside it (``room``), the
-    robot's turns clear the side."""
+    to drive and, without a headland beside it (``room``), the robot's turns clear the side."""
     n = np.array([-u[1], u[0]])
     reach = 4.0 * (outline.length + 1.0)
     lateral = [_lateral(guide, n, p) for p in np.asarray(main.exterior.coords, dtype=float)]
@@ -378,23 +389,15 @@ def _outer_passes(
         pos = edge + inward * width / 2.0
         if guide is not None:  # the passes lie a whole number of working widths off the line
             pos = inward * width * math.ceil(round(pos * inward / width, 9))
-        first_long: float | None = None
         while (pos - edge) * inward <= (max(lateral) - min(lateral)) + 1e-9:
             parts = _parts(_pass_line(guide, u, pos, reach), main)
             long = [g for g in parts if g.length >= MIN_DRIVABLE_PASS_M]
-            if long and first_long is None:
-                first_long = pos
-            if (
-                len(parts) == 1
-                and long
-                and (
-                    room is None
-                    or _clear_of_sides(outline, main, guide, u, pos, -inward, room, reach)
-                )
+            # A line crossing the main field twice (beside a dent, around a no-go zone) is
+            # worked in parts: cells (planning/cells.py).
+            if long and (
+                room is None or _clear_of_sides(outline, main, guide, u, pos, -inward, room, reach)
             ):
                 break
-            if len(parts) > 1 and first_long is not None and abs(pos - first_long) > dent_m:
-                break  # deeper than a dent: _cross_once says where the passes cross twice
             pos += inward * step
         else:
             raise FieldError(
@@ -510,7 +513,7 @@ def _halves(
     """The land between main field and boundary, cut in two where the main field reaches
     furthest across the rows: the half at the passes' start ends, then the far half."""
     n = np.array([-u[1], u[0]])
-    ring = outline.difference(main)
+    ring = outline.difference(Polygon(main.exterior))  # around no-go zones: their own headlands
     coords = np.asarray(main.exterior.coords, dtype=float)[:-1]
     across = coords @ n
     reach = 4.0 * (outline.length + 1.0)
@@ -629,7 +632,11 @@ def derive_field(defn: FieldDefinition, opts: DeriveOptions) -> FieldDefinition:
             f"they reach {room.depth_m:.1f} m past the main field (tracking error included): "
             f"give a headland width of {math.ceil(room.depth_m)} m or more",
         )
-    main, layout = _main_field(outline, u, opts, where)
+    zones = [
+        local_polygon(dedupe_ring(z), frame, f"no-go zone {k}")
+        for k, z in enumerate(defn.no_go, start=1)
+    ]
+    main, layout = _main_field(outline, u, opts, where, zones)
     reach = 4.0 * (outline.length + 1.0)
     guide = _extend(LineString(guidance_xy), reach) if guidance_xy else None
     lo, hi = _outer_passes(
@@ -639,10 +646,10 @@ def derive_field(defn: FieldDefinition, opts: DeriveOptions) -> FieldDefinition:
         u,
         width,
         room if layout == "end headlands" else None,
-        opts.headland_width_m,
         where,
     )
-    _cross_once(main, guide, u, lo, hi, width, where)
+    if guide is not None and guidance_row is not None and guidance_row.curved:
+        _cross_once(main, guide, u, lo, hi, width, where)  # cells are planned for straight rows
     main = _trim(main, guide, u, lo, hi, width)
     start_half, far_half = _halves(outline, main, u, where)
 
@@ -675,6 +682,14 @@ def derive_field(defn: FieldDefinition, opts: DeriveOptions) -> FieldDefinition:
         headlands=(
             _to_ring(start_half, frame, Where(file, feature="derived headland 1")),
             _to_ring(far_half, frame, Where(file, feature="derived headland 2")),
+            *(
+                _to_ring(
+                    orient(Polygon(hole), 1.0),
+                    frame,
+                    Where(file, feature=f"derived headland {k} (around a no-go zone)"),
+                )
+                for k, hole in enumerate(main.interiors, start=3)
+            ),
         ),
         rows=tuple(rows),
         settings=dataclasses.replace(settings, working_width_m=width),
@@ -707,9 +722,11 @@ def rederive(
     outline_xy: list[tuple[float, float]],
     opts: DeriveOptions,
     name: str | None = None,
+    no_go_xy: list[list[tuple[float, float]]] | None = None,
 ) -> FieldDefinition:
     """A field edited in the console: its boundary moved (field-frame metres of ``frame``),
-    its headlands and rows derived again. The guidance line stays when the edit gives no
+    its no-go zones drawn anew (``no_go_xy``; None keeps them), its headlands and rows derived
+    again. The guidance line stays when the edit gives no
     bearing and the field had one; a surveyed field's rows give the bearing then.
 
     Raises:
@@ -728,7 +745,16 @@ def rederive(
             opts = dataclasses.replace(
                 opts, row_bearing_deg=bearing_deg((b[0] - a[0], b[1] - a[1]))
             )
-    source = FieldDefinition(name or defn.name, ring, (), guidance, defn.settings, no_go=defn.no_go)
+    no_go = defn.no_go
+    if no_go_xy is not None:
+        no_go = tuple(
+            Ring(
+                tuple(frame.point_to_wgs84(x, y) for x, y in zone),
+                Where(name or defn.name, feature=f"no-go zone {k}"),
+            )
+            for k, zone in enumerate(no_go_xy, start=1)
+        )
+    source = FieldDefinition(name or defn.name, ring, (), guidance, defn.settings, no_go=no_go)
     return derive_field(source, opts)
 
 

@@ -162,6 +162,12 @@ def save_field(defn: FieldDefinition, dst: Path, *, overwrite: bool = False) -> 
         )
     if dst.exists() and not overwrite:
         raise FieldError(Where(str(dst)), "already exists (pass overwrite to replace it)")
+    if fmt == "folder" and (checked.definition.no_go or len(checked.headlands) > 2):
+        raise FieldError(
+            Where(str(dst)),
+            "the folder format has no place for no-go zones and their headlands: write a "
+            ".geojson, .kml or .xml file",
+        )
     content = render(checked.definition, fmt)  # as checked: its name trimmed
     dst.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(content, str):

@@ -13,7 +13,7 @@ import re
 import unicodedata
 
 import shapely
-from shapely.geometry import LinearRing, LineString, Point, Polygon
+from shapely.geometry import LinearRing, LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
@@ -43,6 +43,9 @@ MAX_CURVE_TURN_DEG = 90.0
 CURVE_WINDOW_M = 3.0
 #: Rows may stick out of field ∪ headlands by this much (GNSS and surveying noise).
 ROW_INSIDE_TOLERANCE_M = 0.1
+#: No-go zones may stick out of field ∪ headlands, and into each other, by this much (the same
+#: noise): more is a zone of another field, or two zones that are one.
+NO_GO_TOLERANCE_M = 0.1
 #: The longest field name (it names the field in the console, the CLI and file headers).
 MAX_NAME_LENGTH = 100
 #: Unicode categories a name may not hold: control characters and line/paragraph separators.
@@ -170,9 +173,13 @@ def _shared_edge_length(headland: Polygon, main: Polygon) -> float:
     common boundary (a headland edge may run on beyond the main field's, as a derived one
     does along the field's end)."""
     band = headland.buffer(SHARED_EDGE_TOLERANCE_M)
-    coords = list(main.exterior.coords)
+    rings = [main.exterior, *main.interiors]  # a headland around a no-go zone borders a hole
     return max(
-        (LineString([a, b]).intersection(band).length for a, b in itertools.pairwise(coords)),
+        (
+            LineString([a, b]).intersection(band).length
+            for ring in rings
+            for a, b in itertools.pairwise(list(ring.coords))
+        ),
         default=0.0,
     )
 
@@ -190,13 +197,16 @@ def build_field(defn: FieldDefinition, frame: FieldFrame | None = None) -> Field
     boundary = dedupe_ring(defn.boundary)
     headlands = tuple(dedupe_ring(h) for h in defn.headlands)
     needs = []
-    if len(headlands) != 2:
+    # A field with no-go zones may have a headland around each zone besides the two ends.
+    extra = len(defn.no_go)
+    if not 2 <= len(headlands) <= 2 + extra:
         needs.append(f"exactly 2 headlands (one at each end of the rows), found {len(headlands)}")
     if not defn.rows:
         needs.append("a surveyed row (A→B), found none")
     if needs:  # everything missing in one message
         raise FieldError(defn.boundary.where, f"a field needs {', and '.join(needs)}")
-    for ring in (boundary, *headlands):
+    no_go = tuple(dedupe_ring(z) for z in defn.no_go)
+    for ring in (boundary, *headlands, *no_go):
         for i, p in enumerate(ring.points):
             check_lat_lon(p.lat, p.lon, ring.where_of_vertex(i))
     for row in defn.rows:
@@ -210,6 +220,12 @@ def build_field(defn: FieldDefinition, frame: FieldFrame | None = None) -> Field
     local_headlands = []
     for k, ring in enumerate(headlands, start=1):
         poly = local_polygon(ring, frame, f"headland {k}")
+        if k > 2 and poly.within(main.buffer(SHARED_EDGE_TOLERANCE_M)):
+            # A headland around a no-go zone (a derived field's headland 3, 4, ...) lies inside
+            # the main field's boundary: it is a hole in the main field.
+            main = orient(main.difference(poly), 1.0)
+            if not isinstance(main, Polygon):
+                raise FieldError(ring.where, f"headland {k} cuts the main field in parts")
         shared = _shared_edge_length(poly, main)
         if shared < MIN_SHARED_EDGE_M:
             raise FieldError(
@@ -225,6 +241,7 @@ def build_field(defn: FieldDefinition, frame: FieldFrame | None = None) -> Field
         local_headlands.append(poly)
     if local_headlands[0].intersection(local_headlands[1]).area > 1.0:
         raise FieldError(headlands[1].where, "headland 2 overlaps headland 1")
+    local_no_go = _no_go_zones(no_go, frame, shapely.union_all([main, *local_headlands]))
 
     rows: list[LocalRow] = []
     region = shapely.union_all([main, *local_headlands]).buffer(ROW_INSIDE_TOLERANCE_M)
@@ -271,7 +288,52 @@ def build_field(defn: FieldDefinition, frame: FieldFrame | None = None) -> Field
                 defn.rows[1].where,
                 f"rows 1 and 2 are {width:.3f} m apart: the working width must be positive",
             )
-    return Field(defn, frame, main, tuple(local_headlands), tuple(rows), float(width))
+    return Field(defn, frame, main, tuple(local_headlands), tuple(rows), float(width), local_no_go)
+
+
+def _m2(area: float) -> str:
+    """An area for a message: to a tenth of a square metre, never "0.0 m²"."""
+    return f"{area:.1f} m²" if area >= 0.05 else "less than 0.1 m²"
+
+
+def _no_go_zones(
+    zones: tuple[Ring, ...], frame: FieldFrame, field_area: Polygon | MultiPolygon
+) -> tuple[Polygon, ...]:
+    """The no-go zones in the field frame, each a simple polygon inside the field and its
+    headlands (within ``NO_GO_TOLERANCE_M``) and overlapping no other. A zone may cross the
+    main field's edge into a headland: where the passes end around it is the planner's call.
+
+    Raises:
+        FieldError: at the zone, naming it by its number (from 1).
+    """
+    allowed = field_area.buffer(NO_GO_TOLERANCE_M)
+    polys: list[Polygon] = []
+    for k, ring in enumerate(zones, start=1):
+        poly = local_polygon(ring, frame, f"no-go zone {k}")
+        if not allowed.contains(poly):
+            inside = poly.intersection(field_area).area
+            if inside <= 1e-6:
+                raise FieldError(
+                    ring.where,
+                    f"no-go zone {k} lies outside the field and headlands (none of its "
+                    f"{_m2(poly.area)} is inside them)",
+                )
+            raise FieldError(
+                ring.where,
+                f"no-go zone {k} lies partly outside the field and headlands "
+                f"({_m2(poly.area - inside)} of it)",
+            )
+        for j, other in enumerate(polys, start=1):
+            overlap = poly.intersection(other)
+            # Deeper than the tolerance somewhere: not two zones surveyed edge to edge.
+            if overlap.area > 0.0 and not overlap.buffer(-0.5 * NO_GO_TOLERANCE_M).is_empty:
+                raise FieldError(
+                    ring.where,
+                    f"no-go zone {k} overlaps no-go zone {j} by {_m2(overlap.area)}: "
+                    "give them as one zone",
+                )
+        polys.append(poly)
+    return tuple(polys)
 
 
 def _local_row(row: Row, frame: FieldFrame) -> LocalRow:

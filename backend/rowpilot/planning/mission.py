@@ -139,7 +139,7 @@ class Mission:
     )
 
     def __post_init__(self) -> None:
-        if not self.edges:
+        if not self.edges and not self.plan.in_cells:
             self.edges = headland_edges(self.field)
 
     @classmethod
@@ -166,8 +166,11 @@ class Mission:
         passes; the mission drives the count all the same, beyond the plan (see :meth:`line`).
         """
         turn = first_turn or field.first_turn
+        plan = plan_passes(field, turn)
         count = passes if passes is not None else len(plan_passes(field).passes)
-        return cls.create(field, plan_passes(field, turn), turn, count)
+        if plan.in_cells:  # no pass beyond a plan in cells: it ends where its last cell does
+            count = min(count, len(plan.passes))
+        return cls.create(field, plan, turn, count)
 
     def line(self, k: int) -> PassLine:
         """Pass k, from the plan or continued beyond it one working width at a time."""
@@ -177,6 +180,8 @@ class Mission:
         turn = self.first_turn if h == first_h else opposite(self.first_turn)
         if k < len(self.plan.passes):
             p = self.plan.passes[k]
+            if self.plan.in_cells:  # the plan says each pass's turn
+                turn = p.turn or turn
             return PassLine(k, p.start, p.end, p.end_headland, turn, True, p.path)
         side = 1.0 if self.first_turn == "left" else -1.0
         off = k * self.plan.working_width_m
@@ -219,4 +224,20 @@ class Mission:
 
     def boundary_ahead(self) -> list[tuple[float, float]]:
         """The main-field edge the current pass ends at."""
-        return self.edges[self.line(self.current).end_headland]
+        k = self.current
+        if self.plan.in_cells and k < len(self.plan.passes):
+            return list(self.plan.passes[k].boundary)
+        return self.edges[self.line(k).end_headland]
+
+    def transit_after(self, k: int) -> tuple[tuple[float, float], ...] | None:
+        """The path through the headland from the end of pass k to the next pass, in another
+        cell; None when the next pass is reached by a headland turn."""
+        path = self.plan.transits.get(k)
+        return path if path else None
+
+    def cell_ring(self, k: int) -> list[tuple[float, float]] | None:
+        """The ring of the part of the main field pass k works, for a field in cells."""
+        if not self.plan.in_cells or not 0 <= k < len(self.plan.passes):
+            return None
+        poly = self.plan.cells[self.plan.passes[k].cell]
+        return [(float(x), float(y)) for x, y in list(poly.exterior.coords)[:-1]]

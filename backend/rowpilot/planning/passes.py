@@ -18,9 +18,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
-from shapely.geometry import LineString, Point
+from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from rowpilot.field.errors import FieldError
@@ -52,6 +53,10 @@ class Pass:
         end_headland: index into ``Field.headlands`` of the headland the pass ends in.
         turn: turning direction at its end towards the next pass; ``None`` for the last pass.
         path: the waypoints from start to end: (start, end) for a straight pass (the default).
+        cell: the part of the main field the pass works (``planning.cells``; 0 for a field in
+            one part).
+        boundary: the main-field boundary around the pass's end, where its turn is built, for a
+            field in cells (empty: the boundary of the headland it ends in).
     """
 
     index: int
@@ -61,6 +66,8 @@ class Pass:
     end_headland: int
     turn: TurnDirection | None
     path: tuple[tuple[float, float], ...] = ()
+    cell: int = 0
+    boundary: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not self.path:
@@ -104,6 +111,9 @@ class PassPlan:
         working_width_m: distance between passes.
         uncovered_behind_m: width of main field behind the first row that no pass covers.
         uncovered_beyond_m: width of main field beyond the last pass that no pass covers.
+        transits: for a field in cells, the path from the end of pass k (the key) through the
+            headland to the start of pass k + 1 in another cell.
+        cells: for a field in cells, each cell's part of the main field (by cell number).
     """
 
     passes: tuple[Pass, ...]
@@ -112,6 +122,13 @@ class PassPlan:
     working_width_m: float
     uncovered_behind_m: float
     uncovered_beyond_m: float
+    transits: dict[int, tuple[tuple[float, float], ...]] = dc_field(default_factory=dict)
+    cells: dict[int, Polygon] = dc_field(default_factory=dict)
+
+    @property
+    def in_cells(self) -> bool:
+        """Whether the field is worked in several cells."""
+        return len(self.cells) > 1
 
     @property
     def total_length_m(self) -> float:
@@ -265,6 +282,74 @@ def _refuse_tight(
         raise FieldError(field.definition.rows[0].where, f"{why}, {along:.1f} m from its start")
 
 
+def _row_frame(field: Field, turn: TurnDirection) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Row 1's start, direction, the unit vector to the turn side, and how many pass lines
+    one working width apart have their swath on the main field."""
+    row = field.rows[0]
+    a = np.array(row.start)
+    u = np.array([math.cos(row.heading_rad), math.sin(row.heading_rad)])
+    left = np.array([-u[1], u[0]])
+    n = left if turn == "left" else -left
+    far = float(((polygon_xy(field.main) - a) @ n).max())
+    count = 1 + max(
+        0, math.floor((far - field.working_width_m / 2.0) / field.working_width_m + 1e-6)
+    )
+    return a, u, n, count
+
+
+def _crossed_twice(field: Field, turn: TurnDirection) -> bool:
+    """Whether the main field has holes (headlands round no-go zones), or, in a derived field,
+    a pass line crosses it twice: a field worked in cells. A surveyed field crossed twice keeps
+    the paper's rule (refused)."""
+    if field.main.interiors:
+        return True
+    if field.definition.derived is None:
+        return False
+    a, u, n, count = _row_frame(field, turn)
+    return any(
+        len(_clip(field, a + k * field.working_width_m * n, u, 1e-6)) > 1 for k in range(count)
+    )
+
+
+def _cell_plan(field: Field, turn: TurnDirection) -> PassPlan:
+    """The pass plan of a field worked in cells (``planning.cells``)."""
+    from rowpilot.planning.cells import cell_polygons, plan_cells
+
+    a, u, n, count = _row_frame(field, turn)
+    planned = plan_cells(field, turn, count, a, u, n)
+
+    def end_headland(point: tuple[float, float]) -> int:
+        p = Point(point)
+        return min(range(len(field.headlands)), key=lambda i: field.headlands[i].distance(p))
+
+    passes = tuple(
+        Pass(
+            k,
+            c.start,
+            c.end,
+            c.line * field.working_width_m,
+            end_headland(c.end),
+            c.turn if k < len(planned) - 1 else None,
+            (c.start, c.end),
+            c.cell,
+            c.boundary,
+        )
+        for k, c in enumerate(planned)
+    )
+    transits = {k: c.transit for k, c in enumerate(planned) if c.transit}
+    turns = {i: turn for i in range(len(field.headlands))}
+    return PassPlan(
+        passes=passes,
+        first_turn=turn,
+        headland_turns=turns,
+        working_width_m=field.working_width_m,
+        uncovered_behind_m=0.0,
+        uncovered_beyond_m=0.0,
+        transits=transits,
+        cells=cell_polygons(field, planned, field.working_width_m),
+    )
+
+
 def _from_the_other_side(field: Field, vehicle: VehicleParams | None) -> Field:
     """A derived field whose row A→B is its other outer pass: a derived field has no surveyed
     rows, so a first turn away from its row C→D starts at the far side instead of leading
@@ -297,6 +382,8 @@ def plan_passes(
     if field.definition.derived is not None and turn != field.natural_first_turn():
         return plan_passes(_from_the_other_side(field, vehicle), turn, vehicle)
     width = field.working_width_m
+    if not field.rows[0].curved and _crossed_twice(field, turn):
+        return _cell_plan(field, turn)
     if field.rows[0].curved:
         limits = turn_limits(vehicle or VehicleParams(), field.settings.speed_mps)
         segments, near, far = _curved_paths(field, turn, 1.0 / limits.max_curvature_per_m)

@@ -43,9 +43,14 @@ def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
                 "heading_rad": p.heading_rad,
                 "end_headland": p.end_headland + 1,
                 "turn": p.turn,
+                "cell": p.cell,
+                "transit": [list(q) for q in plan.transits.get(p.index, ())],
             }
             for p in plan.passes
         ],
+        "cells": len(plan.cells) if plan.in_cells else 1,
+        "transits": len(plan.transits),
+        "no_go_zones": len(field.no_go),
     }
 
 
@@ -98,8 +103,25 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
         f"working width: {s['working_width_m']:.3f} m",
         f"speed: {s['speed_mps']:.2f} m/s",
         f"first turn: {s['first_turn']} at headland {s['first_headland']} ("
-        + ", ".join(f"headland {k}: {v}" for k, v in sorted(s["headland_turns"].items()))
+        + (
+            "each cell's turns follow from it"
+            if s["cells"] > 1
+            else ", ".join(f"headland {k}: {v}" for k, v in sorted(s["headland_turns"].items()))
+        )
         + ")",
+        *(
+            [f"no-go zones: {s['no_go_zones']} (each with its own headland; outside the field)"]
+            if s["no_go_zones"]
+            else []
+        ),
+        *(
+            [
+                f"cells: {s['cells']} (the main field is worked in parts, one after another, "
+                f"with {s['transits']} transit(s) through the headland between them)"
+            ]
+            if s["cells"] > 1
+            else []
+        ),
         f"passes: {s['passes']}",
         f"total pass length: {s['total_pass_length_m']:.1f} m",
     ]

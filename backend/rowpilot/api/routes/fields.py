@@ -147,6 +147,22 @@ class FieldEdit(Strict):
         description="the whole boundary, vertices in the edited field's frame (m), no closing "
         "vertex",
     )
+    no_go: (
+        Annotated[
+            list[
+                Annotated[
+                    list[Annotated[list[float], PydField(min_length=2, max_length=2)]],
+                    PydField(min_length=3, max_length=MAX_VERTICES),
+                ]
+            ],
+            PydField(max_length=100),
+        ]
+        | None
+    ) = PydField(
+        default=None,
+        description="the no-go zones (ponds, poles), each a ring in the edited field's frame; "
+        "null: keep the field's",
+    )
     headland_width_m: float = PydField(gt=0.0, le=100.0)
     row_bearing_deg: float | None = PydField(
         default=None,

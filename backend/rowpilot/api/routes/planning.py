@@ -47,11 +47,18 @@ class RunPass(BaseModel):
     heading_rad: float = PydField(
         description="driving direction at the start (a curve's start tangent), CCW from east"
     )
-    end_headland: int = PydField(description="the headland it ends in, 1 or 2")
+    end_headland: int = PydField(
+        description="the headland it ends in: 1 or 2, 3 and on round a no-go zone"
+    )
     turn: TurnDirection | None = PydField(description="turn at its end; null for the last pass")
     planned: bool = PydField(
         description="false for a pass beyond the plan, outside the main field (a first turn "
         "towards the outside)"
+    )
+    cell: int = PydField(description="the part of the main field it works (0 for one part)")
+    transit: list[XY] = PydField(
+        description="the path through the headland from its end to the next pass, in another "
+        "cell (empty: a headland turn leads there)"
     )
 
 
@@ -161,6 +168,8 @@ def first_turn_plan(
             end_headland=ln.end_headland + 1,
             turn=ln.turn if ln.index < count - 1 else None,
             planned=ln.planned,
+            cell=mission.plan.passes[ln.index].cell if ln.planned else 0,
+            transit=[_xy(q) for q in mission.plan.transits.get(ln.index, ())],
         )
         for ln in lines
     ]
