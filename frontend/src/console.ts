@@ -113,8 +113,8 @@ export class Console {
     this.map.field = fieldShape(detail);
     $<HTMLSelectElement>("field").value = String(id);
     const s = detail.summary;
-    $("field-summary").textContent = `${s.passes} passes · working width ${s.working_width_m} m · first turn ${s.first_turn}` +
-      ` · ${headlandText(s.headlands)} · version ${detail.version}`;
+    $("field-summary").textContent = `${passText(s)} · working width ${s.working_width_m} m · first turn ${s.first_turn}` +
+      ` · ${headlandText(s.headlands)}${noGoText(s.no_go_zones)} · version ${detail.version}`;
     if (fit) this.fitField();
     await this.preview();
   }
@@ -139,7 +139,7 @@ export class Console {
   }
 
   private applyPreview(r: FirstTurn) {
-    if (this.map.field) this.map.field.passes = r.passes.map(passShape);
+    if (this.map.field) this.map.field.passes = runPassShapes(r.passes, this.field?.pass_plan);
     this.map.preview = r.turn ? turnShape(r.turn) : null;
     $("preview").textContent = r.turn
       ? `first turn: ${r.first_turn}, ${r.pass_count} passes` + (r.warning ? ` — ${r.warning}` : "")
@@ -317,14 +317,44 @@ export function fieldShape(d: FieldDetail): FieldShape {
     headlands: d.frame.headlands as XY[][],
     rows: d.frame.rows as XY[][],
     passes: d.pass_plan.map(passShape),
+    noGo: d.frame.no_go.map((z) => z.map((p) => [p[0], p[1]] as XY)),
+    cells: d.summary.cells,
   };
 }
 
-/** A pass to draw: its path when it has one (a curved pass), else start to end. */
-export function passShape(p: { start: number[]; end: number[]; path?: number[][] | null }): PassShape {
+type PassLike = { start: number[]; end: number[]; path?: number[][] | null; cell?: number | null; transit?: number[][] | null };
+
+/** A pass to draw: its path when it has one (a curved pass), else start to end; its cell and
+ * transit when it comes with them (a pass of the field's plan). */
+export function passShape(p: PassLike): PassShape {
   const start: XY = [p.start[0], p.start[1]], end: XY = [p.end[0], p.end[1]];
   const path = (p.path ?? []).map((q) => [q[0], q[1]] as XY);
-  return { start, end, path: path.length >= 2 ? path : [start, end] };
+  const transit = (p.transit ?? []).map((q) => [q[0], q[1]] as XY);
+  return { start, end, path: path.length >= 2 ? path : [start, end], cell: p.cell ?? null, transit };
+}
+
+/** How far a run's pass may lie from the plan's pass of the same index and still be that pass (m). */
+const SAME_PASS_M = 0.01;
+
+/** A run's passes (`/first-turn`, which has no cells): each takes its cell and transit from the
+ * field's plan when it is the plan's pass of the same index; the last one driven has no transit. */
+export function runPassShapes(passes: PassLike[], plan: FieldDetail["pass_plan"] | undefined): PassShape[] {
+  const near = (a: number[], b: number[]) => Math.hypot(a[0] - b[0], a[1] - b[1]) < SAME_PASS_M;
+  return passes.map((p, k) => {
+    const q = plan?.[k];
+    const same = q != null && near(p.start, q.start) && near(p.end, q.end);
+    return passShape({ ...p, cell: same ? q.cell : null, transit: same && k < passes.length - 1 ? q.transit : [] });
+  });
+}
+
+/** "47 passes in 4 cells" ("40 passes" for a field worked in one part). */
+export function passText(s: FieldDetail["summary"]): string {
+  return `${s.passes} passes` + (s.cells > 1 ? ` in ${s.cells} cells` : "");
+}
+
+/** " · 1 no-go zone" ("" for none). */
+export function noGoText(zones: number): string {
+  return zones ? ` · ${zones} no-go zone${zones === 1 ? "" : "s"}` : "";
 }
 
 /** A bearing to one decimal in [0, 360): 359.99998 is "0.0". */

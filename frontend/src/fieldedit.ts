@@ -1,31 +1,49 @@
 // The field editor (issue 12, item 7): a stored field's whole boundary as corners to drag over
-// the map (mouse, pen or touch: pointer events; or the keyboard), its headland width and row
-// bearing. Every change is previewed by the server (POST /api/fields/{id}/preview: headlands,
-// rows and the pass plan, in the field's frame, drawn live; at most ~4 a second while a corner
-// is dragged, and once more when it is let go). A change the server cannot make a field of shows
-// its reason and keeps the edit and the last good preview. "Save as new version" stores the edit
-// as a new field (POST /api/fields/{id}/versions): runs keep pointing at the version they drove.
+// the map (mouse, pen or touch: pointer events; or the keyboard), its no-go zones (ponds, power
+// poles: drawn point by point on the map, their points dragged like the corners), its headland
+// width and row bearing. Every change is previewed by the server (POST /api/fields/{id}/preview:
+// headlands, rows and the pass plan, in the field's frame, drawn live; at most ~4 a second while
+// a point is dragged, and once more when it is let go). A change the server cannot make a field
+// of shows its reason and keeps the edit and the last good preview. "Save as new version" stores
+// the edit as a new field (POST /api/fields/{id}/versions): runs keep pointing at the version
+// they drove.
 import { errorDetail, type FieldEdit } from "./api/client";
 import { bearingText, fieldShape, headlandText, type Console } from "./console";
-import { nearestOnSegment, type XY } from "./map";
+import { nearestOnSegment, pointInRing, type XY } from "./map";
 import type { FieldDetail } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
-/** The least time between two previews while a corner is dragged (~4 a second). */
+/** The least time between two previews while a point is dragged (~4 a second). */
 const PREVIEW_INTERVAL_MS = 250;
-/** How near an edge a click must be to add a corner there (screen pixels). */
+/** How near an edge a click must be to add a point there (screen pixels). */
 const EDGE_PICK_PX = 8;
-const MIN_CORNERS = 3;
-/** Arrow keys move the selected corner this far (m); with Shift, BIG_STEP_M. */
+/** How near the first point of a zone being drawn a click must be to close it (screen pixels). */
+const CLOSE_PICK_PX = 10;
+/** A click this near the zone's last point adds none (the second click of a double-click). */
+const SAME_POINT_PX = 4;
+/** A boundary and a no-go zone each keep at least three points. */
+const MIN_POINTS = 3;
+/** Arrow keys move the selected point this far (m); with Shift, BIG_STEP_M. */
 const STEP_M = 0.5;
 const BIG_STEP_M = 5;
+
+/** A point of the edit: a boundary corner (zone null) or point i of no-go zone `zone`. */
+type Vertex = { zone: number | null; i: number };
 
 export class FieldEditor {
   /** The stored field being edited (null: the editor is closed). */
   field: FieldDetail | null = null;
   /** The boundary as edited, field-frame metres, no closing vertex. */
   outline: XY[] = [];
+  /** The boundary corner selected. */
   selected: number | null = null;
+  /** The no-go zones as edited (field frame, no closing vertex), all sent with every preview. */
+  zones: XY[][] = [];
+  /** The zone selected ("delete zone"), and its point selected, if one is. */
+  zone: number | null = null;
+  zonePoint: number | null = null;
+  /** The points of the no-go zone being drawn (null: none is). */
+  drawing: XY[] | null = null;
   /** The server's last good preview of the edit: what the map shows. */
   preview: FieldDetail | null = null;
   /** Preview requests sent since the editor opened (tests read it). */
@@ -36,8 +54,9 @@ export class FieldEditor {
   private urgent = false;
   private lastSent = -Infinity;
   private timer: number | null = null;
-  private drag: { i: number; pointer: number; offset: XY; moved: boolean } | null = null;
+  private drag: { v: Vertex; pointer: number; offset: XY; moved: boolean } | null = null;
   private handles: HTMLButtonElement[] = [];
+  private zoneHandles: HTMLButtonElement[][] = [];
   /** The bearing input as prefilled: unchanged, the field's own rows are kept (null is sent). */
   private bearingStart = "";
 
@@ -45,12 +64,22 @@ export class FieldEditor {
     $("field-edit").addEventListener("click", () => void app.act(() => this.open()));
     $("edit-cancel").addEventListener("click", () => void app.act(() => this.cancel()));
     $("edit-save").addEventListener("click", () => void this.save());
-    $("edit-delete").addEventListener("click", () => this.remove(this.selected));
-    $("edit-add").addEventListener("click", () => this.addAfter(this.selected ?? this.outline.length - 1));
+    $("edit-delete").addEventListener("click", () => this.removeSelected());
+    $("edit-add").addEventListener("click", () => {
+      if (this.zone != null) this.addAfter({ zone: this.zone, i: this.zonePoint ?? this.zones[this.zone].length - 1 });
+      else this.addAfter({ zone: null, i: this.selected ?? this.outline.length - 1 });
+    });
+    $("edit-zone-draw").addEventListener("click", () => { if (this.drawing) this.closeZone(); else this.drawZone(); });
+    $("edit-zone-cancel").addEventListener("click", () => this.cancelZone());
+    $("edit-zone-delete").addEventListener("click", () => this.deleteZone(this.zone));
     for (const id of ["edit-headland", "edit-bearing"]) $(id).addEventListener("input", () => this.changed(false));
     document.addEventListener("keydown", (e) => {
+      if (!this.field) return;
       const typing = e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement || e.target instanceof HTMLTextAreaElement;
-      if (this.field && this.selected != null && !typing && (e.key === "Delete" || e.key === "Backspace")) { e.preventDefault(); this.remove(this.selected); }
+      if (this.drawing && e.key === "Escape") { e.preventDefault(); this.cancelZone(); return; }
+      // preventDefault: a focused button ("close zone") is not pressed as well.
+      if (this.drawing && e.key === "Enter" && !typing) { e.preventDefault(); this.closeZone(); return; }
+      if (!typing && !this.drawing && (e.key === "Delete" || e.key === "Backspace")) { e.preventDefault(); this.removeSelected(); }
     });
   }
 
@@ -63,7 +92,9 @@ export class FieldEditor {
     this.field = d;
     this.preview = d;
     this.outline = d.edit.outline.map((p) => [p[0], p[1]] as XY);
-    this.selected = null;
+    this.zones = d.edit.no_go.map((z) => z.map((p) => [p[0], p[1]] as XY));
+    this.selected = this.zone = this.zonePoint = null;
+    this.drawing = null;
     this.previews = 0;
     this.app.editing = true;
     const e = d.edit;
@@ -106,7 +137,9 @@ export class FieldEditor {
     this.field = null;
     this.preview = null;
     this.outline = [];
-    this.selected = null;
+    this.zones = [];
+    this.selected = this.zone = this.zonePoint = null;
+    this.drawing = null;
     this.drag = null;
     this.wanted = this.urgent = false;
     if (this.timer != null) { clearTimeout(this.timer); this.timer = null; }
@@ -120,8 +153,9 @@ export class FieldEditor {
   /** Store the edit as the field's next version, and select it in the console. */
   private async save() {
     const field = this.field;
-    const body = this.body();
     if (!field) return;
+    if (this.drawing) { this.error("close the no-go zone being drawn (Enter), or cancel it (Escape), before saving"); return; }
+    const body = this.body();
     if (typeof body === "string") { this.error(body); return; }
     const name = $<HTMLInputElement>("edit-name").value.trim();
     const btn = $<HTMLButtonElement>("edit-save");
@@ -153,6 +187,8 @@ export class FieldEditor {
     const b = $<HTMLInputElement>("edit-bearing").value.trim();
     return {
       outline: this.outline.map((p) => [p[0], p[1]]),
+      // Always all of them ([] when none is left): null would keep the stored field's.
+      no_go: this.zones.map((z) => z.map((p) => [p[0], p[1]])),
       headland_width_m: Number(w),
       row_bearing_deg: b === "" || b === this.bearingStart ? null : Number(b),
     };
@@ -210,6 +246,8 @@ export class FieldEditor {
 
   private status(d: FieldDetail) {
     $("edit-passes").textContent = String(d.summary.passes);
+    $("edit-cells").textContent = String(d.summary.cells);
+    $("edit-cells-unit").textContent = d.summary.cells === 1 ? "cell" : "cells";
     $("edit-area").textContent = d.summary.main_area_m2.toFixed(0);
     $("edit-layout").textContent = headlandText(d.summary.headlands);
   }
@@ -220,50 +258,136 @@ export class FieldEditor {
     el.textContent = text ?? "";
   }
 
-  // --- corners -----------------------------------------------------------------------------
+  // --- corners and zone points -------------------------------------------------------------
 
-  private select(i: number | null) {
-    this.selected = i;
+  private ring(v: Vertex): XY[] {
+    return v.zone == null ? this.outline : this.zones[v.zone];
+  }
+
+  /** Select a boundary corner or a zone's point (null: nothing); a zone's point selects its zone. */
+  private select(v: Vertex | null) {
+    this.selected = v && v.zone == null ? v.i : null;
+    this.zone = v?.zone ?? null;
+    this.zonePoint = v && v.zone != null ? v.i : null;
     this.render();
   }
 
-  /** Delete corner i (never below three). */
-  private remove(i: number | null) {
-    if (i == null || !this.field) return;
-    if (this.outline.length <= MIN_CORNERS) { this.note(`a field needs at least ${MIN_CORNERS} corners`); return; }
-    this.outline.splice(i, 1);
-    this.selected = Math.min(i, this.outline.length - 1);
-    this.changed(true);
-    this.handles[this.selected]?.focus();
+  private selectZone(z: number | null) {
+    this.selected = null;
+    this.zone = z;
+    this.zonePoint = null;
+    this.render();
   }
 
-  /** Add a corner in the middle of the edge from corner i to the next. */
-  private addAfter(i: number) {
+  private handleOf(v: Vertex): HTMLButtonElement | undefined {
+    return v.zone == null ? this.handles[v.i] : this.zoneHandles[v.zone]?.[v.i];
+  }
+
+  /** Delete or Backspace, "delete corner": the selected point goes; a selected zone (no point selected) goes whole. */
+  private removeSelected() {
+    if (this.selected != null) this.remove({ zone: null, i: this.selected });
+    else if (this.zone != null && this.zonePoint != null) this.remove({ zone: this.zone, i: this.zonePoint });
+    else if (this.zone != null) this.deleteZone(this.zone);
+  }
+
+  /** Delete a corner or a zone's point (never below three). */
+  private remove(v: Vertex) {
     if (!this.field) return;
-    const a = this.outline[i], b = this.outline[(i + 1) % this.outline.length];
-    this.insert(i + 1, [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]);
-  }
-
-  private insert(at: number, p: XY) {
-    this.outline.splice(at, 0, p);
-    this.selected = at;
+    const ring = this.ring(v);
+    if (ring.length <= MIN_POINTS) {
+      this.note(v.zone == null ? `a field needs at least ${MIN_POINTS} corners` : `a no-go zone needs at least ${MIN_POINTS} points: "delete zone" removes it`);
+      return;
+    }
+    ring.splice(v.i, 1);
+    const next = { zone: v.zone, i: Math.min(v.i, ring.length - 1) };
+    this.select(next);
     this.changed(true);
-    this.handles[at]?.focus();
+    this.handleOf(next)?.focus();
   }
 
-  /** A click on the map (mission tab): on an edge, a corner is added there. */
+  /** Add a point in the middle of the edge from point v to the next. */
+  private addAfter(v: Vertex) {
+    if (!this.field) return;
+    const ring = this.ring(v);
+    const a = ring[v.i], b = ring[(v.i + 1) % ring.length];
+    this.insert({ zone: v.zone, i: v.i + 1 }, [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]);
+  }
+
+  private insert(v: Vertex, p: XY) {
+    this.ring(v).splice(v.i, 0, p);
+    this.select(v);
+    this.changed(true);
+    this.handleOf(v)?.focus();
+  }
+
+  /** A click on the map (mission tab): the next point of a zone being drawn (its first point
+   * closes it); else on an edge a point is added there, inside a zone the zone is selected. */
   click(x: number, y: number): boolean {
     if (!this.field) return false;
-    const n = this.outline.length;
-    let best: { i: number; p: XY; d: number } | null = null;
-    for (let i = 0; i < n; i++) {
-      const p = nearestOnSegment([x, y], this.outline[i], this.outline[(i + 1) % n]);
-      const d = Math.hypot(p[0] - x, p[1] - y);
-      if (!best || d < best.d) best = { i, p, d };
+    const px = this.app.map.view.scale;
+    if (this.drawing) {
+      const pts = this.drawing, first = pts[0], last = pts[pts.length - 1];
+      if (pts.length >= MIN_POINTS && Math.hypot(x - first[0], y - first[1]) * px <= CLOSE_PICK_PX) this.closeZone();
+      else if (!last || Math.hypot(x - last[0], y - last[1]) * px > SAME_POINT_PX) { pts.push([x, y]); this.render(); }
+      return true;
     }
-    if (best && best.d * this.app.map.view.scale <= EDGE_PICK_PX) { this.insert(best.i + 1, best.p); return true; }
-    this.select(null);
-    return false;
+    // The zones' edges first: a zone lies inside the boundary, and is the smaller target.
+    const rings: [number | null, XY[]][] = [...this.zones.map((z, k): [number, XY[]] => [k, z]), [null, this.outline]];
+    for (const [zone, ring] of rings) {
+      const n = ring.length;
+      let best: { v: Vertex; p: XY; d: number } | null = null;
+      for (let i = 0; i < n; i++) {
+        const p = nearestOnSegment([x, y], ring[i], ring[(i + 1) % n]);
+        const d = Math.hypot(p[0] - x, p[1] - y);
+        if (!best || d < best.d) best = { v: { zone, i: i + 1 }, p, d };
+      }
+      if (best && best.d * px <= EDGE_PICK_PX) { this.insert(best.v, best.p); return true; }
+    }
+    const inside = this.zones.findIndex((z) => pointInRing([x, y], z));
+    this.selectZone(inside >= 0 ? inside : null);
+    return inside >= 0;
+  }
+
+  /** A double-click on the map: it closes the zone being drawn (its clicks added the last point). */
+  doubleClick() {
+    if (this.field && this.drawing) this.closeZone();
+  }
+
+  // --- no-go zones -----------------------------------------------------------------------------
+
+  /** Start drawing a no-go zone: each click on the map is its next point. */
+  private drawZone() {
+    if (!this.field) return;
+    this.selected = this.zone = this.zonePoint = null;
+    this.drawing = [];
+    this.error(null);
+    this.render();
+  }
+
+  /** Close the zone being drawn (three points or more): it joins the edit and is previewed. */
+  private closeZone() {
+    const pts = this.drawing;
+    if (!pts) return;
+    if (pts.length < MIN_POINTS) { this.note(`a no-go zone needs at least ${MIN_POINTS} points: click on the map to add them`); return; }
+    this.drawing = null;
+    this.zones.push(pts);
+    this.selectZone(this.zones.length - 1);
+    this.changed(true);
+  }
+
+  /** Drop the zone being drawn (Escape). */
+  private cancelZone() {
+    if (!this.drawing) return;
+    this.drawing = null;
+    this.render();
+  }
+
+  /** "Delete zone": the selected zone leaves the edit. */
+  private deleteZone(z: number | null) {
+    if (z == null || !this.field || !this.zones[z]) return;
+    this.zones.splice(z, 1);
+    this.selectZone(null);
+    this.changed(true);
   }
 
   private note(text: string) {
@@ -271,19 +395,29 @@ export class FieldEditor {
     $("edit-vertices").className = "warn";
   }
 
-  /** The outline and its corner handles on the map (only while the mission tab is open). */
+  // --- on the map --------------------------------------------------------------------------
+
+  /** The outline, the zones and their point handles on the map (only while the mission tab is open). */
   render() {
     const map = this.app.map;
     const on = this.field != null && this.app.tab === "mission";
     map.outline = on ? this.outline : null;
+    map.zones = on ? this.zones : [];
+    map.zoneSelected = on ? this.zone : null;
+    map.drawing = on ? this.drawing : null;
     map.changed();
     const box = $("handles");
     box.hidden = !on;
-    if (!on) { box.innerHTML = ""; this.handles = []; return; }
-    if (this.handles.length !== this.outline.length) {
+    box.classList.toggle("drawing", this.drawing != null);
+    map.canvas.classList.toggle("drawing", on && this.drawing != null);
+    if (!on) { box.innerHTML = ""; this.handles = []; this.zoneHandles = []; return; }
+    // A handle stands for a point by its place (ring, index): rebuilt when the counts change.
+    const counts = (rings: unknown[][]) => rings.map((r) => r.length).join(",");
+    if (counts([this.outline, ...this.zones]) !== counts([this.handles, ...this.zoneHandles])) {
       box.innerHTML = "";
-      this.handles = this.outline.map((_, i) => this.handle(i));
-      box.append(...this.handles);
+      this.handles = this.outline.map((_, i) => this.handle({ zone: null, i }));
+      this.zoneHandles = this.zones.map((z, k) => z.map((_, i) => this.handle({ zone: k, i })));
+      box.append(...this.handles, ...this.zoneHandles.flat());
     }
     const n = this.outline.length;
     this.handles.forEach((h, i) => {
@@ -292,53 +426,78 @@ export class FieldEditor {
       h.setAttribute("aria-pressed", String(i === this.selected));
       h.setAttribute("aria-label", `corner ${i + 1} of ${n}, x ${x.toFixed(2)} m, y ${y.toFixed(2)} m`);
     });
-    $<HTMLButtonElement>("edit-delete").disabled = this.selected == null || n <= MIN_CORNERS;
-    const s = this.selected;
+    this.zoneHandles.forEach((hs, k) => hs.forEach((h, i) => {
+      const [x, y] = this.zones[k][i], on = k === this.zone && i === this.zonePoint;
+      h.classList.toggle("selected", on);
+      h.classList.toggle("in-selected", k === this.zone);
+      h.setAttribute("aria-pressed", String(on));
+      h.setAttribute("aria-label", `no-go zone ${k + 1}, point ${i + 1} of ${hs.length}, x ${x.toFixed(2)} m, y ${y.toFixed(2)} m`);
+    }));
+    const draw = $<HTMLButtonElement>("edit-zone-draw");
+    draw.textContent = this.drawing ? "close zone" : "draw no-go zone";
+    draw.setAttribute("aria-pressed", String(this.drawing != null));
+    $("edit-zone-cancel").hidden = this.drawing == null;
+    $<HTMLButtonElement>("edit-zone-delete").disabled = this.zone == null || this.drawing != null;
+    const point = this.selected != null ? this.outline.length : this.zonePoint != null && this.zone != null ? this.zones[this.zone].length : 0;
+    $<HTMLButtonElement>("edit-delete").disabled = point <= MIN_POINTS || this.drawing != null;
+    $<HTMLButtonElement>("edit-add").disabled = this.drawing != null;
     $("edit-vertices").className = "hint";
-    $("edit-vertices").textContent = `${n} corners` +
-      (s != null ? ` · corner ${s + 1} selected at x ${this.outline[s][0].toFixed(2)} m, y ${this.outline[s][1].toFixed(2)} m` : "");
+    $("edit-vertices").textContent = this.drawing
+      ? `drawing a no-go zone: ${this.drawing.length} point${this.drawing.length === 1 ? "" : "s"} · click its first point, double-click or press Enter to close it; Escape cancels`
+      : this.selectionText();
+  }
+
+  private selectionText(): string {
+    const n = this.zones.length, at = (p: XY) => `x ${p[0].toFixed(2)} m, y ${p[1].toFixed(2)} m`;
+    const s = this.selected, z = this.zone;
+    return `${this.outline.length} corners` + (n ? ` · ${n} no-go zone${n === 1 ? "" : "s"}` : "") +
+      (s != null ? ` · corner ${s + 1} selected at ${at(this.outline[s])}` : "") +
+      (z != null ? ` · no-go zone ${z + 1} selected` + (this.zonePoint != null ? `, its point ${this.zonePoint + 1} at ${at(this.zones[z][this.zonePoint])}` : "") : "");
   }
 
   /** After every map redraw: the handles follow the map's pan and zoom. */
   place() {
     const map = this.app.map;
-    this.handles.forEach((h, i) => {
-      const p = this.outline[i];
+    const put = (h: HTMLButtonElement, p: XY | undefined) => {
       if (!p) return;
       const [sx, sy] = map.toScreen(p[0], p[1]);
       h.style.left = `${sx}px`;
       h.style.top = `${sy}px`;
-    });
+    };
+    this.handles.forEach((h, i) => put(h, this.outline[i]));
+    this.zoneHandles.forEach((hs, k) => hs.forEach((h, i) => put(h, this.zones[k]?.[i])));
   }
 
-  /** A corner's handle: drag it, double-click it away, or move it with the arrow keys. */
-  private handle(i: number): HTMLButtonElement {
+  /** A point's handle: drag it, double-click it away, or move it with the arrow keys. */
+  private handle(v: Vertex): HTMLButtonElement {
     const b = document.createElement("button");
     b.type = "button";
-    b.className = "vertex";
-    b.dataset.i = String(i);
+    b.className = v.zone == null ? "vertex" : "zone-vertex";
+    b.dataset.i = String(v.i);
+    if (v.zone != null) b.dataset.zone = String(v.zone);
     b.title = "drag to move; double-click or Delete to remove";
     const map = this.app.map;
     const at = (e: PointerEvent): XY => {
       const r = map.canvas.getBoundingClientRect();
       return map.toField(e.clientX - r.left, e.clientY - r.top);
     };
+    const selected = () => (v.zone == null ? this.selected === v.i : this.zone === v.zone && this.zonePoint === v.i);
     b.addEventListener("pointerdown", (e) => {
       if (e.button !== 0) return;
       e.preventDefault();
       b.setPointerCapture(e.pointerId);
       b.focus();
-      const p = at(e), v = this.outline[i];
-      this.drag = { i, pointer: e.pointerId, offset: [p[0] - v[0], p[1] - v[1]], moved: false };
-      this.select(i);
+      const p = at(e), q = this.ring(v)[v.i];
+      this.drag = { v, pointer: e.pointerId, offset: [p[0] - q[0], p[1] - q[1]], moved: false };
+      this.select(v);
     });
     b.addEventListener("pointermove", (e) => {
       const d = this.drag;
       if (!d || d.pointer !== e.pointerId) return;
-      const p = at(e);
-      this.outline[d.i] = [p[0] - d.offset[0], p[1] - d.offset[1]];
+      const p = at(e), ring = this.ring(d.v);
+      ring[d.v.i] = [p[0] - d.offset[0], p[1] - d.offset[1]];
       d.moved = true;
-      map.onCursor(...this.outline[d.i]);
+      map.onCursor(...ring[d.v.i]);
       this.changed(false);
     });
     const drop = (e: PointerEvent) => {
@@ -349,16 +508,16 @@ export class FieldEditor {
     };
     b.addEventListener("pointerup", drop);
     b.addEventListener("pointercancel", drop);
-    b.addEventListener("dblclick", (e) => { e.preventDefault(); this.remove(i); });
-    b.addEventListener("focus", () => { if (this.selected !== i) this.select(i); });
+    b.addEventListener("dblclick", (e) => { e.preventDefault(); this.remove(v); });
+    b.addEventListener("focus", () => { if (!selected()) this.select(v); });
     b.addEventListener("keydown", (e) => {
       const step = e.shiftKey ? BIG_STEP_M : STEP_M;
       const move: Record<string, XY> = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] };
       const m = move[e.key];
       if (!m) return;
       e.preventDefault();
-      const v = this.outline[i];
-      this.outline[i] = [v[0] + m[0], v[1] + m[1]];
+      const ring = this.ring(v), q = ring[v.i];
+      ring[v.i] = [q[0] + m[0], q[1] + m[1]];
       this.changed(false);
     });
     return b;

@@ -7,7 +7,7 @@
 // them on the map to pick one, by a click on the map or from the list.
 import { ApiError, isFieldChoices, uploadField, type FieldChoice, type FieldUploadOptions } from "./api/client";
 import type { Console } from "./console";
-import { escapeHtml, headlandText } from "./console";
+import { escapeHtml, headlandText, noGoText } from "./console";
 import { FieldFrame } from "./geo";
 import { pointInRing, type CandidateShape, type XY } from "./map";
 
@@ -101,8 +101,10 @@ export class Importer {
     try {
       const r = await uploadField(this.app.api, g.files, this.options(g.feature));
       await this.app.loadFields(r.id);
-      const layout = this.app.field?.id === r.id ? ` · ${headlandText(this.app.field.summary.headlands)}` : "";
-      result.textContent = `imported as field ${r.name} (id ${r.id}, ${r.passes} passes)${layout}`;
+      const f = this.app.field?.id === r.id ? this.app.field : null;
+      const layout = f ? ` · ${headlandText(f.summary.headlands)}${noGoText(f.summary.no_go_zones)}` : "";
+      const cells = f && f.summary.cells > 1 ? ` in ${f.summary.cells} cells` : "";
+      result.textContent = `imported as field ${r.name} (id ${r.id}, ${r.passes} passes${cells})${layout}`;
       g.li.className = "ok";
     } catch (e) {
       result.textContent = (e as Error).message;
@@ -158,7 +160,7 @@ export class Importer {
         const b = document.createElement("button");
         b.type = "button";
         b.dataset.index = String(c.index);
-        b.textContent = choiceLabel(c) + (c.inner_rings ? ` · ${c.inner_rings} inner ring${c.inner_rings === 1 ? "" : "s"}` : "");
+        b.textContent = choiceLabel(c) + noGoText(c.inner_rings);
         b.addEventListener("click", () => this.settle(c));
         b.addEventListener("mouseenter", () => this.hot(c.index));
         b.addEventListener("focus", () => this.hot(c.index));

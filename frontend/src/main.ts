@@ -19,6 +19,7 @@ app.map.onClick = (x, y) => {
   if (app.tab === "mission") editor.click(x, y);
   else if (app.tab === "import") importer.click(x, y);
 };
+app.map.onDoubleClick = () => { if (app.tab === "mission") editor.doubleClick(); };
 app.map.onDraw = () => editor.place();
 app.onFieldShown = () => editor.abandon();
 app.onTab = (tab) => {

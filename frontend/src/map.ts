@@ -15,9 +15,12 @@ export type RobotShape = {
   camera: XY[];
 };
 export type RobotPose = { x: number; y: number; heading: number; wheels: (number | null)[]; estop: boolean };
-/** A planned pass: where it starts and ends, and its path (a curve's waypoints; [start, end] if straight). */
-export type PassShape = { start: XY; end: XY; path: XY[] };
-export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: PassShape[] };
+/** A planned pass: where it starts and ends, and its path (a curve's waypoints; [start, end] if
+ * straight); the cell it works (null: not known, as for a first turn the plan does not list) and
+ * the transit from its end through the headland to the next pass, in another cell (or none). */
+export type PassShape = { start: XY; end: XY; path: XY[]; cell: number | null; transit: XY[] };
+/** A field to draw; `noGo` its no-go zones, `cells` how many parts its main field is worked in. */
+export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: PassShape[]; noGo: XY[][]; cells: number };
 export type TurnShape = { points: Record<string, XY>; path: XY[] };
 /** One field of several in an imported file, offered to pick: its boundary in the map's frame. */
 export type CandidateShape = { ring: XY[]; label: string; hot: boolean };
@@ -31,6 +34,28 @@ export const DEFAULT_ROBOT: RobotShape = {
 };
 
 const ERROR_FULL_SCALE_M = 0.06; // the paper's 6 cm limit: red at and beyond it
+
+const PASS_COLOUR = "#3657c0";
+const TRANSIT_COLOUR = "#1b1f5e";
+/** One colour per cell (repeating after six), none of them the no-go zones' red. */
+const CELL_COLOURS = ["#3657c0", "#a0309a", "#00838f", "#b45f06", "#5e35b1", "#6d7a00"];
+
+/** The colour of the passes of a cell (the plain pass colour when the cell is not known). */
+export function cellColour(cell: number | null): string {
+  return cell == null ? PASS_COLOUR : CELL_COLOURS[cell % CELL_COLOURS.length];
+}
+
+/** Dark red diagonal hatching over a pale red ground, in screen space. */
+function hatchPattern(ctx: CanvasRenderingContext2D): CanvasPattern | null {
+  const tile = document.createElement("canvas");
+  tile.width = tile.height = 10;
+  const t = tile.getContext("2d")!;
+  t.fillStyle = "rgba(200,40,40,0.45)"; t.fillRect(0, 0, 10, 10);
+  t.strokeStyle = "#8b0000"; t.lineWidth = 2.5; t.beginPath();
+  for (const k of [-10, 0, 10]) { t.moveTo(k, 10); t.lineTo(k + 10, 0); }
+  t.stroke();
+  return ctx.createPattern(tile, "repeat");
+}
 
 /** Green (0) to red (>= 6 cm) for a lateral error. */
 export function errorColour(e: number): string {
@@ -61,6 +86,13 @@ export class MapView {
   candidates: CandidateShape[] = [];
   /** The boundary in the field editor (its corners are handles over the map, not drawn here). */
   outline: XY[] | null = null;
+  /** The no-go zones in the field editor, and the one selected (their vertices are handles too). */
+  zones: XY[][] = [];
+  zoneSelected: number | null = null;
+  /** A no-go zone being drawn in the field editor: its points so far, a line on to the pointer. */
+  drawing: XY[] | null = null;
+  /** Where the pointer last was over the map (field frame), for the zone being drawn. */
+  pointer: XY | null = null;
   robot: RobotPose | null = null;
   robotShape: RobotShape = DEFAULT_ROBOT;
   tileUrl = "";
@@ -68,10 +100,13 @@ export class MapView {
   onPick: (x: number, y: number) => void = () => {};
   /** A click (press and release without panning, no shift) at field (x, y). */
   onClick: (x: number, y: number) => void = () => {};
+  /** A double-click at field (x, y) (after its two clicks). */
+  onDoubleClick: (x: number, y: number) => void = () => {};
   /** After every redraw: for elements placed over the map (the editor's vertex handles). */
   onDraw: () => void = () => {};
   private tiles = new Map<string, HTMLImageElement>();
   private dirty = true;
+  private hatch: CanvasPattern | null = null;
 
   constructor(canvas: HTMLCanvasElement) {
     this.canvas = canvas;
@@ -114,8 +149,12 @@ export class MapView {
           this.changed();
         }
       }
-      this.onCursor(...this.toField(e.offsetX, e.offsetY));
+      this.pointer = this.toField(e.offsetX, e.offsetY);
+      if (this.drawing) this.changed();
+      this.onCursor(...this.pointer);
     });
+    canvas.addEventListener("pointerleave", () => { this.pointer = null; if (this.drawing) this.changed(); });
+    canvas.addEventListener("dblclick", (e) => { e.preventDefault(); this.onDoubleClick(...this.toField(e.offsetX, e.offsetY)); });
     canvas.addEventListener("wheel", (e) => {
       e.preventDefault();
       const [fx, fy] = this.toField(e.offsetX, e.offsetY);
@@ -174,7 +213,7 @@ export class MapView {
     if (close) ctx.closePath();
   }
 
-  private poly(points: XY[], stroke: string, fill?: string, close = true, width = 1) {
+  private poly(points: XY[], stroke: string, fill?: string | CanvasPattern, close = true, width = 1) {
     if (points.length < 2) return;
     this.path(points, close);
     if (fill) { this.ctx.fillStyle = fill; this.ctx.fill(); }
@@ -204,14 +243,23 @@ export class MapView {
     this.drawGrid();
     const f = this.field;
     if (f) {
-      f.headlands.forEach((h) => this.poly(h, "#8a6a30", this.tileUrl ? "rgba(233,220,192,0.35)" : "#ece1c6"));
+      const headland = (h: XY[]) => this.poly(h, "#8a6a30", this.tileUrl ? "rgba(233,220,192,0.35)" : "#ece1c6");
+      // The end headlands (or the ring) under the main field; the headlands around no-go zones
+      // (frame.headlands[2:]) lie inside the main field's outline, so over it.
+      f.headlands.slice(0, 2).forEach(headland);
       this.poly(f.main, "#2f7a2f", this.tileUrl ? "rgba(212,236,208,0.35)" : "#d9eed5", true, 2);
+      f.headlands.slice(2).forEach(headland);
+      f.noGo.forEach((z) => this.drawNoGo(z));
       this.ctx.setLineDash([2, 3]);
       f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
+      const colour = (p: PassShape) => (f.cells > 1 ? cellColour(p.cell) : PASS_COLOUR);
       this.ctx.setLineDash([8, 5]);
-      f.passes.forEach((p) => this.poly(p.path.length >= 2 ? p.path : [p.start, p.end], "#3657c0", undefined, false, 1.5));
+      f.passes.forEach((p) => this.poly(p.path.length >= 2 ? p.path : [p.start, p.end], colour(p), undefined, false, 1.5));
+      this.ctx.setLineDash([5, 4]);
+      f.passes.forEach((p) => { if (p.transit.length >= 2) this.drawTransit(p.transit); });
       this.ctx.setLineDash([]);
-      f.passes.forEach((p, i) => this.dot(p.start, 3, "#3657c0", `${i + 1}`));
+      f.passes.forEach((p, i) => this.dot(p.start, 3, colour(p), `${i + 1}`));
+      if (f.cells > 1) this.drawCellLabels(f.passes);
     }
     if (this.plannedPath.length) {
       this.ctx.setLineDash([4, 4]);
@@ -239,11 +287,68 @@ export class MapView {
     if (this.outline) {
       this.ctx.setLineDash([6, 4]);
       this.poly(this.outline, "#d35400", undefined, true, 2.5);
+      this.zones.forEach((z, i) => this.poly(z, i === this.zoneSelected ? "#ffb300" : "#5a0000", undefined, true, i === this.zoneSelected ? 3.5 : 2.5));
       this.ctx.setLineDash([]);
     }
+    if (this.drawing) this.drawZoneDrawn(this.drawing);
     if (this.robot) this.drawRobot(this.robot);
     this.drawScale();
     this.onDraw();
+  }
+
+  /** A no-go zone: dark red, hatched, outlined and labelled — nothing may drive there. */
+  private drawNoGo(z: XY[]) {
+    this.hatch ??= hatchPattern(this.ctx);
+    this.poly(z, "#7a0000", this.hatch ?? "rgba(150,20,20,0.6)", true, 2.5);
+    this.label(ringCentroid(z), "no-go", "#7a0000");
+  }
+
+  /** A transit from one cell to the next: dashed (the caller's dash), with an arrow at its end. */
+  private drawTransit(path: XY[]) {
+    this.poly(path, TRANSIT_COLOUR, undefined, false, 2.5);
+    const [a, b] = [this.toScreen(...path[path.length - 2]), this.toScreen(...path[path.length - 1])];
+    const ang = Math.atan2(b[1] - a[1], b[0] - a[0]), ctx = this.ctx, r = 9;
+    ctx.fillStyle = TRANSIT_COLOUR; ctx.beginPath(); ctx.moveTo(b[0], b[1]);
+    ctx.lineTo(b[0] - r * Math.cos(ang - 0.4), b[1] - r * Math.sin(ang - 0.4));
+    ctx.lineTo(b[0] - r * Math.cos(ang + 0.4), b[1] - r * Math.sin(ang + 0.4)); ctx.fill();
+  }
+
+  /** "cell 1", "cell 2"… at the middle of each cell's passes, in the cell's colour. */
+  private drawCellLabels(passes: PassShape[]) {
+    const mids = new Map<number, XY[]>();
+    for (const p of passes) {
+      if (p.cell == null) continue;
+      const list = mids.get(p.cell) ?? [];
+      list.push([(p.start[0] + p.end[0]) / 2, (p.start[1] + p.end[1]) / 2]);
+      mids.set(p.cell, list);
+    }
+    for (const [cell, pts] of mids) {
+      const c: XY = [pts.reduce((s, q) => s + q[0], 0) / pts.length, pts.reduce((s, q) => s + q[1], 0) / pts.length];
+      this.label(c, `cell ${cell + 1}`, cellColour(cell), 14);
+    }
+  }
+
+  /** The zone being drawn: its points, the first one ringed (a click there closes it). */
+  private drawZoneDrawn(points: XY[]) {
+    const line = this.pointer ? [...points, this.pointer] : points;
+    this.ctx.setLineDash([4, 3]);
+    this.poly(line, "#7a0000", points.length >= 2 ? "rgba(150,20,20,0.18)" : undefined, points.length >= 2, 2);
+    this.ctx.setLineDash([]);
+    const ctx = this.ctx;
+    points.forEach((p, i) => {
+      const [sx, sy] = this.toScreen(...p);
+      ctx.beginPath(); ctx.arc(sx, sy, i === 0 ? 8 : 4, 0, 2 * Math.PI);
+      ctx.fillStyle = i === 0 ? "rgba(255,255,255,0.85)" : "#7a0000"; ctx.fill();
+      ctx.lineWidth = 2; ctx.strokeStyle = "#7a0000"; ctx.stroke(); ctx.lineWidth = 1;
+    });
+  }
+
+  /** Centred text with a white halo. */
+  private label(p: XY, text: string, colour: string, size = 12) {
+    const [sx, sy] = this.toScreen(...p), ctx = this.ctx;
+    ctx.font = `bold ${size}px system-ui, sans-serif`; ctx.textAlign = "center"; ctx.textBaseline = "middle";
+    ctx.lineWidth = 3; ctx.strokeStyle = "#fff"; ctx.strokeText(text, sx, sy); ctx.fillStyle = colour; ctx.fillText(text, sx, sy);
+    ctx.textAlign = "start"; ctx.textBaseline = "alphabetic"; ctx.lineWidth = 1;
   }
 
   private drawCandidate(c: CandidateShape) {

@@ -5,7 +5,7 @@
 // A run of any length opens at once: the whole run comes as OVERVIEW samples decimated on the
 // server, and the few seconds around the cursor at full rate once the cursor rests.
 import type { Console } from "./console";
-import { escapeHtml, fieldShape, passShape, turnShape } from "./console";
+import { escapeHtml, fieldShape, runPassShapes, turnShape } from "./console";
 import { errorText, renderBehaviours, type BehaviourStates } from "./live";
 import type { TrackPoint, TurnShape, XY } from "./map";
 import { ErrorPlots } from "./plots";
@@ -94,7 +94,7 @@ export class Replay {
         params: { path: { field_id: run.field_id }, query: turn ? { first_turn: turn } : {} },
       }));
       const count = (run.settings as { passes?: number } | null)?.passes ?? planned.passes.length;
-      if (map.field) map.field.passes = planned.passes.slice(0, count).map(passShape);
+      if (map.field) map.field.passes = runPassShapes(planned.passes.slice(0, count), this.app.field?.pass_plan);
     } else if (this.app.field) map.field = fieldShape(this.app.field);
     map.preview = null;
     map.follow = false; $<HTMLInputElement>("follow").checked = false;

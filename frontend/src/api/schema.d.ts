@@ -963,6 +963,11 @@ export interface components {
              * @description the whole boundary, vertices in the edited field's frame (m), no closing vertex
              */
             outline: number[][];
+            /**
+             * No Go
+             * @description the no-go zones (ponds, poles), each a ring in the edited field's frame; null: keep the field's
+             */
+            no_go?: number[][][] | null;
             /** Headland Width M */
             headland_width_m: number;
             /**
@@ -1004,6 +1009,14 @@ export interface components {
              * @description the rows follow the file's guidance line
              */
             guidance: boolean;
+            /**
+             * No Go
+             * @description no-go zones, field frame, no closing vertex
+             */
+            no_go: [
+                number,
+                number
+            ][][];
         };
         /**
          * FieldFrameGeometry
@@ -1070,6 +1083,14 @@ export interface components {
              * @description the rows' vertices, start to end (more than two for a curved row)
              */
             row_paths: [
+                number,
+                number
+            ][][];
+            /**
+             * No Go
+             * @description no-go zones (no closing vertex)
+             */
+            no_go: [
                 number,
                 number
             ][][];
@@ -1191,6 +1212,21 @@ export interface components {
                 [key: string]: "left" | "right";
             };
             headlands: components["schemas"]["HeadlandLayoutInfo"];
+            /**
+             * Cells
+             * @description parts of the main field worked one after another
+             */
+            cells: number;
+            /**
+             * Transits
+             * @description drives through the headland from one cell to the next
+             */
+            transits: number;
+            /**
+             * No Go Zones
+             * @description no-go zones (ponds, poles): outside the field
+             */
+            no_go_zones: number;
             /** Passes */
             passes: number;
             /** Total Pass Length M */
@@ -1647,7 +1683,7 @@ export interface components {
             heading_rad: number;
             /**
              * End Headland
-             * @description the headland it ends in (1 or 2)
+             * @description the headland it ends in (1 or 2; 3 and on: around a no-go zone)
              */
             end_headland: number;
             /**
@@ -1655,6 +1691,19 @@ export interface components {
              * @description turn at its end; null for the last pass
              */
             turn: ("left" | "right") | null;
+            /**
+             * Cell
+             * @description the part of the main field it works (0 for a field in one)
+             */
+            cell: number;
+            /**
+             * Transit
+             * @description the path through the headland from its end to the next pass, in another cell (empty: a headland turn leads there)
+             */
+            transit: [
+                number,
+                number
+            ][];
         };
         /**
          * ReplayRequest
@@ -2018,7 +2067,7 @@ export interface components {
             heading_rad: number;
             /**
              * End Headland
-             * @description the headland it ends in, 1 or 2
+             * @description the headland it ends in: 1 or 2, 3 and on round a no-go zone
              */
             end_headland: number;
             /**
@@ -2031,6 +2080,19 @@ export interface components {
              * @description false for a pass beyond the plan, outside the main field (a first turn towards the outside)
              */
             planned: boolean;
+            /**
+             * Cell
+             * @description the part of the main field it works (0 for one part)
+             */
+            cell: number;
+            /**
+             * Transit
+             * @description the path through the headland from its end to the next pass, in another cell (empty: a headland turn leads there)
+             */
+            transit: [
+                number,
+                number
+            ][];
         };
         /**
          * RunSettings
