@@ -137,3 +137,33 @@ def test_a_field_with_a_pond_is_driven_whole_in_cells():
         e for e in result.events if e.kind.value == "headland_path" and "transit" in e.reason
     ]
     assert len(transits) == 2
+
+
+def test_a_boundary_with_an_ab_curve_gets_curved_passes_and_is_driven_whole():
+    import math
+
+    from rowpilot.field.derive import derive_field
+    from rowpilot.field.errors import Where
+    from rowpilot.field.model import FieldDefinition, Ring, Row
+    from rowpilot.planning import plan_passes
+
+    # A 60 m × 70 m field whose guidance line is an AB curve: an arc of radius 80 m.
+    arc = [(15 + 80 - 80 * math.cos(t / 100), 5 + 80 * math.sin(t / 100)) for t in range(80)]
+    geo = [FRAME.point_to_wgs84(x, y) for x, y in arc]
+    curve = Row(geo[0], geo[-1], Where("bocht.kml"), tuple(geo[1:-1]))
+    outline = Ring(
+        tuple(FRAME.point_to_wgs84(x, y) for x, y in [(0, 0), (60, 0), (60, 70), (0, 70)]),
+        Where("bocht.kml"),
+    )
+    defn = derive_field(
+        FieldDefinition("bocht", outline, (), (curve,)), DeriveOptions(12.0, None, turn_room)
+    )
+    assert defn.derived is not None and defn.derived.direction_from == "guidance line"
+    field = build_field(defn)
+    plan = plan_passes(field)
+    assert len(plan.passes) == 16 and all(p.curved for p in plan.passes)
+    report = build_report(Simulation(field, SimConfig(seed=2)).run())
+    assert not report["stopped_outside_field"], report["stop_outside_field_events"]
+    assert report["passes_completed"] == report["pass_count"] == 16
+    for p in report["passes"]:
+        assert p["lateral_error_cm"]["std"] <= 2.0, p
