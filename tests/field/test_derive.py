@@ -291,7 +291,7 @@ def test_a_file_with_headlands_of_its_own_is_not_derived_again():
 def test_a_dent_in_a_side_is_worked_round_in_cells():
     # 120 m × 300 m, an 8 m deep, 20 m long dent in the east side (as a ditch bay would make).
     xy = [(0, 0), (120, 0), (120, 140), (112, 145), (112, 155), (120, 160), (120, 300), (0, 300)]
-    derived, field, plan = _derive(xy, bearing=0.0)
+    derived, _, plan = _derive(xy, bearing=0.0)
     assert derived.derived is not None and derived.derived.layout == "headland ring"
     # The lines beside the dent (shrunk by the 12 m headland: x from 100 to 108) are split
     # round its headland: one cell south of it, one north, and the rest of the field.
