@@ -159,3 +159,13 @@ def test_a_field_with_a_pond_is_written_and_read_back_with_its_cells(tmp_path):
         ".geojson, .kml or .xml file"
     )
     assert not (tmp_path / "folder").exists()
+
+
+def test_either_first_turn_works_the_whole_field_in_cells():
+    field = _field(*POND)
+    left, right = plan_passes(field, "left"), plan_passes(field, "right")
+    assert (left.first_turn, right.first_turn) == ("left", "right")
+    assert len(left.passes) == len(right.passes) and len(right.cells) == 4
+    lines = {round(p.start[0], 1) for p in left.passes}
+    assert {round(p.start[0], 1) for p in right.passes} == lines  # the same lines, from the west
+    assert right.passes[0].start[0] < 20.0 < left.passes[0].start[0]

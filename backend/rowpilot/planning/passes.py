@@ -355,7 +355,12 @@ def _from_the_other_side(field: Field, vehicle: VehicleParams | None) -> Field:
     rows, so a first turn away from its row C→D starts at the far side instead of leading
     out of the field."""
     natural = plan_passes(field, field.natural_first_turn(), vehicle).passes
-    path = natural[-1].path if (len(natural) - 1) % 2 == 0 else natural[-1].path[::-1]
+    # The outer pass on the far side (the last one driven, but in cells the order differs),
+    # driven the way row A→B runs.
+    far = max(natural, key=lambda p: p.offset_m)
+    h = field.rows[0].heading_rad
+    ahead = (far.end[0] - far.start[0]) * math.cos(h) + (far.end[1] - far.start[1]) * math.sin(h)
+    path = far.path if ahead >= 0.0 else far.path[::-1]
     row = LocalRow(path[0], path[-1], tuple(path[1:-1]))
     return dataclasses.replace(field, rows=(row,))
 
