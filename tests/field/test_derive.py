@@ -351,3 +351,18 @@ def test_an_isoxml_boundary_and_ab_line_from_a_terminal_become_a_field():
         off = line.distance(Point(p.start)) / 1.5
         assert off == pytest.approx(round(off), abs=1e-3)
     assert defn.settings.working_width_m == 1.5
+
+
+def test_a_curved_field_concave_across_its_passes_is_refused_with_the_way_forward():
+    u_shape = [(0, 0), (100, 0), (100, 80), (64, 80), (64, 36), (36, 36), (36, 80), (0, 80)]
+    bend = [(float(x), 20 + 0.002 * (x - 50) ** 2) for x in range(0, 101, 10)]
+    geo = [FRAME.point_to_wgs84(x, y) for x, y in bend]
+    curve = Row(geo[0], geo[-1], Where("t.geojson"), tuple(geo[1:-1]))
+    with pytest.raises(FieldError) as err:
+        _derive(u_shape, rows=[curve])
+    assert str(err.value).endswith(
+        "would cross the main field twice: the boundary is concave across the curved rows, and "
+        "working a field of curved passes in parts (cells) is not supported yet; give "
+        "--row-bearing (straight rows are worked in cells), or split the field in your farm "
+        "software"
+    )

@@ -425,8 +425,9 @@ def _cross_once(
     width: float,
     where: Where,
 ) -> None:
-    """Refuse a main field that passes between the outer ones cross more than once (a boundary
-    concave across the rows: a U, a deep bay), naming where."""
+    """Refuse a main field that curved passes between the outer ones cross more than once (a
+    boundary concave across them: a U, a deep bay), naming where: cells are planned for straight
+    passes only."""
     reach = 4.0 * (main.length + 1.0)
     twice = [
         k
@@ -438,8 +439,9 @@ def _cross_once(
             where,
             f"passes {min(twice) + 1} to {max(twice) + 1} (of {round((hi - lo) / width) + 1}, "
             "counted across the rows) would cross the main field twice: the boundary is "
-            "concave across the rows, and working it in parts (cells) is not supported yet; "
-            "give --row-bearing along its arms, or split the field in your farm software",
+            "concave across the curved rows, and working a field of curved passes in parts "
+            "(cells) is not supported yet; give --row-bearing (straight rows are worked in "
+            "cells), or split the field in your farm software",
         )
 
 
