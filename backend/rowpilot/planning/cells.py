@@ -28,13 +28,14 @@ from shapely import ops
 from shapely.geometry import LinearRing, LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from rowpilot.field.derive import MIN_DRIVABLE_PASS_M
 from rowpilot.field.errors import FieldError
 from rowpilot.field.model import Field, TurnDirection
 
 Pt = tuple[float, float]
 
-#: A segment shorter than this is not driven (see ``field.derive.MIN_DRIVABLE_PASS_M``).
-MIN_SEGMENT_M = 6.0
+#: A segment shorter than this is not driven: the robot could not turn onto it and off it.
+MIN_SEGMENT_M = MIN_DRIVABLE_PASS_M
 #: How far outside the main field a transit runs (robot middle): the 2.80 m robot's half
 #: length and a margin, inside a headland at least 10 m deep.
 TRANSIT_OFFSET_M = 3.5
@@ -71,7 +72,10 @@ class CellPass:
     transit: tuple[Pt, ...]
 
 
-def _segments(field: Field, a: np.ndarray, u: np.ndarray, n: np.ndarray, count: int, width: float):
+def _segments(
+    field: Field, a: np.ndarray, u: np.ndarray, n: np.ndarray, count: int, width: float
+) -> list[list[Segment]]:
+    """Each pass line's segments inside the main field, long enough to drive, along u."""
     span = 4.0 * (field.main.length + 1.0)
     lines: list[list[Segment]] = []
     for k in range(count):
@@ -137,7 +141,6 @@ def _arc(ring: LinearRing, p: Pt, q: Pt) -> list[Pt]:
         a, b, reverse = sp, sp + fwd, False
     else:
         a, b, reverse = sq, sq + (length - fwd), True
-    pts: list[Pt] = []
     coords = np.asarray(ring.coords, dtype=float)[:-1]
     stations = [ring.project(Point(c)) for c in coords]
     order = sorted(range(len(coords)), key=lambda i: stations[i])
