@@ -5,6 +5,7 @@ pyshp and byte by byte after the ESRI specification (``shapefiles.py``); every m
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 import zipfile
@@ -554,3 +555,30 @@ def test_an_upload_reads_as_the_file_does(tmp_path):
         "field.txt: not a file of a shapefile (.shp, .dbf, .prj, .shx, .cpg) — upload either "
         "the shapefile's files or one .zip of them"
     )
+
+
+def test_a_brp_parcel_becomes_a_field_with_a_headland_width():
+    # The same 120 m × 80 m BRP parcel, zipped as the register's download is, derived and planned.
+    from rowpilot.field import build_field
+    from rowpilot.field.derive import DeriveOptions
+    from rowpilot.field.io import parse_file
+    from rowpilot.planning import plan_passes
+    from rowpilot.planning.route import turn_room
+
+    ring = rectangle(174_000.0, 444_000.0, 120.0, 80.0)
+    files = pyshp_files(
+        "brpgewaspercelen_2024",
+        POLYGON,
+        [[ring]],
+        [("GEWAS", "C", 60, 0)],
+        [["Suikerbieten"]],
+        prj=RD_NEW_PRJ,
+    )
+    data = zipped(files)
+    defn = parse_file(data, "brp.zip", "shapefile", derive=DeriveOptions(12.0, 90.0, turn_room))
+    assert defn.derived is not None and defn.derived.layout == "end headlands"
+    plan = plan_passes(build_field(dataclasses.replace(defn, name="Suikerbieten")))
+    # Rows east along the 120 m edges: 80 m across, the outer passes 2.17 m from the sides.
+    side = turn_room(1.5).side_m
+    assert len(plan.passes) == int((80 - 2 * side) / 1.5 + 1e-6) + 1
+    assert all(p.length_m == pytest.approx(120 - 24, abs=0.05) for p in plan.passes)
