@@ -416,3 +416,33 @@ def test_a_parcel_with_a_pond_is_checked_in_cells(tmp_path):
     assert (summary["cells"], summary["transits"], summary["no_go_zones"]) == (4, 2, 1)
     assert summary["passes"] == len(summary["pass_plan"])
     assert sum(1 for p in summary["pass_plan"] if p["transit"]) == 2
+
+
+def test_a_boundary_margin_lets_the_edge_pass_run(tmp_path):
+    from rowpilot.field.geojson import to_geojson
+
+    layout = FieldLayout(
+        lat_deg=-34.61,
+        lon_deg=-58.95,
+        bearing_deg=37.0,
+        width_m=24.0,
+        length_m=50.0,
+        skew1_deg=8.0,
+        skew2_deg=8.0,
+    )
+    path = tmp_path / "lote.geojson"
+    path.write_text(to_geojson(make_field(layout)), encoding="utf-8")
+    res = run("field", "check", str(path), "--boundary-margin", "0.3")
+    assert res.returncode == 0, res.stderr
+    assert "boundary margin: 0.30 m (StopOutsideField lets the robot reach this far beyond" in (
+        res.stdout
+    )
+    plain = run("simulate", str(path), "--passes", "1", "--seed", "1")
+    assert "StopOutsideField events: 1" in plain.stdout
+    grown = run("simulate", str(path), "--passes", "1", "--seed", "1", "--boundary-margin", "0.3")
+    assert grown.returncode == 0, grown.stderr
+    assert "StopOutsideField events: 0" in grown.stdout
+    assert "passes completed: 1 of 1" in grown.stdout
+    bad = run("field", "check", str(path), "--boundary-margin", "5")
+    assert bad.returncode == 1
+    assert "boundary_margin_m must be from 0 to 2 m, got 5.0" in bad.stderr

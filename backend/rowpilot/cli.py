@@ -21,11 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rowpilot import __version__
-from rowpilot.field import FieldError, FieldSettings
+from rowpilot.field import FieldError, FieldSettings, build_field
 from rowpilot.field.choice import FieldChoiceError
 from rowpilot.field.derive import DeriveOptions
 from rowpilot.field.errors import Where
 from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
+from rowpilot.field.model import FieldDefinition
 from rowpilot.planning import plan_passes
 from rowpilot.planning.summary import summarize, summary_lines
 from rowpilot.sensors.camera import CameraParams
@@ -64,9 +65,17 @@ def _derive_options(args: argparse.Namespace) -> DeriveOptions | None:
     return DeriveOptions(width, bearing, turn_room)
 
 
+def _definition(args: argparse.Namespace, path: Path) -> FieldDefinition:
+    """The field a command names, with the command line's derivation and boundary margin."""
+    defn = read_definition(path, args.feature, _derive_options(args))
+    if getattr(args, "boundary_margin", None) is not None:
+        defn = defn.with_settings(boundary_margin_m=args.boundary_margin)
+    return defn
+
+
 def _field_check(args: argparse.Namespace) -> int:
     try:
-        field = load_field(Path(args.path), args.feature, _derive_options(args))
+        field = build_field(_definition(args, Path(args.path)))
     except FieldChoiceError as exc:
         return _field_choice(exc)
     plan = plan_passes(field, args.first_turn)
@@ -82,7 +91,7 @@ def _field_check(args: argparse.Namespace) -> int:
 def _field_convert(args: argparse.Namespace) -> int:
     src, dst = Path(args.src), Path(args.dst)
     try:
-        defn = read_definition(src, args.feature, _derive_options(args))
+        defn = _definition(args, src)
     except FieldChoiceError as exc:
         return _field_choice(exc)
     save_field(defn, dst, overwrite=args.force)
@@ -177,7 +186,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
 
     try:
-        field = load_field(_resolve_field(args.field), args.feature, _derive_options(args))
+        field = build_field(_definition(args, _resolve_field(args.field)))
     except FieldChoiceError as exc:
         return _field_choice(exc)
     gnss = default_gnss(
@@ -542,6 +551,14 @@ def _field_options(p: argparse.ArgumentParser) -> None:
         metavar="M",
         help="derive the headlands (and rows) from the field's boundary: the headland width in "
         "metres, square to the boundary (a farm export has a boundary only)",
+    )
+    p.add_argument(
+        "--boundary-margin",
+        type=float,
+        metavar="M",
+        help="how far the robot may reach beyond the field and headlands where no fence or "
+        "ditch bounds them (the paper's remedy, §5): StopOutsideField works on the polygons "
+        "grown by it (default: the field's boundary_margin_m, else 0)",
     )
     p.add_argument(
         "--row-bearing",

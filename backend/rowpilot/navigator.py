@@ -115,8 +115,16 @@ def _rings(mission: Mission | None) -> tuple[Ring, list[Ring]]:
     # field ∪ headlands: one merged ring when they form one polygon (the usual case: a third of
     # the point-in-polygon work), else the three rings.
     region = shapely.union_all([field_.main, *field_.headlands]).buffer(0.0)
+    margin = field_.settings.margin_m
+    if margin > 0.0:
+        # The paper's remedy where no fence or ditch bounds the field (§5): StopOutsideField
+        # works on the field and headlands grown by the boundary margin.
+        region = region.buffer(margin, join_style="mitre")
     if isinstance(region, Polygon) and not region.interiors:
         return main_ring, [[(float(x), float(y)) for x, y in polygon_xy(region).tolist()]]
+    if margin > 0.0:
+        parts = [g for g in getattr(region, "geoms", [region]) if isinstance(g, Polygon)]
+        return main_ring, [[(float(x), float(y)) for x, y in polygon_xy(g).tolist()] for g in parts]
     heads = [[(float(x), float(y)) for x, y in polygon_xy(h).tolist()] for h in field_.headlands]
     return main_ring, [main_ring, *heads]
 

@@ -115,6 +115,7 @@ export class Console {
     const s = detail.summary;
     $("field-summary").textContent = `${passText(s)} · working width ${s.working_width_m} m · first turn ${s.first_turn}` +
       ` · ${headlandText(s.headlands)}${noGoText(s.no_go_zones)} · version ${detail.version}`;
+    $<HTMLInputElement>("margin").placeholder = `the field's: ${s.boundary_margin_m} m`;
     if (fit) this.fitField();
     await this.preview();
   }
@@ -180,11 +181,13 @@ export class Console {
     $<HTMLSelectElement>("turn").addEventListener("change", () => void this.act(() => this.preview()));
     $("start").addEventListener("click", () => void this.act(async () => {
       const turn = $<HTMLSelectElement>("turn").value;
+      const margin = $<HTMLInputElement>("margin").value.trim();
       const r = await this.must(this.api.POST("/api/runs", { body: {
         field_id: Number($<HTMLSelectElement>("field").value),
         speed_mps: Number($<HTMLInputElement>("speed").value),
         mission: $<HTMLSelectElement>("mission").value as "gps" | "map-rows" | "follow-rows",
         ...(turn ? { first_turn: turn as "left" | "right" } : {}),
+        ...(margin !== "" ? { boundary_margin_m: Number(margin) } : {}),
       } }));
       this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
       $<HTMLInputElement>("follow").checked = this.map.follow = true;

@@ -375,6 +375,9 @@ class FieldSummary(ResponseModel):
         description="turning direction per headland ('1', '2')"
     )
     headlands: HeadlandLayoutInfo
+    boundary_margin_m: float = Field(
+        description="how far the robot may reach beyond the field and headlands (0: not at all)"
+    )
     cells: int = Field(description="parts of the main field worked one after another")
     transits: int = Field(description="drives through the headland from one cell to the next")
     no_go_zones: int = Field(description="no-go zones (ponds, poles): outside the field")
@@ -514,6 +517,11 @@ class RunSettings(ResponseModel):
     field_name: str = Field(description="the field's name when the run started")
     mission: MissionKind = Field(
         default="gps", description="the mission (runs stored before missions existed: gps)"
+    )
+    boundary_margin_m: float = Field(
+        default=0.0,
+        description="how far the robot could reach beyond the field and headlands (runs stored "
+        "before margins existed: 0)",
     )
 
 

@@ -19,7 +19,7 @@ from rowpilot.geometry import FieldFrame, GeoPoint, polyline
 TurnDirection = Literal["left", "right"]
 TURN_DIRECTIONS: tuple[TurnDirection, ...] = ("left", "right")
 #: The settings every field format carries (the folder's field.toml adds ``name``).
-SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn")
+SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn", "boundary_margin_m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,12 +33,21 @@ class FieldSettings:
         speed_mps: speed setpoint; the paper drove at 0.3 m/s (§3.1).
         first_turn: turning direction at the first headland the robot arrives at; ``None`` means
             towards the second surveyed row.
+        boundary_margin_m: how far the robot may reach beyond the field and its headlands where
+            there is no fence or ditch (the paper's remedy, §5: "enlarge slightly the field
+            area polygon"): StopOutsideField works on the polygons grown by it; ``None``: 0.
     """
 
     row_spacing_m: float = 0.5
     working_width_m: float | None = None
     speed_mps: float = 0.3
     first_turn: TurnDirection | None = None
+    boundary_margin_m: float | None = None
+
+    @property
+    def margin_m(self) -> float:
+        """The boundary margin in metres (0 when not set)."""
+        return self.boundary_margin_m or 0.0
 
 
 @dataclass(frozen=True, slots=True)

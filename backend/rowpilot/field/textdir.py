@@ -4,7 +4,8 @@
     headland1.txt   first headland ring
     headland2.txt   second headland ring
     path.txt        A, B, C, D: begin and end of a first and a second row
-    field.toml      optional: name, row_spacing_m, working_width_m, speed_mps, first_turn
+    field.toml      optional: name, row_spacing_m, working_width_m, speed_mps, first_turn,
+                    boundary_margin_m
 
 Each line holds ``lat lon`` in decimal degrees separated by whitespace or a comma; ``#`` starts a
 comment; rings are closed implicitly.
@@ -36,6 +37,7 @@ _SETTING_TYPES = {
     "working_width_m": float,
     "speed_mps": float,
     "first_turn": str,
+    "boundary_margin_m": float,
 }
 
 
@@ -129,7 +131,7 @@ def parse_settings(text: str, display: str) -> tuple[str | None, FieldSettings]:
         values[key] = value
     name = values.pop("name", None)
     settings = FieldSettings(**values)  # type: ignore[arg-type]
-    for key in ("row_spacing_m", "working_width_m", "speed_mps", "first_turn"):
+    for key in ("row_spacing_m", "working_width_m", "speed_mps", "first_turn", "boundary_margin_m"):
         if key in values:
             check_settings(
                 FieldSettings(**{key: values[key]}),  # type: ignore[arg-type]
@@ -202,5 +204,7 @@ def folder_files(defn: FieldDefinition) -> dict[str, str]:
     toml.append(f"speed_mps = {s.speed_mps!r}\n")
     if s.first_turn is not None:
         toml.append(f'first_turn = "{s.first_turn}"\n')
+    if s.boundary_margin_m is not None:
+        toml.append(f"boundary_margin_m = {s.boundary_margin_m!r}\n")
     files[SETTINGS_FILE] = "".join(toml)
     return files

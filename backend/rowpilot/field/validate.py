@@ -94,8 +94,13 @@ def check_lat_lon(lat: float, lon: float, where: Where) -> None:
         raise FieldError(where, f"longitude {lon} is out of range [-180, 180]")
 
 
+#: The widest boundary margin: "enlarge slightly" (paper §5), where nothing stops the robot.
+MAX_BOUNDARY_MARGIN_M = 2.0
+
+
 def check_settings(settings: FieldSettings, where: Where) -> None:
-    """Reject non-positive spacings and speeds and unknown turning directions."""
+    """Reject non-positive spacings and speeds, a boundary margin out of range and unknown
+    turning directions."""
     for key in ("row_spacing_m", "working_width_m", "speed_mps"):
         value = getattr(settings, key)
         if value is None:
@@ -104,6 +109,15 @@ def check_settings(settings: FieldSettings, where: Where) -> None:
             raise FieldError(where, f"{key} must be a number, not {value!r}")
         if not math.isfinite(value) or value <= 0.0:
             raise FieldError(where, f"{key} must be positive, got {value}")
+    margin = settings.boundary_margin_m
+    if margin is not None:
+        if isinstance(margin, bool) or not isinstance(margin, int | float):
+            raise FieldError(where, f"boundary_margin_m must be a number, not {margin!r}")
+        if not math.isfinite(margin) or not 0.0 <= margin <= MAX_BOUNDARY_MARGIN_M:
+            raise FieldError(
+                where,
+                f"boundary_margin_m must be from 0 to {MAX_BOUNDARY_MARGIN_M:g} m, got {margin}",
+            )
     if settings.first_turn is not None and settings.first_turn not in TURN_DIRECTIONS:
         raise FieldError(
             where, f"first_turn must be 'left' or 'right', not {settings.first_turn!r}"

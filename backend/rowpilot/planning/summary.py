@@ -28,6 +28,7 @@ def summarize(field: Field, plan: PassPlan) -> dict[str, Any]:
         "first_turn_leads_into_field": plan.first_turn == natural or len(plan.passes) > 1,
         "headland_turns": {str(k + 1): v for k, v in plan.headland_turns.items()},
         "headlands": _headlands(field),
+        "boundary_margin_m": field.settings.margin_m,
         "passes": len(plan.passes),
         "total_pass_length_m": plan.total_length_m,
         "uncovered_behind_first_row_m": plan.uncovered_behind_m,
@@ -120,6 +121,14 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
                 f"with {s['transits']} transit(s) through the headland between them)"
             ]
             if s["cells"] > 1
+            else []
+        ),
+        *(
+            [
+                f"boundary margin: {s['boundary_margin_m']:.2f} m (StopOutsideField lets the "
+                "robot reach this far beyond the field and headlands)"
+            ]
+            if s["boundary_margin_m"] > 0.0
             else []
         ),
         f"passes: {s['passes']}",

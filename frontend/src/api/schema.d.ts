@@ -1213,6 +1213,11 @@ export interface components {
             };
             headlands: components["schemas"]["HeadlandLayoutInfo"];
             /**
+             * Boundary Margin M
+             * @description how far the robot may reach beyond the field and headlands (0: not at all)
+             */
+            boundary_margin_m: number;
+            /**
              * Cells
              * @description parts of the main field worked one after another
              */
@@ -1551,6 +1556,11 @@ export interface components {
              * @description gps (the default): path following by RTK-GPS; map-rows: the same while mapping the crop rows by camera (the paper's mission); follow-rows: the hoe follows the rows by camera, GPS for the headland turns
              */
             mission?: ("gps" | "map-rows" | "follow-rows") | null;
+            /**
+             * Boundary Margin M
+             * @description how far the robot may reach beyond the field and headlands where no fence or ditch bounds them (the paper's remedy, §5); default: the field's (else 0)
+             */
+            boundary_margin_m?: number | null;
         };
         /**
          * NewSurvey
@@ -2123,6 +2133,12 @@ export interface components {
              * @enum {string}
              */
             mission: "gps" | "map-rows" | "follow-rows";
+            /**
+             * Boundary Margin M
+             * @description how far the robot could reach beyond the field and headlands (runs stored before margins existed: 0)
+             * @default 0
+             */
+            boundary_margin_m: number;
         };
         /**
          * RunStarted

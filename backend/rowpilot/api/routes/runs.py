@@ -4,6 +4,7 @@ events, and exports (GeoJSON track, CSV, MCAP for Foxglove)."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from typing import Annotated, Any
 
@@ -14,6 +15,7 @@ from rowpilot.api import reads, schemas
 from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.api.errors import errors
 from rowpilot.field.model import TurnDirection
+from rowpilot.field.validate import MAX_BOUNDARY_MARGIN_M
 from rowpilot.live import ControlError
 from rowpilot.runs.store import StoreError
 from rowpilot.supervisor import MissionKind
@@ -33,6 +35,13 @@ class NewRun(Strict):
         description="gps (the default): path following by RTK-GPS; map-rows: the same while "
         "mapping the crop rows by camera (the paper's mission); follow-rows: the hoe follows the "
         "rows by camera, GPS for the headland turns",
+    )
+    boundary_margin_m: float | None = PydField(
+        default=None,
+        ge=0.0,
+        le=MAX_BOUNDARY_MARGIN_M,
+        description="how far the robot may reach beyond the field and headlands where no fence "
+        "or ditch bounds them (the paper's remedy, §5); default: the field's (else 0)",
     )
 
 
@@ -58,6 +67,11 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     field = system.field(body.field_id)
     if field is None:
         raise HTTPException(404, detail=f"no field {body.field_id}")
+    if body.boundary_margin_m is not None:
+        field = dataclasses.replace(
+            field,
+            definition=field.definition.with_settings(boundary_margin_m=body.boundary_margin_m),
+        )
     speed = body.speed_mps if body.speed_mps is not None else field.settings.speed_mps
     turn = body.first_turn or field.first_turn
     mission: MissionKind = body.mission or "gps"
@@ -72,6 +86,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "passes": body.passes,
         "field_name": field.name,
         "mission": mission,
+        "boundary_margin_m": field.settings.margin_m,
     }
     # The run row is written outside the loop's lock: the control loop never waits for SQLite.
     try:
