@@ -169,3 +169,23 @@ def test_either_first_turn_works_the_whole_field_in_cells():
     lines = {round(p.start[0], 1) for p in left.passes}
     assert {round(p.start[0], 1) for p in right.passes} == lines  # the same lines, from the west
     assert right.passes[0].start[0] < 20.0 < left.passes[0].start[0]
+
+
+def test_what_follows_a_pass_is_the_transit_when_the_next_pass_is_in_another_cell():
+    from rowpilot.behaviours.follow_headland_path import HeadlandParams, turn_after_pass
+    from rowpilot.planning import headland
+    from rowpilot.vehicle.params import VehicleParams
+
+    mission = Mission.for_run(_field(*POND))
+    limits = headland.turn_limits(VehicleParams(), 0.3)
+    k = next(iter(mission.plan.transits))
+    mission.current = k
+    end = mission.line(k).end
+    a = (end[0], end[1] - 3.0 if mission.line(k).heading_rad > 0 else end[1] + 3.0)
+    turn = turn_after_pass(mission, a, mission.line(k).heading_rad, HeadlandParams(), limits)
+    assert turn.path == [a, *mission.plan.transits[k]]
+    mission.current = 0  # a pass followed by one beside it in its cell: a headland turn
+    line = mission.line(0)
+    b = (line.end[0], line.end[1] - 3.0 if line.heading_rad > 0 else line.end[1] + 3.0)
+    uturn = turn_after_pass(mission, b, line.heading_rad, HeadlandParams(), limits)
+    assert uturn.path[0] == pytest.approx(b) and len(uturn.path) > 50

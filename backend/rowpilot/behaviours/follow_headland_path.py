@@ -181,6 +181,36 @@ def _curved_turn(
     return HeadlandTurn(ends.points, headland.curved_paper_headland_path(ends), [])
 
 
+def turn_after_pass(
+    mission: Mission,
+    a: tuple[float, float],
+    heading_rad: float,
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+) -> HeadlandTurn:
+    """What leads from the mission's current pass to the next: the headland turn generated
+    from ``a`` (:func:`generate_turn`), or, to a pass in another cell, the planned transit
+    through the headland (``planning/cells.py``) from ``a`` on.
+
+    Raises:
+        ValueError: as :func:`generate_turn`.
+    """
+    transit = mission.transit_after(mission.current)
+    if transit is not None:
+        points = headland.HeadlandPoints(a, transit[0], transit[0], *(transit[-1],) * 3)
+        return HeadlandTurn(points, [a, *transit], [])
+    return generate_turn(
+        mission.line(mission.current),
+        mission.boundary_ahead(),
+        mission.plan.working_width_m,
+        a,
+        heading_rad,
+        params,
+        limits,
+        mission.line(mission.current + 1),
+    )
+
+
 def ideal_turn_start(
     line: PassLine, boundary: Sequence[tuple[float, float]], params: HeadlandParams
 ) -> tuple[tuple[float, float], float] | None:
@@ -278,24 +308,7 @@ class FollowHeadlandPath(Behaviour):
         p = self.params
         line = mission.line(mission.current)
         transit = mission.transit_after(mission.current)
-        if transit is not None:
-            # To a pass in another cell: the planned path through the headland (cells.py).
-            turn = HeadlandTurn(
-                headland.HeadlandPoints(a, transit[0], transit[0], *(transit[-1],) * 3),
-                [a, *transit],
-                [],
-            )
-        else:
-            turn = generate_turn(
-                line,
-                mission.boundary_ahead(),
-                mission.plan.working_width_m,
-                a,
-                heading,
-                p,
-                self._limits,
-                mission.line(mission.current + 1),
-            )
+        turn = turn_after_pass(mission, a, heading, p, self._limits)
         path = turn.path
         curv = turn.curvature
         self._curvature = [curv[0], *curv, curv[-1]] if curv else []

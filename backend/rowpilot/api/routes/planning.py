@@ -20,8 +20,8 @@ from rowpilot.api.errors import errors
 from rowpilot.behaviours.follow_headland_path import (
     Generator,
     HeadlandParams,
-    generate_turn,
     ideal_turn_start,
+    turn_after_pass,
 )
 from rowpilot.field import FieldError
 from rowpilot.field.model import Field, TurnDirection
@@ -184,9 +184,7 @@ def first_turn_plan(
         a, heading = start
         # The same limits as the navigator's FollowHeadlandPath: for the field's speed.
         limits = headland.turn_limits(vehicle, speed)
-        generated = generate_turn(
-            line, boundary, mission.plan.working_width_m, a, heading, params, limits, lines[1]
-        )
+        generated = turn_after_pass(mission, a, heading, params, limits)
         pts = generated.points
         distance = headland.distance_to_boundary(a, heading, boundary)
         turn = HeadlandTurn(
