@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -24,19 +25,36 @@ TURN_TRACKING_ALLOWANCE_M = 0.5
 _SPEEDS_MPS = (0.3, 0.5, 1.0)
 
 
-def _outward_sweep(path: list[tuple[float, float]], vehicle: VehicleParams) -> float:
-    """How far the contour, heading along the path's tangent, reaches to -x (the turn starts
-    at x = 0 heading +y and turns right, towards +x)."""
+def contour_along(
+    path: Sequence[tuple[float, float]], vehicle: VehicleParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """The robot's contour points (StopOutsideField's eight) at every point of a path, heading
+    along the path's tangent: x and y arrays of shape (path points, contour points)."""
     xy = np.asarray(path, dtype=float)
     tangent = np.gradient(xy, axis=0)
     heading = np.arctan2(tangent[:, 1], tangent[:, 0])
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
     contour = np.asarray(vehicle.contour, dtype=float)
-    px = (
-        xy[:, :1]
-        + np.cos(heading)[:, None] * contour[:, 0]
-        - np.sin(heading)[:, None] * (contour[:, 1])
+    px = xy[:, :1] + c * contour[:, 0] - s * contour[:, 1]
+    py = xy[:, 1:] + s * contour[:, 0] + c * contour[:, 1]
+    return px, py
+
+
+#: The nominal turn the room is measured on: from (0, 0) heading +y, the main-field boundary
+#: at y = 3 m, turning right (towards +x) onto the next pass.
+_START = (0.0, 0.0)
+_BOUNDARY_Y_M = 3.0
+
+
+def _boundary(working_width_m: float) -> list[tuple[float, float]]:
+    return [(-100.0, _BOUNDARY_Y_M), (100.0 + working_width_m, _BOUNDARY_Y_M)]
+
+
+def _paper_turn(working_width_m: float) -> list[tuple[float, float]]:
+    pts = headland.headland_points(
+        _START, math.pi / 2.0, _boundary(working_width_m), working_width_m, "right", 6.5, 1.5
     )
-    return float(-px.min())
+    return headland.paper_headland_path(pts)
 
 
 @functools.lru_cache(maxsize=64)
@@ -44,48 +62,33 @@ def turn_sweep_m(working_width_m: float, vehicle: VehicleParams | None = None) -
     """The furthest the robot's contour reaches beyond the pass it leaves, over the paper's
     turn and the smooth turn at 0.3, 0.5 and 1.0 m/s, for a working width (nominal paths)."""
     v = vehicle or VehicleParams()
-    start = (0.0, 0.0)
-    heading = math.pi / 2.0
-    boundary = [(-100.0, 3.0), (100.0 + working_width_m, 3.0)]
-    pts = headland.headland_points(start, heading, boundary, working_width_m, "right", 6.5, 1.5)
-    sweeps = [_outward_sweep(headland.paper_headland_path(pts), v)]
+    paths = [_paper_turn(working_width_m)]
     for speed in _SPEEDS_MPS:
         try:
-            path = headland.smooth_headland_path(
-                start,
-                heading,
-                boundary,
-                working_width_m,
-                "right",
-                headland.turn_limits(v, speed),
-                overshoot_m=6.5,
-                extension_m=1.5,
+            paths.append(
+                headland.smooth_headland_path(
+                    _START,
+                    math.pi / 2.0,
+                    _boundary(working_width_m),
+                    working_width_m,
+                    "right",
+                    headland.turn_limits(v, speed),
+                    overshoot_m=6.5,
+                    extension_m=1.5,
+                )
             )
         except ValueError:
             continue  # no smooth turn fits this width at this speed: the paper's turn is driven
-        sweeps.append(_outward_sweep(path, v))
-    return max(sweeps)
+    # The pass left runs along x = 0: the contour's reach to -x is its sweep beyond it.
+    return max(float(-contour_along(path, v)[0].min()) for path in paths)
 
 
+@functools.lru_cache(maxsize=64)
 def turn_depth_m(working_width_m: float, vehicle: VehicleParams | None = None) -> float:
     """How far past the main field the robot's contour reaches in the paper's turn (the
     deepest of the generators: c and f lie 8 m past the boundary, the rear overhang beyond)."""
     v = vehicle or VehicleParams()
-    start = (0.0, 0.0)
-    boundary = [(-100.0, 3.0), (100.0 + working_width_m, 3.0)]
-    pts = headland.headland_points(
-        start, math.pi / 2.0, boundary, working_width_m, "right", 6.5, 1.5
-    )
-    xy = np.asarray(headland.paper_headland_path(pts), dtype=float)
-    tangent = np.gradient(xy, axis=0)
-    heading = np.arctan2(tangent[:, 1], tangent[:, 0])
-    contour = np.asarray(v.contour, dtype=float)
-    py = (
-        xy[:, 1:]
-        + np.sin(heading)[:, None] * contour[:, 0]
-        + np.cos(heading)[:, None] * (contour[:, 1])
-    )
-    return float(py.max()) - 3.0
+    return float(contour_along(_paper_turn(working_width_m), v)[1].max()) - _BOUNDARY_Y_M
 
 
 def turn_room(working_width_m: float) -> TurnRoom:

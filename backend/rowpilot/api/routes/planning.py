@@ -8,7 +8,6 @@ import itertools
 import math
 from typing import Annotated
 
-import numpy as np
 import shapely
 from fastapi import APIRouter, HTTPException, Query
 from pydantic import BaseModel
@@ -27,6 +26,7 @@ from rowpilot.field import FieldError
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.route import contour_along
 from rowpilot.vehicle.params import VehicleParams
 
 router = APIRouter(prefix="/api/fields", tags=["planning"])
@@ -127,15 +127,9 @@ def _contour_leaves(field: Field, path: list[tuple[float, float]], vehicle: Vehi
     """Whether the robot's contour (StopOutsideField's eight points), following the path with
     its heading along the path's tangent, leaves field ∪ headlands."""
     area = unary_union([field.main, *field.headlands])
-    xy = np.asarray(path, dtype=float)
-    if len(xy) < 2:
+    if len(path) < 2:
         return False
-    tangent = np.gradient(xy, axis=0)
-    heading = np.arctan2(tangent[:, 1], tangent[:, 0])
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    contour = np.asarray(vehicle.contour, dtype=float)
-    px = xy[:, :1] + c * contour[:, 0] - s * contour[:, 1]
-    py = xy[:, 1:] + s * contour[:, 0] + c * contour[:, 1]
+    px, py = contour_along(path, vehicle)
     return not bool(shapely.contains_xy(area, px.ravel(), py.ravel()).all())
 
 
