@@ -230,26 +230,34 @@ def _direction(
     return _longest_edge(outline), "longest edge"
 
 
-def _end_edges(outline: Polygon, u: np.ndarray) -> tuple[int, int] | None:
+#: An edge whose inward normal is further than this (a cosine) from square to the rows is an
+#: end edge; any other a side edge (within SIDE_EDGE_ANGLE_DEG of the rows).
+_END_FACING = math.sin(math.radians(SIDE_EDGE_ANGLE_DEG))
+
+Edge = tuple[np.ndarray, float, np.ndarray]
+
+
+def _coarse_edges(outline: Polygon) -> list[Edge]:
+    """The boundary's edges as the layout sees them, simplified at ``LAYOUT_TOLERANCE_M``,
+    counter-clockwise: each edge's start, length and inward unit normal (edges shorter than
+    twice the tolerance left out)."""
+    coarse = orient(outline.simplify(LAYOUT_TOLERANCE_M, preserve_topology=True), 1.0)
+    edges = []
+    for p, q in itertools.pairwise(np.asarray(coarse.exterior.coords, dtype=float)):
+        d = q - p
+        length = float(np.hypot(*d))
+        if length >= 2.0 * LAYOUT_TOLERANCE_M:
+            edges.append((p, length, np.array([-d[1], d[0]]) / length))
+    return edges
+
+
+def _end_edges(outline: Polygon, edges: list[Edge], u: np.ndarray) -> tuple[int, int] | None:
     """How many end edges face backwards and forwards along the rows (None: not convex)."""
     if outline.area < CONVEX_AREA_RATIO * outline.convex_hull.area:
         return None
-    coarse = orient(outline.simplify(LAYOUT_TOLERANCE_M, preserve_topology=True), 1.0)
-    c = np.asarray(coarse.exterior.coords, dtype=float)
-    back = fore = 0
-    cos_side = math.cos(math.radians(SIDE_EDGE_ANGLE_DEG))
-    for p, q in itertools.pairwise(c):
-        d = q - p
-        length = float(np.hypot(*d))
-        if length < 2.0 * LAYOUT_TOLERANCE_M:
-            continue
-        if abs(float(d @ u)) / length >= cos_side:
-            continue  # a side edge
-        outward = np.array([d[1], -d[0]])  # CCW ring: the outward normal is on the right
-        if float(outward @ u) > 0.0:
-            fore += 1
-        else:
-            back += 1
+    facing = [float(normal @ u) for _, _, normal in edges]
+    back = sum(1 for f in facing if f > _END_FACING)  # its inward normal along the rows
+    fore = sum(1 for f in facing if f < -_END_FACING)
     return back, fore
 
 
@@ -274,18 +282,19 @@ def _main_field(
     there); the sides are trimmed to the outer passes later."""
     width = opts.headland_width_m
     layout: HeadlandLayout
+    edges = _coarse_edges(outline)
     if zones:
         main: BaseGeometry = outline.buffer(-width, join_style="mitre", mitre_limit=10.0)
         main = main.difference(ops.unary_union([z.buffer(width) for z in zones]))
         layout = "headland ring"
-    elif _end_edges(outline, u) == (1, 1):
+    elif _end_edges(outline, edges, u) == (1, 1):
         layout = "end headlands"
         main = outline
         span = 10.0 * (outline.length + width)
         c = np.asarray(outline.exterior.coords, dtype=float)
         s = c @ u
         for p, inward in ((c[int(np.argmin(s))], u), (c[int(np.argmax(s))], -u)):
-            edge = _end_edge_normal(outline, p, inward)
+            edge = _end_edge_normal(outline, edges, p, inward)
             main = main.intersection(_half_plane(edge[0], edge[1], width, span))
     else:
         layout = "headland ring"
@@ -477,31 +486,18 @@ def _extent(poly: Polygon, d: np.ndarray) -> float:
 
 
 def _end_edge_normal(
-    outline: Polygon, extreme: np.ndarray, inward: np.ndarray
+    outline: Polygon, edges: list[Edge], extreme: np.ndarray, inward: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """A point on the end edge at ``extreme`` (the outline's furthest vertex along -inward) and
-    that edge's inward normal."""
-    coarse = orient(outline.simplify(LAYOUT_TOLERANCE_M, preserve_topology=True), 1.0)
-    c = np.asarray(coarse.exterior.coords, dtype=float)
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for p, q in itertools.pairwise(c):
-        d = q - p
-        length = float(np.hypot(*d))
-        if length < 2.0 * LAYOUT_TOLERANCE_M:
-            continue
-        normal = np.array([-d[1], d[0]]) / length  # inward for a CCW ring
-        facing = float(normal @ inward)
-        if facing <= math.cos(math.radians(90.0 - SIDE_EDGE_ANGLE_DEG)):
-            continue
-        # The edge's line through its furthest point from the field, so that no part of the
-        # end sticks into the main field where the boundary wiggles.
-        s = float(min((np.asarray(outline.exterior.coords) - p) @ normal))
-        score = length
-        if best is None or score > best[0]:
-            best = (score, p + s * normal, normal)
-    if best is None:  # cannot happen for a layout with an end edge at each end
+    that edge's inward normal: of the edges facing ``inward``, the longest."""
+    facing = [(length, p, normal) for p, length, normal in edges if normal @ inward > _END_FACING]
+    if not facing:  # cannot happen for a layout with an end edge at each end
         return extreme, inward
-    return best[1], best[2]
+    _, p, normal = max(facing, key=lambda e: e[0])
+    # The edge's line through its furthest point from the field, so that no part of the end
+    # sticks into the main field where the boundary wiggles.
+    s = float(min((np.asarray(outline.exterior.coords) - p) @ normal))
+    return p + s * normal, normal
 
 
 #: Vertices this close across the rows share the extreme (an edge along the rows, turned a
