@@ -499,6 +499,19 @@ def insert_rows(conn: sqlite3.Connection, table: str, rows: Sequence[tuple[Any, 
     conn.executemany(_INSERT_SQL[table], rows)
 
 
+def _next_version(conn: sqlite3.Connection, field_id: int) -> tuple[int, int] | None:
+    """The lineage of a field and the version an edit of it gets next; None: no such field."""
+    row = conn.execute("SELECT COALESCE(lineage, id) FROM fields WHERE id = ?", (field_id,))
+    found = row.fetchone()
+    if found is None:
+        return None
+    lineage = int(found[0])
+    top = conn.execute(
+        "SELECT MAX(version) FROM fields WHERE COALESCE(lineage, id) = ?", (lineage,)
+    ).fetchone()[0]
+    return lineage, 1 + int(top)
+
+
 def _insert_field(
     conn: sqlite3.Connection,
     name: str,
@@ -509,17 +522,10 @@ def _insert_field(
     lineage: int | None = None
     version = 1
     if version_of is not None:
-        row = conn.execute(
-            "SELECT COALESCE(lineage, id) FROM fields WHERE id = ?", (version_of,)
-        ).fetchone()
-        if row is None:
+        nxt = _next_version(conn, version_of)
+        if nxt is None:
             raise NotFoundError(f"no field {version_of}")
-        lineage = int(row[0])
-        version = 1 + int(
-            conn.execute(
-                "SELECT MAX(version) FROM fields WHERE COALESCE(lineage, id) = ?", (lineage,)
-            ).fetchone()[0]
-        )
+        lineage, version = nxt
     cur = conn.execute(
         "INSERT INTO fields (name, geojson, created_at, lineage, version) VALUES (?, ?, ?, ?, ?)",
         (name, geojson, created_at, lineage, version),
@@ -785,6 +791,11 @@ class RunStore:
                 "FROM fields ORDER BY id"
             ).fetchall()
         return [dict(r) for r in rows]
+
+    def next_version(self, field_id: int) -> tuple[int, int] | None:
+        """A field's lineage and the version number its next edit gets; None: no such field."""
+        with self._read() as conn:
+            return _next_version(conn, field_id)
 
     def get_field(self, field_id: int) -> dict[str, Any] | None:
         """A field's ``id``, ``name``, ``created_at``, ``version``, ``lineage`` and

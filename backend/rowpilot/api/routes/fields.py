@@ -220,15 +220,14 @@ async def save_field_version(
     """Store an edit as the next version of the field (a new field: runs keep pointing at the
     version they drove)."""
     row = await run_in_threadpool(system.store.get_field, field_id)
-    if row is None:
+    nxt = await run_in_threadpool(system.store.next_version, field_id)
+    if row is None or nxt is None:
         raise HTTPException(404, detail=f"no field {field_id}")
+    lineage, version = nxt
     body = edit.model_dump()
     if edit.name is None:
-        versions = [
-            f["version"] for f in system.store.list_fields() if f["lineage"] == row["lineage"]
-        ]
         base = row["name"] if row["version"] == 1 else row["name"].rsplit(" (v", 1)[0]
-        body["name"] = f"{base} (v{max(versions) + 1})"
+        body["name"] = f"{base} (v{version})"
     got = await system.worker.run(reads.edited_field, str(system.settings.db_path), field_id, body)
     if got is None:
         raise HTTPException(404, detail=f"no field {field_id}")
@@ -238,13 +237,14 @@ async def save_field_version(
         new_id = await run_in_threadpool(system.add_checked, got.name, got.geojson, field_id)
     except ConflictError as exc:
         raise HTTPException(409, detail=str(exc)) from None
-    stored = system.store.get_field(new_id) or {}
+    # The store numbered it in its write (an edit stored meanwhile takes the number first).
+    stored = await run_in_threadpool(system.store.get_field, new_id)
     return {
         "id": new_id,
         "name": got.name,
         "passes": got.passes,
-        "version": stored.get("version", 1),
-        "lineage": stored.get("lineage", new_id),
+        "version": stored["version"] if stored else version,
+        "lineage": lineage,
     }
 
 
