@@ -601,9 +601,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", help="write the figures as JSON to this file")
     p.add_argument(
         "--generator",
-        choices=("paper", "smooth"),
-        default="paper",
-        help="headland path generator (default: the paper's B-spline)",
+        choices=("auto", "paper", "smooth"),
+        default="auto",
+        help="headland turn type: auto (default: per turn, the quickest that fits), the "
+        "paper's B-spline, or the smooth continuous-curvature turn",
     )
     p.add_argument(
         "--gnss-rate",

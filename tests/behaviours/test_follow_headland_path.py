@@ -36,6 +36,7 @@ def _angle_diff(a: float, b: float) -> float:
 
 
 def _behaviour(m=None, **params) -> FollowHeadlandPath:
+    params.setdefault("generator", "paper")  # these tests are about the paper's turn (§3.4)
     b = FollowHeadlandPath(m or mission(), VEHICLE, DT, SPEED, HeadlandParams(**params))
     b.set_state(True, True)  # released, suppressed: the hoe is in the main field
     return b

@@ -44,7 +44,7 @@ def _assert_acceptance(report: dict) -> None:
 
 
 def test_two_passes_and_a_turn_meet_the_acceptance_figures(example):
-    result = Simulation(example, SimConfig(seed=3, passes=2)).run()
+    result = Simulation(example, SimConfig(seed=3, passes=2, generator="paper")).run()
     report = build_report(result)
     _assert_acceptance(report)
     (turn,) = report["turns"]
@@ -57,7 +57,7 @@ def test_two_passes_and_a_turn_meet_the_acceptance_figures(example):
 
 
 def test_smooth_turns_follow_far_closer_than_the_paper_spline(example):
-    paper = build_report(Simulation(example, SimConfig(seed=4, passes=2)).run())
+    paper = build_report(Simulation(example, SimConfig(seed=4, passes=2, generator="paper")).run())
     smooth = build_report(
         Simulation(example, SimConfig(seed=4, passes=2, generator="smooth")).run()
     )

@@ -32,18 +32,22 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.geometry.projection import PathProjector, Projection
-from rowpilot.planning import headland
+from rowpilot.planning import headland, route
 from rowpilot.planning.mission import Mission, PassLine
 from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 
-Generator = Literal["paper", "smooth"]
+Generator = Literal["auto", "paper", "smooth"]
+#: The turn types ``auto`` chooses from, quickest first when several fit.
+AUTO_KINDS: tuple[Generator, ...] = ("paper", "smooth")
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +68,7 @@ class HeadlandParams:
     heading_history_m: float = 3.0
     overshoot_m: float = 6.5
     extension_m: float = 1.5
-    generator: Generator = "paper"
+    generator: Generator = "auto"
     max_crab_rad: float = math.radians(45.0)
     max_turn_rad: float = math.radians(80.0)
 
@@ -78,11 +82,30 @@ class HeadlandTurn:
         path: the robot middle's path, from a to d.
         curvature: for ``smooth``, the discrete curvature at each interior path point (the
             feed-forward); empty for ``paper``.
+        kind: the turn's type: ``paper``, ``smooth`` or ``transit``.
     """
 
     points: headland.HeadlandPoints
     path: list[tuple[float, float]]
     curvature: list[float]
+    kind: str = "paper"
+
+    def poses(self) -> np.ndarray:
+        """The robot middle's poses along the turn, rows of (x, y, heading): the heading along
+        the path's tangent."""
+        xy = np.asarray(self.path, dtype=float)
+        tangent = np.gradient(xy, axis=0)
+        heading = np.arctan2(tangent[:, 1], tangent[:, 0])
+        return np.column_stack([xy, heading])
+
+    @property
+    def length_m(self) -> float:
+        """The path's length."""
+        return polyline.length_m(self.path)
+
+    def time_s(self, speed_mps: float) -> float:
+        """How long the turn takes at a speed."""
+        return self.length_m / speed_mps
 
 
 def generate_turn(
@@ -145,8 +168,8 @@ def generate_turn(
             overshoot_m=params.overshoot_m,
             extension_m=params.extension_m,
         )
-        return HeadlandTurn(pts, path, headland.path_curvature(path))
-    return HeadlandTurn(pts, headland.paper_headland_path(pts), [])
+        return HeadlandTurn(pts, path, headland.path_curvature(path), "smooth")
+    return HeadlandTurn(pts, headland.paper_headland_path(pts), [], "paper")
 
 
 def _curved_turn(
@@ -177,8 +200,8 @@ def _curved_turn(
             extension_m=params.extension_m,
         )
         pts = dataclasses.replace(ends.points, a=ends.foot)
-        return HeadlandTurn(pts, turn_path, headland.path_curvature(turn_path))
-    return HeadlandTurn(ends.points, headland.curved_paper_headland_path(ends), [])
+        return HeadlandTurn(pts, turn_path, headland.path_curvature(turn_path), "smooth")
+    return HeadlandTurn(ends.points, headland.curved_paper_headland_path(ends), [], "paper")
 
 
 def turn_after_pass(
@@ -187,6 +210,8 @@ def turn_after_pass(
     heading_rad: float,
     params: HeadlandParams,
     limits: headland.TurnLimits,
+    vehicle: VehicleParams | None = None,
+    speed_mps: float = 0.3,
 ) -> HeadlandTurn:
     """What leads from the mission's current pass to the next: the headland turn generated
     from ``a`` (:func:`generate_turn`), or, to a pass in another cell, the planned transit
@@ -198,17 +223,72 @@ def turn_after_pass(
     transit = mission.transit_after(mission.current)
     if transit is not None:
         points = headland.HeadlandPoints(a, transit[0], transit[0], *(transit[-1],) * 3)
-        return HeadlandTurn(points, [a, *transit], [])
-    return generate_turn(
-        mission.line(mission.current),
-        mission.boundary_ahead(),
-        mission.plan.working_width_m,
+        return HeadlandTurn(points, [a, *transit], [], "transit")
+    line, next_line = mission.line(mission.current), mission.line(mission.current + 1)
+    boundary = mission.boundary_ahead()
+    width = mission.plan.working_width_m
+    if params.generator != "auto":
+        return generate_turn(line, boundary, width, a, heading_rad, params, limits, next_line)
+    return choose_turn(
+        mission,
+        line,
+        next_line,
+        boundary,
         a,
         heading_rad,
         params,
         limits,
-        mission.line(mission.current + 1),
+        vehicle or VehicleParams(),
+        speed_mps,
     )
+
+
+def turn_clearance(turn: HeadlandTurn, mission: Mission, vehicle: VehicleParams) -> float:
+    """The smallest clearance of the robot's contour along a turn to the edge of where it may
+    be (``Mission.region``), less the tracking error allowed for the turn's type."""
+    px, py = route.contour_at_poses(turn.poses(), vehicle)
+    allowance = route.TRACKING_ALLOWANCE_M.get(turn.kind, route.TURN_TRACKING_ALLOWANCE_M)
+    return route.clearance(mission.region, px, py).clearance_m - allowance
+
+
+def choose_turn(
+    mission: Mission,
+    line: PassLine,
+    next_line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    a: tuple[float, float],
+    heading_rad: float,
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+    vehicle: VehicleParams,
+    speed_mps: float,
+) -> HeadlandTurn:
+    """The ``auto`` generator: of the turn types that can be built here (``AUTO_KINDS``), the
+    quickest whose contour, widened by its tracking allowance, stays where the robot may be;
+    when none fits, the one with the most clearance (the route check refuses it before the start,
+    StopOutsideField stops it if driven all the same).
+
+    Raises:
+        ValueError: no turn type can be built here.
+    """
+    width = mission.plan.working_width_m
+    built: list[tuple[bool, float, float, HeadlandTurn]] = []
+    problems: list[str] = []
+    for kind in AUTO_KINDS:
+        p = dataclasses.replace(params, generator=kind)
+        try:
+            turn = generate_turn(line, boundary, width, a, heading_rad, p, limits, next_line)
+        except ValueError as exc:
+            problems.append(f"{kind}: {exc}")
+            continue
+        room = turn_clearance(turn, mission, vehicle)
+        built.append((room >= 0.0, turn.time_s(speed_mps), room, turn))
+    if not built:
+        raise ValueError("no headland turn can be built here: " + "; ".join(problems))
+    fitting = [b for b in built if b[0]]
+    if fitting:
+        return min(fitting, key=lambda b: b[1])[3]
+    return max(built, key=lambda b: b[2])[3]
 
 
 def ideal_turn_start(
@@ -308,7 +388,9 @@ class FollowHeadlandPath(Behaviour):
         p = self.params
         line = mission.line(mission.current)
         transit = mission.transit_after(mission.current)
-        turn = turn_after_pass(mission, a, heading, p, self._limits)
+        turn = turn_after_pass(
+            mission, a, heading, p, self._limits, self.vehicle, self.speed_mps
+        )
         path = turn.path
         curv = turn.curvature
         self._curvature = [curv[0], *curv, curv[-1]] if curv else []
@@ -326,14 +408,14 @@ class FollowHeadlandPath(Behaviour):
                     f"{line.end_headland + 1}, to pass {line.index + 2} in another cell"
                     if transit is not None
                     else f"headland path generated {self.distance_m:.2f} m before headland "
-                    f"{line.end_headland + 1}, turning {line.turn} ({p.generator})"
+                    f"{line.end_headland + 1}, turning {line.turn} ({turn.kind})"
                 ),
                 self.name,
                 {
                     "points": {k: list(getattr(pts, k)) for k in "abcdef"},
                     "path": [list(q) for q in path],
                     "turn": line.turn,
-                    "generator": "transit" if transit is not None else p.generator,
+                    "generator": turn.kind,
                     "pass": line.index,
                 },
             )

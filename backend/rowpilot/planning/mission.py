@@ -11,15 +11,18 @@ field the passes beyond the plan are offsets of pass 0's curve.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 
 from shapely.geometry import LineString
+from shapely.geometry.base import BaseGeometry
 
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose, polyline
 from rowpilot.planning.passes import PassPlan, opposite, plan_passes
+from rowpilot.planning.route import allowed_region
 from rowpilot.vehicle.params import VehicleParams
 
 #: Headland edges are those main-field edges within this distance of a headland.
@@ -171,6 +174,12 @@ class Mission:
         if plan.in_cells:  # no pass beyond a plan in cells: it ends where its last cell does
             count = min(count, len(plan.passes))
         return cls.create(field, plan, turn, count)
+
+    @functools.cached_property
+    def region(self) -> BaseGeometry:
+        """Where the robot's contour may be: field ∪ headlands grown by the boundary margin,
+        less the no-go zones (:func:`~rowpilot.planning.route.allowed_region`)."""
+        return allowed_region(self.field)
 
     def line(self, k: int) -> PassLine:
         """Pass k, from the plan or continued beyond it one working width at a time."""

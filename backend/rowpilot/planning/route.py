@@ -12,15 +12,29 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
 
 from rowpilot.field.derive import TurnRoom
+from rowpilot.field.model import Field
 from rowpilot.planning import headland
 from rowpilot.vehicle.params import VehicleParams
 
 #: Tracking error allowed for in a headland turn: the paper reports up to 52 cm (§4.2).
 TURN_TRACKING_ALLOWANCE_M = 0.5
+#: The tracking error the route check widens the robot's contour by, per stretch of the route:
+#: a pass, or a turn of each type. Measured in the simulator with the paper's GNSS at 0.3–1.0
+#: m/s (``docs/navigation.md``, "Does the route fit the robot?"): the largest lateral error of
+#: the robot middle with some room to spare.
+TRACKING_ALLOWANCE_M: dict[str, float] = {
+    "pass": 0.05,
+    "paper": TURN_TRACKING_ALLOWANCE_M,
+    "smooth": 0.2,
+    "transit": 0.3,
+}
 #: The speeds the smooth turn is swept at (its shape depends on the speed's limits).
 _SPEEDS_MPS = (0.3, 0.5, 1.0)
 
@@ -99,3 +113,61 @@ def turn_room(working_width_m: float) -> TurnRoom:
         side_m=turn_sweep_m(w) + TURN_TRACKING_ALLOWANCE_M,
         depth_m=turn_depth_m(w) + TURN_TRACKING_ALLOWANCE_M,
     )
+
+
+# --- where the robot may be: field ∪ headlands, grown by the margin, without the no-go zones ----
+
+
+def allowed_region(field: Field) -> BaseGeometry:
+    """Where every point of the robot's contour may be (what StopOutsideField checks): the main
+    field and its headlands, grown by the field's boundary margin (mitred corners, §5), less the
+    no-go zones."""
+    region = shapely.union_all([field.main, *field.headlands]).buffer(0.0)
+    margin = field.settings.margin_m
+    if margin > 0.0:
+        region = region.buffer(margin, join_style="mitre")
+    if field.no_go:
+        region = region.difference(shapely.union_all(list(field.no_go)))
+    shapely.prepare(region)
+    return region
+
+
+@dataclass(frozen=True, slots=True)
+class Clearance:
+    """The smallest clearance of a set of contour points to the edge of the allowed region.
+
+    Attributes:
+        clearance_m: signed distance of the worst point: positive inside (room left), negative
+            outside (how far it sticks out).
+        index: the index of the worst point in the flattened arrays given.
+        point: where it is (field frame, m).
+    """
+
+    clearance_m: float
+    index: int
+    point: tuple[float, float]
+
+
+def clearance(region: BaseGeometry, px: np.ndarray, py: np.ndarray) -> Clearance:
+    """The signed clearance of the points (any shape, flattened) to ``region``'s edge."""
+    x = np.asarray(px, dtype=float).ravel()
+    y = np.asarray(py, dtype=float).ravel()
+    if x.size == 0:
+        raise ValueError("no contour points to check")
+    edge = region.boundary
+    d = shapely.distance(edge, shapely.points(x, y))
+    inside = shapely.contains_xy(region, x, y)
+    signed = np.where(inside, d, -d)
+    i = int(np.argmin(signed))
+    return Clearance(float(signed[i]), i, (float(x[i]), float(y[i])))
+
+
+def contour_at_poses(poses: np.ndarray, vehicle: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """The robot's contour points at poses (rows of x, y, heading): x and y arrays of shape
+    (poses, contour points)."""
+    p = np.asarray(poses, dtype=float)
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    contour = np.asarray(vehicle.contour, dtype=float)
+    px = p[:, :1] + c * contour[:, 0] - s * contour[:, 1]
+    py = p[:, 1:2] + s * contour[:, 0] + c * contour[:, 1]
+    return px, py

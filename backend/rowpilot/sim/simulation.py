@@ -78,7 +78,8 @@ class SimConfig:
         gnss: the receiver (rate, noise, latency, dropouts). The latency is rounded to whole
             dynamics steps.
         dynamics_dt_s: dynamics step.
-        generator: headland path generator, ``paper`` or ``smooth``.
+        generator: headland turn type: ``auto`` (per turn, the quickest that fits), ``paper``
+            or ``smooth``.
         roll_deg: constant roll of the robot at every heading, positive = left side up.
         slope_deg: the field's tilt: a plane sloping this steeply (a side slope across the
             passes unless ``slope_downhill_deg`` says otherwise).
@@ -108,7 +109,7 @@ class SimConfig:
     passes: int | None = None
     gnss: GnssSimParams = field(default_factory=lambda: default_gnss())
     dynamics_dt_s: float = 0.02
-    generator: Generator = "paper"
+    generator: Generator = "auto"
     roll_deg: float = 0.0
     slope_deg: float = 0.0
     slope_downhill_deg: float | None = None

@@ -178,7 +178,7 @@ def first_turn_plan(
         a, heading = start
         # The same limits as the navigator's FollowHeadlandPath: for the field's speed.
         limits = headland.turn_limits(vehicle, speed)
-        generated = turn_after_pass(mission, a, heading, params, limits)
+        generated = turn_after_pass(mission, a, heading, params, limits, vehicle, speed)
         pts = generated.points
         distance = headland.distance_to_boundary(a, heading, boundary)
         turn = HeadlandTurn(
@@ -233,7 +233,7 @@ def get_first_turn(
     generator: Annotated[
         Generator,
         Query(description="headland path generator, as `rowpilot simulate --generator`"),
-    ] = "paper",
+    ] = "auto",
     passes: Annotated[
         int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
     ] = None,
