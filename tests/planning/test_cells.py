@@ -188,4 +188,6 @@ def test_what_follows_a_pass_is_the_transit_when_the_next_pass_is_in_another_cel
     line = mission.line(0)
     b = (line.end[0], line.end[1] - 3.0 if line.heading_rad > 0 else line.end[1] + 3.0)
     uturn = turn_after_pass(mission, b, line.heading_rad, HeadlandParams(), limits)
-    assert uturn.path[0] == pytest.approx(b) and len(uturn.path) > 50
+    assert uturn.path[0] == pytest.approx(b) and uturn.kind != "transit"
+    paper = turn_after_pass(mission, b, line.heading_rad, HeadlandParams(generator="paper"), limits)
+    assert paper.path[0] == pytest.approx(b) and len(paper.path) == 159

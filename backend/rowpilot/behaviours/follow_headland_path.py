@@ -35,19 +35,23 @@ from typing import Literal
 import numpy as np
 
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.manoeuvre import LegFollower
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.geometry.projection import PathProjector, Projection
-from rowpilot.planning import headland, route
+from rowpilot.planning import headland, route, turns
 from rowpilot.planning.mission import Mission, PassLine
 from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 
 Generator = Literal["auto", "paper", "smooth"]
-#: The turn types ``auto`` chooses from, quickest first when several fit.
+#: The path turn types ``auto`` chooses from (with the spin turn between straight passes).
 AUTO_KINDS: tuple[Generator, ...] = ("paper", "smooth")
+#: ``auto`` prefers the turn types whose tracking allowance (``route.TRACKING_ALLOWANCE_M``) is
+#: at most this: the largest lateral error a turn may have (issue 13's acceptance).
+AUTO_MAX_TRACKING_M = 0.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,17 +86,21 @@ class HeadlandTurn:
         path: the robot middle's path, from a to d.
         curvature: for ``smooth``, the discrete curvature at each interior path point (the
             feed-forward); empty for ``paper``.
-        kind: the turn's type: ``paper``, ``smooth`` or ``transit``.
+        kind: the turn's type: ``paper``, ``smooth``, ``spin`` or ``transit``.
+        spin: for ``spin``, its legs (``planning/turns.py``).
     """
 
     points: headland.HeadlandPoints
     path: list[tuple[float, float]]
     curvature: list[float]
     kind: str = "paper"
+    spin: turns.SpinTurn | None = None
 
     def poses(self) -> np.ndarray:
         """The robot middle's poses along the turn, rows of (x, y, heading): the heading along
-        the path's tangent."""
+        the path's tangent, or a spin turn's held and turned headings."""
+        if self.spin is not None:
+            return self.spin.poses()
         xy = np.asarray(self.path, dtype=float)
         tangent = np.gradient(xy, axis=0)
         heading = np.arctan2(tangent[:, 1], tangent[:, 0])
@@ -100,11 +108,13 @@ class HeadlandTurn:
 
     @property
     def length_m(self) -> float:
-        """The path's length."""
-        return polyline.length_m(self.path)
+        """The distance the robot middle drives."""
+        return self.spin.length_m if self.spin is not None else polyline.length_m(self.path)
 
-    def time_s(self, speed_mps: float) -> float:
+    def time_s(self, speed_mps: float, vehicle: VehicleParams | None = None) -> float:
         """How long the turn takes at a speed."""
+        if self.spin is not None:
+            return self.spin.time_s(speed_mps, vehicle or VehicleParams())
         return self.length_m / speed_mps
 
 
@@ -251,6 +261,42 @@ def turn_clearance(turn: HeadlandTurn, mission: Mission, vehicle: VehicleParams)
     return route.clearance(mission.region, px, py).clearance_m - allowance
 
 
+def _spin_turn(
+    mission: Mission,
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    a: tuple[float, float],
+    vehicle: VehicleParams,
+    speed_mps: float,
+) -> HeadlandTurn:
+    """The spin turn from a straight pass (``planning/turns.py``), turning on the spot where it
+    keeps the most room."""
+    spin, _ = turns.best_spin_turn(
+        a,
+        line.heading_rad,
+        line.start,
+        boundary,
+        mission.field.main,
+        mission.region,
+        mission.plan.working_width_m,
+        line.turn,
+        vehicle,
+        speed_mps,
+    )
+    legs = spin.legs
+    drives = [leg for leg in legs if leg.kind == "drive"]
+    turned = next(leg for leg in legs if leg.kind == "spin")
+    pts = headland.HeadlandPoints(
+        a=legs[0].path[0],
+        b=drives[0].path[-1],
+        c=turned.path[0],
+        d=legs[-1].path[-1],
+        e=turned.path[-1],
+        f=drives[-1].path[0],
+    )
+    return HeadlandTurn(pts, spin.path, [], "spin", spin)
+
+
 def choose_turn(
     mission: Mission,
     line: PassLine,
@@ -283,12 +329,25 @@ def choose_turn(
             continue
         room = turn_clearance(turn, mission, vehicle)
         built.append((room >= 0.0, turn.time_s(speed_mps), room, turn))
+    if not (line.curved or next_line.curved):
+        try:
+            spin = _spin_turn(mission, line, boundary, a, vehicle, speed_mps)
+        except ValueError as exc:
+            problems.append(f"spin: {exc}")
+        else:
+            room = turn_clearance(spin, mission, vehicle)
+            built.append((room >= 0.0, spin.time_s(speed_mps, vehicle), room, spin))
     if not built:
         raise ValueError("no headland turn can be built here: " + "; ".join(problems))
     fitting = [b for b in built if b[0]]
-    if fitting:
-        return min(fitting, key=lambda b: b[1])[3]
-    return max(built, key=lambda b: b[2])[3]
+    if not fitting:
+        return max(built, key=lambda b: b[2])[3]
+    # Of the turns that fit, the quickest of those followed within AUTO_MAX_TRACKING_M (the
+    # paper's spline, with its curvature jumps, is not: up to 52 cm, §4.2), else the quickest.
+    close = [
+        b for b in fitting if route.TRACKING_ALLOWANCE_M.get(b[3].kind, 1.0) <= AUTO_MAX_TRACKING_M
+    ]
+    return min(close or fitting, key=lambda b: b[1])[3]
 
 
 def ideal_turn_start(
@@ -348,6 +407,9 @@ class FollowHeadlandPath(Behaviour):
         self._idle_reported = False
         self.generation = 0  # headland paths generated so far
         self._turned_to: int | None = None  # the pass the last generated turn leads to
+        self._follower: LegFollower | None = None  # a spin turn's, leg by leg
+        #: The last generated turn.
+        self.turn: HeadlandTurn | None = None
 
     def initialise(self) -> None:
         """Forget the last turn and the heading history."""
@@ -357,6 +419,7 @@ class FollowHeadlandPath(Behaviour):
         self.points = None
         self.distance_m = None
         self._projector = None
+        self._follower = None
         self.projection = None
         self._idle_reported = False
 
@@ -388,9 +451,7 @@ class FollowHeadlandPath(Behaviour):
         p = self.params
         line = mission.line(mission.current)
         transit = mission.transit_after(mission.current)
-        turn = turn_after_pass(
-            mission, a, heading, p, self._limits, self.vehicle, self.speed_mps
-        )
+        turn = turn_after_pass(mission, a, heading, p, self._limits, self.vehicle, self.speed_mps)
         path = turn.path
         curv = turn.curvature
         self._curvature = [curv[0], *curv, curv[-1]] if curv else []
@@ -398,7 +459,13 @@ class FollowHeadlandPath(Behaviour):
         self._turned_to = line.index + 1
         self.points = pts = turn.points
         self.path = path
-        self._projector = PathProjector(path)
+        self.turn = turn
+        if turn.spin is not None:
+            self._follower = LegFollower(
+                turn.spin, self.vehicle, self.speed_mps, p.kc, p.max_crab_rad, p.max_turn_rad
+            )
+        else:
+            self._projector = PathProjector(path)
         self.events.append(
             Event(
                 t_s,
@@ -464,6 +531,8 @@ class FollowHeadlandPath(Behaviour):
                 if d is not None and d < self.params.generate_within_m:
                     self._generate(mission, sensed.t_s, (pose.x, pose.y), heading)
             return None
+        if self._follower is not None:
+            return self._follower.step(sensed, self._dt)
         if self._projector is None:
             self._projector = self._onto_pass(mission, pose, sensed.t_s)
         if self._projector is None:

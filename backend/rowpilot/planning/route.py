@@ -34,6 +34,7 @@ TRACKING_ALLOWANCE_M: dict[str, float] = {
     "paper": TURN_TRACKING_ALLOWANCE_M,
     "smooth": 0.2,
     "transit": 0.3,
+    "spin": 0.1,
 }
 #: The speeds the smooth turn is swept at (its shape depends on the speed's limits).
 _SPEEDS_MPS = (0.3, 0.5, 1.0)

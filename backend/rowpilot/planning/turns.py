@@ -1,0 +1,335 @@
+"""The headland turn only a four-wheel-steered robot can make: shift sideways, turn about the
+robot's middle, shift onto the next pass.
+
+The paper's B-spline turn and the smooth omega turn swing the 2.80 m robot's rear corner up to
+~1.5 m beyond the pass it leaves (``planning/route.turn_sweep_m``): on a pass surveyed as the
+paper did, 0.75 m from the field edge, no loop fits beside it. The platform steers every wheel
+to ±111°, so it need not loop at all (§2.1). The *spin* turn:
+
+1. drives on along the pass until the hoe is out of the main field (the hoe is raised, nothing
+   is dragged sideways through the crop);
+2. crabs (all wheels parallel, the heading held) at ``CRAB_ANGLE_RAD`` to a point ``shift``
+   beside the pass towards the next one, deep enough that the robot can turn there without
+   reaching back over the main field;
+3. stands, steers the wheels for turning on the spot, and turns through 180° about a point
+   ``SPIN_RADIUS_M`` beside its middle (opposite steering at the virtual wheels' limit, 85°: the
+   wheels then stand ~55° from straight, well within ±111°);
+4. stands, steers, and crabs back towards the field onto the next pass;
+5. drives the next pass to d, beside a, where the path ends as the paper's does.
+
+The robot stands at every change of steering set-up while its wheels turn (at the hydraulic
+modules' rate): every stretch is driven with the steering it was planned with.
+
+``shift`` is chosen where the swept contour keeps the most room to the edge of where the robot
+may be: on an edge pass the turn about the middle happens halfway to the next pass, so the
+contour reaches 1.71 + 0.08 − 0.75 ≈ 1.0 m beyond the edge pass instead of 1.5 m; before the
+last pass at the far edge it happens on the current pass's side.
+
+Frame: the field frame; every pose is the robot middle (x, y, heading CCW from east).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from shapely.geometry import Point as ShapelyPoint
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from rowpilot.geometry import normalize_angle
+from rowpilot.planning import headland, route
+from rowpilot.vehicle.kinematics import (
+    MAX_VIRTUAL_ANGLE_RAD,
+    DriveCommand,
+    wheel_setpoints,
+)
+from rowpilot.vehicle.params import VehicleParams
+
+Point = tuple[float, float]
+
+#: The crab angle of the sideways shifts (the heading held, the middle moving at this angle).
+CRAB_ANGLE_RAD = math.radians(45.0)
+#: The virtual wheel angle the robot turns on the spot with (opposite steering).
+SPIN_ANGLE_RAD = MAX_VIRTUAL_ANGLE_RAD
+#: How far past the main field the hoe is when the first shift begins.
+HOE_CLEAR_M = 0.1
+#: Room kept between the contour turning on the spot and the main field.
+SPIN_CLEAR_M = 0.1
+#: The fastest the outer wheels run while the robot turns on the spot.
+SPIN_WHEEL_SPEED_MPS = 0.5
+#: A drive that ends in a stand brakes at this deceleration (m/s²), so that it stops where the
+#: next set-up begins and not a drive lag past it.
+BRAKE_MPS2 = 0.3
+#: Settling time added to every stand-and-steer (valve delay, last degrees).
+STEER_SETTLE_S = 0.3
+#: Sampling of the poses the route check sweeps the contour along.
+_STEP_M = 0.1
+_SPIN_STEP_RAD = math.radians(5.0)
+
+
+def spin_radius_m(vehicle: VehicleParams) -> float:
+    """How far beside the robot middle the point lies it turns about on the spot."""
+    return vehicle.wheelbase_m / (2.0 * math.tan(SPIN_ANGLE_RAD))
+
+
+@dataclass(frozen=True, slots=True)
+class Leg:
+    """One stretch of a spin turn, driven with one steering set-up.
+
+    Attributes:
+        kind: ``drive`` (along ``path`` with the heading held at ``heading_rad``: straight
+            when the path runs along the heading, crabbing when it runs at an angle to it) or
+            ``spin`` (turning on the spot about ``centre`` until the heading is ``heading_rad``).
+        path: the robot middle's waypoints (a drive: at least two; a spin: where the middle is
+            at the start and at the end).
+        heading_rad: the heading held (drive) or reached (spin).
+        centre: the point a spin turns about.
+        sign: a spin's direction, +1 counter-clockwise, −1 clockwise.
+        sweep_rad: how far a spin turns (signed; a half turn is ±π, which the headings alone
+            cannot tell from a half turn the other way).
+    """
+
+    kind: Literal["drive", "spin"]
+    path: tuple[Point, ...]
+    heading_rad: float
+    centre: Point | None = None
+    sign: float = 0.0
+    sweep_rad: float = 0.0
+
+    def command(self, speed_mps: float, vehicle: VehicleParams) -> DriveCommand:
+        """The virtual-wheel command the leg is driven with (without corrections)."""
+        if self.kind == "spin":
+            return DriveCommand(speed_mps, self.sign * SPIN_ANGLE_RAD, -self.sign * SPIN_ANGLE_RAD)
+        (x0, y0), (x1, y1) = self.path[0], self.path[-1]
+        crab = normalize_angle(math.atan2(y1 - y0, x1 - x0) - self.heading_rad)
+        return DriveCommand(speed_mps, crab, crab)
+
+    def poses(self, start_heading_rad: float) -> np.ndarray:
+        """The robot middle's poses along the leg, rows of (x, y, heading)."""
+        if self.kind == "drive":
+            xy = np.asarray(self.path, dtype=float)
+            pieces = []
+            for p, q in itertools.pairwise(xy):
+                n = max(1, math.ceil(float(np.hypot(*(q - p))) / _STEP_M))
+                t = np.linspace(0.0, 1.0, n, endpoint=False)[:, None]
+                pieces.append(p + t * (q - p))
+            pieces.append(xy[-1:])
+            pts = np.vstack(pieces)
+            return np.column_stack([pts, np.full(len(pts), self.heading_rad)])
+        assert self.centre is not None
+        sweep = self.sweep_rad
+        n = max(2, math.ceil(abs(sweep) / _SPIN_STEP_RAD) + 1)
+        angles = np.linspace(0.0, sweep, n)
+        cx, cy = self.centre
+        x0, y0 = self.path[0][0] - cx, self.path[0][1] - cy
+        c, s = np.cos(angles), np.sin(angles)
+        return np.column_stack(
+            [cx + c * x0 - s * y0, cy + s * x0 + c * y0, start_heading_rad + angles]
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class SpinTurn:
+    """A spin turn: its legs, from a to d, and what they take.
+
+    Attributes:
+        legs: in driving order.
+        start_heading_rad: the heading at a.
+        shift_m: where the robot turns on the spot, beside the pass it leaves towards the next.
+    """
+
+    legs: tuple[Leg, ...]
+    start_heading_rad: float
+    shift_m: float
+
+    def poses(self) -> np.ndarray:
+        """The robot middle's poses along the whole turn, rows of (x, y, heading)."""
+        heading = self.start_heading_rad
+        out = []
+        for leg in self.legs:
+            p = leg.poses(heading)
+            out.append(p)
+            heading = float(p[-1, 2])
+        return np.vstack(out)
+
+    @property
+    def path(self) -> list[Point]:
+        """The robot middle's path (the legs' waypoints, joined)."""
+        out: list[Point] = []
+        for leg in self.legs:
+            for q in leg.path:
+                if not out or math.dist(out[-1], q) > 1e-9:
+                    out.append(q)
+        return out
+
+    @property
+    def length_m(self) -> float:
+        """The distance the middle drives (the turns on the spot count nothing)."""
+        return sum(
+            math.dist(p, q)
+            for leg in self.legs
+            if leg.kind == "drive"
+            for p, q in itertools.pairwise(leg.path)
+        )
+
+    def time_s(self, speed_mps: float, vehicle: VehicleParams) -> float:
+        """How long the turn takes: the drives at ``speed_mps``, the turn on the spot with the
+        outer wheels at up to ``SPIN_WHEEL_SPEED_MPS``, and the stands while the wheels steer
+        from one leg's set-up to the next's at the modules' top rate."""
+        t = self.length_m / speed_mps
+        angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        for leg in self.legs:
+            cmd = leg.command(1.0, vehicle)
+            nxt = wheel_setpoints(cmd, vehicle, angles).angles_rad
+            change = max(abs(a - b) for a, b in zip(nxt, angles, strict=True))
+            if change > math.radians(1.0):
+                t += change / vehicle.steering_rate_max_rad_s + STEER_SETTLE_S
+            angles = nxt
+            if leg.kind == "spin":
+                t += math.pi / spin_yaw_rate(speed_mps, vehicle)
+        return t
+
+
+def spin_middle_speed(speed_mps: float, vehicle: VehicleParams) -> float:
+    """The robot middle's speed while turning on the spot, so that no wheel runs faster than
+    ``min(speed_mps, SPIN_WHEEL_SPEED_MPS)``."""
+    wheel = min(speed_mps, SPIN_WHEEL_SPEED_MPS)
+    per_unit = max(
+        abs(s)
+        for s in wheel_setpoints(
+            DriveCommand(1.0, SPIN_ANGLE_RAD, -SPIN_ANGLE_RAD), vehicle
+        ).speeds_mps
+    )
+    return wheel / per_unit
+
+
+def spin_yaw_rate(speed_mps: float, vehicle: VehicleParams) -> float:
+    """The yaw rate of the turn on the spot (rad/s)."""
+    return spin_middle_speed(speed_mps, vehicle) / spin_radius_m(vehicle)
+
+
+def _disc_radius(vehicle: VehicleParams, centre_y: float) -> float:
+    """The farthest any contour point lies from the point (0, centre_y) of the vehicle frame."""
+    return max(math.hypot(x, y - centre_y) for x, y in vehicle.contour)
+
+
+def spin_turn(
+    a: Point,
+    heading_rad: float,
+    start: Point,
+    boundary: Sequence[Point],
+    main: Polygon,
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    vehicle: VehicleParams,
+    shift_m: float,
+    speed_mps: float = 0.3,
+) -> SpinTurn:
+    """A spin turn from a, near the pass through ``start`` with heading ``heading_rad``, to the
+    next pass one working width to the ``turn`` side.
+
+    Args:
+        a: the robot middle where the turn is generated (its foot on the pass is where the
+            turn starts).
+        heading_rad: the pass's heading.
+        start: a point of the pass line (its start).
+        boundary: the main-field edge the pass ends at (as for the paper's turn).
+        main: the main field; the turn on the spot stays ``SPIN_CLEAR_M`` clear of it.
+        working_width_m: the offset to the next pass.
+        turn: the side of the next pass.
+        vehicle: the robot.
+        shift_m: where the robot turns on the spot: its middle this far beside the pass it
+            leaves, towards the next (it ends ``2 · spin_radius_m`` further on).
+        speed_mps: the speed the robot comes out of the pass at: the first shift begins
+            the braking distance later (FollowHeadlandPath takes over from FollowPath only as
+            the hoe leaves the main field).
+
+    Raises:
+        ValueError: the pass does not cross the boundary ahead.
+    """
+    side = 1.0 if turn == "left" else -1.0
+    ux, uy = math.cos(heading_rad), math.sin(heading_rad)
+    nx, ny = -uy * side, ux * side  # towards the next pass
+
+    def at(t: float, lat: float) -> Point:
+        return (start[0] + t * ux + lat * nx, start[1] + t * uy + lat * ny)
+
+    t_a = (a[0] - start[0]) * ux + (a[1] - start[1]) * uy
+    to_edge = headland.distance_to_boundary(start, heading_rad, boundary)
+    if to_edge is None:
+        raise ValueError("the pass does not cross the headland boundary ahead")
+    r0 = spin_radius_m(vehicle)
+    # The hoe HOE_CLEAR_M past the main field, and room to brake from the pass's speed.
+    t1 = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M + speed_mps**2 / (2.0 * BRAKE_MPS2)
+    crab_run = abs(shift_m) / math.tan(CRAB_ANGLE_RAD)
+    # The turn on the spot: its contour disc clear of the main field. Its centre lies r0 beside
+    # the middle towards the turn side (the middle ends 2 r0 further over).
+    disc = _disc_radius(vehicle, r0) + SPIN_CLEAR_M
+    t2 = t1 + crab_run
+    for _ in range(200):
+        centre = at(t2, shift_m + r0)
+        if main.distance(ShapelyPoint(centre)) >= disc - 1e-6:
+            break
+        t2 += 0.05
+    else:
+        raise ValueError("no room to turn on the spot within 10 m past the main field")
+    t1 = t2 - crab_run
+    back = working_width_m - shift_m - 2.0 * r0
+    t3 = t2 - abs(back) / math.tan(CRAB_ANGLE_RAD)
+    reverse = normalize_angle(heading_rad + math.pi)
+    foot = at(t_a, 0.0)
+    # The turn on the spot goes towards the next pass: clockwise for a right turn.
+    legs = (
+        Leg("drive", (foot, at(t1, 0.0)), heading_rad),
+        Leg("drive", (at(t1, 0.0), at(t2, shift_m)), heading_rad),
+        Leg(
+            "spin",
+            (at(t2, shift_m), at(t2, shift_m + 2.0 * r0)),
+            reverse,
+            centre,
+            side,
+            side * math.pi,
+        ),
+        Leg("drive", (at(t2, shift_m + 2.0 * r0), at(t3, working_width_m)), reverse),
+        Leg("drive", (at(t3, working_width_m), at(t_a, working_width_m)), reverse),
+    )
+    kept = tuple(
+        leg for leg in legs if leg.kind == "spin" or math.dist(leg.path[0], leg.path[-1]) > 1e-6
+    )
+    return SpinTurn(kept, heading_rad, shift_m)
+
+
+def best_spin_turn(
+    a: Point,
+    heading_rad: float,
+    start: Point,
+    boundary: Sequence[Point],
+    main: Polygon,
+    region: BaseGeometry,
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    vehicle: VehicleParams,
+    speed_mps: float = 0.3,
+) -> tuple[SpinTurn, float]:
+    """Of the spin turns with the turn on the spot at a few places between the two passes, the
+    one whose contour keeps the most room to ``region``'s edge (the middle one on a tie):
+    the turn and that room (m, signed)."""
+    r0 = spin_radius_m(vehicle)
+    top = working_width_m - 2.0 * r0
+    mid = 0.5 * top
+    best: tuple[float, float, SpinTurn] | None = None
+    for shift in sorted(np.linspace(0.0, top, 7).tolist(), key=lambda s: abs(s - mid)):
+        st = spin_turn(
+            a, heading_rad, start, boundary, main, working_width_m, turn, vehicle, shift, speed_mps
+        )
+        px, py = route.contour_at_poses(st.poses(), vehicle)
+        room = route.clearance(region, px, py).clearance_m
+        if best is None or room > best[0] + 1e-3:
+            best = (room, shift, st)
+    assert best is not None
+    return best[2], best[0]
