@@ -1,0 +1,117 @@
+"""The spin turn (planning/turns.py): shift sideways, turn about a point beside the middle, shift
+onto the next pass — the turn that fits beside a pass surveyed 0.75 m from the field edge."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Point, Polygon, box
+
+from rowpilot.planning import headland, route, turns
+from rowpilot.vehicle.kinematics import wheel_setpoints
+from rowpilot.vehicle.params import VehicleParams
+
+V = VehicleParams()
+# A main field 24 m wide and 50 m long, rows north; headlands 18 m deep at both ends; the edge
+# pass 0.75 m from the west edge; a margin of 0.3 m all round.
+MAIN = box(0.0, 0.0, 24.0, 50.0)
+REGION = box(-0.3, -18.3, 24.3, 68.3)
+NORTH = [(-10.0, 50.0), (40.0, 50.0)]
+T8 = math.tan(math.radians(8.0))
+NORTH_SKEWED = [(-10.0, 50.0 - 10.0 * T8), (40.0, 50.0 + 40.0 * T8)]
+MAIN_SKEWED = Polygon([(0.0, 0.0), (24.0, 0.0), (24.0, 50.0 + 24.0 * T8), (0.0, 50.0)])
+
+
+def _turn(shift: float, boundary=NORTH, speed: float = 0.3, main=MAIN) -> turns.SpinTurn:
+    return turns.spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), boundary, main, 1.5, "right", V, shift, speed
+    )
+
+
+def test_the_turn_ends_on_the_next_pass_heading_back_beside_where_it_began():
+    st = _turn(0.5)
+    kinds = [leg.kind for leg in st.legs]
+    assert kinds == ["drive", "drive", "spin", "drive", "drive"]
+    poses = st.poses()
+    assert poses[0, :2] == pytest.approx((0.75, 47.0))
+    assert poses[-1, :2] == pytest.approx((2.25, 47.0))  # one working width to the right
+    assert poses[-1, 2] == pytest.approx(-math.pi / 2)  # heading back south
+    # The drives hold the heading: north until the turn on the spot, south after it.
+    spin = st.legs[2]
+    assert spin.sign == -1.0 and spin.sweep_rad == pytest.approx(-math.pi)
+    assert all(leg.heading_rad == pytest.approx(math.pi / 2) for leg in st.legs[:2])
+    assert all(leg.heading_rad == pytest.approx(-math.pi / 2) for leg in st.legs[3:])
+
+
+def test_the_crab_begins_only_once_the_hoe_is_out_and_the_robot_could_brake():
+    for speed in (0.3, 1.0):
+        st = _turn(0.5, speed=speed)
+        crab_start = st.legs[0].path[-1]
+        hoe_y = crab_start[1] + V.hoe_x_m  # heading north: the hoe lies behind the middle
+        assert hoe_y - 50.0 == pytest.approx(
+            turns.HOE_CLEAR_M + speed**2 / (2 * turns.BRAKE_MPS2), abs=1e-9
+        )
+        (x0, y0), (x1, y1) = st.legs[1].path
+        assert math.degrees(math.atan2(x1 - x0, y1 - y0)) == pytest.approx(45.0)  # 45° crab
+
+
+@pytest.mark.parametrize("boundary", [NORTH, NORTH_SKEWED], ids=["square", "skewed 8°"])
+def test_the_turn_on_the_spot_stays_clear_of_the_main_field(boundary):
+    main = MAIN if boundary is NORTH else MAIN_SKEWED
+    st = _turn(0.5, boundary, main=main)
+    spin = st.legs[2]
+    poses = spin.poses(st.legs[1].heading_rad)
+    px, py = route.contour_at_poses(poses, V)
+    nearest = min(main.distance(Point(x, y)) for x, y in zip(px.ravel(), py.ravel(), strict=True))
+    assert nearest >= turns.SPIN_CLEAR_M - 0.01
+    # The middle turns on a circle of spin_radius_m about the centre (8.4 cm for 85° virtual).
+    r = np.hypot(poses[:, 0] - spin.centre[0], poses[:, 1] - spin.centre[1])
+    assert r == pytest.approx(turns.spin_radius_m(V), abs=1e-9)
+    assert turns.spin_radius_m(V) == pytest.approx(0.0836, abs=1e-4)
+
+
+def test_on_the_edge_pass_it_turns_on_the_spot_beside_the_next_pass_and_fits_with_the_margin():
+    st, room = turns.best_spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, REGION, 1.5, "right", V
+    )
+    # Turned on the spot past halfway to the next pass, the disc of the contour (1.76 m about
+    # its centre) keeps inside the margin; the pass itself then limits the room:
+    # 0.75 + 0.3 − 0.875 m beside the edge pass.
+    assert st.shift_m > 0.75
+    assert room == pytest.approx(0.175, abs=1e-6)
+    on_the_pass = _turn(0.0)
+    px, py = route.contour_at_poses(on_the_pass.poses(), V)
+    assert route.clearance(REGION, px, py).clearance_m < -0.5  # turned on the edge pass: out
+    assert room - route.TRACKING_ALLOWANCE_M["spin"] > 0.0
+    # The paper's spline on the same pass reaches 1.47 m beyond it: 0.6 m out of the margin.
+    pts = headland.headland_points((0.75, 47.0), math.pi / 2, NORTH, 1.5, "right")
+    path = headland.paper_headland_path(pts)
+    px, py = route.contour_along(path, V)
+    assert route.clearance(REGION, px, py).clearance_m < -0.4
+
+
+def test_the_wheels_stay_within_their_111_degree_limit_turning_on_the_spot():
+    st = _turn(0.5)
+    cmd = st.legs[2].command(1.0, V)
+    angles = wheel_setpoints(cmd, V, wheel_setpoints(st.legs[1].command(1.0, V), V).angles_rad)
+    assert max(abs(a) for a in angles.angles_rad) <= V.max_wheel_angle_rad
+    assert max(abs(math.degrees(a)) for a in angles.angles_rad) == pytest.approx(55.1, abs=0.5)
+
+
+def test_the_turn_is_shallower_and_quicker_than_the_paper_spline():
+    st = _turn(0.5)
+    _px, py = route.contour_at_poses(st.poses(), V)
+    depth = float(py.max()) - 50.0
+    pts = headland.headland_points((0.75, 47.0), math.pi / 2, NORTH, 1.5, "right")
+    paper = headland.paper_headland_path(pts)
+    _ppx, ppy = route.contour_along(paper, V)
+    paper_depth = float(ppy.max()) - 50.0
+    assert depth < 0.5 * paper_depth  # ~4 m against ~10 m
+    paper_time = sum(math.dist(p, q) for p, q in itertools.pairwise(paper)) / 0.3
+    assert st.time_s(0.3, V) < paper_time
+    # The time counts the drives, the turn on the spot and the stands while the wheels steer.
+    spin_time = math.pi / turns.spin_yaw_rate(0.3, V)
+    assert st.time_s(0.3, V) > st.length_m / 0.3 + spin_time

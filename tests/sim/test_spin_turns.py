@@ -1,0 +1,50 @@
+"""Issue 13's acceptance in the simulator: a field surveyed as the paper did (the outer passes
+0.75 m from the field edge) with a 0.3 m boundary margin is worked whole at 0.3–1.0 m/s, its
+turns planned for the four-wheel-steered platform; the paper's and the smooth turn do not fit."""
+
+from __future__ import annotations
+
+import pytest
+
+from rowpilot.events import EventKind
+from rowpilot.field import build_field
+from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.sim.report import build_report
+from rowpilot.sim.simulation import SimConfig, Simulation
+
+# 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern hemisphere, the first row
+# the middle of the first three-row bed: 16 passes, the outer ones 0.75 m from the edge.
+LAYOUT = FieldLayout(
+    lat_deg=-34.61,
+    lon_deg=-58.95,
+    bearing_deg=37.0,
+    width_m=24.0,
+    length_m=50.0,
+    skew1_deg=8.0,
+    skew2_deg=8.0,
+)
+
+
+@pytest.fixture(scope="module")
+def field():
+    return build_field(make_field(LAYOUT).with_settings(boundary_margin_m=0.3))
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.5, 1.0])
+def test_the_whole_field_is_worked_with_spin_turns_inside_the_margin(field, speed):
+    result = Simulation(field, SimConfig(seed=1, speed_mps=speed, first_turn="right")).run()
+    report = build_report(result)
+    assert not report["stopped_outside_field"], report["stop_outside_field_events"]
+    assert report["passes_completed"] == 16 and result.mission_complete
+    kinds = [e.data["generator"] for e in result.events if e.kind is EventKind.HEADLAND_PATH]
+    assert len(kinds) == 15 and set(kinds) == {"spin"}
+    for turn in report["turns"]:
+        assert turn["max_lateral_error_cm"] <= 15.0, turn
+        assert abs(turn["exit_lateral_error_cm"]) <= 2.0, turn
+
+
+@pytest.mark.parametrize(("generator", "speed"), [("paper", 0.3), ("smooth", 0.5)])
+def test_the_looping_turns_leave_the_margin_at_the_first_turn(field, generator, speed):
+    cfg = SimConfig(seed=1, speed_mps=speed, first_turn="right", generator=generator)
+    report = build_report(Simulation(field, cfg).run())
+    assert report["stopped_outside_field"] and report["passes_completed"] == 1
