@@ -1,0 +1,127 @@
+"""Headland-turn benchmark (issue 13): the turns Rowpilot plans for its four-wheel-steered robot
+against the paper's B-spline, and issue 13's acceptance sweep.
+
+1. Nominal turns from a pass 0.75 m from the field edge (1.5 m working width): length, time and
+   how deep past the main field the robot's contour reaches, for the paper's spline, the smooth
+   turn and the spin turn at 0.3, 0.5 and 1.0 m/s; with the reference figures the paper and
+   Fields2Cover give (the paper: 52 cm largest lateral error in its turns, §4.2; Fields2Cover's
+   Dubins turn for this robot: 8.0 m long, 3.1 m deep).
+2. Issue 13's field (24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern
+   hemisphere, the outer passes 0.75 m from the edge) with a 0.3 m margin, driven whole with the
+   ``auto`` turns at 0.3, 0.5 and 1.0 m/s on seeds 1–5: passes worked, StopOutsideField, the
+   turns' largest lateral error and largest exit error.
+
+Run: .venv/bin/python bench/bench_turns.py  (part of make bench). Prints figures, asserts nothing.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+from shapely.geometry import box
+
+from rowpilot.events import EventKind
+from rowpilot.field import build_field
+from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.planning import headland, route, turns
+from rowpilot.sim.report import build_report
+from rowpilot.sim.simulation import SimConfig, Simulation
+from rowpilot.vehicle.params import VehicleParams
+
+V = VehicleParams()
+SPEEDS = (0.3, 0.5, 1.0)
+MAIN = box(0.0, 0.0, 24.0, 50.0)
+REGION = box(-0.3, -18.3, 24.3, 68.3)
+NORTH = [(-10.0, 50.0), (40.0, 50.0)]
+A, START = (0.75, 47.0), (0.75, 0.0)
+
+
+def _length(path) -> float:
+    return sum(math.dist(p, q) for p, q in itertools.pairwise(path))
+
+
+def _depth_and_room(poses_or_path, *, poses: bool) -> tuple[float, float]:
+    if poses:
+        px, py = route.contour_at_poses(poses_or_path, V)
+    else:
+        px, py = route.contour_along(poses_or_path, V)
+    return float(py.max()) - 50.0, route.clearance(REGION, px, py).clearance_m
+
+
+def nominal() -> None:
+    print("Nominal turns from the edge pass (0.75 m from the edge, 0.3 m margin, 1.5 m width)")
+    print(f"{'turn':<22}{'speed':>6}{'length m':>10}{'time s':>8}{'depth m':>9}{'room m':>8}")
+    pts = headland.headland_points(A, math.pi / 2, NORTH, 1.5, "right")
+    paper = headland.paper_headland_path(pts)
+    depth, room = _depth_and_room(paper, poses=False)
+    for v in SPEEDS:
+        print(
+            f"{'paper B-spline':<22}{v:>6.1f}{_length(paper):>10.2f}{_length(paper) / v:>8.1f}"
+            f"{depth:>9.2f}{room:>8.2f}"
+        )
+    for v in SPEEDS:
+        try:
+            smooth = headland.smooth_headland_path(
+                A, math.pi / 2, NORTH, 1.5, "right", headland.turn_limits(V, v)
+            )
+        except ValueError as exc:
+            print(f"{'smooth':<22}{v:>6.1f}  {exc}")
+            continue
+        depth, room = _depth_and_room(smooth, poses=False)
+        length = _length(smooth)
+        print(f"{'smooth':<22}{v:>6.1f}{length:>10.2f}{length / v:>8.1f}{depth:>9.2f}{room:>8.2f}")
+    for v in SPEEDS:
+        st, _ = turns.best_spin_turn(A, math.pi / 2, START, NORTH, MAIN, REGION, 1.5, "right", V, v)
+        depth, room = _depth_and_room(st.poses(), poses=True)
+        print(
+            f"{'spin (crab, on spot)':<22}{v:>6.1f}{st.length_m:>10.2f}{st.time_s(v, V):>8.1f}"
+            f"{depth:>9.2f}{room:>8.2f}"
+        )
+    print("reference: the paper's turns, up to 52 cm lateral error (§4.2);")
+    print("           Fields2Cover's Dubins turn for this robot, 8.0 m long, 3.1 m deep")
+    print("(depth: the contour's reach past the main field; room: clearance to field ∪ headlands")
+    print(" grown by the margin, before the tracking allowance; the spin turn's room is the")
+    print(" edge pass's own, 0.75 + 0.3 − 0.875 m)")
+
+
+def sweep() -> None:
+    layout = FieldLayout(
+        lat_deg=-34.61,
+        lon_deg=-58.95,
+        bearing_deg=37.0,
+        width_m=24.0,
+        length_m=50.0,
+        skew1_deg=8.0,
+        skew2_deg=8.0,
+    )
+    field = build_field(make_field(layout).with_settings(boundary_margin_m=0.3))
+    print()
+    print("Issue 13's field with a 0.3 m margin, auto turns, seeds 1-5")
+    print(
+        f"{'speed':>6}{'seed':>5}{'passes':>8}{'stops':>6}{'turns':>6}{'types':>14}"
+        f"{'max lat cm':>11}{'max exit cm':>12}{'exit>2cm':>9}{'wall s':>8}"
+    )
+    for v in SPEEDS:
+        for seed in range(1, 6):
+            t0 = time.perf_counter()
+            res = Simulation(field, SimConfig(seed=seed, speed_mps=v, first_turn="right")).run()
+            wall = time.perf_counter() - t0
+            r = build_report(res)
+            kinds = sorted(
+                {str(e.data["generator"]) for e in res.events if e.kind is EventKind.HEADLAND_PATH}
+            )
+            tt = r["turns"]
+            lat = max(t["max_lateral_error_cm"] for t in tt)
+            exits = [abs(t["exit_lateral_error_cm"] or 0.0) for t in tt]
+            print(
+                f"{v:>6.1f}{seed:>5}{r['passes_completed']:>8}"
+                f"{len(r['stop_outside_field_events']):>6}{len(tt):>6}{','.join(kinds):>14}"
+                f"{lat:>11.2f}{max(exits):>12.2f}{sum(e > 2.0 for e in exits):>9}{wall:>8.1f}"
+            )
+
+
+if __name__ == "__main__":
+    nominal()
+    sweep()
