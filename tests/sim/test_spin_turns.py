@@ -39,6 +39,7 @@ def test_the_whole_field_is_worked_with_spin_turns_inside_the_margin(field, spee
     kinds = [e.data["generator"] for e in result.events if e.kind is EventKind.HEADLAND_PATH]
     assert len(kinds) == 15 and set(kinds) == {"spin"}
     for turn in report["turns"]:
+        assert turn["type"] == "spin" and 10.0 < turn["path_length_m"] < 16.0, turn
         assert turn["max_lateral_error_cm"] <= 15.0, turn
         assert abs(turn["exit_lateral_error_cm"]) <= 2.0, turn
 

@@ -9,6 +9,7 @@ overall, with the images taken and the detector's measured time."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -269,9 +270,31 @@ def vision_report(result: SimResult) -> dict[str, Any] | None:
     }
 
 
+def _with_turn_types(turns: list[dict[str, Any]], generated: list[dict[str, object]]) -> None:
+    """Each turn's type (``paper``, ``smooth``, ``spin``, ``transit``), the length of the path
+    the robot middle was to drive and the time it took, from the last path generated at the end
+    of its pass."""
+    by_pass: dict[int, dict[str, object]] = {}
+    for data in generated:
+        k = data.get("pass")
+        if isinstance(k, int):
+            by_pass[k] = data
+    for t in turns:
+        g = by_pass.get(int(t["from_pass"]) - 1)
+        path = g.get("path") if g is not None else None
+        t["type"] = g.get("generator") if g is not None else None
+        t["path_length_m"] = (
+            sum(math.dist(p, q) for p, q in itertools.pairwise(path))
+            if isinstance(path, list) and len(path) > 1
+            else None
+        )
+        t["duration_s"] = t["t_end_s"] - t["t_start_s"]
+
+
 def build_report(result: SimResult) -> dict[str, Any]:
     """The run's figures under the keys of ``rowpilot simulate --report``."""
     passes, turns = pass_and_turn_stats(result.samples, result.pass_count, result.config.speed_mps)
+    _with_turn_types(turns, result.headland_paths)
     c = result.config
     return {
         "settings": {
@@ -335,14 +358,15 @@ def report_lines(r: dict[str, Any]) -> list[str]:
         "Headland turns: the robot middle to the headland path; the hoe to the next pass when it",
         "leaves the headland (GPS-measured, and truth)",
         f"{'turn':>4} {'max lat cm':>10} {'max head rad':>12} {'exit lat cm':>11} "
-        f"{'exit head rad':>13} {'true exit lat cm':>16}",
+        f"{'exit head rad':>13} {'true exit lat cm':>16} {'type':>7} {'time s':>6}",
     ]
     for t in r["turns"]:
         lines.append(
             f"{t['from_pass']:>4} {_f(t['max_lateral_error_cm'], '10.1f')} "
             f"{_f(t['max_heading_error_rad'], '12.3f')} {_f(t['exit_lateral_error_cm'], '11.2f')} "
             f"{_f(t['exit_heading_error_rad'], '13.4f')} "
-            f"{_f(t['true_exit_lateral_error_cm'], '16.2f')}"
+            f"{_f(t['true_exit_lateral_error_cm'], '16.2f')} {t.get('type') or '-':>7} "
+            f"{_f(t.get('duration_s'), '6.1f')}"
         )
     stops = r["stop_outside_field_events"]
     lines += [
