@@ -42,6 +42,7 @@ def test_field_check_json_and_first_turn_override():
     assert s["first_turn_leads_into_field"] is False
     res = run("field", "check", str(EXAMPLE), "--first-turn", "left")
     assert "warning: first turn left leads out of the field" in res.stdout
+    assert res.returncode == 1  # the route check: pass 2 lies outside the field
 
 
 @pytest.mark.parametrize("ext", [".geojson", ".kml", ".xml"])
@@ -193,17 +194,21 @@ def test_simulate_prints_the_paper_table_and_writes_the_report(tmp_path):
 
 
 def test_simulate_a_wrong_first_turn_stops_outside_field(tmp_path):
+    # The route check refuses this route (pass 2 lies outside the field); the operator's
+    # override drives it, so that StopOutsideField, the safety behaviour, is what stops it.
     report = tmp_path / "r.json"
     res = run(
         "simulate",
         "wageningen-2008",
         "--first-turn",
         "left",
+        "--allow-misfit",
         "--report",
         str(report),
         cwd=EXAMPLE.parents[1],
     )
     assert res.returncode == 0, res.stderr
+    assert res.stderr.startswith("warning: route does not fit, driven all the same")
     r = json.loads(report.read_text())
     assert r["stopped_outside_field"] is True and r["passes_completed"] == 1
     assert "StopOutsideField events: 1" in res.stdout
@@ -360,14 +365,22 @@ def test_a_google_earth_register_with_headlands_and_ab_lines_is_checked_and_conv
         f"fields in {path}:\n   1        0.04 ha  Kavel 12\n   2        0.04 ha  Beet 2008\n"
     )
     assert res.stderr == f"error: {path}: 2 fields in the file: {PICK}\n"
+    # The rows lie as the paper surveyed them, the first 0.75 m from the edge: the robot
+    # sticks out 12.5 cm on the edge passes, so the route check wants a boundary margin.
     res = run("field", "check", str(path), "--feature", "2")
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 1
     assert "passes: 6\n" in res.stdout and "main field area: 405.0 m²" in res.stdout
+    assert "route: does not fit: pass 1 sticks out 0.13 m at" in res.stdout
+    res = run("field", "check", str(path), "--feature", "2", "--boundary-margin", "0.3")
+    assert res.returncode == 0, res.stdout
     dst = tmp_path / "beet.geojson"
-    res = run("field", "convert", str(path), str(dst), "--feature", "beet 2008")
+    res = run(
+        "field", "convert", str(path), str(dst), "--feature", "beet 2008", "--boundary-margin",
+        "0.3",
+    )  # fmt: skip
     assert res.returncode == 0, res.stderr
     res = run("field", "check", str(dst))
-    assert res.returncode == 0, res.stderr
+    assert res.returncode == 0, res.stdout
     assert "passes: 6\n" in res.stdout
     assert json.loads(dst.read_text())["name"] == "Beet 2008"
 
@@ -437,7 +450,14 @@ def test_a_boundary_margin_lets_the_edge_pass_run(tmp_path):
     assert "boundary margin: 0.30 m (StopOutsideField lets the robot reach this far beyond" in (
         res.stdout
     )
-    plain = run("simulate", str(path), "--passes", "1", "--seed", "1")
+    # Without the margin the route check refuses the route before the start, naming pass 1 and
+    # how far it sticks out; overridden, StopOutsideField stops the robot at once.
+    refused = run("simulate", str(path), "--passes", "1", "--seed", "1")
+    assert (refused.returncode, refused.stdout) == (1, "")
+    assert refused.stderr.startswith("error: route does not fit: pass 1 sticks out 0.13 m at (")
+    assert refused.stderr.count("\n") == 1
+    plain = run("simulate", str(path), "--passes", "1", "--seed", "1", "--allow-misfit")
+    assert plain.returncode == 0, plain.stderr
     assert "StopOutsideField events: 1" in plain.stdout
     grown = run("simulate", str(path), "--passes", "1", "--seed", "1", "--boundary-margin", "0.3")
     assert grown.returncode == 0, grown.stderr
@@ -446,3 +466,44 @@ def test_a_boundary_margin_lets_the_edge_pass_run(tmp_path):
     bad = run("field", "check", str(path), "--boundary-margin", "5")
     assert bad.returncode == 1
     assert "boundary_margin_m must be from 0 to 2 m, got 5.0" in bad.stderr
+
+
+def test_field_check_sweeps_the_route_and_says_whether_it_fits(tmp_path):
+    # The example field: every pass and turn listed, then the route line, exit 0.
+    res = run("field", "check", str(EXAMPLE))
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    route = [ln for ln in lines if ln.startswith(("  pass ", "  turn "))]
+    assert [ln.split(":")[0].split(" (")[0].strip() for ln in route] == [
+        "pass 1", "turn 1", "pass 2", "turn 2", "pass 3", "turn 3", "pass 4", "turn 4",
+        "pass 5", "turn 5", "pass 6",
+    ]  # fmt: skip
+    assert lines[-1].startswith("route: fits, smallest clearance ") and lines[-2] == route[-1]
+    # Every summary line is still there, before them.
+    assert lines.index("passes: 6") < lines.index(route[0])
+    # A field surveyed as the paper did (the first row 0.75 m from the edge): exit 1, and the
+    # JSON says the same.
+    path = tmp_path / "beet.geojson"
+    from rowpilot.field.geojson import to_geojson
+
+    path.write_text(to_geojson(make_field(FieldLayout())), encoding="utf-8")
+    res = run("field", "check", str(path), "--generator", "paper", "--speed", "0.5")
+    assert res.returncode == 1 and res.stderr == ""
+    last = res.stdout.splitlines()[-1]
+    assert last.startswith("route: does not fit: pass 1 sticks out 0.13 m at (")
+    assert "  pass 1: clearance -0.19 m at " in res.stdout and ", does not fit\n" in res.stdout
+    assert "  turn 1 (paper, headland 2): clearance " in res.stdout
+    j = run("field", "check", str(path), "--json")
+    assert j.returncode == 1
+    got = json.loads(j.stdout)["route"]
+    assert got["fits"] is False and got["line"].startswith("route: does not fit: pass 1 ")
+    assert got["stretches"][0]["label"] == "pass 1" and got["misfits"][0] == 0
+    assert got["stretches"][0]["contour_clearance_m"] == pytest.approx(-0.125, abs=0.01)
+    # With the margin the route fits.
+    res = run("field", "check", str(path), "--boundary-margin", "0.3")
+    assert res.returncode == 0, res.stdout
+    assert res.stdout.splitlines()[-1].startswith("route: fits, smallest clearance ")
+    bad = run("field", "check", str(path), "--speed", "0")
+    assert (bad.returncode, bad.stderr) == (1, "error: --speed must be at least 0.01 m/s\n")
+    bad = run("simulate", str(path), "--speed", "1e-320")
+    assert (bad.returncode, bad.stderr) == (1, "error: --speed must be at least 0.01 m/s\n")

@@ -26,7 +26,7 @@ from rowpilot.field.choice import FieldChoiceError
 from rowpilot.field.derive import DeriveOptions
 from rowpilot.field.errors import Where
 from rowpilot.field.io import FORMATS, format_of, load_field, read_definition, save_field
-from rowpilot.field.model import FieldDefinition
+from rowpilot.field.model import Field, FieldDefinition
 from rowpilot.planning import plan_passes
 from rowpilot.planning.summary import summarize, summary_lines
 from rowpilot.sensors.camera import CameraParams
@@ -34,6 +34,8 @@ from rowpilot.survey import LABEL_MEANING, LABELS, FixQuality, SurveyError, Surv
 
 if TYPE_CHECKING:
     import numpy as np
+
+    from rowpilot.route_check import RouteFit
 
 EXIT_ERROR = 1
 FEATURE_HELP = "which field of several in a GeoJSON or KML file: its number (from 1) or name"
@@ -73,19 +75,44 @@ def _definition(args: argparse.Namespace, path: Path) -> FieldDefinition:
     return defn
 
 
+def _route_fit(field: Field, args: argparse.Namespace) -> RouteFit:
+    """The route check of a run on the field, as the command line asks for it."""
+    from rowpilot.planning.mission import Mission
+    from rowpilot.route_check import check_route
+
+    mission = Mission.for_run(field, args.first_turn)
+    return check_route(mission, None, args.generator, args.speed)
+
+
+#: The slowest speed a run or a route check takes (m/s), as the API's.
+MIN_SPEED_MPS = 0.01
+
+
+def _bad_speed(args: argparse.Namespace) -> bool:
+    """Say so, and True, when ``--speed`` is below ``MIN_SPEED_MPS`` (or not a number)."""
+    if args.speed is None or (math.isfinite(args.speed) and args.speed >= MIN_SPEED_MPS):
+        return False
+    print(f"error: --speed must be at least {MIN_SPEED_MPS:g} m/s", file=sys.stderr)
+    return True
+
+
 def _field_check(args: argparse.Namespace) -> int:
     try:
         field = build_field(_definition(args, Path(args.path)))
     except FieldChoiceError as exc:
         return _field_choice(exc)
+    if _bad_speed(args):
+        return EXIT_ERROR
     plan = plan_passes(field, args.first_turn)
     s = summarize(field, plan)
+    fit = _route_fit(field, args)
     if args.json:
-        print(json.dumps(s, indent=2))
+        print(json.dumps({**s, "route": fit.to_json()}, indent=2))
     else:
         print(f"source: {args.path} ({format_of(Path(args.path))})")
         print("\n".join(summary_lines(s)))
-    return 0
+        print("\n".join(fit.lines()))
+    return 0 if fit.fits else EXIT_ERROR
 
 
 def _field_convert(args: argparse.Namespace) -> int:
@@ -202,6 +229,8 @@ def _simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_ERROR
+    if _bad_speed(args):
+        return EXIT_ERROR
     if not args.camera_rate > 0.0:
         print("error: --camera-rate must be positive", file=sys.stderr)
         return EXIT_ERROR
@@ -226,9 +255,31 @@ def _simulate(args: argparse.Namespace) -> int:
     if not (args.gnss_timeout_s > 0.0 and args.gnss_position_timeout_s > 0.0):
         print("error: the GNSS timeouts must be positive", file=sys.stderr)
         return EXIT_ERROR
-    result = Simulation(field, config, camera=_camera(args)).run()
+    sim = Simulation(field, config, camera=_camera(args))
+    # The route check the server makes before a run: refuse a route that does not fit.
+    from rowpilot.route_check import check_route
+
+    fit = check_route(sim.mission, sim.vehicle, config.generator, config.speed_mps)
+    if not fit.fits:
+        if not args.allow_misfit:
+            print(
+                f"error: route does not fit: {fit.shortfall()} (--allow-misfit drives it all "
+                "the same)",
+                file=sys.stderr,
+            )
+            return EXIT_ERROR
+        print(
+            f"warning: route does not fit, driven all the same (--allow-misfit): {fit.shortfall()}",
+            file=sys.stderr,
+        )
+    result = sim.run()
     report = build_report(result)
     report["field"] = field.name
+    report["route"] = {
+        "fits": fit.fits,
+        "line": fit.route_line(),
+        "allow_misfit": args.allow_misfit,
+    }
     print(
         f"field: {field.name}, speed {config.speed_mps:.2f} m/s, seed {config.seed}, "
         f"{args.generator} headland paths"
@@ -578,10 +629,25 @@ def build_parser() -> argparse.ArgumentParser:
     field = sub.add_parser("field", help="check and convert field files").add_subparsers(
         dest="field_command", required=True
     )
-    p = field.add_parser("check", help="validate a field and print its summary and pass count")
+    p = field.add_parser(
+        "check",
+        help="validate a field, print its summary and pass count, and check that the route "
+        "fits the robot (exit 1 if not)",
+    )
     p.add_argument("path", help="a field folder or a .geojson, .kml or TASKDATA.XML file")
     p.add_argument("--first-turn", choices=("left", "right"), help="override the first turn")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--generator",
+        choices=("auto", "paper", "smooth"),
+        default="auto",
+        help="the headland turns the route check sweeps, as simulate --generator (default auto)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        help="the speed the route check generates the turns for, m/s (default: the field's)",
+    )
     _field_options(p)
     p.set_defaults(func=_field_check)
     p = field.add_parser("convert", help=f"convert between formats ({', '.join(FORMATS)})")
@@ -597,6 +663,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, help="speed setpoint in m/s (default: the field's)")
     _field_options(p)
     p.add_argument("--passes", type=int, help="passes to drive (default: all)")
+    p.add_argument(
+        "--allow-misfit",
+        action="store_true",
+        help="drive a route that does not fit the robot (the route check, as field check "
+        "prints it) all the same, with a warning; StopOutsideField still stops it",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--report", help="write the figures as JSON to this file")
     p.add_argument(

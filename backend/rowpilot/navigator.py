@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import shapely
 from shapely.geometry import Polygon
 
 from rowpilot.behaviours.base import Behaviour, Motion, Sensed
@@ -33,6 +32,7 @@ from rowpilot.events import Event, EventKind
 from rowpilot.field.model import polygon_xy
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.route import grown_region
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.supervisor import MISSIONS, MissionKind, MissionSpec, Supervisor
 from rowpilot.vehicle.kinematics import STOP, DriveCommand, WheelSetpoints, wheel_setpoints
@@ -114,12 +114,10 @@ def _rings(mission: Mission | None) -> tuple[Ring, list[Ring]]:
     main_ring: Ring = [(float(x), float(y)) for x, y in polygon_xy(field_.main).tolist()]
     # field ∪ headlands: one merged ring when they form one polygon (the usual case: a third of
     # the point-in-polygon work), else the three rings.
-    region = shapely.union_all([field_.main, *field_.headlands]).buffer(0.0)
+    # The paper's remedy where no fence or ditch bounds the field (§5): StopOutsideField works
+    # on the field and headlands grown by the boundary margin.
+    region = grown_region(field_)
     margin = field_.settings.margin_m
-    if margin > 0.0:
-        # The paper's remedy where no fence or ditch bounds the field (§5): StopOutsideField
-        # works on the field and headlands grown by the boundary margin.
-        region = region.buffer(margin, join_style="mitre")
     if isinstance(region, Polygon) and not region.interiors:
         return main_ring, [[(float(x), float(y)) for x, y in polygon_xy(region).tolist()]]
     if margin > 0.0:

@@ -66,7 +66,13 @@ def test_the_first_turn_is_the_one_the_robot_generates(server, generator):
     assert r.status_code == 200, r.text
     plan = r.json()
     assert plan["first_turn"] == "right"  # the example field's
-    assert plan["generator"] == generator and plan["warning"] is None
+    assert plan["generator"] == generator
+    if generator == "paper":
+        # The spline swings the robot's rear 1.47 m beyond the edge pass, 2 m from the edge: with
+        # its 0.6 m tracking allowance (up to 52 cm in the paper, §4.2) it does not fit.
+        assert plan["warning"].startswith("the route to the first turn does not fit: turn 1 ")
+    else:
+        assert plan["warning"] is None
     assert plan["pass_count"] == 6 and len(plan["passes"]) == 6
     assert all(p["planned"] for p in plan["passes"])
     assert [p["turn"] for p in plan["passes"]] == ["right", "left"] * 2 + ["right", None]

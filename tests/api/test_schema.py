@@ -86,6 +86,16 @@ checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
 include-name = "POST /api/surveys/{{name}}/field"
 checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
 
+# whether the route fits the robot (the contour swept along every pass and turn) depends on
+# the field's geometry, the first turn and the passes, which no schema can say
+[[operations]]
+include-name = "POST /api/runs"
+checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
+
+[[operations]]
+include-name = "GET /api/fields/{{field_id}}/route"
+checks.positive_data_acceptance.expected-statuses = ["2xx", 401, 404, 409, 422]
+
 # negative_data_rejection: any POST to the e-stop engages it, whatever its body — a body the
 # schema does not describe (not an object, not JSON) is still a 200
 [[operations]]

@@ -60,7 +60,7 @@ def test_map_rows_through_the_cli_reports_the_mapped_rows_and_writes_geojson(tmp
     assert "Mapped rows" in res.stdout and "Row following" in res.stdout
     r = json.loads(report.read_text())
     gps = build_report(Simulation(example, SimConfig(passes=1)).run())
-    assert set(r) == {*gps, "field", "vision"}  # the old keys kept, the new one added
+    assert set(r) == {*gps, "field", "route", "vision"}  # the old keys kept, the new ones added
     assert r["passes_completed"] == 2 and not r["stopped_outside_field"]
     v = r["vision"]
     assert v["mission"] == "map-rows" and v["detector"] == "geometric"

@@ -523,6 +523,15 @@ class RunSettings(ResponseModel):
         description="how far the robot could reach beyond the field and headlands (runs stored "
         "before margins existed: 0)",
     )
+    allow_misfit: bool = Field(
+        default=False,
+        description="whether the operator started it over a route that does not fit (runs "
+        "stored before the route check: false)",
+    )
+    route_misfit: str | None = Field(
+        default=None,
+        description="what did not fit when it was started with allow_misfit, in words; else null",
+    )
 
 
 class ErrorStats(ResponseModel):

@@ -30,10 +30,17 @@ TURN_TRACKING_ALLOWANCE_M = 0.5
 #: m/s (``docs/navigation.md``, "Does the route fit the robot?"): the largest lateral error of
 #: the robot middle with some room to spare.
 TRACKING_ALLOWANCE_M: dict[str, float] = {
-    "pass": 0.05,
-    "paper": TURN_TRACKING_ALLOWANCE_M,
-    "smooth": 0.2,
+    # true lateral error within ±5.4 cm on passes
+    "pass": 0.06,
+    # the contour reaches up to 0.56 m outside the nominal one (1.0 m/s): the heading is up to
+    # 0.9 rad off the path's tangent
+    "paper": 0.6,
+    # 3.6–6.2 cm lateral error, the contour within 0.09 m of the nominal one
+    "smooth": 0.12,
+    # not measured on its own (no field in cells among the measured ones): a cautious figure
     "transit": 0.3,
+    # 9–13 cm largest lateral error (the turn on the spot about where the robot stands), the
+    # contour within 0.08 m of the nominal one
     "spin": 0.1,
 }
 #: The speeds the smooth turn is swept at (its shape depends on the speed's limits).
@@ -119,14 +126,26 @@ def turn_room(working_width_m: float) -> TurnRoom:
 # --- where the robot may be: field ∪ headlands, grown by the margin, without the no-go zones ----
 
 
+#: The field and its headlands are merged on this grid (m): edges they share, surveyed or
+#: derived, may differ by float noise, and would leave a hairline crack between them.
+MERGE_GRID_M = 1e-6
+
+
+def grown_region(field: Field) -> BaseGeometry:
+    """The main field and its headlands as one area, grown by the field's boundary margin
+    (mitred corners, §5): the rings StopOutsideField tests."""
+    region = shapely.union_all([field.main, *field.headlands], grid_size=MERGE_GRID_M)
+    margin = field.settings.margin_m
+    if margin > 0.0:
+        region = region.buffer(margin, join_style="mitre")
+    return region
+
+
 def allowed_region(field: Field) -> BaseGeometry:
     """Where every point of the robot's contour may be (what StopOutsideField checks): the main
     field and its headlands, grown by the field's boundary margin (mitred corners, §5), less the
     no-go zones."""
-    region = shapely.union_all([field.main, *field.headlands]).buffer(0.0)
-    margin = field.settings.margin_m
-    if margin > 0.0:
-        region = region.buffer(margin, join_style="mitre")
+    region = grown_region(field)
     if field.no_go:
         region = region.difference(shapely.union_all(list(field.no_go)))
     shapely.prepare(region)
@@ -149,16 +168,18 @@ class Clearance:
     point: tuple[float, float]
 
 
-def clearance(region: BaseGeometry, px: np.ndarray, py: np.ndarray) -> Clearance:
-    """The signed clearance of the points (any shape, flattened) to ``region``'s edge."""
+def clearance(region: BaseGeometry | RegionEdges, px: np.ndarray, py: np.ndarray) -> Clearance:
+    """The signed clearance of the points (any shape, flattened) to ``region``'s edge (a
+    :class:`RegionEdges` measures many calls on one region faster)."""
     x = np.asarray(px, dtype=float).ravel()
     y = np.asarray(py, dtype=float).ravel()
     if x.size == 0:
         raise ValueError("no contour points to check")
-    edge = region.boundary
-    d = shapely.distance(edge, shapely.points(x, y))
-    inside = shapely.contains_xy(region, x, y)
-    signed = np.where(inside, d, -d)
+    if isinstance(region, RegionEdges):
+        signed = region.signed(x, y)
+    else:
+        d = shapely.distance(region.boundary, shapely.points(x, y))
+        signed = np.where(shapely.contains_xy(region, x, y), d, -d)
     i = int(np.argmin(signed))
     return Clearance(float(signed[i]), i, (float(x[i]), float(y[i])))
 
@@ -172,3 +193,65 @@ def contour_at_poses(poses: np.ndarray, vehicle: VehicleParams) -> tuple[np.ndar
     px = p[:, :1] + c * contour[:, 0] - s * contour[:, 1]
     py = p[:, 1:2] + s * contour[:, 0] + c * contour[:, 1]
     return px, py
+
+
+#: An edge of at most this many segments is measured whole, without looking up the near ones.
+_ALL_SEGMENTS = 4
+
+
+class RegionEdges:
+    """Distances from many points to a region's edge at once, for points near a small part of
+    a large region (the contour along one turn): only the edge's segments near the points are
+    measured, exactly, in numpy (an STR tree finds them)."""
+
+    def __init__(self, region: BaseGeometry) -> None:
+        self.region = region
+        shapely.prepare(region)
+        rings = shapely.get_parts(shapely.get_parts(region.boundary))
+        segments = [
+            np.column_stack([c[:-1], c[1:]])
+            for c in (shapely.get_coordinates(r) for r in rings)
+            if len(c) > 1
+        ]
+        self._seg = np.concatenate(segments) if segments else np.zeros((0, 4))
+        self._tree = shapely.STRtree(shapely.linestrings(self._seg.reshape(-1, 2, 2)))
+
+    def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The distance of each point to the edge (inside or outside alike)."""
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        if x.size == 0 or len(self._seg) == 0:
+            return np.full(x.size, np.inf)
+        if len(self._seg) <= _ALL_SEGMENTS:
+            return _segment_distance(x, y, self._seg)
+        x0, y0, x1, y1 = x.min(), y.min(), x.max(), y.max()
+        # Every point lies within the box's half diagonal of its middle, so its nearest
+        # segment within that and the middle's distance: the segments that near the box.
+        middle = _segment_distance(
+            np.array([(x0 + x1) / 2.0]), np.array([(y0 + y1) / 2.0]), self._seg
+        )
+        reach = float(middle[0]) + math.hypot(x1 - x0, y1 - y0) / 2.0 + 1e-9
+        near = self._tree.query(shapely.box(x0 - reach, y0 - reach, x1 + reach, y1 + reach))
+        return _segment_distance(x, y, self._seg[near] if near.size else self._seg)
+
+    def signed(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Signed distance of each point to the edge: + inside the region, − outside."""
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        d = self.distance(x, y)
+        return np.where(shapely.contains_xy(self.region, x, y), d, -d)
+
+
+def _segment_distance(x: np.ndarray, y: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """The distance of each point to the nearest of the segments (rows x0, y0, x1, y1)."""
+    out = np.empty(x.size)
+    step = max(1, 4_000_000 // max(len(seg), 1))  # bounded memory: points × segments a chunk
+    x0, y0 = seg[:, 0], seg[:, 1]
+    dx, dy = seg[:, 2] - x0, seg[:, 3] - y0
+    length2 = np.where(dx * dx + dy * dy > 0.0, dx * dx + dy * dy, 1.0)
+    for i in range(0, x.size, step):
+        px = x[i : i + step, None] - x0
+        py = y[i : i + step, None] - y0
+        t = np.clip((px * dx + py * dy) / length2, 0.0, 1.0)
+        out[i : i + step] = np.sqrt(((px - t * dx) ** 2 + (py - t * dy) ** 2).min(axis=1))
+    return out

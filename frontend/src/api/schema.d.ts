@@ -245,7 +245,9 @@ export interface paths {
         put?: never;
         /**
          * Start Run
-         * @description Put the robot at the first pass of the field and drive it autonomously.
+         * @description Put the robot at the first pass of the field and drive it autonomously — if the route
+         *     fits the robot (the route check, GET /api/fields/{field_id}/route, with the default turn
+         *     generator at the run's speed), or the operator overrides it with ``allow_misfit``.
          */
         post: operations["start_run_api_runs_post"];
         delete?: never;
@@ -557,9 +559,33 @@ export interface paths {
          * @description What the robot will do before a run starts: the passes for that first turning direction
          *     and the headland turn it will generate at the end of the first pass (from the ideal pose,
          *     on the pass, 3 m before the headland), with a warning when the turn leads out of the
-         *     field.
+         *     field (with the run's boundary margin, as the route check).
          */
         get: operations["get_first_turn_api_fields__field_id__first_turn_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/fields/{field_id}/route": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Route
+         * @description Does the route fit the robot? Its contour swept along every pass and every headland turn
+         *     as the robot will generate them, widened by the tracking error expected there, against the
+         *     field and headlands grown by the boundary margin, less the no-go zones: per stretch the
+         *     smallest clearance, where, and the swept outline. POST /api/runs refuses a route that does
+         *     not fit unless ``allow_misfit``.
+         */
+        get: operations["get_route_api_fields__field_id__route_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -1279,10 +1305,10 @@ export interface components {
              * Generator
              * @enum {string}
              */
-            generator: "paper" | "smooth";
+            generator: "auto" | "paper" | "smooth";
             /**
              * Speed Mps
-             * @description the field's speed (the smooth turn's limits)
+             * @description the speed the turn is planned for (default: the field's)
              */
             speed_mps: number;
             /** Working Width M */
@@ -1406,7 +1432,7 @@ export interface components {
              * Generator
              * @enum {string}
              */
-            generator: "paper" | "smooth";
+            generator: "auto" | "paper" | "smooth";
             /** @description the robot middle where the path is generated: on the pass, heading along it, generate_within_m before the headland */
             start: components["schemas"]["PlanarPose"];
             /** Distance To Headland M */
@@ -1561,6 +1587,12 @@ export interface components {
              * @description how far the robot may reach beyond the field and headlands where no fence or ditch bounds them (the paper's remedy, §5); default: the field's (else 0)
              */
             boundary_margin_m?: number | null;
+            /**
+             * Allow Misfit
+             * @description start even though the route does not fit the robot (GET /api/fields/{field_id}/route): the operator's explicit override, stored with the run and logged as its first event; StopOutsideField still stops the robot where it leaves the field
+             * @default false
+             */
+            allow_misfit: boolean;
         };
         /**
          * NewSurvey
@@ -1864,6 +1896,160 @@ export interface components {
             y: number;
         };
         /**
+         * RouteCheck
+         * @description The route check: the robot's contour swept along every pass and turn of a run, as the
+         *     robot will drive them, against the field and headlands grown by the boundary margin, less
+         *     the no-go zones. A run over a route that does not fit is refused (POST /api/runs, unless
+         *     ``allow_misfit``).
+         */
+        RouteCheck: {
+            /** Field Id */
+            field_id: number;
+            /**
+             * First Turn
+             * @enum {string}
+             */
+            first_turn: "left" | "right";
+            /**
+             * Generator
+             * @enum {string}
+             */
+            generator: "auto" | "paper" | "smooth";
+            /**
+             * Speed Mps
+             * @description the speed the turns are generated for
+             */
+            speed_mps: number;
+            /**
+             * Margin M
+             * @description the boundary margin the field was grown by
+             */
+            margin_m: number;
+            /** Pass Count */
+            pass_count: number;
+            /** Fits */
+            fits: boolean;
+            /**
+             * Line
+             * @description `route: fits, smallest clearance 0.21 m at turn 15` or `route: does not fit: ...` naming every misfit (as `rowpilot field check` prints it)
+             */
+            line: string;
+            /**
+             * Smallest
+             * @description the index in `stretches` of the least clearance
+             */
+            smallest: number;
+            /**
+             * Misfits
+             * @description the indices in `stretches` that do not fit
+             */
+            misfits: number[];
+            /**
+             * Unchecked Passes
+             * @description [first, last] (0-based) of the passes beyond the plan not swept one by one, nor the turns to them: they follow a pass beyond the plan wholly outside where the robot may be, further out still (misfits all); null when every pass was swept
+             */
+            unchecked_passes: number[] | null;
+            /**
+             * Stretches
+             * @description pass 1, turn 1, pass 2, ... in order
+             */
+            stretches: components["schemas"]["RouteStretch"][];
+        };
+        /**
+         * RouteStretch
+         * @description One pass or one headland turn of the route, and how the robot's contour fits along it.
+         */
+        RouteStretch: {
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "pass" | "turn";
+            /**
+             * Index
+             * @description the pass's index in driving order (0-based); for a turn, the pass it follows (turn k leads from pass k to pass k + 1)
+             */
+            index: number;
+            /**
+             * Label
+             * @description as users count: `pass 3`, `turn 15` (1-based)
+             */
+            label: string;
+            /**
+             * Turn Type
+             * @description a turn's type as generated (paper, smooth, transit, ...); null for a pass, or for a turn that cannot be built
+             */
+            turn_type: string | null;
+            /**
+             * Headland
+             * @description the headland a turn is driven in (1, 2, 3 and on); null for a pass
+             */
+            headland: number | null;
+            /**
+             * Clearance M
+             * @description the smallest clearance of the contour widened by the tracking allowance to the edge of where the robot may be: positive is room left, negative the shortfall; null for a turn that cannot be built
+             */
+            clearance_m: number | null;
+            /**
+             * Contour Clearance M
+             * @description the same for the bare contour: negative is how far it sticks out
+             */
+            contour_clearance_m: number | null;
+            /**
+             * At
+             * @description where the clearance is smallest (field frame, m)
+             */
+            at: [
+                number,
+                number
+            ];
+            /**
+             * Along M
+             * @description how far the robot middle has come along the stretch
+             */
+            along_m: number;
+            /**
+             * Allowance M
+             * @description the tracking error allowed for on the stretch
+             */
+            allowance_m: number;
+            /**
+             * Length M
+             * @description the robot middle's travel
+             */
+            length_m: number;
+            /**
+             * Time S
+             * @description how long it takes at the speed
+             */
+            time_s: number;
+            /**
+             * Depth M
+             * @description for a turn, how far the contour reaches past the main field; null for a pass
+             */
+            depth_m: number | null;
+            /** Fits */
+            fits: boolean;
+            /**
+             * Problem
+             * @description why the turn cannot be built, or null
+             */
+            problem: string | null;
+            /**
+             * Words
+             * @description what is wrong, in words with the place (as the CLI and the 422 of POST /api/runs say it); null when it fits
+             */
+            words: string | null;
+            /**
+             * Outline
+             * @description the area the contour sweeps: one ring (not closed), simplified to 5 cm
+             */
+            outline: [
+                number,
+                number
+            ][];
+        };
+        /**
          * RowLine
          * @description FollowRow's line m through the row positions near the hoe (field frame).
          */
@@ -2139,6 +2325,17 @@ export interface components {
              * @default 0
              */
             boundary_margin_m: number;
+            /**
+             * Allow Misfit
+             * @description whether the operator started it over a route that does not fit (runs stored before the route check: false)
+             * @default false
+             */
+            allow_misfit: boolean;
+            /**
+             * Route Misfit
+             * @description what did not fit when it was started with allow_misfit, in words; else null
+             */
+            route_misfit: string | null;
         };
         /**
          * RunStarted
@@ -3767,7 +3964,7 @@ export interface operations {
                     "application/json": components["schemas"]["Error"];
                 };
             };
-            /** @description invalid request: `detail` names each invalid parameter and why */
+            /** @description invalid request, or the route does not fit the robot: `detail` says `route does not fit:` and names every pass and turn that does not, where and by how much (start it all the same with `allow_misfit`) */
             422: {
                 headers: {
                     [name: string]: unknown;
@@ -4590,9 +4787,13 @@ export interface operations {
                 /** @description default: the field's first turn */
                 first_turn?: ("left" | "right") | null;
                 /** @description headland path generator, as `rowpilot simulate --generator` */
-                generator?: "paper" | "smooth";
+                generator?: "auto" | "paper" | "smooth";
                 /** @description passes to drive (default: all) */
                 passes?: number | null;
+                /** @description default: the field's speed */
+                speed_mps?: number | null;
+                /** @description default: the field's (else 0) */
+                boundary_margin_m?: number | null;
             };
             header?: never;
             path: {
@@ -4640,6 +4841,76 @@ export interface operations {
                 };
             };
             /** @description invalid parameters, or the field gives no turn to plan */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    get_route_api_fields__field_id__route_get: {
+        parameters: {
+            query?: {
+                /** @description default: the field's first turn */
+                first_turn?: ("left" | "right") | null;
+                /** @description headland turn generator, as `rowpilot simulate --generator` */
+                generator?: "auto" | "paper" | "smooth";
+                /** @description default: the field's speed */
+                speed_mps?: number | null;
+                /** @description passes to drive (default: all) */
+                passes?: number | null;
+                /** @description default: the field's (else 0) */
+                boundary_margin_m?: number | null;
+            };
+            header?: never;
+            path: {
+                /** @description a stored field's id */
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RouteCheck"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the stored field no longer passes the checks */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid parameters, or the passes cannot be planned for that first turn */
             422: {
                 headers: {
                     [name: string]: unknown;

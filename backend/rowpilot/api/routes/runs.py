@@ -4,7 +4,7 @@ events, and exports (GeoJSON track, CSV, MCAP for Foxglove)."""
 from __future__ import annotations
 
 import contextlib
-import dataclasses
+import logging
 import time
 from typing import Annotated, Any
 
@@ -14,13 +14,18 @@ from pydantic import Field as PydField
 from rowpilot.api import reads, schemas
 from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.api.errors import errors
+from rowpilot.api.routes.planning import MIN_SPEED_MPS, with_margin
+from rowpilot.events import Event, EventKind
 from rowpilot.field.model import TurnDirection
 from rowpilot.field.validate import MAX_BOUNDARY_MARGIN_M
 from rowpilot.live import ControlError
+from rowpilot.planning.mission import Mission
+from rowpilot.route_check import check_route
 from rowpilot.runs.store import StoreError
 from rowpilot.supervisor import MissionKind
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
+log = logging.getLogger("rowpilot")
 
 
 class NewRun(Strict):
@@ -28,7 +33,7 @@ class NewRun(Strict):
 
     field_id: int = PydField(ge=1, le=MAX_ID)
     first_turn: TurnDirection | None = None
-    speed_mps: float | None = PydField(default=None, gt=0.0, le=2.0)
+    speed_mps: float | None = PydField(default=None, ge=MIN_SPEED_MPS, le=2.0)
     passes: int | None = PydField(default=None, ge=1, le=1000)
     mission: MissionKind | None = PydField(
         default=None,
@@ -42,6 +47,13 @@ class NewRun(Strict):
         le=MAX_BOUNDARY_MARGIN_M,
         description="how far the robot may reach beyond the field and headlands where no fence "
         "or ditch bounds them (the paper's remedy, §5); default: the field's (else 0)",
+    )
+    allow_misfit: bool = PydField(
+        default=False,
+        description="start even though the route does not fit the robot (GET "
+        "/api/fields/{field_id}/route): the operator's explicit override, stored with the run "
+        "and logged as its first event; StopOutsideField still stops the robot where it leaves "
+        "the field",
     )
 
 
@@ -59,19 +71,23 @@ class NewRun(Strict):
             "or the stored field no longer passes the checks",
         ),
         413,
+        (
+            422,
+            "invalid request, or the route does not fit the robot: `detail` says `route does "
+            "not fit:` and names every pass and turn that does not, where and by how much "
+            "(start it all the same with `allow_misfit`)",
+        ),
         507,
     ),
 )
 def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
-    """Put the robot at the first pass of the field and drive it autonomously."""
+    """Put the robot at the first pass of the field and drive it autonomously — if the route
+    fits the robot (the route check, GET /api/fields/{field_id}/route, with the default turn
+    generator at the run's speed), or the operator overrides it with ``allow_misfit``."""
     field = system.field(body.field_id)
     if field is None:
         raise HTTPException(404, detail=f"no field {body.field_id}")
-    if body.boundary_margin_m is not None:
-        field = dataclasses.replace(
-            field,
-            definition=field.definition.with_settings(boundary_margin_m=body.boundary_margin_m),
-        )
+    field = with_margin(field, body.boundary_margin_m)
     speed = body.speed_mps if body.speed_mps is not None else field.settings.speed_mps
     turn = body.first_turn or field.first_turn
     mission: MissionKind = body.mission or "gps"
@@ -80,6 +96,11 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         busy = loop.start_refusal()
     if busy:
         raise HTTPException(409, detail=busy)
+    # The route as the served robot drives it: FollowHeadlandPath's default generator (auto).
+    fit = check_route(Mission.for_run(field, turn, body.passes), loop.vehicle, "auto", speed)
+    misfit = None if fit.fits else fit.shortfall()
+    if misfit is not None and not body.allow_misfit:
+        raise HTTPException(422, detail=f"route does not fit: {misfit}")
     settings = {
         "first_turn": turn,
         "speed_mps": speed,
@@ -87,6 +108,8 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "field_name": field.name,
         "mission": mission,
         "boundary_margin_m": field.settings.margin_m,
+        "allow_misfit": body.allow_misfit,
+        "route_misfit": misfit,
     }
     # The run row is written outside the loop's lock: the control loop never waits for SQLite.
     try:
@@ -96,12 +119,24 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     if system.viewer is not None:
         system.viewer.set_field(field)
     try:
-        loop.start_run(run_id, body.field_id, field, turn, speed, body.passes, mission)
+        started = loop.start_run(run_id, body.field_id, field, turn, speed, body.passes, mission)
     except ControlError as exc:
         with contextlib.suppress(StoreError):  # the refusal is the answer; the row may stay
             system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())
         raise HTTPException(409, detail=str(exc)) from None
+    if misfit is not None:
+        _log_misfit(system, run_id, started.started_t, misfit)
     return {"id": run_id}
+
+
+def _log_misfit(system: Any, run_id: int, t_s: float, misfit: str) -> None:
+    """The operator's override, as the run's first event: replay shows the run was started
+    over a route that does not fit."""
+    text = f"run started over a route that does not fit (allow_misfit): {misfit}"
+    log.warning("run %d: %s", run_id, text)
+    event = Event(t_s, EventKind.MODE, text, None, {"allow_misfit": True, "route": misfit})
+    with contextlib.suppress(StoreError):  # a store that cannot write pauses the run anyway
+        system.writer.add_event(run_id, event)
 
 
 #: What stop, pause and resume may answer besides their result.
