@@ -46,16 +46,26 @@ def test_the_turn_ends_on_the_next_pass_heading_back_beside_where_it_began():
     assert all(leg.heading_rad == pytest.approx(-math.pi / 2) for leg in st.legs[3:])
 
 
-def test_the_crab_begins_only_once_the_hoe_is_out_and_the_robot_could_brake():
+def test_the_crab_begins_once_the_hoe_is_out_and_ends_before_the_camera_sees_the_field():
     for speed in (0.3, 1.0):
         st = _turn(0.5, speed=speed)
         crab_start = st.legs[0].path[-1]
         hoe_y = crab_start[1] + V.hoe_x_m  # heading north: the hoe lies behind the middle
-        assert hoe_y - 50.0 == pytest.approx(
-            turns.HOE_CLEAR_M + speed**2 / (2 * turns.BRAKE_MPS2), abs=1e-9
-        )
+        assert hoe_y - 50.0 >= turns.HOE_CLEAR_M + speed**2 / (2 * turns.BRAKE_MPS2) - 1e-9
         (x0, y0), (x1, y1) = st.legs[1].path
         assert math.degrees(math.atan2(x1 - x0, y1 - y0)) == pytest.approx(45.0)  # 45° crab
+        # Back on the next pass APPROACH_M out of the main field: the camera's view (1.26 m
+        # ahead of the middle) is then still outside it, so Table 1 leaves the robot to
+        # FollowHeadlandPath until the crab is done.
+        back_on_pass = st.legs[-1].path[0]
+        assert back_on_pass[0] == pytest.approx(2.25)
+        assert back_on_pass[1] - 50.0 >= turns.APPROACH_M - 1e-9
+        if speed == 0.3:  # (at 1.0 m/s the braking distance puts the whole turn deeper)
+            assert back_on_pass[1] - 50.0 == pytest.approx(turns.APPROACH_M)
+    # Turned on the spot beside the next pass, no crab back: the disc keeps it deep enough.
+    st = _turn(1.5 - 2 * turns.spin_radius_m(V))
+    assert [leg.kind for leg in st.legs] == ["drive", "drive", "spin", "drive"]
+    assert st.legs[-1].path[0][1] - 50.0 > turns.APPROACH_M
 
 
 @pytest.mark.parametrize("boundary", [NORTH, NORTH_SKEWED], ids=["square", "skewed 8°"])
@@ -109,7 +119,7 @@ def test_the_turn_is_shallower_and_quicker_than_the_paper_spline():
     paper = headland.paper_headland_path(pts)
     _ppx, ppy = route.contour_along(paper, V)
     paper_depth = float(ppy.max()) - 50.0
-    assert depth < 0.5 * paper_depth  # ~4 m against ~10 m
+    assert depth < paper_depth - 4.0  # ~4.9 m against ~9.5 m
     paper_time = sum(math.dist(p, q) for p, q in itertools.pairwise(paper)) / 0.3
     assert st.time_s(0.3, V) < paper_time
     # The time counts the drives, the turn on the spot and the stands while the wheels steer.

@@ -47,8 +47,6 @@ from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 
 Generator = Literal["auto", "paper", "smooth"]
-#: The path turn types ``auto`` chooses from (with the spin turn between straight passes).
-AUTO_KINDS: tuple[Generator, ...] = ("paper", "smooth")
 #: ``auto`` prefers the turn types whose tracking allowance (``route.TRACKING_ALLOWANCE_M``) is
 #: at most this: the largest lateral error a turn may have (issue 13's acceptance).
 AUTO_MAX_TRACKING_M = 0.15
@@ -258,7 +256,7 @@ def turn_clearance(turn: HeadlandTurn, mission: Mission, vehicle: VehicleParams)
     be (``Mission.region``), less the tracking error allowed for the turn's type."""
     px, py = route.contour_at_poses(turn.poses(), vehicle)
     allowance = route.TRACKING_ALLOWANCE_M.get(turn.kind, route.TURN_TRACKING_ALLOWANCE_M)
-    return route.clearance(mission.region, px, py).clearance_m - allowance
+    return route.clearance(mission.region_edges, px, py).clearance_m - allowance
 
 
 def _spin_turn(
@@ -268,16 +266,16 @@ def _spin_turn(
     a: tuple[float, float],
     vehicle: VehicleParams,
     speed_mps: float,
-) -> HeadlandTurn:
+) -> tuple[HeadlandTurn, float]:
     """The spin turn from a straight pass (``planning/turns.py``), turning on the spot where it
-    keeps the most room."""
-    spin, _ = turns.best_spin_turn(
+    keeps the most room, and that room (m, before the tracking allowance)."""
+    spin, room = turns.best_spin_turn(
         a,
         line.heading_rad,
         line.start,
         boundary,
         mission.field.main,
-        mission.region,
+        mission.region_edges,
         mission.plan.working_width_m,
         line.turn,
         vehicle,
@@ -294,7 +292,7 @@ def _spin_turn(
         e=turned.path[-1],
         f=drives[-1].path[0],
     )
-    return HeadlandTurn(pts, spin.path, [], "spin", spin)
+    return HeadlandTurn(pts, spin.path, [], "spin", spin), room
 
 
 def choose_turn(
@@ -309,7 +307,8 @@ def choose_turn(
     vehicle: VehicleParams,
     speed_mps: float,
 ) -> HeadlandTurn:
-    """The ``auto`` generator: of the turn types that can be built here (``AUTO_KINDS``), the
+    """The ``auto`` generator: of the turn types that can be built here (the smooth turn and,
+    between straight passes, the spin turn; the paper's spline only when neither fits), the
     quickest whose contour, widened by its tracking allowance, stays where the robot may be;
     when none fits, the one with the most clearance (the route check refuses it before the start,
     StopOutsideField stops it if driven all the same).
@@ -318,36 +317,48 @@ def choose_turn(
         ValueError: no turn type can be built here.
     """
     width = mission.plan.working_width_m
-    built: list[tuple[bool, float, float, HeadlandTurn]] = []
+    built: list[tuple[float, float, HeadlandTurn]] = []  # (room, time, turn)
     problems: list[str] = []
-    for kind in AUTO_KINDS:
-        p = dataclasses.replace(params, generator=kind)
-        try:
-            turn = generate_turn(line, boundary, width, a, heading_rad, p, limits, next_line)
-        except ValueError as exc:
-            problems.append(f"{kind}: {exc}")
-            continue
-        room = turn_clearance(turn, mission, vehicle)
-        built.append((room >= 0.0, turn.time_s(speed_mps), room, turn))
-    if not (line.curved or next_line.curved):
-        try:
-            spin = _spin_turn(mission, line, boundary, a, vehicle, speed_mps)
-        except ValueError as exc:
-            problems.append(f"spin: {exc}")
+    straight = not (line.curved or next_line.curved)
+
+    def build(kind: Literal["paper", "smooth", "spin"]) -> None:
+        if kind == "spin":
+            if not straight:
+                return
+            try:
+                turn, room = _spin_turn(mission, line, boundary, a, vehicle, speed_mps)
+            except ValueError as exc:
+                problems.append(f"spin: {exc}")
+                return
+            room -= route.TRACKING_ALLOWANCE_M["spin"]
         else:
-            room = turn_clearance(spin, mission, vehicle)
-            built.append((room >= 0.0, spin.time_s(speed_mps, vehicle), room, spin))
+            p = dataclasses.replace(params, generator=kind)
+            try:
+                turn = generate_turn(line, boundary, width, a, heading_rad, p, limits, next_line)
+            except ValueError as exc:
+                problems.append(f"{kind}: {exc}")
+                return
+            room = turn_clearance(turn, mission, vehicle)
+        built.append((room, turn.time_s(speed_mps, vehicle), turn))
+
+    # The types followed within AUTO_MAX_TRACKING_M first (the paper's spline, with its
+    # curvature jumps, is not: up to 52 cm, §4.2); the others only when none of those fits.
+    kinds: tuple[Literal["paper", "smooth", "spin"], ...] = ("paper", "smooth", "spin")
+    close = [k for k in kinds if route.TRACKING_ALLOWANCE_M[k] <= AUTO_MAX_TRACKING_M]
+    for kind in close:
+        build(kind)
+    if not any(b[0] >= 0.0 for b in built):
+        for kind in kinds:
+            if kind not in close:
+                build(kind)
     if not built:
         raise ValueError("no headland turn can be built here: " + "; ".join(problems))
-    fitting = [b for b in built if b[0]]
+    fitting = [b for b in built if b[0] >= 0.0]
     if not fitting:
-        return max(built, key=lambda b: b[2])[3]
-    # Of the turns that fit, the quickest of those followed within AUTO_MAX_TRACKING_M (the
-    # paper's spline, with its curvature jumps, is not: up to 52 cm, §4.2), else the quickest.
-    close = [
-        b for b in fitting if route.TRACKING_ALLOWANCE_M.get(b[3].kind, 1.0) <= AUTO_MAX_TRACKING_M
-    ]
-    return min(close or fitting, key=lambda b: b[1])[3]
+        return max(built, key=lambda b: b[0])[2]
+    return min(
+        fitting, key=lambda b: (route.TRACKING_ALLOWANCE_M[b[2].kind] > AUTO_MAX_TRACKING_M, b[1])
+    )[2]
 
 
 def ideal_turn_start(

@@ -19,6 +19,7 @@ follows the passes themselves up to the boundary and back from it.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -472,7 +473,13 @@ def _solve(fn: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi
     return x
 
 
-def _turn_half(working_width_m: float, limits: TurnLimits) -> list[_Piece]:
+@functools.lru_cache(maxsize=256)
+def _turn_half(working_width_m: float, limits: TurnLimits) -> tuple[_Piece, ...]:
+    """Cached: every turn of a field at one speed has the same shape (see _turn_half_uncached)."""
+    return tuple(_turn_half_uncached(working_width_m, limits))
+
+
+def _turn_half_uncached(working_width_m: float, limits: TurnLimits) -> list[_Piece]:
     """The first half of the turn (without the lead-in straight) in a local frame with the
     turn to the left: from the origin heading 0 to a point at y = w/2 heading π/2."""
     kmax, rate = limits.max_curvature_per_m, limits.max_curvature_rate_per_m2
@@ -505,6 +512,37 @@ def _turn_half(working_width_m: float, limits: TurnLimits) -> list[_Piece]:
         lo, f_lo = hi, f_hi
     alpha = hi if f_hi == 0.0 else _solve(omega, lo, hi, f_lo, f_hi)
     return _omega_half(alpha, kmax, rate)
+
+
+@functools.lru_cache(maxsize=64)
+def _whole_turn_shape(half: tuple[_Piece, ...], step_m: float) -> tuple[Point, ...]:
+    """The whole turn (the first half and its mirror) relative to where it starts, densely
+    sampled: what its depth is measured on."""
+    turn_len = sum(p.length_m for p in half)
+    dense = _sample(half, max(2, math.ceil(turn_len / (0.25 * step_m))))
+    y_mid = dense[-1][1]
+    return (*dense, *((x, 2.0 * y_mid - y) for x, y in reversed(dense[:-1])))
+
+
+@functools.lru_cache(maxsize=512)
+def _local_turn(
+    half: tuple[_Piece, ...], lead: float, step_m: float, working_width_m: float
+) -> tuple[Point, ...]:
+    """The lead-in straight and the turn in the turn's own frame (x along the pass, y towards
+    the next one), sampled every ``step_m`` or a little less: cached, as every turn of a field
+    with square ends has the same lead and shape."""
+    turn_len = sum(p.length_m for p in half)
+    pieces = [_Piece(lead, 0.0, 0.0), *half] if lead > 0.0 else list(half)
+    total = lead + turn_len
+    intervals = max(1, math.ceil(total / step_m - 1e-9))
+    first = _sample(pieces, intervals)
+    y_mid = first[-1][1]
+    second = [(x, 2.0 * y_mid - y) for x, y in reversed(first[:-1])]
+    # Spread the residual lateral error (≈ 2 × the solver's) linearly over the second half.
+    err = working_width_m - 2.0 * y_mid
+    m = len(second)
+    second = [(x, y + err * (i + 1) / m) for i, (x, y) in enumerate(second)]
+    return (*first, *second)
 
 
 def smooth_headland_path(
@@ -582,12 +620,7 @@ def smooth_headland_path(
     nx, ny = -hy * side, hx * side
 
     half = _turn_half(working_width_m, limits)
-    turn_len = sum(p.length_m for p in half)
-
-    # Depth: sample the whole turn (first half and its mirror) relative to where it starts.
-    dense = _sample(half, max(2, math.ceil(turn_len / (0.25 * step_m))))
-    y_mid = dense[-1][1]
-    shape = dense + [(x, 2.0 * y_mid - y) for x, y in reversed(dense[:-1])]
+    shape = _whole_turn_shape(half, step_m)
     t_a = _crossing_ahead(a, (hx, hy), boundary, "a")
     allowed = overshoot_m + extension_m - _DEPTH_MARGIN_M
     lead = math.inf
@@ -603,17 +636,7 @@ def smooth_headland_path(
             f"the turn does not fit: it needs {-lead:.3f} m more headland than is left ahead of a"
         )
 
-    pieces = [_Piece(lead, 0.0, 0.0), *half] if lead > 0.0 else half
-    total = lead + turn_len
-    intervals = max(1, math.ceil(total / step_m - 1e-9))
-    first = _sample(pieces, intervals)
-    y_mid = first[-1][1]
-    second = [(x, 2.0 * y_mid - y) for x, y in reversed(first[:-1])]
-    # Spread the residual lateral error (≈ 2 × the solver's) linearly over the second half.
-    err = working_width_m - 2.0 * y_mid
-    m = len(second)
-    second = [(x, y + err * (i + 1) / m) for i, (x, y) in enumerate(second)]
-    local = first + second
+    local = _local_turn(half, lead, step_m, working_width_m)
     out = [(a[0] + x * hx + y * nx, a[1] + x * hy + y * ny) for x, y in local[1:-1]]
     return [a, *out, pts.d]
 

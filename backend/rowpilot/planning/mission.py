@@ -22,7 +22,7 @@ from shapely.geometry.base import BaseGeometry
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose, polyline
 from rowpilot.planning.passes import PassPlan, opposite, plan_passes
-from rowpilot.planning.route import allowed_region
+from rowpilot.planning.route import RegionEdges, allowed_region
 from rowpilot.vehicle.params import VehicleParams
 
 #: Headland edges are those main-field edges within this distance of a headland.
@@ -180,6 +180,11 @@ class Mission:
         """Where the robot's contour may be: field ∪ headlands grown by the boundary margin,
         less the no-go zones (:func:`~rowpilot.planning.route.allowed_region`)."""
         return allowed_region(self.field)
+
+    @functools.cached_property
+    def region_edges(self) -> RegionEdges:
+        """:attr:`region`'s edge, for measuring many contours against it."""
+        return RegionEdges(self.region)
 
     def line(self, k: int) -> PassLine:
         """Pass k, from the plan or continued beyond it one working width at a time."""

@@ -60,6 +60,12 @@ SPIN_ANGLE_RAD = MAX_VIRTUAL_ANGLE_RAD
 HOE_CLEAR_M = 0.1
 #: Room kept between the contour turning on the spot and the main field.
 SPIN_CLEAR_M = 0.1
+#: The robot is back on the next pass, its wheels straight, this far out of the main field:
+#: the row camera's view (its near edge 1.26 m ahead of the middle) enters the main field before
+#: the middle does, and Table 1 then hands the robot to FollowPath, so the crab back onto the
+#: pass must be done by then, with a metre to spare for the wheels to straighten and the robot
+#: to settle on the line.
+APPROACH_M = 2.3
 #: The fastest the outer wheels run while the robot turns on the spot.
 SPIN_WHEEL_SPEED_MPS = 0.5
 #: A drive that ends in a stand brakes at this deceleration (m/s²), so that it stops where the
@@ -67,8 +73,11 @@ SPIN_WHEEL_SPEED_MPS = 0.5
 BRAKE_MPS2 = 0.3
 #: Settling time added to every stand-and-steer (valve delay, last degrees).
 STEER_SETTLE_S = 0.3
-#: Sampling of the poses the route check sweeps the contour along.
-_STEP_M = 0.1
+#: Sampling of the poses along a drive (the contour moves straight along one: the route check
+#: interpolates between the poses where it must).
+_STEP_M = 0.25
+#: How many places between the passes the turn on the spot is tried at.
+_SHIFTS = 5
 _SPIN_STEP_RAD = math.radians(5.0)
 
 
@@ -278,9 +287,15 @@ def spin_turn(
         t2 += 0.05
     else:
         raise ValueError("no room to turn on the spot within 10 m past the main field")
-    t1 = t2 - crab_run
     back = working_width_m - shift_m - 2.0 * r0
-    t3 = t2 - abs(back) / math.tan(CRAB_ANGLE_RAD)
+    back_run = abs(back) / math.tan(CRAB_ANGLE_RAD)
+    next_start = at(0.0, working_width_m)
+    to_next_edge = headland.distance_to_boundary(next_start, heading_rad, boundary)
+    if to_next_edge is not None:
+        t2 = max(t2, to_next_edge + APPROACH_M + back_run)
+    centre = at(t2, shift_m + r0)
+    t1 = t2 - crab_run
+    t3 = t2 - back_run
     reverse = normalize_angle(heading_rad + math.pi)
     foot = at(t_a, 0.0)
     # The turn on the spot goes towards the next pass: clockwise for a right turn.
@@ -310,20 +325,21 @@ def best_spin_turn(
     start: Point,
     boundary: Sequence[Point],
     main: Polygon,
-    region: BaseGeometry,
+    region: BaseGeometry | route.RegionEdges,
     working_width_m: float,
     turn: Literal["left", "right"],
     vehicle: VehicleParams,
     speed_mps: float = 0.3,
 ) -> tuple[SpinTurn, float]:
     """Of the spin turns with the turn on the spot at a few places between the two passes, the
-    one whose contour keeps the most room to ``region``'s edge (the middle one on a tie):
+    one whose contour keeps the most room to ``region``'s edge (at ``_SHIFTS`` places from on the
+    pass to beside the next) (the middle one on a tie):
     the turn and that room (m, signed)."""
     r0 = spin_radius_m(vehicle)
     top = working_width_m - 2.0 * r0
     mid = 0.5 * top
     best: tuple[float, float, SpinTurn] | None = None
-    for shift in sorted(np.linspace(0.0, top, 7).tolist(), key=lambda s: abs(s - mid)):
+    for shift in sorted(np.linspace(0.0, top, _SHIFTS).tolist(), key=lambda s: abs(s - mid)):
         st = spin_turn(
             a, heading_rad, start, boundary, main, working_width_m, turn, vehicle, shift, speed_mps
         )

@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
-from rowpilot.behaviours.follow_headland_path import HeadlandParams
+from rowpilot.behaviours.follow_headland_path import Generator, HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
@@ -47,8 +47,6 @@ from rowpilot.vehicle.params import VehicleParams
 
 if TYPE_CHECKING:
     from rowpilot.hw.robot import ProtocolSimRobot
-
-Generator = Literal["paper", "smooth"]
 
 
 def default_gnss(**changes: object) -> GnssSimParams:
