@@ -1,13 +1,15 @@
 // The console: one object that owns the REST client, the map, the tabs and the live state, and
 // hands them to the survey wizard, the importer and the replay.
-import { createApiClient, unwrap, type ApiClient } from "./api/client";
+import { createApiClient, unwrap, type ApiClient, type ApiError } from "./api/client";
 import { FieldFrame } from "./geo";
 import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
-import { MapView, type FieldShape, type PassShape, type RobotShape, type TurnShape, type XY } from "./map";
+import { MapView, type FieldShape, type PassShape, type RobotShape, type RouteShape, type TurnShape, type XY } from "./map";
 import { ErrorPlots, Scrolling } from "./plots";
-import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RunEvent } from "./types";
+import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RouteCheck, RouteStretch, RunEvent } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
+/** How long the speed or margin input rests before the route is checked again (ms). */
+const ROUTE_CHECK_DELAY_MS = 300;
 export type Tab = "mission" | "survey" | "import" | "replay";
 
 export class Console {
@@ -27,8 +29,12 @@ export class Console {
   onFieldShown: (id: number) => void = () => {};
   /** The field editor is open: the map shows its preview, not the stored field's first turn. */
   editing = false;
+  /** The route check for the run the mission panel would start (null: none, or it failed). */
+  route: RouteCheck | null = null;
   private liveRun: number | null = null;
   private previewSeq = 0;
+  private routeSeq = 0;
+  private routeTimer: number | null = null;
 
   constructor() {
     const tokenInput = $<HTMLInputElement>("token");
@@ -107,6 +113,7 @@ export class Console {
   async showField(id: number, fit = true) {
     const detail = await this.must(this.api.GET("/api/fields/{field_id}", { params: { path: { field_id: id } } }));
     this.onFieldShown(id);
+    if (this.route && this.route.field_id !== id) this.clearRoute();
     this.field = detail;
     const fr = detail.frame;
     this.map.frame = new FieldFrame(fr.lat0_deg, fr.lon0_deg, fr.x0_m, fr.y0_m);
@@ -127,16 +134,109 @@ export class Console {
     this.map.fit([...f.main, ...f.headlands.flat()]);
   }
 
-  /** The first turn the run will make with the chosen direction, drawn before the start. */
+  /** The first turn the run will make with the chosen direction, drawn before the start, and
+   * the route check for the whole run. */
   async preview() {
     const seq = ++this.previewSeq;
     if (!this.field || this.liveRun != null || this.editing) return;
-    const turn = $<HTMLSelectElement>("turn").value;
+    const route = this.checkRoute();
+    // The first turn as the run would drive it: its direction, speed and boundary margin.
+    const { speed_mps, ...rest } = this.runSettings();
+    const query = { ...rest, ...(Number.isFinite(speed_mps) && speed_mps > 0 ? { speed_mps } : {}) };
     const r = await this.must(this.api.GET("/api/fields/{field_id}/first-turn", {
-      params: { path: { field_id: this.field.id }, query: turn ? { first_turn: turn as "left" | "right" } : {} },
+      params: { path: { field_id: this.field.id }, query },
     }));
     if (seq !== this.previewSeq || this.editing) return;
     this.applyPreview(r);
+    await route;
+  }
+
+  /** The run's settings as the mission panel would start it (what the route check is asked). */
+  private runSettings() {
+    const turn = $<HTMLSelectElement>("turn").value;
+    const margin = $<HTMLInputElement>("margin").value.trim();
+    return {
+      speed_mps: Number($<HTMLInputElement>("speed").value),
+      ...(turn ? { first_turn: turn as "left" | "right" } : {}),
+      ...(margin !== "" ? { boundary_margin_m: Number(margin) } : {}),
+    };
+  }
+
+  /** Check the route the run would drive (the server sweeps the robot's contour along it): draw
+   * it, say whether it fits, and let Start go only when it does or the operator overrides. Its
+   * errors go to the route line, not the message line: they come while the operator types. */
+  async checkRoute() {
+    const seq = ++this.routeSeq;
+    if (this.routeTimer != null) { clearTimeout(this.routeTimer); this.routeTimer = null; }
+    if (!this.field || this.liveRun != null || this.editing) return;
+    const { speed_mps, ...rest } = this.runSettings();
+    const query = { ...rest, ...(Number.isFinite(speed_mps) && speed_mps > 0 ? { speed_mps } : {}) };
+    let r: RouteCheck;
+    try {
+      r = await this.must(this.api.GET("/api/fields/{field_id}/route", { params: { path: { field_id: this.field.id }, query } }));
+    } catch (e) {
+      if (seq === this.routeSeq) this.showRoute(null, `route not checked: ${(e as Error).message}`);
+      return;
+    }
+    if (seq !== this.routeSeq || this.liveRun != null || this.editing || r.field_id !== this.field?.id) return;
+    this.showRoute(r);
+  }
+
+  /** The first turn and the route check again once the input has rested (the speed or margin
+   * being typed: the turn chosen depends on both). */
+  private checkRouteSoon() {
+    if (this.routeTimer != null) clearTimeout(this.routeTimer);
+    this.routeTimer = window.setTimeout(() => { this.routeTimer = null; void this.preview(); }, ROUTE_CHECK_DELAY_MS);
+  }
+
+  /** Show a route check (null: none; `why` says why not) on the map and in the panel. */
+  showRoute(r: RouteCheck | null, why = "") {
+    const override = $<HTMLInputElement>("route-override");
+    // An override is for the misfits the operator saw: another answer asks again.
+    if (!r || r.fits || r.line !== this.route?.line) override.checked = false;
+    this.route = r;
+    this.map.route = r ? routeShape(r) : null;
+    // A start refused for the route: its words no longer hold once the route fits.
+    if (r?.fits && /^route does not fit/.test($("message").textContent ?? "")) this.say("");
+    const line = $("route-line");
+    line.textContent = r ? r.line : why;
+    line.className = "route-line " + (r ? (r.fits ? "good" : "bad") : "");
+    const misfits = r ? r.stretches.filter((s) => !s.fits) : [];
+    const list = $("route-misfits");
+    list.innerHTML = "";
+    for (const s of misfits) {
+      const li = document.createElement("li");
+      const b = document.createElement("button");
+      b.type = "button";
+      b.textContent = misfitText(s);
+      b.title = (s.words ?? s.problem ?? s.label) + " — click to show it on the map";
+      b.addEventListener("click", () => {
+        $<HTMLInputElement>("follow").checked = this.map.follow = false;
+        this.map.view.cx = s.at[0]; this.map.view.cy = s.at[1];
+        this.map.view.scale = Math.max(this.map.view.scale, 30);
+        this.map.changed();
+      });
+      li.append(b);
+      list.append(li);
+    }
+    list.hidden = !misfits.length;
+    this.gateStart();
+    this.map.changed();
+  }
+
+  /** Start is for a route that fits, or one the operator has explicitly chosen to start anyway;
+   * never from the field editor's preview. */
+  gateStart() {
+    const misfit = this.route != null && !this.route.fits;
+    $("route-override-box").hidden = !misfit;
+    $<HTMLButtonElement>("start").disabled = this.editing || (misfit && !$<HTMLInputElement>("route-override").checked);
+  }
+
+  /** No route to show (a run is on, the field is being edited, another view has the map). */
+  clearRoute() {
+    this.routeSeq++;
+    if (this.routeTimer != null) { clearTimeout(this.routeTimer); this.routeTimer = null; }
+    this.showRoute(null);
   }
 
   private applyPreview(r: FirstTurn) {
@@ -179,16 +279,23 @@ export class Console {
     $<HTMLSelectElement>("field").addEventListener("change", (ev) =>
       void this.act(() => this.showField(Number((ev.target as HTMLSelectElement).value))));
     $<HTMLSelectElement>("turn").addEventListener("change", () => void this.act(() => this.preview()));
+    for (const id of ["speed", "margin"]) $(id).addEventListener("input", () => this.checkRouteSoon());
+    $("route-override").addEventListener("change", () => this.gateStart());
+    $<HTMLInputElement>("show-route").addEventListener("change", (e) => { this.map.showRoute = (e.target as HTMLInputElement).checked; this.map.changed(); });
     $("start").addEventListener("click", () => void this.act(async () => {
-      const turn = $<HTMLSelectElement>("turn").value;
-      const margin = $<HTMLInputElement>("margin").value.trim();
-      const r = await this.must(this.api.POST("/api/runs", { body: {
+      const overridden = $<HTMLInputElement>("route-override").checked;
+      const call = this.api.POST("/api/runs", { body: {
         field_id: Number($<HTMLSelectElement>("field").value),
-        speed_mps: Number($<HTMLInputElement>("speed").value),
         mission: $<HTMLSelectElement>("mission").value as "gps" | "map-rows" | "follow-rows",
-        ...(turn ? { first_turn: turn as "left" | "right" } : {}),
-        ...(margin !== "" ? { boundary_margin_m: Number(margin) } : {}),
-      } }));
+        ...this.runSettings(),
+        allow_misfit: overridden,
+      } });
+      let r;
+      try { r = await this.must(call); } catch (e) {
+        // The server checked a route the panel had not (yet): show the one it refused.
+        if ((e as ApiError).status === 422 && /route does not fit/.test((e as Error).message)) void this.checkRoute();
+        throw e;
+      }
       this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
       $<HTMLInputElement>("follow").checked = this.map.follow = true;
       this.say(`run ${r.id} started`, true);
@@ -269,6 +376,7 @@ export class Console {
       this.liveRun = f.run_id ?? null;
       if (started) {
         this.map.preview = null;
+        this.clearRoute();
         this.plots.offset = f.t ?? 0;
         this.series.clear();
         if (this.map.follow) this.map.view.scale = Math.max(this.map.view.scale, 25);
@@ -372,6 +480,22 @@ export function headlandText(h: FieldDetail["summary"]["headlands"]): string {
   const bearing = h.row_bearing_deg != null ? ` (${bearingText(h.row_bearing_deg)}°)` : "";
   const from = h.direction_from === "row bearing" ? "rows by the bearing given" : h.direction_from ? `rows by the ${h.direction_from}` : "rows";
   return `${h.layout}${width}, ${from}${bearing}`;
+}
+
+/** A route check as the map draws it. */
+export function routeShape(r: RouteCheck): RouteShape {
+  return {
+    fits: r.fits,
+    stretches: r.stretches.map((s) => ({
+      label: s.label, fits: s.fits, at: [s.at[0], s.at[1]] as XY, outline: s.outline.map((p) => [p[0], p[1]] as XY),
+    })),
+  };
+}
+
+/** A misfit in a few words: "turn 1: 0.12 m out", "turn 3: cannot be built". */
+export function misfitText(s: RouteStretch): string {
+  if (s.clearance_m == null) return `${s.label}: cannot be built`;
+  return `${s.label}: ${(-s.clearance_m).toFixed(2)} m out`;
 }
 
 export function turnShape(t: { points?: Record<string, number[]> | null; path?: number[][] | null }): TurnShape {

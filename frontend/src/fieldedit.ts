@@ -110,9 +110,9 @@ export class FieldEditor {
     $<HTMLInputElement>("edit-name").value = "";
     $("editor").hidden = false;
     $<HTMLButtonElement>("field-edit").disabled = true;
-    $<HTMLButtonElement>("start").disabled = true;
     this.error(null);
     this.app.map.preview = null;
+    this.app.clearRoute();
     this.app.map.field = fieldShape(d);
     this.status(d);
     this.render();
@@ -146,7 +146,7 @@ export class FieldEditor {
     this.app.editing = false;
     $("editor").hidden = true;
     $<HTMLButtonElement>("field-edit").disabled = false;
-    $<HTMLButtonElement>("start").disabled = false;
+    this.app.gateStart();
     this.render();
   }
 

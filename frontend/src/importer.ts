@@ -26,7 +26,7 @@ type Offer = {
   group: Group;
   choices: (FieldChoice & { ring: XY[] })[];
   /** What the map showed before, when the offer needed a frame of its own. */
-  saved: { frame: FieldFrame | null; field: Console["map"]["field"]; preview: Console["map"]["preview"] } | null;
+  saved: { frame: FieldFrame | null; field: Console["map"]["field"]; preview: Console["map"]["preview"]; route: Console["map"]["route"] } | null;
   done: (picked: FieldChoice | null) => void;
 };
 
@@ -147,8 +147,8 @@ export class Importer {
     const all = choices.flatMap((c) => c.outline.map(([lon, lat]) => ({ lat, lon })));
     // The map's own frame when the file's fields are near it (the field shown stays as context).
     const near = map.frame && all.every(({ lat, lon }) => Math.hypot(...map.frame!.toLocal(lat, lon)) < FRAME_REACH_M);
-    const saved = near ? null : { frame: map.frame, field: map.field, preview: map.preview };
-    if (!near) { map.frame = FieldFrame.around(all); map.field = null; map.preview = null; }
+    const saved = near ? null : { frame: map.frame, field: map.field, preview: map.preview, route: map.route };
+    if (!near) { map.frame = FieldFrame.around(all); map.field = null; map.preview = null; map.route = null; }
     const frame = map.frame!;
     return new Promise((done) => {
       this.offer = { group, saved, done, choices: choices.map((c) => ({ ...c, ring: c.outline.map(([lon, lat]) => frame.toLocal(lat, lon)) })) };

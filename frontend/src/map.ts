@@ -22,6 +22,13 @@ export type PassShape = { start: XY; end: XY; path: XY[]; cell: number | null; t
 /** A field to draw; `noGo` its no-go zones, `cells` how many parts its main field is worked in. */
 export type FieldShape = { main: XY[]; headlands: XY[][]; rows: XY[][]; passes: PassShape[]; noGo: XY[][]; cells: number };
 export type TurnShape = { points: Record<string, XY>; path: XY[] };
+/** One stretch of the route check (a pass or a turn): the area the robot's contour sweeps on it,
+ * whether it fits, and where its clearance is smallest. */
+export type RouteStretchShape = { label: string; fits: boolean; outline: XY[]; at: XY };
+/** The route check drawn before the start: every stretch in driving order. */
+export type RouteShape = { fits: boolean; stretches: RouteStretchShape[] };
+/** What the route layer drew last (tests read it back; the canvas carries it as data-route-*). */
+export type RouteDrawn = { fit: number; misfit: number; markers: number };
 /** One field of several in an imported file, offered to pick: its boundary in the map's frame. */
 export type CandidateShape = { ring: XY[]; label: string; hot: boolean };
 
@@ -36,6 +43,9 @@ export const DEFAULT_ROBOT: RobotShape = {
 const ERROR_FULL_SCALE_M = 0.06; // the paper's 6 cm limit: red at and beyond it
 
 const PASS_COLOUR = "#3657c0";
+/** The route layer: a quiet grey-green for stretches that fit, red for those that do not. */
+const ROUTE_FIT_FILL = "rgba(70,95,80,0.10)", ROUTE_FIT_LINE = "rgba(70,95,80,0.45)";
+const ROUTE_MISFIT_FILL = "rgba(225,25,25,0.4)", ROUTE_MISFIT_LINE = "#d0021b";
 const TRANSIT_COLOUR = "#1b1f5e";
 /** One colour per cell (repeating after six), none of them the no-go zones' red. */
 const CELL_COLOURS = ["#3657c0", "#a0309a", "#00838f", "#b45f06", "#5e35b1", "#6d7a00"];
@@ -72,6 +82,11 @@ export class MapView {
   field: FieldShape | null = null;
   /** The first turn the mission will make, drawn before the start. */
   preview: TurnShape | null = null;
+  /** The route check's swept contour, drawn before the start (null: none to draw). */
+  route: RouteShape | null = null;
+  /** The route layer is shown (the map's "route contour" toggle). */
+  showRoute = true;
+  routeDrawn: RouteDrawn = { fit: 0, misfit: 0, markers: 0 };
   /** Headland paths generated during the run (live or replayed). */
   turns: TurnShape[] = [];
   track: TrackPoint[] = [];
@@ -242,6 +257,7 @@ export class MapView {
     if (this.tileUrl && this.frame) this.drawTiles();
     this.drawGrid();
     const f = this.field;
+    this.routeDrawn = { fit: 0, misfit: 0, markers: 0 };
     if (f) {
       const headland = (h: XY[]) => this.poly(h, "#8a6a30", this.tileUrl ? "rgba(233,220,192,0.35)" : "#ece1c6");
       // The end headlands (or the ring) under the main field; the headlands around no-go zones
@@ -250,6 +266,7 @@ export class MapView {
       this.poly(f.main, "#2f7a2f", this.tileUrl ? "rgba(212,236,208,0.35)" : "#d9eed5", true, 2);
       f.headlands.slice(2).forEach(headland);
       f.noGo.forEach((z) => this.drawNoGo(z));
+      this.drawRoute();
       this.ctx.setLineDash([2, 3]);
       f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
       const colour = (p: PassShape) => (f.cells > 1 ? cellColour(p.cell) : PASS_COLOUR);
@@ -268,6 +285,7 @@ export class MapView {
     }
     if (this.preview) this.drawTurn(this.preview, "#c0392b", true);
     this.turns.forEach((t) => this.drawTurn(t, "#e0662a", false));
+    if (f) this.drawMisfitMarkers();
     this.mappedRows.forEach((row) => this.poly(row, "#0a7d3c", undefined, false, 2.5));
     if (this.mappedPoints.length) {
       const ctx = this.ctx, r = Math.max(1, Math.min(3, 0.02 * this.view.scale));
@@ -293,7 +311,40 @@ export class MapView {
     if (this.drawing) this.drawZoneDrawn(this.drawing);
     if (this.robot) this.drawRobot(this.robot);
     this.drawScale();
+    const d = canvas.dataset, drawn = this.routeDrawn;
+    d.routeFit = String(drawn.fit); d.routeMisfit = String(drawn.misfit); d.routeMarkers = String(drawn.markers);
     this.onDraw();
+  }
+
+  /** The swept contour of every stretch of the route, under the passes: those that fit quiet,
+   * the misfits red on top of them. Counts what it drew into routeDrawn and the canvas. */
+  private drawRoute() {
+    const drawn = this.routeDrawn;
+    const stretches = this.route && this.showRoute ? this.route.stretches.filter((s) => s.outline.length >= 3) : [];
+    for (const fits of [true, false]) {
+      for (const s of stretches) {
+        if (s.fits !== fits) continue;
+        if (fits) this.poly(s.outline, ROUTE_FIT_LINE, ROUTE_FIT_FILL, true, 1);
+        else this.poly(s.outline, ROUTE_MISFIT_LINE, ROUTE_MISFIT_FILL, true, 2.5);
+        drawn[fits ? "fit" : "misfit"]++;
+      }
+    }
+  }
+
+  /** A red ringed dot at each misfit's worst point, labelled with the stretch, over the paths. */
+  private drawMisfitMarkers() {
+    const misfits = this.route && this.showRoute ? this.route.stretches.filter((s) => !s.fits) : [];
+    const ctx = this.ctx;
+    for (const s of misfits) {
+      const [sx, sy] = this.toScreen(...s.at);
+      ctx.beginPath(); ctx.arc(sx, sy, 7, 0, 2 * Math.PI);
+      ctx.fillStyle = ROUTE_MISFIT_LINE; ctx.fill();
+      ctx.lineWidth = 2.5; ctx.strokeStyle = "#fff"; ctx.stroke(); ctx.lineWidth = 1;
+      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
+      ctx.strokeText(s.label, sx + 10, sy - 8); ctx.fillStyle = ROUTE_MISFIT_LINE; ctx.fillText(s.label, sx + 10, sy - 8);
+      ctx.lineWidth = 1;
+    }
+    this.routeDrawn.markers = misfits.length;
   }
 
   /** A no-go zone: dark red, hatched, outlined and labelled — nothing may drive there. */

@@ -97,6 +97,7 @@ export class Replay {
       if (map.field) map.field.passes = runPassShapes(planned.passes.slice(0, count), this.app.field?.pass_plan);
     } else if (this.app.field) map.field = fieldShape(this.app.field);
     map.preview = null;
+    this.app.clearRoute();
     map.follow = false; $<HTMLInputElement>("follow").checked = false;
     const t0 = overview[0].t, t1 = overview[overview.length - 1].t;
     const scrub = $<HTMLInputElement>("scrub");

@@ -6,6 +6,8 @@ type S = components["schemas"];
 export type Frame = S["TelemetryFrame"];
 export type FieldDetail = S["FieldDetail"];
 export type FirstTurn = S["FirstTurnPlan"];
+export type RouteCheck = S["RouteCheck"];
+export type RouteStretch = S["RouteStretch"];
 export type RobotGeometry = S["RobotGeometry"];
 export type Survey = S["SurveyView"];
 /** A survey point's label: P1–P8, A–D. */

@@ -208,7 +208,12 @@ test("a run from the console: first turn drawn before the start, the robot moves
   await page.selectOption("#turn", "right");
   await page.waitForFunction(() => document.getElementById("preview").textContent.startsWith("first turn: right, 6 passes"));
   const preview = await page.evaluate(() => window.rowpilot.app.map.preview);
-  assert.equal(preview.path.length, 159, "the paper's path: a, the 157-point spline, d");
+  // The turn the robot will drive (the auto generator's choice: the spin turn, which alone fits
+  // beside the edge pass), as the server plans it.
+  const id = await page.$eval("#field", (s) => s.value);
+  const planned = await (await fetch(`${base}/api/fields/${id}/first-turn?first_turn=right`)).json();
+  assert.ok(planned.turn.path.length >= 4);
+  assert.deepEqual(preview.path, planned.turn.path, "the drawn first turn is the server's");
   assert.deepEqual(Object.keys(preview.points).sort(), ["a", "b", "c", "d", "e", "f"]);
   await shot("mission-before-start");
   await page.selectOption("#turn", "left");
