@@ -56,6 +56,7 @@ test: browser lint console
 
 bench: install console
 	$(BIN)/python bench/bench_field.py
+	$(BIN)/python bench/bench_route.py
 	$(BIN)/python bench/bench_turns.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_vision.py
