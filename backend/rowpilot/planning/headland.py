@@ -25,6 +25,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 from rowpilot.geometry import polyline
 from rowpilot.vehicle.kinematics import DriveCommand, body_velocity, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
@@ -116,6 +118,30 @@ def _line_crossings(origin: Point, direction: Point, boundary: Sequence[Point]) 
         if lo - 1e-12 <= u <= hi + 1e-12:
             out.append(t)
     return out
+
+
+def _line_crossings_many(
+    origins: np.ndarray, direction: Point, boundary: Sequence[Point]
+) -> np.ndarray:
+    """:func:`_line_crossings` for many origins at once: an (origins, boundary segments) array
+    of the distances t, NaN where the line does not meet that segment."""
+    b = np.asarray(boundary, dtype=float)
+    p, q = b[:-1], b[1:]
+    e = q - p
+    dx, dy = direction
+    den = dx * e[:, 1] - dy * e[:, 0]
+    scale = np.maximum(1.0, np.hypot(e[:, 0], e[:, 1]))
+    parallel = np.abs(den) < 1e-12 * scale
+    den = np.where(parallel, 1.0, den)
+    rx = p[None, :, 0] - origins[:, None, 0]
+    ry = p[None, :, 1] - origins[:, None, 1]
+    t = (rx * e[:, 1] - ry * e[:, 0]) / den
+    u = (rx * dy - ry * dx) / den
+    m = len(e)
+    lo = np.where(np.arange(m) == 0, -np.inf, 0.0)
+    hi = np.where(np.arange(m) == m - 1, np.inf, 1.0)
+    ok = ~parallel & (u >= lo - 1e-12) & (u <= hi + 1e-12)
+    return np.where(ok, t, np.nan)
 
 
 def _crossing_ahead(origin: Point, direction: Point, boundary: Sequence[Point], name: str) -> float:
@@ -623,14 +649,14 @@ def smooth_headland_path(
     shape = _whole_turn_shape(half, step_m)
     t_a = _crossing_ahead(a, (hx, hy), boundary, "a")
     allowed = overshoot_m + extension_m - _DEPTH_MARGIN_M
-    lead = math.inf
-    for x, y in shape:
-        foot = (a[0] + y * nx, a[1] + y * ny)
-        crossings = _line_crossings(foot, (hx, hy), boundary)
-        if not crossings:
-            raise ValueError("the turn runs parallel to the headland boundary")
-        t_b = min(crossings, key=lambda t: abs(t - t_a))
-        lead = min(lead, allowed + t_b - x)
+    sx, sy = np.asarray(shape, dtype=float).T
+    feet = np.column_stack([a[0] + sy * nx, a[1] + sy * ny])
+    crossings = _line_crossings_many(feet, (hx, hy), boundary)
+    if np.isnan(crossings).all(axis=1).any():
+        raise ValueError("the turn runs parallel to the headland boundary")
+    nearest = np.nanargmin(np.abs(np.where(np.isnan(crossings), np.inf, crossings - t_a)), axis=1)
+    t_b = crossings[np.arange(len(feet)), nearest]
+    lead = float(np.min(allowed + t_b - sx))
     if lead < 0.0:
         raise ValueError(
             f"the turn does not fit: it needs {-lead:.3f} m more headland than is left ahead of a"
@@ -653,13 +679,14 @@ def path_curvature(points: Sequence[Point]) -> list[float]:
     Returns:
         len(points) − 2 curvatures, in 1/m.
     """
-    out: list[float] = []
-    for i in range(1, len(points) - 1):
-        (x0, y0), (x1, y1), (x2, y2) = points[i - 1], points[i], points[i + 1]
-        ax, ay, bx, by = x1 - x0, y1 - y0, x2 - x1, y2 - y1
-        den = math.hypot(ax, ay) * math.hypot(bx, by) * math.hypot(x2 - x0, y2 - y0)
-        out.append(0.0 if den == 0.0 else 2.0 * (ax * by - ay * bx) / den)
-    return out
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) < 3:
+        return []
+    a, b, c = p[1:-1] - p[:-2], p[2:] - p[1:-1], p[2:] - p[:-2]
+    den = np.hypot(a[:, 0], a[:, 1]) * np.hypot(b[:, 0], b[:, 1]) * np.hypot(c[:, 0], c[:, 1])
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    safe = np.where(den == 0.0, 1.0, den)
+    return np.where(den == 0.0, 0.0, 2.0 * cross / safe).tolist()
 
 
 # --- turns between curved passes ----------------------------------------------------------------
