@@ -76,8 +76,11 @@ STEER_SETTLE_S = 0.3
 #: Sampling of the poses along a drive (the contour moves straight along one: the route check
 #: interpolates between the poses where it must).
 _STEP_M = 0.25
-#: How many places between the passes the turn on the spot is tried at.
+#: How many places between the passes the turn on the spot is tried at (an odd number: the
+#: middle is one of them) ...
 _SHIFTS = 5
+#: ... unless the middle one keeps this much room (m).
+ROOMY_M = 0.5
 _SPIN_STEP_RAD = math.radians(5.0)
 
 
@@ -331,10 +334,10 @@ def best_spin_turn(
     vehicle: VehicleParams,
     speed_mps: float = 0.3,
 ) -> tuple[SpinTurn, float]:
-    """Of the spin turns with the turn on the spot at a few places between the two passes, the
-    one whose contour keeps the most room to ``region``'s edge (at ``_SHIFTS`` places from on the
-    pass to beside the next) (the middle one on a tie):
-    the turn and that room (m, signed)."""
+    """Where to turn on the spot: halfway between the two passes when the contour keeps
+    ``ROOMY_M`` there (between inner passes), else of ``_SHIFTS`` places from on the pass to
+    beside the next the one whose contour keeps the most room to ``region``'s edge (the middle
+    one on a tie, the robot beside an edge pass): the turn and that room (m, signed)."""
     r0 = spin_radius_m(vehicle)
     top = working_width_m - 2.0 * r0
     mid = 0.5 * top
@@ -347,5 +350,7 @@ def best_spin_turn(
         room = route.clearance(region, px, py).clearance_m
         if best is None or room > best[0] + 1e-3:
             best = (room, shift, st)
+        if abs(shift - mid) < 1e-9 and room >= ROOMY_M:
+            break
     assert best is not None
     return best[2], best[0]
