@@ -24,7 +24,7 @@ from shapely.geometry import box
 
 from rowpilot.events import EventKind
 from rowpilot.field import build_field
-from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, make_field
 from rowpilot.planning import headland, route, turns
 from rowpilot.sim.report import build_report
 from rowpilot.sim.simulation import SimConfig, Simulation
@@ -87,15 +87,7 @@ def nominal() -> None:
 
 
 def sweep() -> None:
-    layout = FieldLayout(
-        lat_deg=-34.61,
-        lon_deg=-58.95,
-        bearing_deg=37.0,
-        width_m=24.0,
-        length_m=50.0,
-        skew1_deg=8.0,
-        skew2_deg=8.0,
-    )
+    layout = EDGE_ROWS
     field = build_field(make_field(layout).with_settings(boundary_margin_m=0.3))
     print()
     print("Issue 13's field with a 0.3 m margin, auto turns, seeds 1-5")

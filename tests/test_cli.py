@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from rowpilot.field.synthetic import FieldLayout, layout_geopoints, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, FieldLayout, layout_geopoints, make_field
 
 from .conftest import EXAMPLE, move_ring, write_folder
 
@@ -434,15 +434,7 @@ def test_a_parcel_with_a_pond_is_checked_in_cells(tmp_path):
 def test_a_boundary_margin_lets_the_edge_pass_run(tmp_path):
     from rowpilot.field.geojson import to_geojson
 
-    layout = FieldLayout(
-        lat_deg=-34.61,
-        lon_deg=-58.95,
-        bearing_deg=37.0,
-        width_m=24.0,
-        length_m=50.0,
-        skew1_deg=8.0,
-        skew2_deg=8.0,
-    )
+    layout = EDGE_ROWS
     path = tmp_path / "lote.geojson"
     path.write_text(to_geojson(make_field(layout)), encoding="utf-8")
     res = run("field", "check", str(path), "--boundary-margin", "0.3")

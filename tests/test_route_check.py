@@ -20,7 +20,7 @@ from rowpilot.behaviours.follow_headland_path import (
 from rowpilot.field import build_field
 from rowpilot.field.errors import Where
 from rowpilot.field.model import Field, Ring
-from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, FieldLayout, make_field
 from rowpilot.planning import headland, route
 from rowpilot.planning.mission import Mission
 from rowpilot.route_check import STOPPING_M, RouteFit, check_route
@@ -31,15 +31,7 @@ VEHICLE = VehicleParams()
 LAYOUT = FieldLayout()
 #: Issue 13's field: 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, south of the
 #: equator, the first row 0.75 m from the edge.
-ISSUE_13 = FieldLayout(
-    lat_deg=-34.61,
-    lon_deg=-58.95,
-    bearing_deg=37.0,
-    width_m=24.0,
-    length_m=50.0,
-    skew1_deg=8.0,
-    skew2_deg=8.0,
-)
+ISSUE_13 = EDGE_ROWS
 
 
 def _field(layout: FieldLayout = LAYOUT, margin: float | None = None, no_go=()) -> Field:

@@ -9,19 +9,11 @@ import time
 import pytest
 
 from rowpilot.field.geojson import to_geojson
-from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, FieldLayout, make_field
 
 #: Issue 13's field: 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, south of the
 #: equator, the first row 0.75 m from the edge (the robot sticks out 12.5 cm on pass 1).
-ISSUE_13 = FieldLayout(
-    lat_deg=-34.61,
-    lon_deg=-58.95,
-    bearing_deg=37.0,
-    width_m=24.0,
-    length_m=50.0,
-    skew1_deg=8.0,
-    skew2_deg=8.0,
-)
+ISSUE_13 = EDGE_ROWS
 
 
 def _upload(server, layout: FieldLayout, name: str) -> int:  # type: ignore[no-untyped-def]

@@ -8,7 +8,7 @@ import dataclasses
 import pytest
 
 from rowpilot.field import FieldError, build_field
-from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, FieldLayout, make_field
 from rowpilot.geometry.polygon import point_in_ring
 from rowpilot.navigator import _rings
 from rowpilot.planning.mission import Mission
@@ -73,15 +73,7 @@ def test_a_field_surveyed_as_the_paper_did_drives_its_edge_pass_with_a_margin():
     from rowpilot.sim.report import build_report
     from rowpilot.sim.simulation import SimConfig, Simulation
 
-    layout = FieldLayout(
-        lat_deg=-34.61,
-        lon_deg=-58.95,
-        bearing_deg=37.0,
-        width_m=24.0,
-        length_m=50.0,
-        skew1_deg=8.0,
-        skew2_deg=8.0,
-    )
+    layout = EDGE_ROWS
     defn = make_field(layout)
     plain = build_field(defn)
     stopped = build_report(Simulation(plain, SimConfig(seed=1, passes=1)).run())

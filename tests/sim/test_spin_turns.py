@@ -8,21 +8,13 @@ import pytest
 
 from rowpilot.events import EventKind
 from rowpilot.field import build_field
-from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.field.synthetic import EDGE_ROWS, make_field
 from rowpilot.sim.report import build_report
 from rowpilot.sim.simulation import SimConfig, Simulation
 
 # 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern hemisphere, the first row
 # the middle of the first three-row bed: 16 passes, the outer ones 0.75 m from the edge.
-LAYOUT = FieldLayout(
-    lat_deg=-34.61,
-    lon_deg=-58.95,
-    bearing_deg=37.0,
-    width_m=24.0,
-    length_m=50.0,
-    skew1_deg=8.0,
-    skew2_deg=8.0,
-)
+LAYOUT = EDGE_ROWS
 
 
 @pytest.fixture(scope="module")

@@ -46,6 +46,21 @@ class FieldLayout:
     side: int = 1
 
 
+#: A field surveyed as the paper's users survey (issue 13): 24 m × 50 m, rows at 37°, both
+#: headland boundaries skewed 8°, south of the equator, the first row the middle of the first
+#: three-row bed, 0.75 m from the edge: 16 passes, and the 1.75 m robot sticks out 12.5 cm beside
+#: the outer ones without a boundary margin.
+EDGE_ROWS = FieldLayout(
+    lat_deg=-34.61,
+    lon_deg=-58.95,
+    bearing_deg=37.0,
+    width_m=24.0,
+    length_m=50.0,
+    skew1_deg=8.0,
+    skew2_deg=8.0,
+)
+
+
 def layout_points(lay: FieldLayout) -> dict[str, tuple[float, float]]:
     """P1..P8 and A..D in metres, in a frame centred on P3 (x east, y north)."""
     h = math.radians(90.0 - lay.bearing_deg)

@@ -104,6 +104,16 @@ class HeadlandTurn(BaseModel):
     length_m: float
 
 
+#: The run's speed and boundary margin, as the run would be started with.
+SpeedQuery = Annotated[
+    float | None, Query(ge=MIN_SPEED_MPS, le=2.0, description="default: the field's speed")
+]
+MarginQuery = Annotated[
+    float | None,
+    Query(ge=0.0, le=MAX_BOUNDARY_MARGIN_M, description="default: the field's (else 0)"),
+]
+
+
 class FirstTurnPlan(BaseModel):
     """The passes of a run with a first turning direction, and its first headland turn."""
 
@@ -239,14 +249,8 @@ def get_first_turn(
     passes: Annotated[
         int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
     ] = None,
-    speed_mps: Annotated[
-        float | None,
-        Query(ge=MIN_SPEED_MPS, le=2.0, description="default: the field's speed"),
-    ] = None,
-    boundary_margin_m: Annotated[
-        float | None,
-        Query(ge=0.0, le=MAX_BOUNDARY_MARGIN_M, description="default: the field's (else 0)"),
-    ] = None,
+    speed_mps: SpeedQuery = None,
+    boundary_margin_m: MarginQuery = None,
 ) -> FirstTurnPlan:
     """What the robot will do before a run starts: the passes for that first turning direction
     and the headland turn it will generate at the end of the first pass (from the ideal pose,
@@ -371,17 +375,11 @@ def get_route(
         Generator,
         Query(description="headland turn generator, as `rowpilot simulate --generator`"),
     ] = "auto",
-    speed_mps: Annotated[
-        float | None,
-        Query(ge=MIN_SPEED_MPS, le=2.0, description="default: the field's speed"),
-    ] = None,
+    speed_mps: SpeedQuery = None,
     passes: Annotated[
         int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
     ] = None,
-    boundary_margin_m: Annotated[
-        float | None,
-        Query(ge=0.0, le=MAX_BOUNDARY_MARGIN_M, description="default: the field's (else 0)"),
-    ] = None,
+    boundary_margin_m: MarginQuery = None,
 ) -> RouteCheck:
     """Does the route fit the robot? Its contour swept along every pass and every headland turn
     as the robot will generate them, widened by the tracking error expected there, against the
