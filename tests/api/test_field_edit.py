@@ -141,3 +141,33 @@ def test_a_no_go_zone_drawn_in_an_edit_is_worked_round_in_cells(server, parcel):
         f"/api/fields/{parcel}/preview", json={**body, "no_go": [pond[:2]]}, headers=server.auth
     )
     assert r.status_code == 422
+
+
+def test_an_edited_derived_field_leaves_no_sliver_between_its_field_and_headlands(server):
+    # The console's edit of issue 12's parcel (its north-east corner 6 m north, 14 m headlands,
+    # the rows' bearing kept): the headlands meet the main field's side at a vertex a few µm
+    # off its edge (a T-junction after the WGS84 round trip). The hairline hole that leaves in
+    # field ∪ headlands must not count as outside: the route check found turn 17 and pass 18
+    # "clearing only 0.04 m" there, beside a side with metres of headland.
+    files = {"files": ("noordkavel.kml", _parcel_kml(), "application/vnd.google-earth.kml+xml")}
+    r = server.http.post(
+        "/api/fields", files=files, data={"headland_width_m": "12"}, headers=server.auth
+    )
+    assert r.status_code == 201, r.text
+    v1 = r.json()["id"]
+    outline = server.http.get(f"/api/fields/{v1}").json()["edit"]["outline"]
+    ne = max(range(len(outline)), key=lambda i: outline[i][0] + outline[i][1])
+    outline[ne][1] += 6.0
+    r = server.http.post(
+        f"/api/fields/{v1}/versions",
+        json={"outline": outline, "headland_width_m": 14.0, "row_bearing_deg": None},
+        headers=server.auth,
+    )
+    assert r.status_code == 201, r.text
+    v2 = r.json()["id"]
+    for turn in ("left", "right"):
+        route = server.http.get(f"/api/fields/{v2}/route", params={"first_turn": turn}).json()
+        assert route["fits"], route["line"]
+        smallest = route["stretches"][route["smallest"]]
+        # Beside the outer passes lie the headlands' side strips: metres of room.
+        assert smallest["clearance_m"] > 1.0, route["line"]

@@ -178,11 +178,12 @@ test("save as new version: 'Noordkavel (v2)' is stored, listed and selected; the
   assert.equal(await page.$eval("#field", (s) => s.selectedOptions[0].textContent), "Noordkavel (v2)");
   const summary = await page.textContent("#field-summary");
   assert.ok(summary.startsWith(`${v2.summary.passes} passes · `) && summary.endsWith(" · version 2"), summary);
-  // Start follows the route check of the new version (the server's): enabled when it fits.
+  // Start is enabled once the route check of the new version (the server's) says it fits.
   await page.waitForFunction(() => document.getElementById("route-line").textContent.startsWith("route: "));
   const route = await getJson(`/api/fields/${v2.id}/route`);
   assert.equal(await page.textContent("#route-line"), route.line);
-  assert.equal(await page.isEnabled("#start"), route.fits, route.line);
+  assert.ok(route.fits, route.line);
+  assert.ok(await page.isEnabled("#start"));
   // The first version is untouched.
   const first = await getJson(`/api/fields/${v1.id}`);
   assert.deepEqual([first.name, first.version, first.edit.outline, first.summary.passes], [v1.name, 1, v1.edit.outline, v1.summary.passes]);

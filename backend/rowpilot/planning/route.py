@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from rowpilot.field.derive import TurnRoom
@@ -135,6 +136,13 @@ def grown_region(field: Field) -> BaseGeometry:
     """The main field and its headlands as one area, grown by the field's boundary margin
     (mitred corners, §5): the rings StopOutsideField tests."""
     region = shapely.union_all([field.main, *field.headlands], grid_size=MERGE_GRID_M)
+    # No hole of field ∪ headlands is one the robot must keep out of but the no-go zones, which
+    # are subtracted by name (allowed_region) or tested apart (StopOutsideField): filling the
+    # holes closes the slivers a headland's vertex a few µm off the main field's edge leaves at
+    # a T-junction of their shared edges (a derived field's side, after a WGS84 round trip).
+    region = shapely.union_all(
+        [Polygon(p.exterior) for p in getattr(region, "geoms", [region]) if isinstance(p, Polygon)]
+    )
     margin = field.settings.margin_m
     if margin > 0.0:
         region = region.buffer(margin, join_style="mitre")
