@@ -4786,7 +4786,7 @@ export interface operations {
             query?: {
                 /** @description default: the field's first turn */
                 first_turn?: ("left" | "right") | null;
-                /** @description headland path generator, as `rowpilot simulate --generator` */
+                /** @description headland turn generator, as `rowpilot simulate --generator` */
                 generator?: "auto" | "paper" | "smooth";
                 /** @description passes to drive (default: all) */
                 passes?: number | null;

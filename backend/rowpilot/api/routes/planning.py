@@ -104,7 +104,16 @@ class HeadlandTurn(BaseModel):
     length_m: float
 
 
-#: The run's speed and boundary margin, as the run would be started with.
+#: The run's settings, as the run would be started with.
+FirstTurnQuery = Annotated[
+    TurnDirection | None, Query(description="default: the field's first turn")
+]
+GeneratorQuery = Annotated[
+    Generator, Query(description="headland turn generator, as `rowpilot simulate --generator`")
+]
+PassesQuery = Annotated[
+    int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
+]
 SpeedQuery = Annotated[
     float | None, Query(ge=MIN_SPEED_MPS, le=2.0, description="default: the field's speed")
 ]
@@ -239,16 +248,9 @@ def first_turn_plan(
 def get_first_turn(
     field_id: FieldId,
     system: Sys,
-    first_turn: Annotated[
-        TurnDirection | None, Query(description="default: the field's first turn")
-    ] = None,
-    generator: Annotated[
-        Generator,
-        Query(description="headland path generator, as `rowpilot simulate --generator`"),
-    ] = "auto",
-    passes: Annotated[
-        int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
-    ] = None,
+    first_turn: FirstTurnQuery = None,
+    generator: GeneratorQuery = "auto",
+    passes: PassesQuery = None,
     speed_mps: SpeedQuery = None,
     boundary_margin_m: MarginQuery = None,
 ) -> FirstTurnPlan:
@@ -368,17 +370,10 @@ def with_margin(field: Field, margin_m: float | None) -> Field:
 def get_route(
     field_id: FieldId,
     system: Sys,
-    first_turn: Annotated[
-        TurnDirection | None, Query(description="default: the field's first turn")
-    ] = None,
-    generator: Annotated[
-        Generator,
-        Query(description="headland turn generator, as `rowpilot simulate --generator`"),
-    ] = "auto",
+    first_turn: FirstTurnQuery = None,
+    generator: GeneratorQuery = "auto",
     speed_mps: SpeedQuery = None,
-    passes: Annotated[
-        int | None, Query(ge=1, le=1000, description="passes to drive (default: all)")
-    ] = None,
+    passes: PassesQuery = None,
     boundary_margin_m: MarginQuery = None,
 ) -> RouteCheck:
     """Does the route fit the robot? Its contour swept along every pass and every headland turn
