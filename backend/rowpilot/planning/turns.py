@@ -20,10 +20,13 @@ to ±111°, so it need not loop at all (§2.1). The *spin* turn:
 The robot stands at every change of steering set-up while its wheels turn (at the hydraulic
 modules' rate): every stretch is driven with the steering it was planned with.
 
-``shift`` is chosen where the swept contour keeps the most room to the edge of where the robot
-may be: on an edge pass the turn about the middle happens halfway to the next pass, so the
-contour reaches 1.71 + 0.08 − 0.75 ≈ 1.0 m beyond the edge pass instead of 1.5 m; before the
-last pass at the far edge it happens on the current pass's side.
+``shift`` is halfway between the passes where that keeps ``ROOMY_M`` of room (between inner
+passes), else where the swept contour keeps the most room to the edge of where the robot may be:
+beside an edge pass past halfway to the next pass (the contour's 1.76 m disc then reaches less
+than 0.8 m beyond the edge pass, against 1.5 m in the paper's spline), before the last pass at
+the far edge on the current pass's side. The crab back onto the next pass is over
+``APPROACH_M`` before the main field, before the row camera's view reaches it (Table 1 then
+hands the robot to FollowPath).
 
 Frame: the field frame; every pose is the robot middle (x, y, heading CCW from east).
 """
