@@ -443,8 +443,7 @@ def _pass_stretch(
         s = np.linspace(s0, s1, n)
         # The heading along the curve's tangent: at each waypoint the direction from the one
         # before to the one after, in between interpolated (not the chords' steps).
-        tangent = np.gradient(xy, axis=0)
-        vertex_heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+        vertex_heading = np.unwrap(route.tangent_headings(xy))
         poses = np.column_stack([np.interp(s, st, c) for c in (*xy.T, vertex_heading)])
         value, at, where, _ = sweep.poses(poses)
         length = float(s1 - s0)

@@ -100,9 +100,7 @@ class HeadlandTurn:
         if self.spin is not None:
             return self.spin.poses()
         xy = np.asarray(self.path, dtype=float)
-        tangent = np.gradient(xy, axis=0)
-        heading = np.arctan2(tangent[:, 1], tangent[:, 0])
-        return np.column_stack([xy, heading])
+        return np.column_stack([xy, route.tangent_headings(xy)])
 
     @property
     def length_m(self) -> float:

@@ -48,19 +48,20 @@ TRACKING_ALLOWANCE_M: dict[str, float] = {
 _SPEEDS_MPS = (0.3, 0.5, 1.0)
 
 
+def tangent_headings(path: Sequence[tuple[float, float]] | np.ndarray) -> np.ndarray:
+    """The heading along a path's tangent at each of its points: at a waypoint the direction
+    from the one before to the one after (at the ends, along the end segment)."""
+    tangent = np.gradient(np.asarray(path, dtype=float), axis=0)
+    return np.arctan2(tangent[:, 1], tangent[:, 0])
+
+
 def contour_along(
     path: Sequence[tuple[float, float]], vehicle: VehicleParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """The robot's contour points (StopOutsideField's eight) at every point of a path, heading
     along the path's tangent: x and y arrays of shape (path points, contour points)."""
     xy = np.asarray(path, dtype=float)
-    tangent = np.gradient(xy, axis=0)
-    heading = np.arctan2(tangent[:, 1], tangent[:, 0])
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    contour = np.asarray(vehicle.contour, dtype=float)
-    px = xy[:, :1] + c * contour[:, 0] - s * contour[:, 1]
-    py = xy[:, 1:] + s * contour[:, 0] + c * contour[:, 1]
-    return px, py
+    return contour_at_poses(np.column_stack([xy, tangent_headings(xy)]), vehicle)
 
 
 #: The nominal turn the room is measured on: from (0, 0) heading +y, the main-field boundary
