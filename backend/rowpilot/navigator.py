@@ -33,7 +33,7 @@ from rowpilot.field.model import polygon_xy
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
-from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.camera import CameraParams, rows_area
 from rowpilot.supervisor import MISSIONS, MissionKind, MissionSpec, Supervisor
 from rowpilot.vehicle.kinematics import STOP, DriveCommand, WheelSetpoints, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
@@ -143,7 +143,8 @@ class Navigator:
         self.vehicle = vehicle
         main_ring, rings = _rings(mission)
         self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
-        self.check_rows = CheckRowsInViewOfCam(main_ring, camera.footprint())
+        spacing = mission.field.settings.row_spacing_m if mission is not None else 0.5
+        self.check_rows = CheckRowsInViewOfCam(main_ring, rows_area(camera, spacing))
         self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
         self.follow_headland = FollowHeadlandPath(mission, vehicle, dt_s, p.speed_mps, p.headland)
         self.mission_spec: MissionSpec = MISSIONS[p.mission]

@@ -7,7 +7,7 @@ import pytest
 from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
 from rowpilot.geometry.polygon import distance_to_ring, point_in_ring
-from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.camera import CameraParams, rows_area
 
 from .conftest import VEHICLE, hoe_pose, main_ring, middle_pose, mission, sensed
 
@@ -91,9 +91,13 @@ def test_unrelease_resets_to_false():
 
 # --- CheckRowsInViewOfCam -------------------------------------------------------------------
 
+#: The area performing row recognition for the field's 0.5 m rows: the footprint cut to the
+#: three rows the detector fits and their bands.
+AREA = rows_area(CameraParams(), 0.5)
+
 
 def _check_rows() -> CheckRowsInViewOfCam:
-    b = CheckRowsInViewOfCam(main_ring(), FOOTPRINT)
+    b = CheckRowsInViewOfCam(main_ring(), AREA)
     b.set_state(True, False)
     return b
 
@@ -104,27 +108,64 @@ def test_footprint_is_ahead_of_the_robot_and_wider_far_away():
     assert far_left[1] > near_left[1] > 0.0 > near_right[1] > far_right[1]
 
 
-def test_whole_footprint_inside_the_main_field_means_rows_in_view():
+def test_rows_area_is_the_footprint_cut_to_three_rows_and_their_bands():
+    # The footprint is 1.48 m wide at the near border (1.26 m ahead) and 3.8 m at the far one
+    # (3.67 m ahead): both wider than the 1.12 m of one spacing and a 6 cm band each side.
+    assert FOOTPRINT[0][1] < -0.56 and FOOTPRINT[3][1] > 0.56
+    xs = sorted({round(x, 6) for x, _ in AREA})
+    ys = sorted({round(y, 6) for _, y in AREA})
+    assert xs == pytest.approx([FOOTPRINT[0][0], FOOTPRINT[1][0]])
+    assert ys == pytest.approx([-0.56, 0.56])
+    assert len(AREA) == 4
+    # Counter-clockwise, as the footprint (positive shoelace area: 2.41 m × 1.12 m).
+    area = 0.5 * sum(
+        x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(AREA, AREA[1:] + AREA[:1], strict=True)
+    )
+    assert area == pytest.approx((FOOTPRINT[1][0] - FOOTPRINT[0][0]) * 1.12)
+
+
+def test_footprint_within_a_strip_wider_than_the_near_border_keeps_its_slanted_sides():
+    # ±0.9 m: the near border (±0.74 m) is whole, the far one cut: six corners.
+    cut = CameraParams().footprint_within(0.9)
+    assert len(cut) == 6
+    assert FOOTPRINT[0] in cut and FOOTPRINT[3] in cut
+    assert max(abs(y) for _, y in cut) == pytest.approx(0.9)
+
+
+def test_whole_rows_area_inside_the_main_field_means_rows_in_view():
     b = _check_rows()
     pose = middle_pose(mission().line(2), 20.0)
     assert b.step(sensed(pose)) is True
     assert b.rows_in_view is True
 
 
-def test_one_footprint_corner_outside_means_rows_not_in_view():
+def test_rows_in_view_on_an_outer_pass_whose_middle_row_is_075_m_from_the_edge():
+    # The paper's beds: the first surveyed row 0.75 m from the edge. The footprint's far corner
+    # lies 1.9 m to the side, over the edge; the row area (0.56 m) stays 0.19 m inside it.
+    b = _check_rows()
+    line = mission().line(0)
+    pose = middle_pose(line, 20.0, left=2.0 - 0.75)
+    corners = pose.transform_all(FOOTPRINT)
+    assert not all(point_in_ring(x, y, main_ring()) for x, y in corners)
+    area = pose.transform_all(AREA)
+    assert min(distance_to_ring(x, y, main_ring()) for x, y in area) == pytest.approx(0.19)
+    assert b.step(sensed(pose)) is True
+
+
+def test_one_area_corner_outside_means_rows_not_in_view():
     b = _check_rows()
     line = mission().line(0)
     assert b.step(sensed(middle_pose(line, 20.0))) is True
-    # 0.8 m left of pass 0 (1.2 m from the field side): the far-left corner sticks out.
-    pose = middle_pose(line, 20.0, left=0.8)
-    corners = pose.transform_all(FOOTPRINT)
+    # 1.6 m left of pass 0 (0.4 m from the field side): the row area's left corners stick out.
+    pose = middle_pose(line, 20.0, left=1.6)
+    corners = pose.transform_all(AREA)
     inside = [point_in_ring(x, y, main_ring()) for x, y in corners]
-    assert inside == [True, True, False, True]
+    assert inside == [True, True, False, False]
     assert min(distance_to_ring(x, y, main_ring()) for x, y in corners) > 0.05
     assert b.step(sensed(pose)) is False
 
 
-def test_footprint_reaching_into_the_headland_means_rows_not_in_view():
+def test_rows_area_reaching_into_the_headland_means_rows_not_in_view():
     b = _check_rows()
     line = mission().line(2)
     assert b.step(sensed(middle_pose(line, 40.0))) is True

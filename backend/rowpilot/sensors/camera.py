@@ -77,3 +77,38 @@ class CameraParams:
                 raise ValueError("the camera sees the horizon: its footprint is unbounded")
             out.append(g)
         return tuple(out)
+
+    def footprint_within(self, half_width_m: float) -> tuple[tuple[float, float], ...]:
+        """The footprint cut to the strip ``half_width_m`` each side of the camera's centre line
+        (y = ``y_m``), vehicle frame, counter-clockwise from the near right corner as
+        :meth:`footprint`."""
+        ring: list[tuple[float, float]] = list(self.footprint())
+        for side in (1.0, -1.0):  # keep side·(y − y_m) ≤ half_width_m
+            limit = self.y_m + side * half_width_m
+            cut: list[tuple[float, float]] = []
+            for i, (x0, y0) in enumerate(ring):
+                x1, y1 = ring[(i + 1) % len(ring)]
+                in0 = side * (y0 - limit) <= 0.0
+                in1 = side * (y1 - limit) <= 0.0
+                if in0:
+                    cut.append((x0, y0))
+                if in0 != in1:
+                    t = (limit - y0) / (y1 - y0)
+                    cut.append((x0 + t * (x1 - x0), limit))
+            ring = cut
+        first = min(range(len(ring)), key=lambda i: (round(ring[i][0], 9), ring[i][1]))
+        return tuple(ring[first:] + ring[:first])
+
+
+#: Half width of the band about a row in which the row detector fits it (m): the default of
+#: ``vision.detect.DetectorParams.band_m``.
+ROW_BAND_M = 0.06
+
+
+def rows_area(
+    camera: CameraParams, row_spacing_m: float, band_m: float = ROW_BAND_M
+) -> tuple[tuple[float, float], ...]:
+    """The ground, vehicle frame, on which the camera's row recognition works ("the area covered
+    by the camera performing row recognition", paper §3.6): the footprint cut to the three rows
+    the detector fits (one row spacing each side of the centre line) and their bands."""
+    return camera.footprint_within(row_spacing_m + band_m)

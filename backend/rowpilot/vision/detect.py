@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.camera import ROW_BAND_M, CameraParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +90,7 @@ class DetectorParams:
     exg_floor: float = 0.15
     min_contrast: float = 0.15
     min_vegetation_fraction: float = 0.004
-    band_m: float = 0.06
+    band_m: float = ROW_BAND_M
     min_coverage: float = 0.4
     min_confidence: float = 0.3
 
