@@ -155,3 +155,29 @@ def test_the_worker_camera_delivers_with_the_capture_time_and_drops_frames_while
         assert len(cam.poll(1.31)) == 1
     finally:
         cam.close()
+
+
+def test_the_real_detector_combs_the_crops_row_spacing():
+    # Rows 0.75 m apart (maize, say): a detector combing the default 0.5 m finds no rows in
+    # these images; the simulator's real detector takes the crop's spacing and finds them.
+    from rowpilot.sensors.row_camera import real_detector
+    from rowpilot.vision.crop import CropField, CropParams
+    from rowpilot.vision.detect import RowDetector
+    from rowpilot.vision.render import CameraRenderer, row_truth
+
+    crop = CropField.for_field(load_field(EXAMPLE), CropParams(row_spacing_m=0.75), seed=1)
+    detect = real_detector(CAMERA, crop, 1)
+    renderer = CameraRenderer(CAMERA, crop, 1)
+    comb_05 = RowDetector(CAMERA)
+    row = crop.rows[len(crop.rows) // 2]
+    h = row.heading_rad
+    for s in (10.0, 15.0, 20.0, 25.0):
+        x = row.start[0] + (s - 1.2) * math.cos(h) + 0.04 * math.sin(h)
+        y = row.start[1] + (s - 1.2) * math.sin(h) - 0.04 * math.cos(h)
+        pose = Pose(x, y, h + 0.02)
+        offset, heading = row_truth(crop, CAMERA, pose)
+        d = detect(pose, 0.0)
+        assert d.rows_found
+        assert d.offset_m == pytest.approx(offset, abs=0.01)
+        assert d.heading_rad == pytest.approx(heading, abs=0.005)
+        assert not comb_05(renderer.render(pose, 0.0)).rows_found

@@ -11,6 +11,7 @@ import pytest
 import shapely
 
 from rowpilot.geometry import Pose
+from rowpilot.sensors.camera import rows_area
 from rowpilot.vision.crop import CropField, CropParams
 from rowpilot.vision.detect import image_extent
 from rowpilot.vision.render import (
@@ -141,14 +142,19 @@ def test_no_truth_outside_the_rows(crop):
     assert math.isnan(offset) and math.isnan(heading)
 
 
-def test_poses_along_the_first_pass_see_only_the_main_field():
+def test_poses_along_the_first_pass_see_three_rows_of_the_main_field():
     fld = example_field()
     shots = poses_along_first_pass(fld, CAMERA, 12, seed=4)
     assert len(shots) == 12
     times = [t for t, _ in shots]
     assert times == sorted(times) and times[0] >= 0.0
     for _, pose in shots:
+        area = shapely.Polygon(pose.transform_all(rows_area(CAMERA, 0.5)))
+        assert area.within(fld.main)
+        # The first pass's middle row is 0.75 m from the edge: the rest of the image sees
+        # beyond it.
         footprint = shapely.Polygon(pose.transform_all(CAMERA.footprint()))
-        assert footprint.within(fld.main)
+        assert not footprint.within(fld.main)
+        assert footprint.difference(fld.main).area > 0.5
     assert shots != poses_along_first_pass(fld, CAMERA, 12, seed=5)
     assert poses_along_first_pass(fld, CAMERA, 0) == []

@@ -353,11 +353,12 @@ def geometric_detector(
 def real_detector(camera: CameraParams, crop: Any, seed: int) -> Detector:
     """Render the camera's image of the simulated crop and detect the rows in it."""
     # Imported here: OpenCV and the renderer are only needed when this pipeline runs.
-    from rowpilot.vision.detect import RowDetector
+    from rowpilot.vision.detect import DetectorParams, RowDetector
     from rowpilot.vision.render import CameraRenderer
 
     renderer = CameraRenderer(camera, crop, seed)
-    detector = RowDetector(camera)
+    # The detector's comb is the crop's row spacing (the field's ``row_spacing_m``).
+    detector = RowDetector(camera, DetectorParams(row_spacing_m=crop.params.row_spacing_m))
 
     def detect(pose: Pose, t_s: float) -> Detection:
         image = renderer.render(pose, t_s)

@@ -25,7 +25,7 @@ from rowpilot.field.model import Field
 from rowpilot.geometry import Pose
 from rowpilot.geometry.polygon import all_inside
 from rowpilot.planning import plan_passes
-from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.camera import CameraParams, rows_area
 from rowpilot.vehicle.params import VehicleParams
 from rowpilot.vision.crop import CROP, CropField
 from rowpilot.vision.detect import image_extent
@@ -545,19 +545,21 @@ def _leaf_layouts(rng: np.random.Generator, crop: CropField) -> _LeafLayouts:
 def poses_along_first_pass(
     fld: Field, camera: CameraParams, count: int, seed: int = 0, speed_mps: float | None = None
 ) -> list[tuple[float, Pose]]:
-    """``count`` robot poses evenly along the first pass with the whole camera footprint on the
-    main field, each a little off the pass (up to ±10 cm and ±0.05 rad, from the seed, as far as
-    the footprint stays on the main field), with the time at which the robot drives there at
-    the field's speed.
+    """``count`` robot poses evenly along the first pass with the camera's row-recognition area
+    (:func:`rowpilot.sensors.camera.rows_area`: the three rows the detector fits) on the main
+    field, as CheckRowsInViewOfCam asks before the robot looks for rows; each a little off the
+    pass (up to ±10 cm and ±0.05 rad, from the seed, as far as that area stays on the main
+    field), with the time at which the robot drives there at the field's speed. Beside the
+    field's edge the rest of the image sees the ground beyond it, without crop.
 
     Returns:
-        (t_s, pose) pairs in driving order; empty when no footprint fits on the main field.
+        (t_s, pose) pairs in driving order; empty when the area fits nowhere on the main field.
     """
     first = plan_passes(fld).passes[0]
     speed = speed_mps or fld.settings.speed_mps
     h = first.heading_rad
     c, s = math.cos(h), math.sin(h)
-    fp = camera.footprint()
+    fp = rows_area(camera, fld.settings.row_spacing_m)
     ring = [tuple(p) for p in np.asarray(fld.main.exterior.coords)[:-1].tolist()]
     ok = [
         d
