@@ -28,8 +28,8 @@ def test_field_check_prints_the_summary():
     assert res.returncode == 0, res.stderr
     out = res.stdout
     assert "passes: 6\n" in out
-    assert "main field area: 517.3 m²" in out
-    assert "headland 1 area: 206.9 m²" in out
+    assert "main field area: 404.8 m²" in out
+    assert "headland 1 area: 162.0 m²" in out
     assert "row bearing: 16.99°" in out
     assert "working width: 1.500 m" in out
     assert "first turn: right at headland 2 (headland 1: left, headland 2: right)" in out
@@ -52,7 +52,7 @@ def test_convert_every_format_and_check_it(tmp_path, ext):
     assert res.returncode == 0, res.stderr
     res = run("field", "check", str(dst))
     assert res.returncode == 0, res.stderr
-    assert "passes: 6\n" in res.stdout and "main field area: 517.3 m²" in res.stdout
+    assert "passes: 6\n" in res.stdout and "main field area: 404.8 m²" in res.stdout
     back = tmp_path / "back"
     assert run("field", "convert", str(dst), str(back)).returncode == 0
     assert "passes: 6\n" in run("field", "check", str(back)).stdout

@@ -60,19 +60,23 @@ def _runtime_turn(field, turn: str, generator: str) -> FollowHeadlandPath:
     raise AssertionError("no turn generated")
 
 
-@pytest.mark.parametrize("generator", ["paper", "smooth"])
+@pytest.mark.parametrize("generator", ["paper", "smooth", "auto"])
 def test_the_first_turn_is_the_one_the_robot_generates(server, generator):
     r = server.http.get("/api/fields/1/first-turn", params={"generator": generator})
     assert r.status_code == 200, r.text
     plan = r.json()
     assert plan["first_turn"] == "right"  # the example field's
     assert plan["generator"] == generator
-    if generator == "paper":
-        # The spline swings the robot's rear 1.47 m beyond the edge pass, 2 m from the edge: with
-        # its 0.6 m tracking allowance (up to 52 cm in the paper, §4.2) it does not fit.
-        assert plan["warning"].startswith("the route to the first turn does not fit: turn 1 ")
-    else:
+    if generator == "auto":
+        # The turn on the spot stays over the edge pass: it fits with the field's 0.3 m margin.
         assert plan["warning"] is None
+    else:
+        # The edge pass's middle row is 0.72 m from the edge: the spline swings the robot's rear
+        # beyond it (with a 0.6 m tracking allowance, up to 52 cm in the paper, §4.2), the omega
+        # its outer side (0.12 m allowance); neither fits.
+        assert plan["warning"].startswith(
+            "the route to the first turn does not fit: turn 1 sticks out "
+        )
     assert plan["pass_count"] == 6 and len(plan["passes"]) == 6
     assert all(p["planned"] for p in plan["passes"])
     assert [p["turn"] for p in plan["passes"]] == ["right", "left"] * 2 + ["right", None]

@@ -31,7 +31,8 @@ def test_the_example_fields_route_fits_stretch_by_stretch(server):
     assert got["fits"] is True and got["misfits"] == []
     assert got["line"].startswith("route: fits, smallest clearance ")
     assert (got["field_id"], got["first_turn"], got["generator"]) == (1, "right", "auto")
-    assert got["margin_m"] == 0.0 and got["speed_mps"] == 0.3 and got["pass_count"] == 6
+    # The field's own margin (field.toml: nothing bounds it), as a run would start with.
+    assert got["margin_m"] == 0.3 and got["speed_mps"] == 0.3 and got["pass_count"] == 6
     stretches = got["stretches"]
     assert [s["label"] for s in stretches[:3]] == ["pass 1", "turn 1", "pass 2"]
     assert len(stretches) == 11

@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import shapely
 
 from rowpilot.field import FieldError, build_field, textdir
 from rowpilot.field.io import load_field, read_definition, save_field
@@ -35,9 +36,16 @@ def test_example_field_matches_the_paper_dimensions():
     assert field.working_width_m == 1.5
     assert field.settings.row_spacing_m == 0.5 and field.settings.speed_mps == 0.3
     assert abs(field.rows[0].length_m - 41.0) < 0.1  # rows surveyed 2 m inside a 45 m field
-    assert 44.9 < field.main.length / 2 - 11.5 < 45.1  # perimeter/2 - width = length
+    assert 44.9 < field.main.length / 2 - 9.0 < 45.1  # perimeter/2 - width = length
     for h in field.headlands:
-        assert abs(h.area - 18.0 * 11.5) < 1.0  # 18 m deep headlands
+        assert abs(h.area - 18.0 * 9.0) < 1.0  # 18 m deep headlands
+    # Surveyed as the paper's beds: the first row the middle of a three-row bed, 0.75 m from
+    # the field's edge, and so the sixth pass's middle row at the other edge.
+    # As surveyed, the row is not quite parallel to the edge: 0.74 m from it at A, 0.72 m at B.
+    a, b = field.rows[0].start, field.rows[0].end
+    edge = [field.main.exterior.distance(shapely.Point(p)) for p in (a, b)]
+    assert edge == pytest.approx([0.742, 0.720], abs=0.001)
+    assert field.settings.boundary_margin_m == 0.3  # no fence or ditch: the paper's §5 remedy
 
 
 def test_parses_commas_comments_blank_lines_and_a_repeated_closing_vertex(tmp_path):
@@ -185,13 +193,13 @@ def test_zero_working_width(example_copy):
     toml = example_copy / "field.toml"
     toml.write_text(toml.read_text().replace("working_width_m = 1.5", "working_width_m = 0"))
     msg = _error(example_copy)
-    assert msg == f"{toml}:6: working_width_m must be positive, got 0.0"
+    assert msg == f"{toml}:9: working_width_m must be positive, got 0.0"
 
 
 def test_negative_row_spacing(example_copy):
     toml = example_copy / "field.toml"
     toml.write_text(toml.read_text().replace("row_spacing_m = 0.5", "row_spacing_m = -0.5"))
-    assert _error(example_copy).endswith("field.toml:5: row_spacing_m must be positive, got -0.5")
+    assert _error(example_copy).endswith("field.toml:8: row_spacing_m must be positive, got -0.5")
 
 
 def test_coincident_rows_give_no_working_width(tmp_path):
@@ -215,15 +223,15 @@ def test_unknown_setting_and_bad_toml(example_copy):
     toml = example_copy / "field.toml"
     original = toml.read_text()
     toml.write_text(original + "working_widht_m = 1.5\n")
-    assert "field.toml:9: unknown setting 'working_widht_m'" in _error(example_copy)
+    assert "field.toml:13: unknown setting 'working_widht_m'" in _error(example_copy)
     toml.write_text(original + "speed_mps = = 3\n")
-    assert "field.toml:9: invalid TOML" in _error(example_copy)
+    assert "field.toml:13: invalid TOML" in _error(example_copy)
     toml.write_text(original.replace('"right"', '"sideways"'))
     assert _error(example_copy).endswith(
-        "field.toml:8: first_turn must be 'left' or 'right', not 'sideways'"
+        "field.toml:11: first_turn must be 'left' or 'right', not 'sideways'"
     )
     toml.write_text(original.replace("speed_mps = 0.3", "speed_mps = true"))
-    assert _error(example_copy).endswith("field.toml:7: speed_mps must be a number, not True")
+    assert _error(example_copy).endswith("field.toml:10: speed_mps must be a number, not True")
 
 
 def test_odd_number_of_row_positions(example_copy):

@@ -11,6 +11,7 @@ import shapely
 from rowpilot.field import build_field
 from rowpilot.field.io import load_field
 from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.planning.route import grown_region
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import Dropout
 from rowpilot.sim.report import build_report
@@ -23,6 +24,13 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 @pytest.fixture(scope="module")
 def example():
     return load_field(EXAMPLE)
+
+
+@pytest.fixture(scope="module")
+def roomy():
+    """A field with 2 m between each edge pass's middle row and the edge (11.5 m wide): the
+    room the paper's spline and the omega turn need beside the edge passes."""
+    return build_field(make_field(FieldLayout(width_m=11.5, first_row_offset_m=2.0), "roomy"))
 
 
 def _assert_acceptance(report: dict) -> None:
@@ -43,8 +51,20 @@ def _assert_acceptance(report: dict) -> None:
         assert abs(t["true_exit_lateral_error_cm"]) <= 3.5, t
 
 
-def test_two_passes_and_a_turn_meet_the_acceptance_figures(example):
-    result = Simulation(example, SimConfig(seed=3, passes=2, generator="paper")).run()
+def test_the_example_field_is_driven_whole_turning_on_the_spot_beside_its_edges(example):
+    # The outer passes' middle rows 0.72-0.76 m from the edge, as the paper's beds: the spline
+    # and the omega do not fit beside them, the route check picks turns on the spot.
+    result = Simulation(example, SimConfig(seed=0)).run()
+    report = build_report(result)
+    _assert_acceptance(report)
+    assert report["pass_count"] == 6
+    assert [t["type"] for t in report["turns"]] == ["spin"] * 5
+    for t in report["turns"]:
+        assert t["max_lateral_error_cm"] <= 15.0, t
+
+
+def test_two_passes_and_a_turn_meet_the_acceptance_figures(roomy):
+    result = Simulation(roomy, SimConfig(seed=3, passes=2, generator="paper")).run()
     report = build_report(result)
     _assert_acceptance(report)
     (turn,) = report["turns"]
@@ -56,11 +76,9 @@ def test_two_passes_and_a_turn_meet_the_acceptance_figures(example):
     assert result.sim_time_s > 2 * 45.0 / 0.3  # two 45 m passes at 0.3 m/s, plus the turn
 
 
-def test_smooth_turns_follow_far_closer_than_the_paper_spline(example):
-    paper = build_report(Simulation(example, SimConfig(seed=4, passes=2, generator="paper")).run())
-    smooth = build_report(
-        Simulation(example, SimConfig(seed=4, passes=2, generator="smooth")).run()
-    )
+def test_smooth_turns_follow_far_closer_than_the_paper_spline(roomy):
+    paper = build_report(Simulation(roomy, SimConfig(seed=4, passes=2, generator="paper")).run())
+    smooth = build_report(Simulation(roomy, SimConfig(seed=4, passes=2, generator="smooth")).run())
     _assert_acceptance(smooth)
     assert (
         smooth["turns"][0]["max_lateral_error_cm"] < 0.6 * paper["turns"][0]["max_lateral_error_cm"]
@@ -123,16 +141,18 @@ def test_wrong_first_turn_ends_in_stop_outside_field_not_off_the_field(example):
     # Stopped at the boundary, not a stopping distance beyond it: the contour is checked where
     # the robot will be within the time it takes to stop.
     assert "would be within 0.4 s outside" in stop.reason
-    region = shapely.union_all([example.main, *example.headlands])
-    beyond = [
-        region.exterior.distance(shapely.Point(p))
-        for p in sim.pose.transform_all(sim.vehicle.contour)
-        if not region.contains(shapely.Point(p))
-    ]
+    # Where StopOutsideField looks: the field and headlands grown by the field's 0.3 m margin.
+    assert example.settings.margin_m == 0.3
+    region = grown_region(example)
+    contour = [shapely.Point(p) for p in sim.pose.transform_all(sim.vehicle.contour)]
+    beyond = [region.exterior.distance(p) for p in contour if not region.contains(p)]
     assert max(beyond, default=0.0) < 0.03
+    # ... and reaches over the ungrown edge, as far as the margin lets it.
+    bare = shapely.union_all([example.main, *example.headlands])
+    assert 0.1 < max(bare.exterior.distance(p) for p in contour if not bare.contains(p)) < 0.33
 
 
-def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example):
+def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example, roomy):
     # 2 s without any position: StopOnEmergency after its 1 s timeout.
     gnss = default_gnss(dropouts=(Dropout(60.0, 62.0, FixQuality.NONE),))
     sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
@@ -140,9 +160,10 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example):
     assert "gnss" in result.emergency and not result.mission_complete
     stop_t = next(e.t_s for e in result.events if e.kind.value == "emergency")
     assert 60.9 < stop_t <= 61.1  # 1 s after the last position (epoch 59.9 s)
-    # Three seconds of RTK float: errors set to zero, the run goes on and completes.
+    # Three seconds of RTK float: errors set to zero, the run goes on and completes (on a
+    # pass with room beside it: see the next test for the edge pass of the example field).
     gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
-    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
+    sim = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1))
     result = sim.run()
     assert result.mission_complete and result.emergency == {}
     s = result.samples
@@ -153,8 +174,25 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example):
     assert max(abs(s.lateral_error[i]) for i in during) > 0.05
     # Longer than 5 s on float: stopped.
     gnss = default_gnss(dropouts=(Dropout(60.0, 70.0, FixQuality.RTK_FLOAT),))
-    result = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1)).run()
+    result = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1)).run()
     assert "gnss" in result.emergency
+
+
+def test_a_float_fix_on_the_edge_pass_is_stopped_by_stop_outside_field(example):
+    # On the example field's first pass the robot's side is 0.13-0.15 m over the edge, 0.15 m
+    # inside the 0.3 m margin: a float fix scattering by 15 cm puts the measured contour beyond
+    # it, and StopOutsideField, working on the measured pose, stops the robot while it is still
+    # inside (safe, though the robot had not left; a graded GNSS policy is issue 15's).
+    gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
+    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
+    result = sim.run()
+    assert result.stopped_outside_field and not result.mission_complete
+    stop = next(e for e in result.events if e.kind.value == "stop_outside_field")
+    assert 60.0 < stop.t_s < 63.1
+    region = grown_region(example)
+    assert all(
+        region.contains(shapely.Point(p)) for p in sim.pose.transform_all(sim.vehicle.contour)
+    )
 
 
 def test_a_silent_wheel_module_stops_the_robot(example):

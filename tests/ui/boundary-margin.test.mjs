@@ -27,13 +27,14 @@ after(async () => {
   server?.kill("SIGTERM");
 });
 
-test("a run started with a boundary margin of 0.3 m keeps it; without one the field's applies", async () => {
-  assert.equal(await page.getAttribute("#margin", "placeholder"), "the field's: 0 m");
-  await page.fill("#margin", "0.3");
+test("a run started with a boundary margin of 0.5 m keeps it; without one the field's applies", async () => {
+  // The example field's field.toml sets 0.3 m (nothing bounds it).
+  assert.equal(await page.getAttribute("#margin", "placeholder"), "the field's: 0.3 m");
+  await page.fill("#margin", "0.5");
   await page.click("#start");
   await page.waitForFunction(() => /run \d+ started/.test(document.querySelector("#message")?.textContent ?? ""));
   const runs = await (await fetch(`${base}/api/runs`)).json();
-  assert.equal(runs[0].settings.boundary_margin_m, 0.3);
+  assert.equal(runs[0].settings.boundary_margin_m, 0.5);
   await fetch(`${base}/api/runs/${runs[0].id}/stop`, { method: "POST", headers: auth });
   await page.fill("#margin", "");
   await page.waitForFunction(() => window.rowpilot.app.frame?.run_status !== "running");
@@ -42,6 +43,6 @@ test("a run started with a boundary margin of 0.3 m keeps it; without one the fi
   await page.waitForFunction((m) => (document.querySelector("#message")?.textContent ?? "").includes(m), second);
   const again = await (await fetch(`${base}/api/runs`)).json();
   assert.equal(again.length, runs.length + 1);
-  assert.equal(again[0].settings.boundary_margin_m, 0);
+  assert.equal(again[0].settings.boundary_margin_m, 0.3);
   await fetch(`${base}/api/runs/${again[0].id}/stop`, { method: "POST", headers: auth });
 });

@@ -50,7 +50,7 @@ def test_rows_cover_the_main_field_and_stop_at_its_boundary(crop):
     for row in crop.rows:
         for end in (row.start, row.end):
             assert boundary.distance(shapely.Point(end)) < 1e-6
-    assert len(crop.rows) == 23  # 11.5 m of main field across the rows at 0.5 m
+    assert len(crop.rows) == 18  # 9 m of main field across the rows at 0.5 m
 
 
 def test_wander_is_a_few_centimetres_smooth_and_shared_within_a_drill_pass(crop):
