@@ -97,6 +97,11 @@ def test_the_half_turn_on_the_spot_turns_through_180_degrees_whatever_the_noise_
         if f.leg != 2:
             break
         seen.append(m.command.speed_mps)
+        # What is left to turn is no heading error; the lateral error is the middle's offset
+        # from the circle about the centre one spin radius beside where it began (here it
+        # stays there: on the circle).
+        assert m.heading_error_rad == 0.0
+        assert m.lateral_error_m == pytest.approx(0.0, abs=1e-9)
         # Clockwise: the heading falls; step it as the robot would (noise ±0.3°).
         heading -= 0.02 + math.radians(0.3) * (-1) ** len(seen)
     assert f.leg == 3

@@ -61,6 +61,8 @@ def test_the_example_field_is_driven_whole_turning_on_the_spot_beside_its_edges(
     assert [t["type"] for t in report["turns"]] == ["spin"] * 5
     for t in report["turns"]:
         assert t["max_lateral_error_cm"] <= 15.0, t
+        # The crabs hold the heading (σ 0.3° heading noise); the turn on the spot tracks none.
+        assert t["max_heading_error_rad"] < 0.05, t
 
 
 def test_two_passes_and_a_turn_meet_the_acceptance_figures(roomy):

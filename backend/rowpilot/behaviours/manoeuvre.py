@@ -149,10 +149,13 @@ class LegFollower:
             return self.step(sensed, dt_s)
         scale = min(1.0, _SPIN_CREEP + (1.0 - _SPIN_CREEP) * left / _SPIN_SLOW_RAD)
         cmd = leg.command(self._spin_speed * scale, self.vehicle)
-        # How far the middle has strayed from the circle it turns on about the centre.
+        # How far the middle has strayed from the circle it turns on about the centre. A turn
+        # on the spot tracks no heading (it turns until it has turned through its sweep): what is
+        # still to turn is no error, and the heading error is 0 (else every turn's largest
+        # heading error would read π).
         assert self._centre is not None
         off = math.hypot(pose.x - self._centre[0], pose.y - self._centre[1]) - r0
-        return Motion(cmd, off, -left * leg.sign)
+        return Motion(cmd, off, 0.0)
 
     def _drive(self, leg: Leg, sensed: Sensed, dt_s: float) -> Motion:
         pose = sensed.pose
