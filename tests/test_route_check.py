@@ -325,3 +325,202 @@ def test_a_curved_pass_is_swept_along_its_waypoints():
     s0 = polyline.station_of(line.waypoints, start.x, start.y)
     s1 = polyline.station_of(line.waypoints, *a)
     assert first.length_m == pytest.approx(s1 - s0, abs=0.01)
+
+
+# --- the fast check is the straightforward one, number for number -------------------------------
+#
+# The check measures the turns together, only the edge segments near each turn, the sides of the
+# points mostly from their neighbours, the refined points only where they could hold the least,
+# and it chooses the ``auto`` turn without building or measuring what cannot change the choice.
+# Against each: the straightforward computation (every point against every edge segment and
+# tested inside or out, every refined point measured, every turn type built and measured), which
+# must give the same numbers exactly.
+
+
+def _field_of_passes(passes: int) -> Field:
+    """A field like the benchmark's (bench/bench_route.py), with fewer passes."""
+    layout = FieldLayout(width_m=1.5 * passes, length_m=40.0, working_width_m=1.5)
+    return build_field(make_field(layout).with_settings(boundary_margin_m=0.3))
+
+
+#: Fields with square and skewed headlands, edge passes where the spin turn has little room, no
+#: margin, and cells (transits through a headland).
+def _exact_fields() -> dict[str, Field]:
+    from .planning.test_cells import POND
+    from .planning.test_cells import _field as cells_field
+
+    return {
+        "20 passes": _field_of_passes(20),
+        "issue 13": _field(ISSUE_13, margin=0.3),
+        "issue 13, no margin": _field(ISSUE_13),
+        "pond": cells_field(*POND),
+    }
+
+
+def _plain_segment_distance(x: np.ndarray, y: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """The distance of each point to the nearest of all the segments (rows x0, y0, x1, y1)."""
+    x0, y0 = seg[:, 0], seg[:, 1]
+    dx, dy = seg[:, 2] - x0, seg[:, 3] - y0
+    length2 = np.where(dx * dx + dy * dy > 0.0, dx * dx + dy * dy, 1.0)
+    px, py = x[:, None] - x0, y[:, None] - y0
+    t = np.clip((px * dx + py * dy) / length2, 0.0, 1.0)
+    return np.sqrt(((px - t * dx) ** 2 + (py - t * dy) ** 2).min(axis=1))
+
+
+def _plain_signed(region, x: np.ndarray, y: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Every point against every segment of the region's edge, every point tested inside."""
+    x, y = np.ravel(x), np.ravel(y)
+    rings = shapely.get_parts(shapely.get_parts(region.boundary))
+    seg = np.concatenate(
+        [np.column_stack([c[:-1], c[1:]]) for c in map(shapely.get_coordinates, rings)]
+    )
+    d = _plain_segment_distance(x, y, seg)
+    return np.where(shapely.contains_xy(region, x, y), d, -d)
+
+
+def _plain_sweep(region, poses: np.ndarray):  # type: ignore[no-untyped-def]
+    """The turn's clearance, where and its fractional pose index, as the route check sweeps it
+    (stations 0.3 m apart, the 4 lowest-bound intervals refined every 2 cm), every point
+    measured."""
+    reach = float(np.hypot(*np.asarray(VEHICLE.contour, dtype=float).T).max())
+    p = np.asarray(poses, dtype=float)
+    track = np.column_stack([p[:, :2], np.unwrap(p[:, 2])])
+    moved = np.hypot(*np.diff(p[:, :2], axis=0).T) + np.abs(np.diff(track[:, 2])) * reach
+    cum = np.r_[0.0, np.cumsum(moved)]
+    idx = np.arange(len(p), dtype=float)
+
+    def at(st: np.ndarray) -> np.ndarray:
+        t = np.interp(st, cum, idx)
+        return np.column_stack([np.interp(t, idx, track[:, k]) for k in range(3)])
+
+    end = float(cum[-1])
+    stations = np.r_[np.arange(0.0, end, 0.3), end] if end > 0.0 else np.zeros(1)
+    px, py = route.contour_at_poses(at(stations), VEHICLE)
+    signed = _plain_signed(region, px, py).reshape(px.shape)
+    per_pose = signed.min(axis=1)
+    if len(stations) < 2:
+        j = int(np.argmin(signed[0]))
+        return float(per_pose[0]), (float(px[0, j]), float(py[0, j])), 0.0, (px, py)
+    bound = (per_pose[:-1] + per_pose[1:] - np.diff(stations)) / 2.0
+    order = np.argsort(bound)[:4]
+    order = order[bound[order] < per_pose.min()]
+    spans = [stations]
+    for i in order:
+        lo, hi = stations[i], stations[i + 1]
+        n = min(200, max(2, math.ceil((hi - lo) / 0.02)))
+        spans.append(np.linspace(lo, hi, n + 1))
+    fine = np.concatenate(spans)
+    fx, fy = route.contour_at_poses(at(fine), VEHICLE)
+    s = _plain_signed(region, fx, fy)
+    j = int(s.argmin())
+    where = float(np.interp(fine[j // fx.shape[1]], cum, idx))
+    return float(s[j]), (float(fx.ravel()[j]), float(fy.ravel()[j])), where, (px, py)
+
+
+def _every_turn(mission: Mission, generator: str, speed: float):  # type: ignore[no-untyped-def]
+    """(k, a, heading, turn) of every turn as the route check generates it."""
+    import rowpilot.route_check as rc
+
+    m = dataclasses.replace(mission, current=0, completed=0)
+    p = HeadlandParams(generator=generator)  # type: ignore[arg-type]
+    limits = headland.turn_limits(VEHICLE, speed)
+    for k in range(m.pass_count - 1):
+        m.current = k
+        a, heading = rc._pass_end(m, m.line(k), p)
+        try:
+            yield m, k, a, heading, turn_after_pass(m, a, heading, p, limits, VEHICLE, speed)
+        except ValueError:
+            continue
+
+
+@pytest.mark.parametrize("generator", ["auto", "paper", "smooth"])
+def test_the_turns_swept_together_give_each_turns_own_numbers_exactly(generator):
+    import rowpilot.route_check as rc
+
+    for name, field in _exact_fields().items():
+        mission = Mission.for_run(field)
+        sweep = rc._Sweep(dataclasses.replace(mission, current=0, completed=0), VEHICLE)
+        poses = [np.asarray(t.poses()) for *_, t in _every_turn(mission, generator, 0.5)]
+        got = sweep.many(poses)
+        depths = sweep.depths([points for *_, points in got])
+        for k, (p, (value, at, where, (px, py)), depth) in enumerate(
+            zip(poses, got, depths, strict=True)
+        ):
+            want, want_at, want_where, (wx, wy) = _plain_sweep(mission.region, p)
+            assert (value, at, where) == (want, want_at, want_where), (name, k)
+            assert np.array_equal(px, wx) and np.array_equal(py, wy), (name, k)
+            plain_depth = float(max(0.0, -_plain_signed(field.main, wx, wy).min()))
+            assert depth == plain_depth, (name, k)
+
+
+def test_the_passes_swept_together_give_each_passs_own_numbers_exactly():
+    import rowpilot.route_check as rc
+
+    for name, field in _exact_fields().items():
+        mission = Mission.for_run(field)
+        m = dataclasses.replace(mission, current=0, completed=0)
+        sweep = rc._Sweep(m, VEHICLE)
+        runs = []
+        for k in range(m.pass_count):
+            m.current = k
+            line = m.line(k)
+            if not line.curved:
+                end = rc._pass_end(m, line, HeadlandParams())[0]
+                runs.append(rc._PassRun(line, line.start, end, 0.5 * k))
+        got = rc._pass_stretches(runs, sweep, 0.3, True)
+        for run, stretch in zip(runs, got, strict=True):
+            alone, _ = rc._pass_stretch(run.line, run.begin, run.end, run.extra_m, sweep, 0.3, True)
+            assert stretch == alone, name
+
+
+def _eager_choice(m, k, a, heading, speed):  # type: ignore[no-untyped-def]
+    """The ``auto`` turn as choose_turn makes it when it builds and measures every type: the
+    smooth turn and the spin turn (every place measured), the paper's only when neither fits."""
+    from rowpilot.behaviours.follow_headland_path import generate_turn, turn_clearance
+    from rowpilot.planning import turns
+
+    line, next_line = m.line(k), m.line(k + 1)
+    boundary, width = m.boundary_ahead(), m.plan.working_width_m
+    limits = headland.turn_limits(VEHICLE, speed)
+    built = []
+    for kind in ("smooth", "spin", "paper"):
+        if kind == "paper" and any(room >= 0.0 for room, *_ in built):
+            break
+        try:
+            if kind == "spin":
+                spin, room = turns.best_spin_turn(
+                    a, line.heading_rad, line.start, boundary, m.field.main, m.region_edges,
+                    width, line.turn, VEHICLE, speed,
+                )  # fmt: skip
+                built.append((room - 0.1, spin.time_s(speed, VEHICLE), kind, spin))
+            else:
+                p = HeadlandParams(generator=kind)  # type: ignore[arg-type]
+                turn = generate_turn(line, boundary, width, a, heading, p, limits, next_line)
+                built.append((turn_clearance(turn, m, VEHICLE), turn.time_s(speed), kind, turn))
+        except ValueError:
+            continue
+    fitting = [b for b in built if b[0] >= 0.0]
+    if not fitting:
+        return max(built, key=lambda b: b[0])
+    return min(fitting, key=lambda b: (b[2] == "paper", b[1]))
+
+
+@pytest.mark.parametrize("speed", [0.3, 1.0])
+def test_the_auto_turn_is_the_one_every_type_built_and_measured_gives(speed):
+    seen = set()
+    for name, field in _exact_fields().items():
+        mission = Mission.for_run(field)
+        for m, k, a, heading, turn in _every_turn(mission, "auto", speed):
+            if turn.kind == "transit":
+                continue
+            _room, time, kind, want = _eager_choice(m, k, a, heading, speed)
+            seen.add(kind)
+            assert turn.kind == kind, (name, k)
+            assert turn.time_s(speed) == time, (name, k)
+            if kind == "spin":
+                assert turn.spin == want, (name, k)
+                assert np.array_equal(turn.poses(), want.poses()), (name, k)
+            else:
+                assert turn.path == want.path and turn.curvature == want.curvature, (name, k)
+                assert np.array_equal(turn.poses(), want.poses()), (name, k)
+    assert "spin" in seen

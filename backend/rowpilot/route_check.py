@@ -30,6 +30,15 @@ What is swept:
 Passes beyond the plan (a first turn towards the outside) are swept like any other — they lie
 outside: misfits. Once one lies wholly outside, the rest lie further out still: they are named
 (``RouteFit.unchecked``), not swept one by one.
+
+Cost (``bench/bench_route.py``): the turns are generated one by one, as the robot would, then
+the straight passes and the turns are each swept all at once, a few numpy and shapely calls for
+the whole route. The numbers are those of sweeping each stretch alone, every point against
+every edge segment (``tests/test_route_check.py`` holds them to it): a point's clearance does
+not depend on the others measured with it, so only the edge segments near each turn are
+measured; a point nearer to its neighbour at the pose before than that one is to the edge lies
+on its side (``RegionEdges.signed``); and a refined point is measured only where its bound (its
+interval's samples less the station moved) could reach the least sampled.
 """
 
 from __future__ import annotations
@@ -73,8 +82,10 @@ _POSE_STEP_M = 0.3
 _REFINE_CANDIDATES = 4
 #: ... a contour point moving at most this far from one to the next (so to 1 cm) ...
 _FINE_STEP_M = 0.02
-#: ... in at most this many steps each.
+#: ... in at most this many steps each; a point there is measured unless its bound lies this
+#: much above the least sampled (m: far more than float rounding).
 _REFINE_STEPS_MAX = 200
+_BOUND_SLACK_M = 1e-9
 #: A part of a straight pass's sweep outside the allowed region is sampled this far apart ...
 _COARSE_STEP_M = 0.1
 #: ... then around this many of its farthest points ...
@@ -321,37 +332,113 @@ class _Sweep:
         apart the poses given), then finely (``_FINE_STEP_M``) in the intervals between them
         that could hold less than the least sampled. Returns the clearance, where, the
         fractional index into ``poses`` there, and the coarse contour points."""
-        track = _Track(poses, self.reach)
-        stations = track.stations(_POSE_STEP_M)
-        px, py = self.contour_xy(track.at(stations))
-        per_pose = self.signed(px, py).reshape(px.shape).min(axis=1)
-        m = len(stations)
-        if m < 2:
-            j = int(np.argmin(self.signed(px[0], py[0])))
-            at = (float(px[0, j]), float(py[0, j]))
-            return float(per_pose[0]), at, 0.0, (px, py)
-        # Between two samples a station apart no contour point moves more than that: the
-        # clearance there is at least (a + b - step) / 2 for samples a and b. Refine, finely,
-        # the intervals that could hold less than the least sampled (the lowest bounds first).
-        step = np.diff(stations)
-        bound = (per_pose[:-1] + per_pose[1:] - step) / 2.0
-        order = np.argsort(bound)[:_REFINE_CANDIDATES]
-        order = order[bound[order] < per_pose.min()]
-        spans = [stations]
-        for i in order:
-            lo, hi = stations[i], stations[i + 1]
-            n = min(_REFINE_STEPS_MAX, max(2, math.ceil((hi - lo) / _FINE_STEP_M)))
-            spans.append(np.linspace(lo, hi, n + 1))
-        fine = np.concatenate(spans)
-        fx, fy = self.contour_xy(track.at(fine))
-        signed = self.signed(fx, fy)
-        j = int(signed.argmin())
-        at = (float(fx.ravel()[j]), float(fy.ravel()[j]))
-        return float(signed[j]), at, track.index(fine[j // fx.shape[1]]), (px, py)
+        return self.many([poses])[0]
+
+    def many(
+        self, poses: list[np.ndarray]
+    ) -> list[tuple[float, tuple[float, float], float, tuple[np.ndarray, np.ndarray]]]:
+        """:meth:`poses` of several stretches at once: their contour points measured together
+        (a point's clearance does not depend on the others measured with it), a few calls for
+        all the turns of a route rather than a few for each."""
+        tracks = [_Track(p, self.reach) for p in poses]
+        stations = [track.stations(_POSE_STEP_M) for track in tracks]
+        coarse = self._measured([t.at(st) for t, st in zip(tracks, stations, strict=True)])
+        refined = _refined(stations, [signed.min(axis=1) for *_, signed in coarse])
+        # The stations' own points are measured already: only the refined ones are new.
+        fx_all, fy_all = self.contour_xy(
+            np.concatenate([t.at(new) for t, (new, _) in zip(tracks, refined, strict=True)])
+        )
+        cuts = np.cumsum([len(new) for new, _ in refined])[:-1]
+        fine = list(zip(np.split(fx_all, cuts), np.split(fy_all, cuts), strict=True))
+        fine_signed = self._refined_signed(stations, coarse, refined, fine)
+        out = []
+        for track, st, (new, _), (px, py, signed), (fx, fy), fs in zip(
+            tracks, stations, refined, coarse, fine, fine_signed, strict=True
+        ):
+            allx, ally = np.concatenate([px, fx]), np.concatenate([py, fy])
+            values = np.concatenate([signed, fs]).ravel()
+            j = int(values.argmin())
+            at = (float(allx.ravel()[j]), float(ally.ravel()[j]))
+            row = j // allx.shape[1]
+            where = (
+                0.0
+                if len(st) < 2
+                else track.index(st[row] if row < len(st) else new[row - len(st)])
+            )
+            out.append((float(values[j]), at, where, (px, py)))
+        return out
+
+    def _refined_signed(
+        self,
+        stations: list[np.ndarray],
+        coarse: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        refined: list[tuple[np.ndarray, np.ndarray]],
+        fine: list[tuple[np.ndarray, np.ndarray]],
+    ) -> list[np.ndarray]:
+        """The signed clearances of the contour points at the refined stations, +inf for those
+        that cannot be less than their stretch's least sampled nor equal it: a contour point
+        moves at most as far as the station from one station to another, so its clearance is
+        at least each of its interval's samples' less that (only the others are measured); and
+        it lies on the side of the sample before it when that is farther from the edge."""
+        # All the stretches' refined points at once: each against its interval's samples.
+        sizes = [len(st) for st in stations]
+        first = np.cumsum(sizes) - sizes  # each stretch's first station, in all the stations
+        cols = coarse[0][2].shape[1]
+        signed = np.concatenate([c[2] for c in coarse]).reshape(-1, cols)
+        at_all = np.concatenate(stations)
+        least = np.repeat(
+            [c[2].min() if c[2].size else np.inf for c in coarse], [len(n) for n, _ in refined]
+        )
+        new = np.concatenate([n for n, _ in refined])
+        lo = np.concatenate([i for _, i in refined]).astype(int) + np.repeat(
+            first, [len(n) for n, _ in refined]
+        )
+        before, after = signed[lo], signed[lo + 1]
+        d_lo = np.broadcast_to((new - at_all[lo])[:, None], before.shape)
+        d_hi = (at_all[lo + 1] - new)[:, None]
+        keep_rows = np.maximum(before - d_lo, after - d_hi) <= least[:, None] + _BOUND_SLACK_M
+        keep = keep_rows.ravel()
+        x = np.concatenate([fx.ravel() for fx, _ in fine])
+        y = np.concatenate([fy.ravel() for _, fy in fine])
+        ends = np.cumsum([fx.size for fx, _ in fine])
+        todo_parts = [
+            (
+                x[end - fx.size : end][keep[end - fx.size : end]],
+                y[end - fx.size : end][keep[end - fx.size : end]],
+            )
+            for end, (fx, _) in zip(ends, fine, strict=True)
+        ]
+        d = np.concatenate(self.edges.distance_parts(todo_parts)) if keep.any() else np.zeros(0)
+        before, moved = before.ravel()[keep], d_lo.ravel()[keep]
+        inside = before > 0.0
+        unknown = np.abs(before) <= moved + _BOUND_SLACK_M
+        if unknown.any():
+            inside[unknown] = shapely.contains_xy(self.region, x[keep][unknown], y[keep][unknown])
+        values = np.full(x.size, np.inf)
+        values[keep] = np.where(inside, d, -d)
+        return [
+            v.reshape(fx.shape)
+            for v, (fx, _) in zip(np.split(values, ends[:-1]), fine, strict=True)
+        ]
+
+    def _measured(self, poses: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The contour points at each set of poses and their signed clearances (each an array
+        of poses × contour points), all measured in one go."""
+        px, py = self.contour_xy(np.concatenate(poses))
+        cuts = np.cumsum([len(p) for p in poses])[:-1]
+        xs, ys = np.split(px, cuts), np.split(py, cuts)
+        signed = self.edges.signed_parts(list(zip(xs, ys, strict=True)))
+        return [(x, y, s.reshape(x.shape)) for x, y, s in zip(xs, ys, signed, strict=True)]
 
     def depth(self, px: np.ndarray, py: np.ndarray) -> float:
         """How far contour points reach past the main field."""
-        return float(max(0.0, -self.main.signed(px, py).min()))
+        return self.depths([(px, py)])[0]
+
+    def depths(self, points: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        """:meth:`depth` of several sets of contour points at once (rows of the points at
+        successive poses)."""
+        signed = self.main.signed_parts(points)
+        return [float(max(0.0, -s.min())) for s in signed]
 
     def outline(self, poses: np.ndarray) -> tuple[tuple[float, float], ...]:
         """The area the contour covers at poses (interpolated, a contour point moving at most
@@ -369,9 +456,13 @@ class _Track:
 
     def __init__(self, poses: np.ndarray, reach_m: float) -> None:
         p = np.asarray(poses, dtype=float)
-        self.poses = np.column_stack([p[:, :2], np.unwrap(p[:, 2])])
-        moved = np.hypot(*np.diff(p[:, :2], axis=0).T) + np.abs(np.diff(self.poses[:, 2])) * reach_m
-        self.cum = np.r_[0.0, np.cumsum(moved)]
+        self.poses = np.array(p[:, :3], dtype=float)
+        turned = np.diff(self.poses[:, 2])
+        if not (np.abs(turned) < math.pi).all():  # else np.unwrap would change nothing
+            self.poses[:, 2] = np.unwrap(p[:, 2])
+            turned = np.diff(self.poses[:, 2])
+        moved = np.hypot(*np.diff(p[:, :2], axis=0).T) + np.abs(turned) * reach_m
+        self.cum = np.concatenate([[0.0], np.cumsum(moved)])
         self.idx = np.arange(len(p), dtype=float)
 
     def stations(self, step_m: float) -> np.ndarray:
@@ -387,6 +478,44 @@ class _Track:
         """The poses (rows of x, y, heading) at stations."""
         t = np.interp(stations, self.cum, self.idx)
         return np.column_stack([np.interp(t, self.idx, self.poses[:, k]) for k in range(3)])
+
+
+def _refined(
+    stations: list[np.ndarray], per_pose: list[np.ndarray]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each stretch, the stations to sample finely between those of the intervals that
+    could hold less than the least sampled (``per_pose``: the least clearance at each station),
+    and the interval each lies in (its index in the stretch's ``stations``)."""
+    # Between two samples a station apart no contour point moves more than that: the
+    # clearance there is at least (a + b - step) / 2 for samples a and b. Refine, finely,
+    # the intervals that could hold less than the least sampled (the lowest bounds first).
+    chosen = []
+    for st, pp in zip(stations, per_pose, strict=True):
+        if len(st) < 2:
+            chosen.append(np.zeros(0, dtype=int))
+            continue
+        bound = (pp[:-1] + pp[1:] - np.diff(st)) / 2.0
+        order = np.argsort(bound)[:_REFINE_CANDIDATES]
+        chosen.append(order[bound[order] < pp.min()])
+    # Each interval every _FINE_STEP_M or a little less: np.linspace(lo, hi, n + 1) for all at
+    # once (the same numbers: k · (hi - lo) / n + lo, the last hi).
+    lo = np.concatenate([st[c] for st, c in zip(stations, chosen, strict=True)])
+    hi = np.concatenate([st[c + 1] for st, c in zip(stations, chosen, strict=True)])
+    n = np.minimum(_REFINE_STEPS_MAX, np.maximum(2, np.ceil((hi - lo) / _FINE_STEP_M))).astype(int)
+    k = np.arange(int(n.sum() + n.size)) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
+    step = np.repeat((hi - lo) / n, n + 1)
+    fine = k * step + np.repeat(lo, n + 1)
+    ends = np.cumsum(n + 1)
+    fine[ends - 1] = hi
+    interval = np.repeat(np.concatenate(chosen), n + 1)
+    cuts = np.cumsum([(n[a:b] + 1).sum() for a, b in _runs([len(c) for c in chosen])])[:-1]
+    return list(zip(np.split(fine, cuts), np.split(interval, cuts), strict=True))
+
+
+def _runs(sizes: list[int]) -> list[tuple[int, int]]:
+    """The (start, end) of consecutive runs of these sizes."""
+    ends = np.cumsum(sizes)
+    return [(int(e - n), int(e)) for e, n in zip(ends, sizes, strict=True)]
 
 
 def _area_samples(area: BaseGeometry, step_m: float) -> np.ndarray:
@@ -481,33 +610,122 @@ def _pass_stretch(
     return stretch, outside
 
 
-def _turn_stretch(
-    k: int,
-    line: PassLine,
-    turn: HeadlandTurn,
-    sweep: _Sweep,
-    speed_mps: float,
-    outlines: bool,
-) -> Stretch:
-    allowance = route.TRACKING_ALLOWANCE_M.get(turn.kind, route.TURN_TRACKING_ALLOWANCE_M)
-    poses = np.asarray(turn.poses(), dtype=float)
-    value, at, where, (px, py) = sweep.poses(poses)
-    st = _stations(poses[:, :2])
-    return Stretch(
-        kind="turn",
-        index=k,
-        turn_type=turn.kind,
-        headland=line.end_headland + 1,
-        clearance_m=value - allowance,
-        contour_clearance_m=value,
-        at=at,
-        along_m=float(np.interp(where, np.arange(len(st)), st)),
-        allowance_m=allowance,
-        length_m=turn.length_m,
-        time_s=turn.time_s(speed_mps),
-        depth_m=sweep.depth(px, py),
-        outline=sweep.outline(poses) if outlines else (),
+@dataclass(frozen=True, slots=True)
+class _PassRun:
+    """A straight pass to sweep, as :func:`_pass_stretch` takes it."""
+
+    line: PassLine
+    begin: tuple[float, float]
+    end: tuple[float, float]
+    extra_m: float
+
+
+def _pass_stretches(
+    runs: list[_PassRun], sweep: _Sweep, speed_mps: float, outlines: bool
+) -> list[Stretch]:
+    """:func:`_pass_stretch` of straight passes, all at once: the contours, their hulls and
+    the tests of the hulls against the region each in one call for all (the same
+    computations, pass by pass)."""
+    if not runs:
+        return []
+    allowance = route.TRACKING_ALLOWANCE_M["pass"]
+    spans = []
+    poses = np.empty((2 * len(runs), 3))
+    for i, run in enumerate(runs):
+        line = run.line
+        h = line.heading_rad
+        ux, uy = math.cos(h), math.sin(h)
+        sx, sy = line.start
+        a0 = (run.begin[0] - sx) * ux + (run.begin[1] - sy) * uy
+        a1 = max(a0, (run.end[0] - sx) * ux + (run.end[1] - sy) * uy + run.extra_m)
+        poses[2 * i : 2 * i + 2] = [
+            [sx + a0 * ux, sy + a0 * uy, h],
+            [sx + a1 * ux, sy + a1 * uy, h],
+        ]
+        spans.append((ux, uy, sx, sy, a0, a1))
+    px, py = sweep.contour_xy(poses)
+    per_run = 2 * px.shape[1]
+    points = shapely.multipoints(
+        np.column_stack([px.ravel(), py.ravel()]),
+        indices=np.repeat(np.arange(len(runs)), per_run),
     )
+    hulls = shapely.convex_hull(points)
+    inside = shapely.contains(sweep.region, hulls)
+    near = np.flatnonzero(inside)
+    lines = shapely.shortest_line(hulls[near], sweep.edge)
+    firsts = shapely.get_coordinates(lines)[::2]
+    distances = shapely.distance(hulls[near], sweep.edge)
+    found = {
+        int(i): (float(d), (float(x), float(y)))
+        for i, d, (x, y) in zip(near, distances, firsts, strict=True)
+    }
+    out = []
+    for i, (run, (ux, uy, sx, sy, a0, a1), swept) in enumerate(
+        zip(runs, spans, hulls, strict=True)
+    ):
+        value, at = found[i] if i in found else sweep.area(swept)
+        length = a1 - a0
+        along = min(max((at[0] - sx) * ux + (at[1] - sy) * uy - a0, 0.0), length)
+        out.append(
+            Stretch(
+                kind="pass",
+                index=run.line.index,
+                turn_type=None,
+                headland=None,
+                clearance_m=value - allowance,
+                contour_clearance_m=value,
+                at=at,
+                along_m=along,
+                allowance_m=allowance,
+                length_m=length,
+                time_s=length / speed_mps,
+                outline=_ring(swept) if outlines else (),
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Generated:
+    """A turn generated after pass ``k`` (from ``line``): its poses and time, asked for as it
+    is generated (a spin turn's are worked out then already)."""
+
+    k: int
+    line: PassLine
+    turn: HeadlandTurn
+    poses: np.ndarray
+    time_s: float
+
+
+def _turn_stretches(turns: list[_Generated], sweep: _Sweep, outlines: bool) -> list[Stretch]:
+    """The turns swept, all at once."""
+    if not turns:
+        return []
+    swept = sweep.many([g.poses for g in turns])
+    depths = sweep.depths([points for *_, points in swept])
+    out = []
+    for g, (value, at, where, _), depth in zip(turns, swept, depths, strict=True):
+        k, line, turn, p = g.k, g.line, g.turn, g.poses
+        allowance = route.TRACKING_ALLOWANCE_M.get(turn.kind, route.TURN_TRACKING_ALLOWANCE_M)
+        st = _stations(p[:, :2])
+        out.append(
+            Stretch(
+                kind="turn",
+                index=k,
+                turn_type=turn.kind,
+                headland=line.end_headland + 1,
+                clearance_m=value - allowance,
+                contour_clearance_m=value,
+                at=at,
+                along_m=float(np.interp(where, np.arange(len(st)), st)),
+                allowance_m=allowance,
+                length_m=turn.length_m,
+                time_s=g.time_s,
+                depth_m=depth,
+                outline=sweep.outline(p) if outlines else (),
+            )
+        )
+    return out
 
 
 def _pass_end(
@@ -561,7 +779,10 @@ def check_route(
     sweep = _Sweep(m, v)
     start = m.start_pose(v)
     begin = (start.x, start.y)
-    out: list[Stretch] = []
+    out: list[Stretch | _PassRun | None] = []
+    # The straight passes and the turns are swept together once all are generated (their
+    # places in ``out`` held).
+    generated: list[_Generated] = []
     last = m.pass_count - 1
     unchecked: tuple[int, int] | None = None
     for k in range(m.pass_count):
@@ -569,11 +790,18 @@ def check_route(
         line = m.line(k)
         if k == last:
             stop = abs(v.hoe_x_m) + STOPPING_M
-            out.append(_pass_stretch(line, begin, line.end, stop, sweep, speed, outlines)[0])
+            if line.curved:
+                out.append(_pass_stretch(line, begin, line.end, stop, sweep, speed, outlines)[0])
+            else:
+                out.append(_PassRun(line, begin, line.end, stop))
             break
         a, heading = _pass_end(m, line, p)
-        stretch, outside = _pass_stretch(line, begin, a, 0.0, sweep, speed, outlines)
-        out.append(stretch)
+        outside = False
+        if line.planned and not line.curved:
+            out.append(_PassRun(line, begin, a, 0.0))
+        else:
+            stretch, outside = _pass_stretch(line, begin, a, 0.0, sweep, speed, outlines)
+            out.append(stretch)
         if outside and not line.planned:
             # Beyond the plan the passes go on outwards one working width at a time: after one
             # wholly outside, the rest lie further out still — misfits all, not swept one by one.
@@ -585,11 +813,19 @@ def check_route(
             out.append(_unbuilt(k, line, a, str(exc)))
             begin = m.line(k + 1).start
         else:
-            out.append(_turn_stretch(k, line, turn, sweep, speed, outlines))
+            out.append(None)
+            poses = np.asarray(turn.poses(), dtype=float)
+            generated.append(_Generated(k, line, turn, poses, turn.time_s(speed)))
             begin = (float(turn.path[-1][0]), float(turn.path[-1][1]))
         if turns is not None and k + 1 >= turns:
             break
-    return RouteFit(tuple(out), m.field.settings.margin_m, generator, speed, unchecked)
+    runs = [s for s in out if isinstance(s, _PassRun)]
+    passes = iter(_pass_stretches(runs, sweep, speed, outlines))
+    swept = iter(_turn_stretches(generated, sweep, outlines))
+    stretches = tuple(
+        next(swept) if s is None else next(passes) if isinstance(s, _PassRun) else s for s in out
+    )
+    return RouteFit(stretches, m.field.settings.margin_m, generator, speed, unchecked)
 
 
 def _unbuilt(k: int, line: PassLine, a: tuple[float, float], problem: str) -> Stretch:

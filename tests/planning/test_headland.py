@@ -3,6 +3,7 @@ U-turn that respects the steering's limits."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 
@@ -350,3 +351,28 @@ def test_headland_points_is_a_value():
     p = HeadlandPoints((0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (2, 1))
     with pytest.raises(AttributeError):
         p.a = (5.0, 5.0)  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.5, 1.0])
+@pytest.mark.parametrize("skew", [0.0, 0.15, -0.3])
+@pytest.mark.parametrize("turn", ["left", "right"])
+def test_the_smooth_turn_is_at_least_as_long_as_its_floor_and_its_path_the_same_numbers(
+    speed, skew, turn
+):
+    from rowpilot.planning.headland import smooth_headland, smooth_length_floor
+
+    lim = turn_limits(VehicleParams(), speed)
+    for heading in HEADINGS:
+        a = (3.0, -2.0)
+        bnd = _boundary(a, heading, skew)
+        path = smooth_headland_path(a, heading, bnd, WIDTH_M, turn, lim)
+        floor = smooth_length_floor(a, heading, bnd, WIDTH_M, turn, lim)
+        length = sum(math.dist(p, q) for p, q in itertools.pairwise(path))
+        # A floor, and near enough to tell a quicker turn from it (within 3 m).
+        assert floor is not None and length - 3.0 < floor <= length
+        parts = smooth_headland(a, heading, bnd, WIDTH_M, turn, lim)
+        assert parts.points() == path
+        assert parts.xy().tolist() == [list(p) for p in path]
+    # A boundary of more than one segment: no floor.
+    bent = [*bnd, (bnd[-1][0] + 5.0, bnd[-1][1] + 1.0)]
+    assert smooth_length_floor(a, heading, bent, WIDTH_M, turn, lim) is None

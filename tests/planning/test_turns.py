@@ -125,3 +125,64 @@ def test_the_turn_is_shallower_and_quicker_than_the_paper_spline():
     # The time counts the drives, the turn on the spot and the stands while the wheels steer.
     spin_time = math.pi / turns.spin_yaw_rate(0.3, V)
     assert st.time_s(0.3, V) > st.length_m / 0.3 + spin_time
+
+
+def _plain_poses(st: turns.SpinTurn) -> np.ndarray:
+    """The turn's poses leg by leg: every 0.25 m or a little less along a drive, every 5° about
+    the centre on the spot."""
+    heading = st.start_heading_rad
+    out = []
+    for leg in st.legs:
+        if leg.kind == "drive":
+            xy = np.asarray(leg.path, dtype=float)
+            pieces = []
+            for p, q in itertools.pairwise(xy):
+                n = max(1, math.ceil(float(np.hypot(*(q - p))) / 0.25))
+                pieces.append(p + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (q - p))
+            pts = np.vstack([*pieces, xy[-1:]])
+            poses = np.column_stack([pts, np.full(len(pts), leg.heading_rad)])
+        else:
+            assert leg.centre is not None
+            n = max(2, math.ceil(abs(leg.sweep_rad) / math.radians(5.0)) + 1)
+            angles = np.linspace(0.0, leg.sweep_rad, n)
+            (cx, cy), (x, y) = leg.centre, leg.path[0]
+            x0, y0 = x - cx, y - cy
+            c, s = np.cos(angles), np.sin(angles)
+            poses = np.column_stack([cx + c * x0 - s * y0, cy + s * x0 + c * y0, heading + angles])
+        out.append(poses)
+        heading = float(poses[-1, 2])
+    return np.vstack(out)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.3, 0.5, 1.33])
+@pytest.mark.parametrize("boundary", [NORTH, NORTH_SKEWED])
+def test_the_poses_worked_out_once_are_the_legs_own_exactly(shift, boundary):
+    st = _turn(shift, boundary)
+    poses = st.poses()
+    assert np.array_equal(poses, _plain_poses(st))
+    poses[:] = 0.0  # the caller's copy: the turn's own are untouched
+    assert np.array_equal(st.poses(), _plain_poses(st))
+    # The time asked for again is the time worked out (cached on the turn's legs).
+    assert st.time_s(0.3, V) == st.time_s(0.3, V) > st.length_m / 0.3
+
+
+def test_a_room_found_without_measuring_is_no_more_than_the_measured_room():
+    edges = route.RegionEdges(REGION)
+    for x in (0.75, 3.75, 12.75, 21.75):
+        for shift in (0.0, 0.33, 0.67, 1.33):
+            st = turns.spin_turn(
+                (x, 47.0), math.pi / 2, (x, 0.0), NORTH, MAIN, 1.5, "right", V, shift
+            )
+            px, py = route.contour_at_poses(st.poses(), V)
+            floor = turns._room_floor(st, edges, V)
+            assert floor <= route.clearance(edges, px, py).clearance_m
+    # Between inner passes the floor says roomy; the turn is the one measured, its room at least
+    # the floor.
+    a, start = (12.75, 47.0), (12.75, 0.0)
+    args = (a, math.pi / 2, start, NORTH, MAIN, edges, 1.5, "right", V)
+    measured, room = turns.best_spin_turn(*args)
+    floored, floor = turns.best_spin_turn(*args, roomy_floor=True)
+    assert floored == measured and turns.ROOMY_M <= floor <= room
+    # Beside the edge pass it is measured: the same turn, the same room.
+    edge = ((0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, edges, 1.5, "right", V)
+    assert turns.best_spin_turn(*edge, roomy_floor=True) == turns.best_spin_turn(*edge)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -93,19 +93,29 @@ class HeadlandTurn:
     curvature: list[float]
     kind: str = "paper"
     spin: turns.SpinTurn | None = None
+    #: ``path`` as an array (rows of x, y), when the generator has it: measured without
+    #: converting the list again.
+    xy: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def _xy(self) -> np.ndarray:
+        return self.xy if self.xy is not None else np.asarray(self.path, dtype=float)
 
     def poses(self) -> np.ndarray:
         """The robot middle's poses along the turn, rows of (x, y, heading): the heading along
         the path's tangent, or a spin turn's held and turned headings."""
         if self.spin is not None:
             return self.spin.poses()
-        xy = np.asarray(self.path, dtype=float)
+        xy = self._xy()
         return np.column_stack([xy, route.tangent_headings(xy)])
 
     @property
     def length_m(self) -> float:
         """The distance the robot middle drives."""
-        return self.spin.length_m if self.spin is not None else polyline.length_m(self.path)
+        return (
+            self.spin.length_m
+            if self.spin is not None
+            else float(polyline.stations(self._xy())[-1])
+        )
 
     def time_s(self, speed_mps: float, vehicle: VehicleParams | None = None) -> float:
         """How long the turn takes at a speed."""
@@ -147,13 +157,7 @@ def generate_turn(
     if line.curved or (next_line is not None and next_line.curved):
         return _curved_turn(line, boundary, working_width_m, a, params, limits, next_line)
     if params.generator == "smooth":
-        # Anchor the turn on the pass lines themselves (not on the noisy momentary pose):
-        # start from the robot middle's foot on the current pass, along the pass, so the
-        # turn ends exactly on the next pass, heading along it.
-        ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
-        along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
-        a = (line.start[0] + along * ux, line.start[1] + along * uy)
-        heading_rad = line.heading_rad
+        return _smooth_turn(*_smooth_parts(line, boundary, working_width_m, a, params, limits))
     pts = headland.headland_points(
         a,
         heading_rad,
@@ -163,19 +167,62 @@ def generate_turn(
         params.overshoot_m,
         params.extension_m,
     )
-    if params.generator == "smooth":
-        path = headland.smooth_headland_path(
-            a,
-            heading_rad,
-            boundary,
-            working_width_m,
-            line.turn,
-            limits,
-            overshoot_m=params.overshoot_m,
-            extension_m=params.extension_m,
-        )
-        return HeadlandTurn(pts, path, headland.path_curvature(path), "smooth")
     return HeadlandTurn(pts, headland.paper_headland_path(pts), [], "paper")
+
+
+def _smooth_parts(
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    working_width_m: float,
+    a: tuple[float, float],
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+) -> tuple[headland.HeadlandPoints, headland.SmoothPath]:
+    """The smooth turn from a straight pass: its construction points and its path."""
+    a = _on_pass(line, a)
+    heading_rad = line.heading_rad
+    pts = headland.headland_points(
+        a,
+        heading_rad,
+        boundary,
+        working_width_m,
+        line.turn,
+        params.overshoot_m,
+        params.extension_m,
+    )
+    path = headland.smooth_headland(
+        a,
+        heading_rad,
+        boundary,
+        working_width_m,
+        line.turn,
+        limits,
+        overshoot_m=params.overshoot_m,
+        extension_m=params.extension_m,
+    )
+    return pts, path
+
+
+def _on_pass(line: PassLine, a: tuple[float, float]) -> tuple[float, float]:
+    """Where a smooth turn from a straight pass starts: anchored on the pass lines themselves
+    (not on the noisy momentary pose), at the robot middle's foot on the current pass, so the
+    turn ends exactly on the next pass, heading along it."""
+    ux, uy = math.cos(line.heading_rad), math.sin(line.heading_rad)
+    along = (a[0] - line.start[0]) * ux + (a[1] - line.start[1]) * uy
+    return (line.start[0] + along * ux, line.start[1] + along * uy)
+
+
+def _smooth_turn(
+    pts: headland.HeadlandPoints,
+    path: headland.SmoothPath | list[tuple[float, float]],
+    xy: np.ndarray | None = None,
+) -> HeadlandTurn:
+    """A smooth turn, its path as a list and as an array (``xy``, when the caller has it)."""
+    points = path.points() if isinstance(path, headland.SmoothPath) else path
+    if xy is None:
+        xy = path.xy() if isinstance(path, headland.SmoothPath) else np.asarray(path, dtype=float)
+    xy.flags.writeable = False
+    return HeadlandTurn(pts, points, headland.path_curvature(xy), "smooth", xy=xy)
 
 
 def _curved_turn(
@@ -206,7 +253,7 @@ def _curved_turn(
             extension_m=params.extension_m,
         )
         pts = dataclasses.replace(ends.points, a=ends.foot)
-        return HeadlandTurn(pts, turn_path, headland.path_curvature(turn_path), "smooth")
+        return _smooth_turn(pts, turn_path)
     return HeadlandTurn(ends.points, headland.curved_paper_headland_path(ends), [], "paper")
 
 
@@ -266,7 +313,9 @@ def _spin_turn(
     speed_mps: float,
 ) -> tuple[HeadlandTurn, float]:
     """The spin turn from a straight pass (``planning/turns.py``), turning on the spot where it
-    keeps the most room, and that room (m, before the tracking allowance)."""
+    keeps the most room, and that room (m, before the tracking allowance; a floor of it, at
+    least ``turns.ROOMY_M``, when it keeps that for sure: :func:`choose_turn` asks only
+    whether it fits then)."""
     spin, room = turns.best_spin_turn(
         a,
         line.heading_rad,
@@ -278,6 +327,7 @@ def _spin_turn(
         line.turn,
         vehicle,
         speed_mps,
+        roomy_floor=True,
     )
     legs = spin.legs
     drives = [leg for leg in legs if leg.kind == "drive"]
@@ -315,7 +365,7 @@ def choose_turn(
         ValueError: no turn type can be built here.
     """
     width = mission.plan.working_width_m
-    built: list[tuple[float, float, HeadlandTurn]] = []  # (room, time, turn)
+    built: list[_Built] = []
     problems: list[str] = []
     straight = not (line.curved or next_line.curved)
 
@@ -328,35 +378,108 @@ def choose_turn(
             except ValueError as exc:
                 problems.append(f"spin: {exc}")
                 return
-            room -= route.TRACKING_ALLOWANCE_M["spin"]
-        else:
-            p = dataclasses.replace(params, generator=kind)
-            try:
-                turn = generate_turn(line, boundary, width, a, heading_rad, p, limits, next_line)
-            except ValueError as exc:
-                problems.append(f"{kind}: {exc}")
+            built.append(_Built(turn, turn.time_s(speed_mps, vehicle), mission, vehicle, kind))
+            built[-1].known = room - route.TRACKING_ALLOWANCE_M["spin"]
+            return
+        p = dataclasses.replace(params, generator=kind)
+        try:
+            if kind == "smooth" and straight:
+                # Its time first (its path's length, as HeadlandTurn.length_m measures it):
+                # the turn itself only when it is measured or chosen.
+                pts, path = _smooth_parts(line, boundary, width, a, p, limits)
+                xy = path.xy()
+                time = float(polyline.stations(xy)[-1]) / speed_mps
+                built.append(
+                    _Built(lambda: _smooth_turn(pts, path, xy), time, mission, vehicle, kind)
+                )
                 return
-            room = turn_clearance(turn, mission, vehicle)
-        built.append((room, turn.time_s(speed_mps, vehicle), turn))
+            turn = generate_turn(line, boundary, width, a, heading_rad, p, limits, next_line)
+        except ValueError as exc:
+            problems.append(f"{kind}: {exc}")
+            return
+        built.append(_Built(turn, turn.time_s(speed_mps, vehicle), mission, vehicle, kind))
 
     # The types followed within AUTO_MAX_TRACKING_M first (the paper's spline, with its
     # curvature jumps, is not: up to 52 cm, §4.2); the others only when none of those fits.
     kinds: tuple[Literal["paper", "smooth", "spin"], ...] = ("paper", "smooth", "spin")
     close = [k for k in kinds if route.TRACKING_ALLOWANCE_M[k] <= AUTO_MAX_TRACKING_M]
-    for kind in close:
-        build(kind)
-    if not any(b[0] >= 0.0 for b in built):
-        for kind in kinds:
-            if kind not in close:
-                build(kind)
+    if straight and close == ["smooth", "spin"]:
+        # A spin turn that fits and is quicker than the smooth turn can be is chosen without
+        # the smooth turn (built, it would be slower: the same choice).
+        build("spin")
+        spin = built.pop() if built else None
+        if spin is not None and spin.room() >= 0.0:
+            floor = headland.smooth_length_floor(
+                _on_pass(line, a),
+                line.heading_rad,
+                boundary,
+                width,
+                line.turn,
+                limits,
+                overshoot_m=params.overshoot_m,
+                extension_m=params.extension_m,
+            )
+            if floor is not None and spin.time_s < floor / speed_mps:
+                return spin.turn
+        # Built in the usual order: the smooth turn, then the spin turn (or why it failed).
+        spin_problems = problems[:]
+        problems.clear()
+        build("smooth")
+        problems.extend(spin_problems)
+        if spin is not None:
+            built.append(spin)
+    else:
+        for kind in close:
+            build(kind)
+    # The quickest that fits (the first built of equally quick ones): the rooms of the quicker
+    # ones only are measured.
+    for b in sorted(built, key=lambda b: b.time_s):
+        if b.room() >= 0.0:
+            return b.turn
+    for kind in kinds:
+        if kind not in close:
+            build(kind)
     if not built:
         raise ValueError("no headland turn can be built here: " + "; ".join(problems))
-    fitting = [b for b in built if b[0] >= 0.0]
+    fitting = [b for b in built if b.room() >= 0.0]
     if not fitting:
-        return max(built, key=lambda b: b[0])[2]
+        return max(built, key=lambda b: b.room()).turn
     return min(
-        fitting, key=lambda b: (route.TRACKING_ALLOWANCE_M[b[2].kind] > AUTO_MAX_TRACKING_M, b[1])
-    )[2]
+        fitting,
+        key=lambda b: (route.TRACKING_ALLOWANCE_M[b.kind] > AUTO_MAX_TRACKING_M, b.time_s),
+    ).turn
+
+
+class _Built:
+    """A turn :func:`choose_turn` built, its time and its room (its contour's clearance less
+    its tracking allowance), measured when first asked for; the turn itself may be made when
+    first asked for too."""
+
+    def __init__(
+        self,
+        turn: HeadlandTurn | Callable[[], HeadlandTurn],
+        time_s: float,
+        mission: Mission,
+        vehicle: VehicleParams,
+        kind: str,
+    ) -> None:
+        self._turn = turn
+        self.time_s = time_s
+        self.kind = kind
+        self._mission = mission
+        self._vehicle = vehicle
+        self.known: float | None = None
+
+    @property
+    def turn(self) -> HeadlandTurn:
+        if not isinstance(self._turn, HeadlandTurn):
+            self._turn = self._turn()
+        return self._turn
+
+    def room(self) -> float:
+        if self.known is None:
+            self.known = turn_clearance(self.turn, self._mission, self._vehicle)
+        return self.known
 
 
 def ideal_turn_start(

@@ -278,6 +278,7 @@ def _continuous_wheel_angles(
     return wheel_setpoints(cmd, params, previous).angles_rad
 
 
+@functools.lru_cache(maxsize=64)
 def turn_limits(
     params: VehicleParams,
     speed_mps: float,
@@ -306,7 +307,8 @@ def turn_limits(
         rate_margin: fraction of the top steering rate a path may use.
 
     Returns:
-        The limits for paths driven at ``speed_mps``.
+        The limits for paths driven at ``speed_mps`` (cached: a pure function of its arguments,
+        asked for by every route check and every FollowHeadlandPath).
 
     Raises:
         ValueError: a non-positive speed, margin or resulting angle limit.
@@ -571,6 +573,105 @@ def _local_turn(
     return (*first, *second)
 
 
+@functools.lru_cache(maxsize=64)
+def _whole_turn_shape_xy(half: tuple[_Piece, ...], step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_whole_turn_shape` as x and y arrays (cached too)."""
+    x, y = np.asarray(_whole_turn_shape(half, step_m), dtype=float).T.copy()
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
+
+
+@functools.lru_cache(maxsize=512)
+def _local_turn_xy(
+    half: tuple[_Piece, ...], lead: float, step_m: float, working_width_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_local_turn` without its first and last point, as x and y arrays (cached too)."""
+    xy = np.asarray(_local_turn(half, lead, step_m, working_width_m)[1:-1], dtype=float)
+    xy = xy.reshape(-1, 2)
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
+
+
+@dataclass(frozen=True, slots=True)
+class SmoothPath:
+    """A smooth turn's path (:func:`smooth_headland`): a, the points between, d.
+
+    Attributes:
+        a: the first point.
+        x, y: the points between a and d (read-only arrays).
+        d: the last point.
+    """
+
+    a: Point
+    x: np.ndarray
+    y: np.ndarray
+    d: Point
+
+    def points(self) -> list[Point]:
+        """The path as a list of points, from a to d."""
+        return [self.a, *zip(self.x.tolist(), self.y.tolist(), strict=True), self.d]
+
+    def xy(self) -> np.ndarray:
+        """The path as an array, rows of x, y: the same numbers as :meth:`points`."""
+        out = np.empty((len(self.x) + 2, 2))
+        out[0] = self.a
+        out[1:-1, 0] = self.x
+        out[1:-1, 1] = self.y
+        out[-1] = self.d
+        return out
+
+
+def smooth_length_floor(
+    a: Point,
+    heading_rad: float,
+    boundary: Sequence[Point],
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    limits: TurnLimits,
+    step_m: float = 0.05,
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> float | None:
+    """A length :func:`smooth_headland_path` with these arguments is at least (m), found
+    without building it; None when it is not found cheaply (a boundary of more than one
+    segment, or a turn that cannot be built).
+
+    The path's deepest point lies ``overshoot_m + extension_m`` (less 1 mm) past where the line
+    through it along the heading crosses the boundary, and a point of the path within a step of
+    it: the path runs from a there and back to d, which lie on the start line. On a straight
+    boundary the crossing lies least deep at one side of the turn.
+    """
+    if len(boundary) != 2:
+        return None
+    try:
+        half = _turn_half(working_width_m, limits)
+    except ValueError:
+        return None
+    lo, hi = _turn_span(half, step_m)
+    side = _side(turn)
+    hx, hy = math.cos(heading_rad), math.sin(heading_rad)
+    nx, ny = -hy * side, hx * side
+    crossings = [
+        t
+        for lat in (lo, hi)
+        for t in _line_crossings((a[0] + lat * nx, a[1] + lat * ny), (hx, hy), boundary)
+    ]
+    if len(crossings) != 2:
+        return None
+    deepest = overshoot_m + extension_m - _DEPTH_MARGIN_M + min(crossings)
+    return 2.0 * (deepest - 2.0 * step_m)
+
+
+@functools.lru_cache(maxsize=64)
+def _turn_span(half: tuple[_Piece, ...], step_m: float) -> tuple[float, float]:
+    """How far to each side of the start line the turn reaches (its least and greatest y)."""
+    _, y = _whole_turn_shape_xy(half, step_m)
+    return float(y.min()), float(y.max())
+
+
 def smooth_headland_path(
     a: Point,
     heading_rad: float,
@@ -634,6 +735,36 @@ def smooth_headland_path(
         ValueError: bad arguments, a pass line that does not cross the boundary ahead of a or
             d, or a start too deep in the headland for the turn to fit.
     """
+    return smooth_headland(
+        a,
+        heading_rad,
+        boundary,
+        working_width_m,
+        turn,
+        limits,
+        step_m,
+        overshoot_m,
+        extension_m,
+    ).points()
+
+
+def smooth_headland(
+    a: Point,
+    heading_rad: float,
+    boundary: Sequence[Point],
+    working_width_m: float,
+    turn: Literal["left", "right"],
+    limits: TurnLimits,
+    step_m: float = 0.05,
+    overshoot_m: float = 6.5,
+    extension_m: float = 1.5,
+) -> SmoothPath:
+    """:func:`smooth_headland_path` as a :class:`SmoothPath`: its points between a and d as
+    arrays, listed only when asked for.
+
+    Raises:
+        ValueError: as :func:`smooth_headland_path`.
+    """
     if working_width_m <= 0.0:
         raise ValueError("the working width must be positive")
     if step_m <= 0.0:
@@ -646,10 +777,9 @@ def smooth_headland_path(
     nx, ny = -hy * side, hx * side
 
     half = _turn_half(working_width_m, limits)
-    shape = _whole_turn_shape(half, step_m)
+    sx, sy = _whole_turn_shape_xy(half, step_m)
     t_a = _crossing_ahead(a, (hx, hy), boundary, "a")
     allowed = overshoot_m + extension_m - _DEPTH_MARGIN_M
-    sx, sy = np.asarray(shape, dtype=float).T
     feet = np.column_stack([a[0] + sy * nx, a[1] + sy * ny])
     crossings = _line_crossings_many(feet, (hx, hy), boundary)
     if np.isnan(crossings).all(axis=1).any():
@@ -662,12 +792,16 @@ def smooth_headland_path(
             f"the turn does not fit: it needs {-lead:.3f} m more headland than is left ahead of a"
         )
 
-    local = _local_turn(half, lead, step_m, working_width_m)
-    out = [(a[0] + x * hx + y * nx, a[1] + x * hy + y * ny) for x, y in local[1:-1]]
-    return [a, *out, pts.d]
+    lx, ly = _local_turn_xy(half, lead, step_m, working_width_m)
+    # The same sums, point by point, as a[0] + x * hx + y * nx, ... in floats.
+    xs = a[0] + lx * hx + ly * nx
+    ys = a[1] + lx * hy + ly * ny
+    xs.flags.writeable = False
+    ys.flags.writeable = False
+    return SmoothPath(a, xs, ys, pts.d)
 
 
-def path_curvature(points: Sequence[Point]) -> list[float]:
+def path_curvature(points: Sequence[Point] | np.ndarray) -> list[float]:
     """Discrete signed curvature (CCW positive) at each interior point.
 
     The curvature at point i is that of the circle through points i − 1, i and i + 1; collinear

@@ -185,7 +185,7 @@ def clearance(region: BaseGeometry | RegionEdges, px: np.ndarray, py: np.ndarray
     if x.size == 0:
         raise ValueError("no contour points to check")
     if isinstance(region, RegionEdges):
-        signed = region.signed(x, y)
+        signed = region.signed(px, py)
     else:
         d = shapely.distance(region.boundary, shapely.points(x, y))
         signed = np.where(shapely.contains_xy(region, x, y), d, -d)
@@ -204,14 +204,82 @@ def contour_at_poses(poses: np.ndarray, vehicle: VehicleParams) -> tuple[np.ndar
     return px, py
 
 
-#: An edge of at most this many segments is measured whole, without looking up the near ones.
-_ALL_SEGMENTS = 4
+class _Segments:
+    """Segments (rows x0, y0, x1, y1) with what measuring distances to them needs, worked out
+    once."""
+
+    def __init__(self, seg: np.ndarray) -> None:
+        self.seg = seg
+        self.x0, self.y0 = seg[:, 0].copy(), seg[:, 1].copy()
+        self.dx, self.dy = seg[:, 2] - self.x0, seg[:, 3] - self.y0
+        length2 = self.dx * self.dx + self.dy * self.dy
+        self.length2 = np.where(length2 > 0.0, length2, 1.0)
+
+    def __len__(self) -> int:
+        return len(self.seg)
+
+    def subset(self, index: np.ndarray) -> _Segments:
+        """The segments at ``index``."""
+        out = _Segments.__new__(_Segments)
+        out.seg = self.seg[index]
+        out.x0, out.y0 = self.x0[index], self.y0[index]
+        out.dx, out.dy = self.dx[index], self.dy[index]
+        out.length2 = self.length2[index]
+        return out
+
+    def each(self, x: float, y: float) -> np.ndarray:
+        """The distance of one point to each segment."""
+        px, py = x - self.x0, y - self.y0
+        t = np.clip((px * self.dx + py * self.dy) / self.length2, 0.0, 1.0)
+        return np.hypot(px - t * self.dx, py - t * self.dy)
+
+    def each_many(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The distance of each of some points to each segment (points × segments)."""
+        px, py = x[:, None] - self.x0, y[:, None] - self.y0
+        t = np.clip((px * self.dx + py * self.dy) / self.length2, 0.0, 1.0)
+        return np.hypot(px - t * self.dx, py - t * self.dy)
+
+    def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The distance of each point to the nearest segment (in chunks of bounded memory)."""
+        out = np.empty(x.size)
+        step = max(1, 4_000_000 // max(len(self.seg), 1))
+        for i in range(0, x.size, step):
+            px = x[i : i + step, None] - self.x0
+            py = y[i : i + step, None] - self.y0
+            # t = clip((px·dx + py·dy) / |d|², 0, 1); the squared distance to px - t·dx, ...
+            t = px * self.dx
+            t += py * self.dy
+            t /= self.length2
+            np.maximum(t, 0.0, out=t)
+            np.minimum(t, 1.0, out=t)
+            px -= t * self.dx
+            py -= np.multiply(t, self.dy, out=t)
+            px *= px
+            py *= py
+            px += py
+            out[i : i + step] = np.sqrt(px.min(axis=1))
+        return out
+
+
+#: A point is told to lie on the side of another when it is nearer to it than the other's
+#: distance to the edge less this (m): far more than float rounding of either.
+_SIDE_SLACK_M = 1e-9
+
+
+def _joined(
+    parts: Sequence[tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points of several sets joined (x, y, flattened) and where each set ends."""
+    xs = [np.asarray(x, dtype=float).ravel() for x, _ in parts]
+    ys = [np.asarray(y, dtype=float).ravel() for _, y in parts]
+    ends = np.cumsum([x.size for x in xs])
+    return np.concatenate(xs), np.concatenate(ys), ends
 
 
 class RegionEdges:
     """Distances from many points to a region's edge at once, for points near a small part of
     a large region (the contour along one turn): only the edge's segments near the points are
-    measured, exactly, in numpy (an STR tree finds them)."""
+    measured, exactly, in numpy."""
 
     def __init__(self, region: BaseGeometry) -> None:
         self.region = region
@@ -223,7 +291,68 @@ class RegionEdges:
             if len(c) > 1
         ]
         self._seg = np.concatenate(segments) if segments else np.zeros((0, 4))
-        self._tree = shapely.STRtree(shapely.linestrings(self._seg.reshape(-1, 2, 2)))
+        self._segments = _Segments(self._seg)
+
+    def _near(self, x: np.ndarray, y: np.ndarray) -> _Segments:
+        """The segments that can be the nearest to any of the (non-empty) points."""
+        near = self._near_index(x, y)
+        return self._segments if near is None else self._segments.subset(near)
+
+    def _near_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+        """The indices of the segments that can be the nearest to any of the (non-empty)
+        points, or None for all of them: each point lies within the half diagonal h of their
+        box's middle m, so its nearest segment lies within d(m) + 2h of m (d(m): m's distance
+        to its nearest one)."""
+        if len(self._seg) <= 2:
+            return None
+        x0, y0, x1, y1 = x.min(), y.min(), x.max(), y.max()
+        each = self._segments.each((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+        reach = float(each.min()) + math.hypot(x1 - x0, y1 - y0) + 1e-9
+        near = np.flatnonzero(each <= reach)
+        return None if len(near) == len(self._seg) else near
+
+    def distance_parts(self, parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        """:meth:`distance` of each of several sets of points (x, y arrays, flattened),
+        measured together: once for all the sets with the same near segments (a point's
+        distance does not depend on the others measured with it)."""
+        x, y, ends = _joined(parts)
+        d = np.full(x.size, np.inf)
+        starts = np.r_[0, ends[:-1]]
+        filled = ends > starts
+        if len(self._seg) == 0 or not filled.any():
+            return np.split(d, ends[:-1])
+        if len(self._seg) <= 2:
+            d[:] = self._segments.distance(x, y)
+            return np.split(d, ends[:-1])
+        # Each set's near segments (as _near_index), for all the sets at once.
+        first = starts[filled]
+        x0, x1 = np.minimum.reduceat(x, first), np.maximum.reduceat(x, first)
+        y0, y1 = np.minimum.reduceat(y, first), np.maximum.reduceat(y, first)
+        each = self._segments.each_many((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+        reach = each.min(axis=1) + np.hypot(x1 - x0, y1 - y0) + 1e-9
+        near = each <= reach[:, None]
+        groups: dict[bytes, tuple[np.ndarray, list[np.ndarray]]] = {}
+        for row, start, end in zip(near, first, ends[filled], strict=True):
+            groups.setdefault(row.tobytes(), (row, []))[1].append(np.arange(start, end))
+        for row, where in groups.values():
+            index = np.concatenate(where)
+            segments = self._segments if row.all() else self._segments.subset(np.flatnonzero(row))
+            d[index] = segments.distance(x[index], y[index])
+        return np.split(d, ends[:-1])
+
+    def signed_parts(self, parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        """:meth:`signed` of each of several sets of points, measured together (as
+        :meth:`distance_parts`; the inside test once for all)."""
+        x, y, ends = _joined(parts)
+        d = np.concatenate(self.distance_parts(parts)) if x.size else np.zeros(0)
+        columns = {np.shape(px)[1] if np.ndim(px) == 2 else -1 for px, _ in parts}
+        if len(columns) == 1 and -1 not in columns:
+            # Rows of points at successive poses, whatever set they belong to.
+            (c,) = columns
+            signed = self._sided(x.reshape(-1, c), y.reshape(-1, c), d.reshape(-1, c)).ravel()
+        else:
+            signed = np.where(shapely.contains_xy(self.region, x, y), d, -d)
+        return np.split(signed, ends[:-1])
 
     def distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The distance of each point to the edge (inside or outside alike)."""
@@ -231,36 +360,39 @@ class RegionEdges:
         y = np.asarray(y, dtype=float).ravel()
         if x.size == 0 or len(self._seg) == 0:
             return np.full(x.size, np.inf)
-        if len(self._seg) <= _ALL_SEGMENTS:
-            return _segment_distance(x, y, self._seg)
-        x0, y0, x1, y1 = x.min(), y.min(), x.max(), y.max()
-        # Every point lies within the box's half diagonal of its middle, so its nearest
-        # segment within that and the middle's distance: the segments that near the box.
-        middle = _segment_distance(
-            np.array([(x0 + x1) / 2.0]), np.array([(y0 + y1) / 2.0]), self._seg
-        )
-        reach = float(middle[0]) + math.hypot(x1 - x0, y1 - y0) / 2.0 + 1e-9
-        near = self._tree.query(shapely.box(x0 - reach, y0 - reach, x1 + reach, y1 + reach))
-        return _segment_distance(x, y, self._seg[near] if near.size else self._seg)
+        return self._near(x, y).distance(x, y)
+
+    def signed_at(self, x: float, y: float) -> float:
+        """The signed distance of one point to the edge (+ inside, − outside; to float
+        rounding: for bounds)."""
+        if len(self._seg) == 0:
+            return -math.inf
+        d = float(self._segments.each(x, y).min())
+        return d if bool(shapely.contains_xy(self.region, x, y)) else -d
 
     def signed(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Signed distance of each point to the edge: + inside the region, − outside."""
-        x = np.asarray(x, dtype=float).ravel()
-        y = np.asarray(y, dtype=float).ravel()
+        """Signed distance of each point to the edge: + inside the region, − outside
+        (flattened; rows of 2-D arrays are taken as the points at successive poses)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
         d = self.distance(x, y)
+        if x.ndim == 2 and x.size:
+            return self._sided(x, y, d.reshape(x.shape)).ravel()
+        x, y = x.ravel(), y.ravel()
         return np.where(shapely.contains_xy(self.region, x, y), d, -d)
 
-
-def _segment_distance(x: np.ndarray, y: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """The distance of each point to the nearest of the segments (rows x0, y0, x1, y1)."""
-    out = np.empty(x.size)
-    step = max(1, 4_000_000 // max(len(seg), 1))  # bounded memory: points × segments a chunk
-    x0, y0 = seg[:, 0], seg[:, 1]
-    dx, dy = seg[:, 2] - x0, seg[:, 3] - y0
-    length2 = np.where(dx * dx + dy * dy > 0.0, dx * dx + dy * dy, 1.0)
-    for i in range(0, x.size, step):
-        px = x[i : i + step, None] - x0
-        py = y[i : i + step, None] - y0
-        t = np.clip((px * dx + py * dy) / length2, 0.0, 1.0)
-        out[i : i + step] = np.sqrt(((px - t * dx) ** 2 + (py - t * dy) ** 2).min(axis=1))
-    return out
+    def _sided(self, x: np.ndarray, y: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The distances ``d`` of points (rows × columns) signed: + inside, − outside. A point
+        nearer to the one above it in its column than that one's distance to the edge lies on
+        the same side (no edge in between): only the others are tested."""
+        rows, columns = x.shape
+        linked = d[:-1] > np.hypot(x[1:] - x[:-1], y[1:] - y[:-1]) + _SIDE_SLACK_M
+        tested = np.ones((rows, columns), dtype=bool)
+        tested[1:] = ~linked
+        inside = np.zeros((rows, columns), dtype=bool)
+        inside[tested] = shapely.contains_xy(self.region, x[tested], y[tested])
+        # Each point is on the side of the last tested one above it in its column.
+        last = np.where(tested, np.arange(rows)[:, None], 0)
+        np.maximum.accumulate(last, axis=0, out=last)
+        inside = inside[last, np.arange(columns)]
+        return np.where(inside, d, -d)

@@ -33,6 +33,7 @@ Frame: the field frame; every pose is the robot middle (x, y, heading CCW from e
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -126,26 +127,64 @@ class Leg:
 
     def poses(self, start_heading_rad: float) -> np.ndarray:
         """The robot middle's poses along the leg, rows of (x, y, heading)."""
+        out = np.empty((self.pose_count, 3))
+        self._fill(out, start_heading_rad)
+        return out
+
+    @property
+    def pose_count(self) -> int:
+        """How many poses :meth:`poses` gives."""
         if self.kind == "drive":
-            xy = np.asarray(self.path, dtype=float)
-            pieces = []
-            for p, q in itertools.pairwise(xy):
-                n = max(1, math.ceil(float(np.hypot(*(q - p))) / _STEP_M))
-                t = np.linspace(0.0, 1.0, n, endpoint=False)[:, None]
-                pieces.append(p + t * (q - p))
-            pieces.append(xy[-1:])
-            pts = np.vstack(pieces)
-            return np.column_stack([pts, np.full(len(pts), self.heading_rad)])
+            return 1 + sum(_steps(p, q) for p, q in itertools.pairwise(self.path))
+        return max(2, math.ceil(abs(self.sweep_rad) / _SPIN_STEP_RAD) + 1)
+
+    def _fill(self, out: np.ndarray, start_heading_rad: float) -> None:
+        """Write :meth:`poses` into ``out`` (rows ``pose_count``, 3 columns)."""
+        if self.kind == "drive":
+            # Every _STEP_M or a little less along each piece (p + t (q - p)), then the end.
+            i = 0
+            for (x0, y0), (x1, y1) in itertools.pairwise(self.path):
+                n = _steps((x0, y0), (x1, y1))
+                t = _fractions(n)[:, 0]
+                out[i : i + n, 0] = x0 + t * (x1 - x0)
+                out[i : i + n, 1] = y0 + t * (y1 - y0)
+                i += n
+            out[i, :2] = self.path[-1]
+            out[:, 2] = self.heading_rad
+            return
         assert self.centre is not None
         sweep = self.sweep_rad
-        n = max(2, math.ceil(abs(sweep) / _SPIN_STEP_RAD) + 1)
-        angles = np.linspace(0.0, sweep, n)
+        angles, c, s = _turned(sweep, len(out))
         cx, cy = self.centre
         x0, y0 = self.path[0][0] - cx, self.path[0][1] - cy
-        c, s = np.cos(angles), np.sin(angles)
-        return np.column_stack(
-            [cx + c * x0 - s * y0, cy + s * x0 + c * y0, start_heading_rad + angles]
-        )
+        out[:, 0] = cx + c * x0 - s * y0
+        out[:, 1] = cy + s * x0 + c * y0
+        out[:, 2] = start_heading_rad + angles
+
+
+def _steps(p: Point, q: Point) -> int:
+    """How many poses a drive from p towards q has before q (at most _STEP_M apart)."""
+    return max(1, math.ceil(float(np.hypot(q[0] - p[0], q[1] - p[1])) / _STEP_M))
+
+
+@functools.lru_cache(maxsize=64)
+def _fractions(n: int) -> np.ndarray:
+    """``n`` fractions from 0 up to (not including) 1, as a column (the same for every drive
+    of that many poses: worked out once)."""
+    t = np.linspace(0.0, 1.0, n, endpoint=False)[:, None]
+    t.flags.writeable = False
+    return t
+
+
+@functools.lru_cache(maxsize=16)
+def _turned(sweep_rad: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The angles of ``n`` poses turning through ``sweep_rad``, their cosines and sines (every
+    turn on the spot of a field turns through ±π: worked out once)."""
+    angles = np.linspace(0.0, sweep_rad, n)
+    out = (angles, np.cos(angles), np.sin(angles))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,13 +203,7 @@ class SpinTurn:
 
     def poses(self) -> np.ndarray:
         """The robot middle's poses along the whole turn, rows of (x, y, heading)."""
-        heading = self.start_heading_rad
-        out = []
-        for leg in self.legs:
-            p = leg.poses(heading)
-            out.append(p)
-            heading = float(p[-1, 2])
-        return np.vstack(out)
+        return _spin_poses(self).copy()
 
     @property
     def path(self) -> list[Point]:
@@ -196,20 +229,44 @@ class SpinTurn:
         """How long the turn takes: the drives at ``speed_mps``, the turn on the spot with the
         outer wheels at up to ``SPIN_WHEEL_SPEED_MPS``, and the stands while the wheels steer
         from one leg's set-up to the next's at the modules' top rate."""
-        t = self.length_m / speed_mps
-        angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-        for leg in self.legs:
-            cmd = leg.command(1.0, vehicle)
-            nxt = wheel_setpoints(cmd, vehicle, angles).angles_rad
-            change = max(abs(a - b) for a, b in zip(nxt, angles, strict=True))
-            if change > math.radians(1.0):
-                t += change / vehicle.steering_rate_max_rad_s + STEER_SETTLE_S
-            angles = nxt
-            if leg.kind == "spin":
-                t += math.pi / spin_yaw_rate(speed_mps, vehicle)
-        return t
+        return _spin_time_s(self, speed_mps, vehicle)
 
 
+@functools.lru_cache(maxsize=16)
+def _spin_poses(turn: SpinTurn) -> np.ndarray:
+    """:meth:`SpinTurn.poses`, cached (read-only): a turn's poses are asked for when it is
+    measured, again when it is chosen, and when it is swept."""
+    counts = [leg.pose_count for leg in turn.legs]
+    poses = np.empty((sum(counts), 3))
+    heading = turn.start_heading_rad
+    i = 0
+    for leg, n in zip(turn.legs, counts, strict=True):
+        leg._fill(poses[i : i + n], heading)
+        heading = float(poses[i + n - 1, 2])
+        i += n
+    poses.flags.writeable = False
+    return poses
+
+
+@functools.lru_cache(maxsize=16)
+def _spin_time_s(turn: SpinTurn, speed_mps: float, vehicle: VehicleParams) -> float:
+    """:meth:`SpinTurn.time_s`, cached: a turn's time is asked for when it is chosen and again
+    when it is checked."""
+    t = turn.length_m / speed_mps
+    angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    for leg in turn.legs:
+        cmd = leg.command(1.0, vehicle)
+        nxt = wheel_setpoints(cmd, vehicle, angles).angles_rad
+        change = max(abs(a - b) for a, b in zip(nxt, angles, strict=True))
+        if change > math.radians(1.0):
+            t += change / vehicle.steering_rate_max_rad_s + STEER_SETTLE_S
+        angles = nxt
+        if leg.kind == "spin":
+            t += math.pi / spin_yaw_rate(speed_mps, vehicle)
+    return t
+
+
+@functools.lru_cache(maxsize=64)
 def spin_middle_speed(speed_mps: float, vehicle: VehicleParams) -> float:
     """The robot middle's speed while turning on the spot, so that no wheel runs faster than
     ``min(speed_mps, SPIN_WHEEL_SPEED_MPS)``."""
@@ -336,11 +393,18 @@ def best_spin_turn(
     turn: Literal["left", "right"],
     vehicle: VehicleParams,
     speed_mps: float = 0.3,
+    *,
+    roomy_floor: bool = False,
 ) -> tuple[SpinTurn, float]:
     """Where to turn on the spot: halfway between the two passes when the contour keeps
     ``ROOMY_M`` there (between inner passes), else of ``_SHIFTS`` places from on the pass to
     beside the next the one whose contour keeps the most room to ``region``'s edge (the middle
-    one on a tie, the robot beside an edge pass): the turn and that room (m, signed)."""
+    one on a tie, the robot beside an edge pass): the turn and that room (m, signed).
+
+    With ``roomy_floor``, a turn halfway that keeps ``ROOMY_M`` for sure without its contour
+    measured (:func:`_room_floor`) is given with that floor of its room, at least ``ROOMY_M``,
+    instead of the room (for a caller that asks only whether the turn fits).
+    """
     r0 = spin_radius_m(vehicle)
     top = working_width_m - 2.0 * r0
     mid = 0.5 * top
@@ -349,11 +413,45 @@ def best_spin_turn(
         st = spin_turn(
             a, heading_rad, start, boundary, main, working_width_m, turn, vehicle, shift, speed_mps
         )
+        halfway = abs(shift - mid) < 1e-9
+        if roomy_floor and halfway and isinstance(region, route.RegionEdges):
+            floor = _room_floor(st, region, vehicle)
+            if floor >= ROOMY_M:
+                return st, floor
         px, py = route.contour_at_poses(st.poses(), vehicle)
         room = route.clearance(region, px, py).clearance_m
         if best is None or room > best[0] + 1e-3:
             best = (room, shift, st)
-        if abs(shift - mid) < 1e-9 and room >= ROOMY_M:
+        if halfway and room >= ROOMY_M:
             break
     assert best is not None
     return best[2], best[0]
+
+
+def _room_floor(turn: SpinTurn, region: route.RegionEdges, vehicle: VehicleParams) -> float:
+    """A room the turn's contour keeps to the edge of ``region`` at least, found without
+    measuring it: the robot middle stays within the box of the drives' ends and the circles
+    turned on the spot, the contour within ``reach`` of the middle, and the clearance of any
+    point of the box grown by that is at least its middle's less its half diagonal."""
+    xs: list[float] = []
+    ys: list[float] = []
+    for leg in turn.legs:
+        if leg.kind == "drive":
+            xs.extend(p[0] for p in leg.path)
+            ys.extend(p[1] for p in leg.path)
+        else:
+            assert leg.centre is not None
+            (cx, cy), (x0, y0) = leg.centre, leg.path[0]
+            r = math.hypot(x0 - cx, y0 - cy)
+            xs.extend((cx - r, cx + r))
+            ys.extend((cy - r, cy + r))
+    reach = _reach_m(vehicle) + 1e-9
+    x0, x1, y0, y1 = min(xs) - reach, max(xs) + reach, min(ys) - reach, max(ys) + reach
+    middle = region.signed_at((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+    return middle - math.hypot(x1 - x0, y1 - y0) / 2.0 - 1e-9
+
+
+@functools.lru_cache(maxsize=16)
+def _reach_m(vehicle: VehicleParams) -> float:
+    """How far a contour point lies from the robot middle at most."""
+    return max(math.hypot(x, y) for x, y in vehicle.contour)
