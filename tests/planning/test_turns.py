@@ -186,3 +186,44 @@ def test_a_room_found_without_measuring_is_no_more_than_the_measured_room():
     # Beside the edge pass it is measured: the same turn, the same room.
     edge = ((0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, edges, 1.5, "right", V)
     assert turns.best_spin_turn(*edge, roomy_floor=True) == turns.best_spin_turn(*edge)
+
+
+#: The same field with headlands 4 m deep (REGION's ends at −4.3 and 54.3 m, the margin 0.3 m).
+SHALLOW = box(-0.3, -4.3, 24.3, 54.3)
+
+
+def test_in_a_shallow_headland_the_crabs_are_steep_and_the_turn_reaches_3_7_m_deep():
+    # 18 m headlands: 45° crabs, 4.4 m past the main field.
+    deep, room = turns.best_spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, REGION, 1.5, "right", V
+    )
+    px, py = route.contour_at_poses(deep.poses(), V)
+    assert float(py.max()) - 50.0 == pytest.approx(4.40, abs=0.01)
+    (x0, y0), (x1, y1) = deep.legs[1].path
+    assert math.degrees(math.atan2(x1 - x0, y1 - y0)) == pytest.approx(45.0)
+    # 4 m headlands: the 45° turn would reach 0.1 m beyond the margin; the steep crabs (75°)
+    # and the crab back ending 1.5 m out put the contour 3.67 m deep, 0.33 m inside it.
+    st = turns.spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, 1.5, "right", V, deep.shift_m
+    )
+    px, py = route.contour_at_poses(st.poses(), V)
+    assert route.clearance(SHALLOW, px, py).clearance_m < route.TRACKING_ALLOWANCE_M["spin"]
+    steep, room = turns.best_spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, SHALLOW, 1.5, "right", V
+    )
+    crab = steep.legs[1].path
+    assert math.degrees(
+        math.atan2(crab[1][0] - crab[0][0], crab[1][1] - crab[0][1])
+    ) == pytest.approx(75.0)
+    px, py = route.contour_at_poses(steep.poses(), V)
+    assert float(py.max()) - 50.0 == pytest.approx(3.67, abs=0.01)
+    assert room - route.TRACKING_ALLOWANCE_M["spin"] > 0.0
+    # Still outside the main field: the hoe out before the crab, the turn on the spot's disc
+    # clear of it, the crab back over before the rows' area (1.26 m ahead) reaches it.
+    assert crab[0][1] + V.hoe_x_m - 50.0 >= turns.HOE_CLEAR_M - 1e-9
+    back_on_pass = steep.legs[-1].path[0]
+    assert back_on_pass[1] - 50.0 >= turns.STEEP_APPROACH_M - 1e-9
+    spin = next(leg for leg in steep.legs if leg.kind == "spin")
+    poses = spin.poses(math.pi / 2)
+    px, py = route.contour_at_poses(poses, V)
+    assert float(py.min()) - 50.0 >= turns.SPIN_CLEAR_M - 0.01

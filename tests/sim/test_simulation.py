@@ -11,7 +11,9 @@ import shapely
 from rowpilot.field import build_field
 from rowpilot.field.io import load_field
 from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
+from rowpilot.route_check import check_route
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import Dropout
 from rowpilot.sim.report import build_report
@@ -226,3 +228,23 @@ def test_terrain_roll_displaces_the_antennas_for_real(example):
     assert p["true_lateral_error_cm"]["mean"] == pytest.approx(
         200.0 * math.sin(math.radians(5.0)), abs=1.0
     )
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.5])
+def test_a_field_with_4_m_headlands_is_driven_whole_with_steep_crabs(speed):
+    # The 45° crabs of the turn on the spot reach 4.4 m past the main field: out of a 4 m
+    # headland even with a 0.3 m margin. The steep (75°) ones reach 3.6-3.9 m.
+    d = make_field(FieldLayout(headland_depth_m=4.0), "shallow").with_settings(
+        boundary_margin_m=0.3
+    )
+    field = build_field(d)
+    fit = check_route(Mission.for_run(field), speed_mps=speed)
+    turns = [s for s in fit.stretches if s.kind == "turn"]
+    assert fit.fits and [s.turn_type for s in turns] == ["spin"] * 5
+    assert max(s.depth_m for s in turns) < 4.0
+    report = build_report(Simulation(field, SimConfig(seed=1, speed_mps=speed)).run())
+    _assert_acceptance(report)
+    assert max(t["max_lateral_error_cm"] for t in report["turns"]) <= 15.0
+    # At 1.0 m/s the braking distance before the first crab takes it 4.9 m deep: refused.
+    fast = check_route(Mission.for_run(field), speed_mps=1.0)
+    assert not fast.fits and fast.route_line().startswith("route: does not fit: turn 1 sticks out")

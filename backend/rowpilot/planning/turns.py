@@ -17,6 +17,10 @@ to ±111°, so it need not loop at all (§2.1). The *spin* turn:
 4. stands, steers, and crabs back towards the field onto the next pass;
 5. drives the next pass to d, beside a, where the path ends as the paper's does.
 
+In a headland too shallow for the 45° crabs (they take the contour 4.4 m past the main field),
+the crabs are ``STEEP_CRAB_ANGLE_RAD`` and the crab back ends ``STEEP_APPROACH_M`` out: about
+3.65 m deep, near the 3.62 m any turn on the spot needs (the hoe out, the disc clear).
+
 The robot stands at every change of steering set-up while its wheels turn (at the hydraulic
 modules' rate): every stretch is driven with the steering it was planned with.
 
@@ -70,6 +74,13 @@ SPIN_CLEAR_M = 0.1
 #: pass must be done by then, with a metre to spare for the wheels to straighten and the robot
 #: to settle on the line.
 APPROACH_M = 2.3
+#: Where the headland is too shallow for that (the 45° crabs reach 4.4 m past the main field),
+#: the crabs are this steep (the virtual wheels' limit is 85°: some is left for correcting) ...
+STEEP_CRAB_ANGLE_RAD = math.radians(75.0)
+#: ... and the crab back ends this far out: the rows' area (its near edge 1.26 m ahead of the
+#: middle) still outside the main field with its 5 cm band, the robot standing while its wheels
+#: straighten (no settling distance needed: the hoe enters the field 2.9 m later).
+STEEP_APPROACH_M = 1.5
 #: The fastest the outer wheels run while the robot turns on the spot.
 SPIN_WHEEL_SPEED_MPS = 0.5
 #: A drive that ends in a stand brakes at this deceleration (m/s²), so that it stops where the
@@ -301,6 +312,9 @@ def spin_turn(
     vehicle: VehicleParams,
     shift_m: float,
     speed_mps: float = 0.3,
+    *,
+    crab_angle_rad: float = CRAB_ANGLE_RAD,
+    approach_m: float = APPROACH_M,
 ) -> SpinTurn:
     """A spin turn from a, near the pass through ``start`` with heading ``heading_rad``, to the
     next pass one working width to the ``turn`` side.
@@ -320,6 +334,9 @@ def spin_turn(
         speed_mps: the speed the robot comes out of the pass at: the first shift begins
             the braking distance later (FollowHeadlandPath takes over from FollowPath only as
             the hoe leaves the main field).
+        crab_angle_rad: the crabs' angle (``CRAB_ANGLE_RAD``, or ``STEEP_CRAB_ANGLE_RAD`` in
+            a shallow headland).
+        approach_m: how far out of the main field the crab back onto the next pass ends.
 
     Raises:
         ValueError: the pass does not cross the boundary ahead.
@@ -338,7 +355,7 @@ def spin_turn(
     r0 = spin_radius_m(vehicle)
     # The hoe HOE_CLEAR_M past the main field, and room to brake from the pass's speed.
     t1 = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M + speed_mps**2 / (2.0 * BRAKE_MPS2)
-    crab_run = abs(shift_m) / math.tan(CRAB_ANGLE_RAD)
+    crab_run = abs(shift_m) / math.tan(crab_angle_rad)
     # The turn on the spot: its contour disc clear of the main field. Its centre lies r0 beside
     # the middle towards the turn side (the middle ends 2 r0 further over).
     disc = _disc_radius(vehicle, r0) + SPIN_CLEAR_M
@@ -351,11 +368,11 @@ def spin_turn(
     else:
         raise ValueError("no room to turn on the spot within 10 m past the main field")
     back = working_width_m - shift_m - 2.0 * r0
-    back_run = abs(back) / math.tan(CRAB_ANGLE_RAD)
+    back_run = abs(back) / math.tan(crab_angle_rad)
     next_start = at(0.0, working_width_m)
     to_next_edge = headland.distance_to_boundary(next_start, heading_rad, boundary)
     if to_next_edge is not None:
-        t2 = max(t2, to_next_edge + APPROACH_M + back_run)
+        t2 = max(t2, to_next_edge + approach_m + back_run)
     centre = at(t2, shift_m + r0)
     t1 = t2 - crab_run
     t3 = t2 - back_run
@@ -408,22 +425,37 @@ def best_spin_turn(
     r0 = spin_radius_m(vehicle)
     top = working_width_m - 2.0 * r0
     mid = 0.5 * top
+    shifts = sorted(np.linspace(0.0, top, _SHIFTS).tolist(), key=lambda s: abs(s - mid))
     best: tuple[float, float, SpinTurn] | None = None
-    for shift in sorted(np.linspace(0.0, top, _SHIFTS).tolist(), key=lambda s: abs(s - mid)):
-        st = spin_turn(
-            a, heading_rad, start, boundary, main, working_width_m, turn, vehicle, shift, speed_mps
-        )
-        halfway = abs(shift - mid) < 1e-9
-        if roomy_floor and halfway and isinstance(region, route.RegionEdges):
-            floor = _room_floor(st, region, vehicle)
-            if floor >= ROOMY_M:
-                return st, floor
-        px, py = route.contour_at_poses(st.poses(), vehicle)
-        room = route.clearance(region, px, py).clearance_m
-        if best is None or room > best[0] + 1e-3:
-            best = (room, shift, st)
-        if halfway and room >= ROOMY_M:
-            break
+    for crab, approach in ((CRAB_ANGLE_RAD, APPROACH_M), (STEEP_CRAB_ANGLE_RAD, STEEP_APPROACH_M)):
+        if best is not None and best[0] >= route.TRACKING_ALLOWANCE_M["spin"]:
+            break  # the 45° crabs fit: the steep ones only where the headland is shallow
+        for shift in shifts:
+            st = spin_turn(
+                a,
+                heading_rad,
+                start,
+                boundary,
+                main,
+                working_width_m,
+                turn,
+                vehicle,
+                shift,
+                speed_mps,
+                crab_angle_rad=crab,
+                approach_m=approach,
+            )
+            halfway = abs(shift - mid) < 1e-9
+            if roomy_floor and halfway and isinstance(region, route.RegionEdges):
+                floor = _room_floor(st, region, vehicle)
+                if floor >= ROOMY_M:
+                    return st, floor
+            px, py = route.contour_at_poses(st.poses(), vehicle)
+            room = route.clearance(region, px, py).clearance_m
+            if best is None or room > best[0] + 1e-3:
+                best = (room, shift, st)
+            if halfway and room >= ROOMY_M:
+                break
     assert best is not None
     return best[2], best[0]
 
