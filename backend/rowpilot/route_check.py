@@ -558,7 +558,6 @@ def _pass_stretch(
     """Pass ``line`` from where the robot middle begins it to where it ends it (``extra_m``
     past the pass end on the last pass), and whether its sweep lies wholly outside the region
     (a straight pass; a curved one is never said to)."""
-    allowance = route.TRACKING_ALLOWANCE_M["pass"]
     if line.curved:
         path = list(line.waypoints)
         if extra_m > 0.0:
@@ -593,21 +592,34 @@ def _pass_stretch(
         along = min(max((at[0] - sx) * ux + (at[1] - sy) * uy - a0, 0.0), length)
         ring = _ring(swept) if outlines else ()
         outside = not sweep.region.intersects(swept)
-    stretch = Stretch(
+    return _pass_record(line.index, value, at, along, length, speed_mps, ring), outside
+
+
+def _pass_record(
+    index: int,
+    value: float,
+    at: tuple[float, float],
+    along_m: float,
+    length_m: float,
+    speed_mps: float,
+    outline: tuple[tuple[float, float], ...],
+) -> Stretch:
+    """A pass's stretch: its bare contour's clearance ``value`` less the pass allowance."""
+    allowance = route.TRACKING_ALLOWANCE_M["pass"]
+    return Stretch(
         kind="pass",
-        index=line.index,
+        index=index,
         turn_type=None,
         headland=None,
         clearance_m=value - allowance,
         contour_clearance_m=value,
         at=at,
-        along_m=along,
+        along_m=along_m,
         allowance_m=allowance,
-        length_m=length,
-        time_s=length / speed_mps,
-        outline=ring,
+        length_m=length_m,
+        time_s=length_m / speed_mps,
+        outline=outline,
     )
-    return stretch, outside
 
 
 @dataclass(frozen=True, slots=True)
@@ -628,7 +640,6 @@ def _pass_stretches(
     computations, pass by pass)."""
     if not runs:
         return []
-    allowance = route.TRACKING_ALLOWANCE_M["pass"]
     spans = []
     poses = np.empty((2 * len(runs), 3))
     for i, run in enumerate(runs):
@@ -666,22 +677,8 @@ def _pass_stretches(
         value, at = found[i] if i in found else sweep.area(swept)
         length = a1 - a0
         along = min(max((at[0] - sx) * ux + (at[1] - sy) * uy - a0, 0.0), length)
-        out.append(
-            Stretch(
-                kind="pass",
-                index=run.line.index,
-                turn_type=None,
-                headland=None,
-                clearance_m=value - allowance,
-                contour_clearance_m=value,
-                at=at,
-                along_m=along,
-                allowance_m=allowance,
-                length_m=length,
-                time_s=length / speed_mps,
-                outline=_ring(swept) if outlines else (),
-            )
-        )
+        ring = _ring(swept) if outlines else ()
+        out.append(_pass_record(run.line.index, value, at, along, length, speed_mps, ring))
     return out
 
 

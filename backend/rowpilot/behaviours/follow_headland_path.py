@@ -158,7 +158,20 @@ def generate_turn(
         return _curved_turn(line, boundary, working_width_m, a, params, limits, next_line)
     if params.generator == "smooth":
         return _smooth_turn(*_smooth_parts(line, boundary, working_width_m, a, params, limits))
-    pts = headland.headland_points(
+    pts = _points(line, boundary, working_width_m, a, heading_rad, params)
+    return HeadlandTurn(pts, headland.paper_headland_path(pts), [], "paper")
+
+
+def _points(
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    working_width_m: float,
+    a: tuple[float, float],
+    heading_rad: float,
+    params: HeadlandParams,
+) -> headland.HeadlandPoints:
+    """The paper's construction points a–f of the turn from a straight pass."""
+    return headland.headland_points(
         a,
         heading_rad,
         boundary,
@@ -167,7 +180,6 @@ def generate_turn(
         params.overshoot_m,
         params.extension_m,
     )
-    return HeadlandTurn(pts, headland.paper_headland_path(pts), [], "paper")
 
 
 def _smooth_parts(
@@ -181,15 +193,7 @@ def _smooth_parts(
     """The smooth turn from a straight pass: its construction points and its path."""
     a = _on_pass(line, a)
     heading_rad = line.heading_rad
-    pts = headland.headland_points(
-        a,
-        heading_rad,
-        boundary,
-        working_width_m,
-        line.turn,
-        params.overshoot_m,
-        params.extension_m,
-    )
+    pts = _points(line, boundary, working_width_m, a, heading_rad, params)
     path = headland.smooth_headland(
         a,
         heading_rad,
