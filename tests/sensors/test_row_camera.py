@@ -23,7 +23,6 @@ from rowpilot.sensors.row_camera import (
     ThreadedRowCamera,
     camera_rng,
     geometric_detector,
-    image_borders,
     true_row_in_image,
 )
 
@@ -124,7 +123,7 @@ def test_the_geometric_detector_adds_seeded_noise_of_the_configured_size():
 
 
 def test_image_borders_are_those_of_the_footprint():
-    near, far = image_borders(CAMERA)
+    near, far = CAMERA.image_borders()
     assert near == pytest.approx(CAMERA.footprint()[0][0])
     assert far - near == pytest.approx(2.4, abs=0.05)
 

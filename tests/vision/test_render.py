@@ -13,7 +13,6 @@ import shapely
 from rowpilot.geometry import Pose
 from rowpilot.sensors.camera import rows_area
 from rowpilot.vision.crop import CropField, CropParams
-from rowpilot.vision.detect import image_extent
 from rowpilot.vision.render import (
     CameraRenderer,
     RenderParams,
@@ -119,7 +118,7 @@ def test_truth_signs_from_the_robot(crop):
     assert offset == pytest.approx(0.1, abs=0.01) and abs(heading) < 0.01
     yawed = Pose(q[0], q[1], h - 0.1)  # clockwise
     offset, heading = row_truth(crop, CAMERA, yawed)
-    x_near, _ = image_extent(CAMERA)
+    x_near, _ = CAMERA.image_borders()
     assert heading == pytest.approx(0.1, abs=0.01)
     # the camera, ahead of the robot middle, swings right of the row: the row appears left
     assert offset == pytest.approx(-x_near * math.tan(0.1), abs=0.01)

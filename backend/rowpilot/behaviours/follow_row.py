@@ -45,7 +45,7 @@ from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import Projection
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
-from rowpilot.sensors.row_camera import RowImage, image_borders
+from rowpilot.sensors.row_camera import RowImage
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -135,7 +135,7 @@ class ImageGeometry:
     @classmethod
     def of(cls, camera: CameraParams, vehicle: VehicleParams) -> ImageGeometry:
         """From the camera model and the vehicle."""
-        near, far = image_borders(camera)
+        near, far = camera.image_borders()
         return cls(near, far, camera.y_m, vehicle.hoe_x_m, vehicle.hoe_y_m)
 
     @property

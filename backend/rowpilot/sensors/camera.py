@@ -78,6 +78,13 @@ class CameraParams:
             out.append(g)
         return tuple(out)
 
+    def image_borders(self) -> tuple[float, float]:
+        """x (vehicle frame) of the image's near and far borders on the ground: the bottom and
+        the top pixel rows (an untilted-in-roll pinhole sees each pixel row as a line across
+        x)."""
+        fp = self.footprint()
+        return fp[0][0], fp[1][0]
+
     def footprint_within(self, half_width_m: float) -> tuple[tuple[float, float], ...]:
         """The footprint cut to the strip ``half_width_m`` each side of the camera's centre line
         (y = ``y_m``), vehicle frame, counter-clockwise from the near right corner as

@@ -289,13 +289,6 @@ def _image(seq: int, t_s: float, processing_s: float, det: Detection) -> RowImag
 # --- detectors -------------------------------------------------------------------------------
 
 
-def image_borders(camera: CameraParams) -> tuple[float, float]:
-    """x (vehicle frame) of the image's near and far borders on the ground: the bottom and the
-    top pixel rows (an untilted-in-roll pinhole sees each pixel row as a line across x_v)."""
-    fp = camera.footprint()
-    return fp[0][0], fp[1][0]
-
-
 def _border_crossing(crop: Any, k: int, pose: Pose, x_v: float, y_v: float) -> float:
     """y (vehicle frame) where row ``k`` crosses the image border x = ``x_v``, from a first
     guess ``y_v``: a few fixed-point steps along the border (the row's wander turns it by
@@ -319,7 +312,7 @@ def true_row_in_image(camera: CameraParams, crop: Any, pose: Pose) -> tuple[floa
     crossings (rows taken as extended beyond the field). None without rows."""
     if not crop.rows:
         return None
-    near, far = image_borders(camera)
+    near, far = camera.image_borders()
     c, s = math.cos(pose.heading), math.sin(pose.heading)
     px = pose.x + c * near - s * camera.y_m
     py = pose.y + s * near + c * camera.y_m

@@ -128,12 +128,6 @@ class RowFit:
     reason: str = ""
 
 
-def image_extent(camera: CameraParams) -> tuple[float, float]:
-    """Vehicle-frame x (m) of the image border nearest the robot and of the far border."""
-    fp = camera.footprint()
-    return fp[0][0], fp[1][0]
-
-
 #: Rows of the comb fitted around the centre line (the nearest row and one each side).
 _ROWS = (-1, 0, 1)
 #: Vegetation cells the coarse comb search uses at most (more are thinned evenly).
@@ -158,7 +152,7 @@ class RowDetector:
         self.params = p = params or DetectorParams()
         if p.row_spacing_m <= 0.0:
             raise ValueError("row_spacing_m must be positive")
-        self.x_near_m, self.x_far_m = image_extent(camera)
+        self.x_near_m, self.x_far_m = camera.image_borders()
         # beyond a few metres the rows are too foreshortened to help
         self.length_m = min(self.x_far_m - self.x_near_m, p.max_length_m)
         n_along = math.ceil(self.length_m / p.cell_along_m)

@@ -28,7 +28,6 @@ from rowpilot.planning import plan_passes
 from rowpilot.sensors.camera import CameraParams, rows_area
 from rowpilot.vehicle.params import VehicleParams
 from rowpilot.vision.crop import CROP, CropField
-from rowpilot.vision.detect import image_extent
 
 #: Leaf slots per plant in the leaf layout.
 _LEAVES = 8
@@ -103,7 +102,7 @@ def row_truth(crop: CropField, camera: CameraParams, pose: Pose) -> tuple[float,
     crossing of the far border — the straight row the image shows. (NaN, NaN) when no row
     crosses the near border (outside the main field).
     """
-    x_near, x_far = image_extent(camera)
+    x_near, x_far = camera.image_borders()
     h = pose.heading
     fx, fy = math.cos(h), math.sin(h)
     near = _crossings(crop, pose, x_near, fx, fy)
@@ -600,7 +599,7 @@ def pose_for_view(
     ``heading_rad`` counter-clockwise from the camera's forward axis (εδ_img and εθ_img up to
     the row's wander); ``reverse`` drives against the row direction."""
     r = crop.rows[row]
-    x_near, _ = image_extent(camera)
+    x_near, _ = camera.image_borders()
     q = r.points(np.array([s_m]))[0]
     h = r.heading_rad + (math.pi if reverse else 0.0) - heading_rad
     c, s = math.cos(h), math.sin(h)
