@@ -28,6 +28,7 @@ from typing import Any
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import FieldFrame, Pose
@@ -48,7 +49,6 @@ from rowpilot.sensors.row_camera import (
     make_detector,
     vision_available,
 )
-from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.report import pass_and_turn_stats
 from rowpilot.sim.robot import Robot, RobotFactory, SimRobot, SimulatedRobot
 from rowpilot.sim.simulation import Samples, default_gnss

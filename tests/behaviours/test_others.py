@@ -8,11 +8,12 @@ import pytest
 from rowpilot.behaviours.base import RemoteControl
 from rowpilot.behaviours.listen_remote import Listen2RemoteControl
 from rowpilot.behaviours.operate_hitch import HITCH_DEADBAND_M, OperateHitch
-from rowpilot.behaviours.operate_lamp import LAMPS, OperateLamp
+from rowpilot.behaviours.operate_lamp import OperateLamp
 from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode, WheelSetpoints
+from rowpilot.vehicle.lamps import LAMPS
 
 from .conftest import VEHICLE, middle_pose, mission, sensed
 

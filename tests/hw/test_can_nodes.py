@@ -14,6 +14,7 @@ import pytest
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import StopOnEmergency
+from rowpilot.clock import SimClock
 from rowpilot.hw.can_bus import HitchValve
 from rowpilot.hw.can_nodes import (
     COMMAND_TIMEOUT_S,
@@ -29,7 +30,6 @@ from rowpilot.hw.can_nodes import (
 )
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.imu import ImuParams, ImuSim
-from rowpilot.sim.clock import SimClock
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
 from rowpilot.vehicle.params import VehicleParams

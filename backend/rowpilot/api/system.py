@@ -199,7 +199,7 @@ def robot_factory(
         assert url is not None
 
         def hardware(frame: FieldFrame, pose: Pose) -> Robot:
-            from rowpilot.sim.clock import WallClock
+            from rowpilot.clock import WallClock
 
             return hardware_robot(
                 frame,

@@ -1,4 +1,4 @@
-"""OperateLamp (paper §3.6): the five lamps of the signal tower show whether
+"""OperateLamp (paper §3.6): the five lamps of the signal tower (``vehicle/lamps.py``) show whether
 FollowHeadlandPath is suppressed, whether the remote's emergency button is pressed (here: whether
 any emergency stop is active, the remote's button among them), whether the GPS has an accurate
 (RTK fixed) position, and whether the robot is in manual or autonomous mode.
@@ -8,15 +8,6 @@ from __future__ import annotations
 
 from rowpilot.behaviours.base import Behaviour
 from rowpilot.sensors.fix import FixQuality
-
-#: Lamp names, top to bottom, with the colour each has on the tower.
-LAMPS = {
-    "headland_path_suppressed": "white",
-    "emergency": "red",
-    "gps_accurate": "green",
-    "manual": "yellow",
-    "autonomous": "blue",
-}
 
 
 class OperateLamp(Behaviour):

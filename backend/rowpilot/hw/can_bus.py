@@ -51,7 +51,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import IntEnum
 
-from rowpilot.behaviours.operate_lamp import LAMPS
+from rowpilot.vehicle.lamps import LAMPS
 
 #: Priorities: control messages 3 (J1939's default for control), information 6.
 PRIORITY_CONTROL = 3

@@ -37,6 +37,7 @@ from typing import Any, Self
 
 import can
 
+from rowpilot.clock import Clock, WallClock
 from rowpilot.hw.can_bus import (
     PGN_HITCH_STATUS,
     PGN_IMU_ATTITUDE,
@@ -57,7 +58,6 @@ from rowpilot.hw.can_bus import (
     encode,
 )
 from rowpilot.sensors.imu import MAX_ATTITUDE_AGE_S, AttitudeReading, ImuSim
-from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelMeasurement, WheelModuleSim
 from rowpilot.vehicle.params import VehicleParams

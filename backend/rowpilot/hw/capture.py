@@ -33,10 +33,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from rowpilot.clock import Clock, WallClock
 from rowpilot.geometry import Pose
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.row_camera import RowImage
-from rowpilot.sim.clock import Clock, WallClock
 
 log = logging.getLogger("rowpilot.hw")
 

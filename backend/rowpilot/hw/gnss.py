@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
 from typing import Self
 
+from rowpilot.clock import Clock, WallClock
 from rowpilot.hw.nmea import (
     SENTENCE_TYPES,
     NmeaEpoch,
@@ -49,7 +50,6 @@ from rowpilot.hw.nmea import (
 from rowpilot.hw.streams import ByteStream, GnssUrl, open_stream, parse_gnss_url
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading, GnssSimParams, GnssSource
-from rowpilot.sim.clock import Clock, WallClock
 
 log = logging.getLogger("rowpilot.hw")
 

@@ -33,6 +33,7 @@ from collections.abc import Callable
 import can
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
+from rowpilot.clock import Clock, WallClock
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.hw.can_nodes import (
     CanImplements,
@@ -55,7 +56,6 @@ from rowpilot.hw.nmea import NmeaEpoch
 from rowpilot.navigator import Actuation
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
-from rowpilot.sim.clock import Clock, WallClock
 from rowpilot.sim.robot import SimPlatform, SimulatedRobot
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.kinematics import BodyFromWheels

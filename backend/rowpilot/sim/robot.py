@@ -26,12 +26,12 @@ from dataclasses import replace
 from typing import Protocol
 
 from rowpilot.behaviours.base import RemoteControl, Sensed
+from rowpilot.clock import SimClock
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.navigator import Actuation
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
-from rowpilot.sim.clock import SimClock
 from rowpilot.sim.terrain import Terrain
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
