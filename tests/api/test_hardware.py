@@ -16,10 +16,10 @@ from contextlib import contextmanager
 from rowpilot.geometry import Pose
 from rowpilot.hw.gnss import NmeaTcpServer, SimNmeaReceiver
 from rowpilot.hw.nmea import NmeaReader
-from rowpilot.hw.robot import ProtocolSimRobot
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading, GnssSimParams
+from rowpilot.sim.protocol_robot import ProtocolSimRobot
 from rowpilot.vehicle.params import VehicleParams
 
 from .conftest import Heartbeat, Server, free_port, running_server

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from rowpilot.field.io import load_field
-from rowpilot.hw.robot import ProtocolSimRobot
+from rowpilot.sim.protocol_robot import ProtocolSimRobot
 from rowpilot.sim.report import build_report
 from rowpilot.sim.simulation import SimConfig, Simulation
 

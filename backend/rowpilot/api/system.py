@@ -5,9 +5,9 @@ The robot, from the settings (``rowpilot serve --can``, ``--gnss``, ``--gnss-sim
 ``--camera-device``):
 
 * ``--can sim`` (default) or ``virtual:NAME``: the embedded simulator behind the hardware
-  robot's protocols (``hw.robot.ProtocolSimRobot``): its wheel modules, hitch, lamps and IMU on
-  python-can's virtual bus. Its GNSS: the simulator's receiver directly; through NMEA bytes
-  when it also serves them on ``--gnss-sim-port``; or whatever ``--gnss URL`` reads — the
+  robot's protocols (``sim.protocol_robot.ProtocolSimRobot``): its wheel modules, hitch, lamps
+  and IMU on python-can's virtual bus. Its GNSS: the simulator's receiver directly; through
+  NMEA bytes when it also serves them on ``--gnss-sim-port``; or whatever ``--gnss URL`` reads — the
   simulator's own port (closed loop over TCP), another process's simulator or a real receiver
   (then the positions are that source's, while the simulated wheels still move the simulator's
   truth).
@@ -180,7 +180,8 @@ def robot_factory(
     """The factory of the robot the settings name, and a line saying what it is."""
     # Imported here: the protocol layer only where it is used.
     from rowpilot.hw.gnss import open_gnss
-    from rowpilot.hw.robot import ProtocolSimRobot, hardware_robot, nmea_loopback
+    from rowpilot.hw.robot import hardware_robot
+    from rowpilot.sim.protocol_robot import ProtocolSimRobot, nmea_loopback
 
     url = settings.gnss_url
     device = settings.camera_device

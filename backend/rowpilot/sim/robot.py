@@ -7,9 +7,9 @@ clock. Two robots drive it:
 
 * :class:`SimRobot` (here) calls the platform's devices directly — the headless simulation's
   fast path;
-* ``hw.robot.ProtocolSimRobot`` is the hardware robot (``hw.robot.HardwareRobot``: NMEA 0183
-  and CAN) with the platform on the other side of the protocols — python-can's virtual bus,
-  NMEA bytes — the live server's default.
+* ``sim.protocol_robot.ProtocolSimRobot`` is the hardware robot (``hw.robot.HardwareRobot``:
+  NMEA 0183 and CAN) with the platform on the other side of the protocols — python-can's
+  virtual bus, NMEA bytes — the live server's default.
 
 The platform keeps its own clock: ``advance_period`` moves the dynamics one control period on
 (the live server calls it once per wall-clock period, the headless simulation as fast as it

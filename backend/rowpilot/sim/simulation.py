@@ -46,7 +46,7 @@ from rowpilot.vehicle.hydraulics import WheelModuleFaults
 from rowpilot.vehicle.params import VehicleParams
 
 if TYPE_CHECKING:
-    from rowpilot.hw.robot import ProtocolSimRobot
+    from rowpilot.sim.protocol_robot import ProtocolSimRobot
 
 
 def default_gnss(**changes: object) -> GnssSimParams:
@@ -308,7 +308,7 @@ class Simulation:
         gnss_source = None
         if c.gnss_nmea or c.can:
             # Imported here: the direct path needs no protocol layer.
-            from rowpilot.hw.robot import ProtocolSimRobot, nmea_loopback
+            from rowpilot.sim.protocol_robot import ProtocolSimRobot, nmea_loopback
 
             gnss_source = nmea_loopback if c.gnss_nmea else None
             if c.can:
