@@ -17,19 +17,21 @@ from rowpilot.behaviours.stop_on_emergency import StopOnEmergency
 from rowpilot.clock import SimClock
 from rowpilot.hw.can_bus import HitchValve
 from rowpilot.hw.can_nodes import (
-    COMMAND_TIMEOUT_S,
     SILENCE_TIMEOUT_S,
     CanImplements,
     CanImu,
     CanWheelModules,
-    SimHitchNode,
-    SimImuNode,
-    SimLampNode,
-    SimWheelModuleNode,
     open_bus,
 )
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.imu import ImuParams, ImuSim
+from rowpilot.sim.can_nodes import (
+    COMMAND_TIMEOUT_S,
+    SimHitchNode,
+    SimImuNode,
+    SimLampNode,
+    SimWheelModuleNode,
+)
 from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
 from rowpilot.vehicle.params import VehicleParams

@@ -16,21 +16,13 @@ from collections.abc import Callable
 import can
 
 from rowpilot.geometry import Pose
-from rowpilot.hw.can_nodes import (
-    CanImplements,
-    CanImu,
-    CanWheelModules,
-    SimHitchNode,
-    SimImuNode,
-    SimLampNode,
-    SimWheelModuleNode,
-    open_bus,
-)
+from rowpilot.hw.can_nodes import CanImplements, CanImu, CanWheelModules, open_bus
 from rowpilot.hw.gnss import Attitude, NmeaGnssSource, NmeaLoopbackSource, SimNmeaReceiver
 from rowpilot.hw.nmea import NmeaEpoch
 from rowpilot.hw.robot import HardwareRobot, private_channel
 from rowpilot.sensors.gnss import GnssReading, GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
+from rowpilot.sim.can_nodes import SimHitchNode, SimImuNode, SimLampNode, SimWheelModuleNode
 from rowpilot.sim.robot import SimPlatform, SimulatedRobot
 from rowpilot.vehicle.hitch import HitchSim
 
