@@ -14,11 +14,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from rowpilot.geometry import Pose
-from rowpilot.hw.gnss import NmeaTcpServer, SimNmeaReceiver
 from rowpilot.hw.nmea import NmeaReader
 from rowpilot.planning.mission import Mission
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading, GnssSimParams
+from rowpilot.sim.nmea_receiver import NmeaTcpServer, SimNmeaReceiver
 from rowpilot.sim.protocol_robot import ProtocolSimRobot
 from rowpilot.vehicle.params import VehicleParams
 

@@ -13,14 +13,7 @@ from datetime import date
 import pytest
 
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.hw.gnss import (
-    Attitude,
-    NmeaGnssSource,
-    NmeaLoopbackSource,
-    NmeaTcpServer,
-    SimNmeaReceiver,
-    open_gnss,
-)
+from rowpilot.hw.gnss import NmeaGnssSource, open_gnss
 from rowpilot.hw.nmea import NmeaEpoch, encode_epoch, to_bytes
 from rowpilot.hw.streams import GnssUrl, SerialStream, UdpStream, parse_gnss_url
 from rowpilot.sensors.fix import FixQuality
@@ -32,6 +25,7 @@ from rowpilot.sensors.gnss import (
     GnssSource,
     pose_from_reading,
 )
+from rowpilot.sim.nmea_receiver import Attitude, NmeaLoopbackSource, NmeaTcpServer, SimNmeaReceiver
 from rowpilot.vehicle.params import VehicleParams
 
 EPOCH = NmeaEpoch(

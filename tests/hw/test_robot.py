@@ -15,7 +15,6 @@ import pytest
 from rowpilot.behaviours.base import RemoteControl
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.hw.can_nodes import open_bus
-from rowpilot.hw.gnss import SimNmeaReceiver
 from rowpilot.hw.nmea import sentence
 from rowpilot.hw.robot import HardwareRobot, hardware_robot, parse_can, private_channel
 from rowpilot.navigator import Actuation
@@ -23,6 +22,7 @@ from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssSim, GnssSimParams
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sim.can_nodes import SimImuNode, SimWheelModuleNode
+from rowpilot.sim.nmea_receiver import SimNmeaReceiver
 from rowpilot.vehicle.hydraulics import WheelModuleSim
 from rowpilot.vehicle.kinematics import STOP, WheelSetpoints
 from rowpilot.vehicle.params import VehicleParams

@@ -13,7 +13,7 @@ URLs (:func:`parse_gnss_url`):
   ``serial://`` (``rfc2217://host:port``, ``socket://host:port``) through
   ``serial.serial_for_url``;
 * ``tcp://HOST:PORT`` — a TCP client, e.g. to the receiver's NMEA port or Rowpilot's simulated
-  receiver (:class:`rowpilot.hw.gnss.NmeaTcpServer`);
+  receiver (:class:`rowpilot.sim.nmea_receiver.NmeaTcpServer`);
 * ``udp://:PORT`` or ``udp://ADDRESS:PORT`` — datagrams received on that port;
 * ``file:///path/log.nmea?pace=1`` — a log, replayed at the pace of its UTC times
   (``pace=0``: as fast as it reads).

@@ -17,12 +17,13 @@ import can
 
 from rowpilot.geometry import Pose
 from rowpilot.hw.can_nodes import CanImplements, CanImu, CanWheelModules, open_bus
-from rowpilot.hw.gnss import Attitude, NmeaGnssSource, NmeaLoopbackSource, SimNmeaReceiver
+from rowpilot.hw.gnss import NmeaGnssSource
 from rowpilot.hw.nmea import NmeaEpoch
 from rowpilot.hw.robot import HardwareRobot, private_channel
 from rowpilot.sensors.gnss import GnssReading, GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.can_nodes import SimHitchNode, SimImuNode, SimLampNode, SimWheelModuleNode
+from rowpilot.sim.nmea_receiver import Attitude, NmeaLoopbackSource, SimNmeaReceiver
 from rowpilot.sim.robot import SimPlatform, SimulatedRobot
 from rowpilot.vehicle.hitch import HitchSim
 
@@ -35,8 +36,8 @@ ECHO_WAIT_S = 0.05
 
 
 class NmeaLoopbackEpochs(NmeaLoopbackSource):
-    """:class:`~rowpilot.hw.gnss.NmeaLoopbackSource` that also hands over the parsed epochs
-    (an ``EpochSource``), so the roll and pitch written into ``$PSSN,HRP`` reach
+    """:class:`~rowpilot.sim.nmea_receiver.NmeaLoopbackSource` that also hands over the parsed
+    epochs (an ``EpochSource``), so the roll and pitch written into ``$PSSN,HRP`` reach
     :class:`~rowpilot.sensors.gnss.GnssPose` as a receiver's would."""
 
     def poll_epochs(self, now_s: float) -> list[tuple[NmeaEpoch | None, GnssReading]]:

@@ -1,0 +1,62 @@
+"""The seams between the layers, read from the code's own imports (every import, also those
+inside functions): the hardware side never builds on the simulator, and the navigation core
+knows neither (docs/architecture.md)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "backend" / "rowpilot"
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module a file imports, absolute (``from . import x`` resolved)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = ".".join(("rowpilot", *path.relative_to(PACKAGE).parent.parts))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                out.add(f"{base}.{node.module}" if node.module else base)
+            elif node.module:
+                out.add(node.module)
+    return out
+
+
+def _files(*parts: str) -> list[Path]:
+    files: list[Path] = []
+    for part in parts:
+        p = PACKAGE / part
+        files.extend(sorted(p.rglob("*.py")) if p.is_dir() else [p])
+    return files
+
+
+def _offending(files: list[Path], forbidden: tuple[str, ...]) -> list[str]:
+    return [
+        f"{f.relative_to(PACKAGE)} imports {m}"
+        for f in files
+        for m in sorted(_imports(f))
+        if any(m == x or m.startswith(x + ".") for x in forbidden)
+    ]
+
+
+def test_the_hardware_side_never_imports_the_simulator():
+    assert _offending(_files("hw"), ("rowpilot.sim",)) == []
+
+
+@pytest.mark.parametrize(
+    "part", ["navigator.py", "supervisor.py", "behaviours", "planning", "geometry", "control"]
+)
+def test_the_navigation_core_imports_no_device_and_no_simulator(part):
+    assert _offending(_files(part), ("rowpilot.hw", "rowpilot.sim", "rowpilot.api")) == []
+
+
+def test_the_check_reads_imports_inside_functions_too():
+    # sim/simulation.py imports the protocol robot inside a function: the check must see it.
+    assert "rowpilot.sim.protocol_robot" in _imports(PACKAGE / "sim" / "simulation.py")
