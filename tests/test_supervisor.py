@@ -6,8 +6,9 @@ import itertools
 
 import pytest
 
-from rowpilot.behaviours.base import Behaviour, Motion
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.events import EventKind
+from rowpilot.robot import Motion
 from rowpilot.supervisor import BEHAVIOURS, TABLE_1, Supervisor, decide
 from rowpilot.vehicle.kinematics import STOP, DriveCommand
 

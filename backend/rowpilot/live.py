@@ -26,15 +26,15 @@ from dataclasses import field as dc_field
 from datetime import UTC, datetime
 from typing import Any
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.navigator import Actuation, Navigator, NavigatorParams
+from rowpilot.navigator import Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
+from rowpilot.robot import Actuation, RemoteControl, Robot, RobotFactory, Sensed
 from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
 from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS, StoreError
 from rowpilot.sensors.camera import CameraParams
@@ -50,7 +50,7 @@ from rowpilot.sensors.row_camera import (
     vision_available,
 )
 from rowpilot.sim.report import pass_and_turn_stats
-from rowpilot.sim.robot import Robot, RobotFactory, SimRobot, SimulatedRobot
+from rowpilot.sim.robot import SimRobot, SimulatedRobot
 from rowpilot.sim.simulation import Samples, default_gnss
 from rowpilot.supervisor import MISSIONS, MissionKind, encode_state
 from rowpilot.survey.survey import SurveyPoint, average_samples

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from shapely.geometry import Polygon
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
 from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
@@ -33,9 +33,10 @@ from rowpilot.field.model import polygon_xy
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
+from rowpilot.robot import Actuation, Motion, Sensed
 from rowpilot.sensors.camera import CameraParams, rows_area
 from rowpilot.supervisor import MISSIONS, MissionKind, MissionSpec, Supervisor
-from rowpilot.vehicle.kinematics import STOP, DriveCommand, WheelSetpoints, wheel_setpoints
+from rowpilot.vehicle.kinematics import STOP, DriveCommand, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -67,30 +68,6 @@ class MappedRowPoint:
 
     pass_index: int
     point: RowPoint
-
-
-@dataclass(frozen=True, slots=True)
-class Actuation:
-    """What one tick commands, and what it knew when it did.
-
-    Attributes:
-        steer_valves, drive_valves: per wheel, in [-1, 1].
-        hitch_valve: +1 up, -1 down, 0 hold.
-        lamps: the five lamps.
-        setpoints: the four-wheel setpoints transmitted.
-        transmitted: the behaviour whose setpoints were transmitted.
-        motion: its output (errors included).
-        command: the virtual-wheel setpoints transmitted (zero speed while paused).
-    """
-
-    steer_valves: list[float]
-    drive_valves: list[float]
-    hitch_valve: int
-    lamps: dict[str, bool]
-    setpoints: WheelSetpoints
-    transmitted: str | None
-    motion: Motion | None
-    command: DriveCommand
 
 
 Ring = list[tuple[float, float]]

@@ -19,8 +19,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
-from rowpilot.behaviours.base import Behaviour, Motion
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.events import Event, EventKind
+from rowpilot.robot import Motion
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,10 +8,10 @@ import math
 
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
 from rowpilot.geometry import Pose
 from rowpilot.planning.mission import Mission
+from rowpilot.robot import RemoteControl, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.params import VehicleParams

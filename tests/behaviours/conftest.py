@@ -6,13 +6,13 @@ from __future__ import annotations
 import functools
 import math
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.field import build_field
 from rowpilot.field.model import Field, polygon_xy
 from rowpilot.field.synthetic import FieldLayout, make_field
 from rowpilot.geometry import Pose
 from rowpilot.planning.mission import Mission, PassLine
 from rowpilot.planning.passes import PassPlan, plan_passes
+from rowpilot.robot import RemoteControl, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.params import VehicleParams

@@ -8,7 +8,6 @@ import math
 
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_path import FollowPathParams
 from rowpilot.behaviours.follow_row import (
     FollowRow,
@@ -21,6 +20,7 @@ from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry import Pose
 from rowpilot.geometry.projection import Projection
+from rowpilot.robot import RemoteControl, Sensed
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.row_camera import RowImage

@@ -9,10 +9,10 @@ import math
 import pytest
 from shapely.geometry import box
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.manoeuvre import LegFollower
 from rowpilot.geometry import Pose
 from rowpilot.planning import turns
+from rowpilot.robot import RemoteControl, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.params import VehicleParams

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl
 from rowpilot.behaviours.listen_remote import Listen2RemoteControl
 from rowpilot.behaviours.operate_hitch import HITCH_DEADBAND_M, OperateHitch
 from rowpilot.behaviours.operate_lamp import OperateLamp
 from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
+from rowpilot.robot import RemoteControl
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode, WheelSetpoints

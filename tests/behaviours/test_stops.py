@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams, StopOnEmergency
 from rowpilot.behaviours.stop_outside_field import StopOutsideField
 from rowpilot.events import EventKind
 from rowpilot.geometry.polygon import point_in_ring
+from rowpilot.robot import RemoteControl
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.kinematics import STOP
 

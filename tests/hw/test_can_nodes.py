@@ -12,7 +12,6 @@ import time
 import can
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.stop_on_emergency import StopOnEmergency
 from rowpilot.clock import SimClock
 from rowpilot.hw.can_bus import HitchValve
@@ -23,6 +22,7 @@ from rowpilot.hw.can_nodes import (
     CanWheelModules,
     open_bus,
 )
+from rowpilot.robot import RemoteControl, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sim.can_nodes import (

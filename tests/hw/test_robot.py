@@ -12,12 +12,11 @@ import time
 
 import pytest
 
-from rowpilot.behaviours.base import RemoteControl
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.hw.can_nodes import open_bus
 from rowpilot.hw.nmea import sentence
 from rowpilot.hw.robot import HardwareRobot, hardware_robot, parse_can, private_channel
-from rowpilot.navigator import Actuation
+from rowpilot.robot import Actuation, RemoteControl
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssSim, GnssSimParams
 from rowpilot.sensors.imu import ImuParams, ImuSim

@@ -38,12 +38,13 @@ from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlLoop
+from rowpilot.robot import Robot, RobotFactory
 from rowpilot.runs.store import ConflictError, RunStore, RunWriter
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.nmea_receiver import NmeaTcpServer
-from rowpilot.sim.robot import Robot, RobotFactory, SimPlatform, SimRobot
+from rowpilot.sim.robot import SimPlatform, SimRobot
 from rowpilot.sim.simulation import default_gnss
 from rowpilot.survey import SurveyStore
 from rowpilot.vehicle.params import VehicleParams

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import HYSTERESIS_M, Behaviour, Sensed
+from rowpilot.behaviours.base import HYSTERESIS_M, Behaviour
 from rowpilot.geometry.polygon import inside_with_hysteresis
+from rowpilot.robot import Sensed
 
 
 class CheckRowsInViewOfCam(Behaviour):

@@ -34,7 +34,7 @@ from typing import Literal
 
 import numpy as np
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.behaviours.manoeuvre import LegFollower
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
@@ -43,6 +43,7 @@ from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning import headland, route, turns
 from rowpilot.planning.mission import Mission, PassLine
+from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.kinematics import STOP
 from rowpilot.vehicle.params import VehicleParams
 

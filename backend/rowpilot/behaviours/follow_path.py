@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning.mission import Mission
+from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.params import VehicleParams
 
 

@@ -36,13 +36,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.behaviours.follow_path import FollowPathParams
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry import Pose
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import Projection
+from rowpilot.robot import Motion, Sensed
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.row_camera import RowImage

@@ -3,7 +3,8 @@ the vehicle model then gives the four wheels."""
 
 from __future__ import annotations
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
+from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.kinematics import steer
 
 

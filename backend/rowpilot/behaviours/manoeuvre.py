@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 
-from rowpilot.behaviours.base import Motion, Sensed
 from rowpilot.control.pid import PController
 from rowpilot.geometry import normalize_angle
 from rowpilot.geometry.projection import PathProjector
@@ -30,6 +29,7 @@ from rowpilot.planning.turns import (
     spin_middle_speed,
     spin_radius_m,
 )
+from rowpilot.robot import Motion, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.kinematics import DriveCommand, crab_and_turn, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams

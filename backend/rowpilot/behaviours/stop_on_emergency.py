@@ -12,8 +12,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.events import Event, EventKind
+from rowpilot.robot import Motion, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.kinematics import STOP
 

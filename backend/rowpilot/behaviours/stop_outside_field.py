@@ -15,10 +15,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import Behaviour, Motion, Sensed
+from rowpilot.behaviours.base import Behaviour
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose
 from rowpilot.geometry.polygon import distance_to_ring, first_outside, point_in_ring
+from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.kinematics import STOP, BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 

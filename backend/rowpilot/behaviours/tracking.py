@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from rowpilot.behaviours.base import Motion
 from rowpilot.geometry.projection import Projection
+from rowpilot.robot import Motion
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.kinematics import crab_and_turn
 

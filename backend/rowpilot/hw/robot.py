@@ -2,7 +2,7 @@
 to the wheel modules, the hitch, the lamps and the IMU (paper §2.2) — for the real platform and
 for the embedded simulator alike.
 
-* :class:`HardwareRobot` implements ``sim.robot.Robot`` over a
+* :class:`HardwareRobot` implements ``rowpilot.robot.Robot`` over a
   :class:`~rowpilot.sensors.gnss.GnssSource` (``open_gnss(url)``: serial, TCP, UDP, file),
   :class:`~rowpilot.hw.can_nodes.CanWheelModules`, :class:`~rowpilot.hw.can_nodes.CanImplements`
   and :class:`~rowpilot.hw.can_nodes.CanImu`, and optionally a row camera (``hw.capture``). It
@@ -25,7 +25,6 @@ import os
 
 import can
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.clock import Clock, WallClock
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.hw.can_nodes import (
@@ -37,7 +36,7 @@ from rowpilot.hw.can_nodes import (
 from rowpilot.hw.gnss import (
     open_gnss,
 )
-from rowpilot.navigator import Actuation
+from rowpilot.robot import Actuation, RemoteControl, Sensed
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.vehicle.kinematics import BodyFromWheels
@@ -72,7 +71,7 @@ def private_channel() -> str:
 
 
 class HardwareRobot:
-    """The robot over NMEA 0183 and CAN (implements ``sim.robot.Robot``).
+    """The robot over NMEA 0183 and CAN (implements ``rowpilot.robot.Robot``).
 
     ``sense`` polls the GNSS source (through :class:`GnssPose`: roll and pitch from the
     receiver's ``$PSSN,HRP`` when it reports them, else from the CAN IMU), the wheel modules'

@@ -23,12 +23,10 @@ import math
 import random
 from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import Protocol
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.clock import SimClock
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.navigator import Actuation
+from rowpilot.robot import Actuation, RemoteControl, Sensed
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
@@ -37,64 +35,6 @@ from rowpilot.vehicle.hitch import HitchSim
 from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
 from rowpilot.vehicle.kinematics import BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
-
-
-class Robot(Protocol):
-    """What the control loop needs of a robot, simulated or real (a hardware adapter implements
-    the same calls over NMEA and CAN)."""
-
-    control_dt: float
-    frame: FieldFrame
-    last_reading: GnssReading | None
-
-    def now(self) -> float:
-        """The robot's clock (simulated, or the computer's for hardware)."""
-        ...
-
-    def advance_period(self) -> None:
-        """Let one control period pass (the simulator steps its dynamics; hardware: nothing)."""
-        ...
-
-    def sense(
-        self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
-    ) -> Sensed:
-        """The sensors' latest state as one tick's perception."""
-        ...
-
-    def actuate(self, act: Actuation) -> None:
-        """Send the tick's valve commands."""
-        ...
-
-    def neutral(self) -> None:
-        """All valves to neutral at once (the emergency stop's hardware path)."""
-        ...
-
-    @property
-    def hitch_height_m(self) -> float:
-        """Measured hitch height."""
-        ...
-
-    @property
-    def speed_mps(self) -> float:
-        """The robot middle's speed (measured, or the simulator's truth)."""
-        ...
-
-    def truth(self) -> Pose | None:
-        """The true pose, where known (the simulator); None for hardware."""
-        ...
-
-    def place(self, pose: Pose) -> bool:
-        """Put the robot at a pose if this robot can (the simulator); False for hardware,
-        which the operator drives there."""
-        ...
-
-    def close(self) -> None:
-        """Release buses, ports and threads."""
-        ...
-
-
-#: Builds a robot on a field's frame, standing at a pose (the composition root chooses it).
-RobotFactory = Callable[[FieldFrame, Pose], Robot]
 
 
 class SimPlatform:

@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from rowpilot.behaviours.base import RemoteControl, Sensed
 from rowpilot.behaviours.follow_headland_path import Generator, HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
@@ -26,9 +25,10 @@ from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import PathProjector
-from rowpilot.navigator import Actuation, MappedRowPoint, Navigator, NavigatorParams
+from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
+from rowpilot.robot import Actuation, RemoteControl, Sensed
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams
 from rowpilot.sensors.imu import ImuParams
