@@ -303,7 +303,13 @@ class NmeaLoopbackSource:
 
     def poll(self, now_s: float) -> list[GnssReading]:
         """The inner source's readings since the last poll, after the NMEA round trip."""
-        if self.source is None:  # staleness counts from the first poll, on the sim clock
+        return self.round_trip(now_s).poll(now_s)
+
+    def round_trip(self, now_s: float) -> NmeaGnssSource:
+        """Write the inner source's readings since the last poll as NMEA bytes and feed them to
+        the reading side, which it returns (made at the first call: staleness counts from
+        then, on the sim clock)."""
+        if self.source is None:
             self.source = NmeaGnssSource(
                 None, latency_s=self.receiver.params.latency_s, start_s=now_s
             )
@@ -313,4 +319,4 @@ class NmeaLoopbackSource:
             if self.on_bytes is not None:
                 self.on_bytes(data)
             self.source.feed(data, r.received_s, end_of_epoch=True)
-        return self.source.poll(now_s)
+        return self.source

@@ -43,18 +43,7 @@ class NmeaLoopbackEpochs(NmeaLoopbackSource):
     def poll_epochs(self, now_s: float) -> list[tuple[NmeaEpoch | None, GnssReading]]:
         """The inner source's readings since the last poll, after the NMEA round trip, with
         their epochs."""
-        source = self.source
-        if source is None:  # staleness counts from the first poll, on the sim clock
-            source = self.source = NmeaGnssSource(
-                None, latency_s=self.receiver.params.latency_s, start_s=now_s
-            )
-        for r in self.inner.poll(now_s):
-            att = self.attitude(r.t_s) if self.attitude is not None else Attitude()
-            data = self.receiver.encode(r, roll_rad=att.roll_rad, pitch_rad=att.pitch_rad)
-            if self.on_bytes is not None:
-                self.on_bytes(data)
-            source.feed(data, r.received_s, end_of_epoch=True)
-        return source.poll_epochs(now_s)
+        return self.round_trip(now_s).poll_epochs(now_s)
 
 
 def nmea_loopback(
