@@ -13,8 +13,8 @@ from typing import Protocol
 
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.sensors.fix import FixQuality
-from rowpilot.sensors.gnss import GnssReading
-from rowpilot.sensors.row_camera import RowImage
+from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
+from rowpilot.sensors.row_camera import RowCameraSource, RowImage
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode, WheelSetpoints
 
@@ -164,3 +164,33 @@ class Robot(Protocol):
 
 #: Builds a robot on a field's frame, standing at a pose (the composition root chooses it).
 RobotFactory = Callable[[FieldFrame, Pose], Robot]
+
+
+def perceive(
+    t_s: float,
+    localisation: GnssPose,
+    gnss: GnssSource,
+    wheels: tuple[WheelMeasurement | None, ...],
+    wheel_silence_s: tuple[float, ...],
+    camera: RowCameraSource | None,
+    remote: RemoteControl,
+    link_age_s: float = 0.0,
+    console_estop: bool = False,
+) -> Sensed:
+    """One tick's :class:`Sensed` from a robot's devices, as every robot builds it (``sense``):
+    the GNSS readings arrived by ``t_s`` taken into the roll-compensated pose, the wheel
+    modules' measurements as the robot read them, the camera's images processed since the
+    last tick."""
+    localisation.update(gnss, t_s)
+    return Sensed(
+        t_s=t_s,
+        pose=localisation.pose,
+        gnss_quality=localisation.quality,
+        gnss_age_s=t_s - localisation.last_fix_t_s,
+        wheels=wheels,
+        wheel_silence_s=wheel_silence_s,
+        remote=remote,
+        link_age_s=link_age_s,
+        console_estop=console_estop,
+        row_images=camera.poll(t_s) if camera is not None else (),
+    )

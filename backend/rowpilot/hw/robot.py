@@ -36,7 +36,7 @@ from rowpilot.hw.can_nodes import (
 from rowpilot.hw.gnss import (
     open_gnss,
 )
-from rowpilot.robot import Actuation, RemoteControl, Sensed
+from rowpilot.robot import Actuation, RemoteControl, Sensed, perceive
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.vehicle.kinematics import BodyFromWheels
@@ -170,27 +170,24 @@ class HardwareRobot:
             self.implements.poll()
             if self.imu is not None:
                 self.imu.poll()
-        loc = self.localisation
-        loc.update(self.gnss, t)
-        self.last_reading = loc.last_reading
         wheels = self.wheels.measurements(t)
+        sensed = perceive(
+            t,
+            self.localisation,
+            self.gnss,
+            wheels,
+            self.wheels.silence_s(t),
+            self.row_camera,
+            remote,
+            link_age_s,
+            console_estop,
+        )
+        self.last_reading = self.localisation.last_reading
         heard = [w for w in wheels if w is not None]
         if len(heard) == len(wheels):
             bv = self._body([w.angle_rad for w in heard], [w.speed_mps for w in heard])
             self._measured_speed = math.hypot(bv.vx_mps, bv.vy_mps)
-        cam = self.row_camera
-        return Sensed(
-            t_s=t,
-            pose=loc.pose,
-            gnss_quality=loc.quality,
-            gnss_age_s=t - loc.last_fix_t_s,
-            wheels=wheels,
-            wheel_silence_s=self.wheels.silence_s(t),
-            remote=remote,
-            link_age_s=link_age_s,
-            console_estop=console_estop,
-            row_images=cam.poll(t) if cam is not None else (),
-        )
+        return sensed
 
     def actuate(self, act: Actuation) -> None:
         """Send the tick's wheel commands, the hitch valve and the lamps."""

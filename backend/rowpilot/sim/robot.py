@@ -26,7 +26,7 @@ from dataclasses import replace
 
 from rowpilot.clock import SimClock
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.robot import Actuation, RemoteControl, Sensed
+from rowpilot.robot import Actuation, RemoteControl, Sensed, perceive
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
@@ -299,9 +299,6 @@ class SimRobot(SimulatedRobot):
     ) -> Sensed:
         """Poll the GNSS, the IMU and the wheel modules."""
         t = self.platform.clock.now()
-        loc = self.localisation
-        loc.update(self.gnss_source, t)
-        self.last_reading = loc.last_reading
         wheels = []
         silence = []
         for i, m in enumerate(self.platform.modules):
@@ -310,19 +307,19 @@ class SimRobot(SimulatedRobot):
                 self._last_heard[i] = t
             wheels.append(meas)
             silence.append(t - self._last_heard[i])
-        cam = self.row_camera
-        return Sensed(
-            t_s=t,
-            pose=loc.pose,
-            gnss_quality=loc.quality,
-            gnss_age_s=t - loc.last_fix_t_s,
-            wheels=tuple(wheels),
-            wheel_silence_s=tuple(silence),
-            remote=remote,
-            link_age_s=link_age_s,
-            console_estop=console_estop,
-            row_images=cam.poll(t) if cam is not None else (),
+        sensed = perceive(
+            t,
+            self.localisation,
+            self.gnss_source,
+            tuple(wheels),
+            tuple(silence),
+            self.row_camera,
+            remote,
+            link_age_s,
+            console_estop,
         )
+        self.last_reading = self.localisation.last_reading
+        return sensed
 
     def actuate(self, act: Actuation) -> None:
         """Hold the tick's valve commands until the next tick."""
