@@ -3,10 +3,12 @@ against the paper's B-spline, and issue 13's acceptance sweep.
 
 1. Nominal turns from a pass 0.75 m from the field edge (1.5 m working width): length, time and
    how deep past the main field the robot's contour reaches, for the paper's spline, the smooth
-   turn and the spin turn at 0.3, 0.5 and 1.0 m/s; with the reference figures the paper and
-   Fields2Cover give (the paper: 52 cm largest lateral error in its turns, §4.2; Fields2Cover's
-   Dubins turn for this robot: 8.0 m long, 3.1 m deep).
-2. Issue 13's field (24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern
+   turn, the turn that shifts inward before its loop and the spin turn at 0.3, 0.5 and 1.0 m/s;
+   with the reference figures the paper and Fields2Cover give (the paper: 52 cm largest lateral
+   error in its turns, §4.2; Fields2Cover's Dubins turn for this robot: 8.0 m long, 3.1 m deep).
+2. Shallow headlands (3.6 m, 0.3 m margin): the steep turn on the spot against the one that
+   backs up after braking.
+3. Issue 13's field (24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern
    hemisphere, the outer passes 0.75 m from the edge) with a 0.3 m margin, driven whole with the
    ``auto`` turns at 0.3, 0.5 and 1.0 m/s on seeds 1–5: passes worked, StopOutsideField, the
    turns' largest lateral error and largest exit error.
@@ -25,7 +27,7 @@ from shapely.geometry import box
 from rowpilot.events import EventKind
 from rowpilot.field import build_field
 from rowpilot.field.synthetic import EDGE_ROWS, make_field
-from rowpilot.planning import headland, route, turns
+from rowpilot.planning import headland, route, shift_turn, turns
 from rowpilot.sim.report import build_report
 from rowpilot.sim.simulation import SimConfig, Simulation
 from rowpilot.vehicle.params import VehicleParams
@@ -79,11 +81,72 @@ def nominal() -> None:
             f"{'spin (crab, on spot)':<22}{v:>6.1f}{st.length_m:>10.2f}{st.time_s(v, V):>8.1f}"
             f"{depth:>9.2f}{room:>8.2f}"
         )
+    for v in SPEEDS:
+        # The turn that shifts inward before its loop: the quickest shift that fits, else the
+        # one with the most room (allowance subtracted to compare).
+        limits = headland.turn_limits(V, v)
+        built = []
+        for shift in shift_turn.shifts_m(1.5):
+            t = shift_turn.shift_turn(
+                A, math.pi / 2, START, NORTH, 1.5, "right", V, shift, limits, v
+            )
+            depth, room = _depth_and_room(t.poses(), poses=True)
+            built.append((room - route.TRACKING_ALLOWANCE_M["shift"], shift, t, depth, room))
+        fits = [b for b in built if b[0] >= 0.0]
+        _, shift, t, depth, room = (
+            min(fits, key=lambda b: b[2].time_s(v, V)) if fits else max(built, key=lambda b: b[0])
+        )
+        name = f"shift {shift:.2f} + loop"
+        print(
+            f"{name:<22}{v:>6.1f}{t.length_m:>10.2f}{t.time_s(v, V):>8.1f}{depth:>9.2f}{room:>8.2f}"
+        )
     print("reference: the paper's turns, up to 52 cm lateral error (§4.2);")
     print("           Fields2Cover's Dubins turn for this robot, 8.0 m long, 3.1 m deep")
     print("(depth: the contour's reach past the main field; room: clearance to field ∪ headlands")
     print(" grown by the margin, before the tracking allowance; the spin turn's room is the")
     print(" edge pass's own, 0.75 + 0.3 − 0.875 m)")
+
+
+def shallow() -> None:
+    print()
+    print("Shallow headlands: the edge pass's turn on the spot in 3.6 m headlands, 0.3 m margin")
+    print(f"{'turn':<22}{'speed':>6}{'length m':>10}{'time s':>8}{'depth m':>9}{'room m':>8}")
+    region = box(-0.3, -3.9, 24.3, 53.9)
+    for v in SPEEDS:
+        for name, reverse in (("steep spin", False), ("backing up", True)):
+            st = max(
+                (
+                    turns.spin_turn(
+                        A,
+                        math.pi / 2,
+                        START,
+                        NORTH,
+                        MAIN,
+                        1.5,
+                        "right",
+                        V,
+                        shift,
+                        v,
+                        crab_angle_rad=turns.STEEP_CRAB_ANGLE_RAD,
+                        approach_m=turns.STEEP_APPROACH_M,
+                        reverse=reverse,
+                    )
+                    for shift in (0.0, 0.33, 0.66, 1.0, 1.33)
+                ),
+                key=lambda t: _clearance(t.poses(), region),
+            )
+            px, py = route.contour_at_poses(st.poses(), V)
+            depth, room = float(py.max()) - 50.0, route.clearance(region, px, py).clearance_m
+            print(
+                f"{name + ' (' + st.kind + ')':<22}{v:>6.1f}{st.length_m:>10.2f}"
+                f"{st.time_s(v, V):>8.1f}{depth:>9.2f}{room:>8.2f}"
+            )
+    print("(room before the tracking allowance, 0.1 m: the turn fits where room ≥ 0.1 m)")
+
+
+def _clearance(poses, region) -> float:
+    px, py = route.contour_at_poses(poses, V)
+    return route.clearance(region, px, py).clearance_m
 
 
 def sweep() -> None:
@@ -93,7 +156,7 @@ def sweep() -> None:
     print("Issue 13's field with a 0.3 m margin, auto turns, seeds 1-5")
     print(
         f"{'speed':>6}{'seed':>5}{'passes':>8}{'stops':>6}{'turns':>6}{'types':>14}"
-        f"{'max lat cm':>11}{'max exit cm':>12}{'exit>2cm':>9}{'wall s':>8}"
+        f"{'max lat cm':>11}{'true cm':>8}{'max exit cm':>12}{'exit>2cm':>9}{'wall s':>8}"
     )
     for v in SPEEDS:
         for seed in range(1, 6):
@@ -106,14 +169,17 @@ def sweep() -> None:
             )
             tt = r["turns"]
             lat = max(t["max_lateral_error_cm"] for t in tt)
+            true = max(t["true_max_lateral_error_cm"] for t in tt)
             exits = [abs(t["exit_lateral_error_cm"] or 0.0) for t in tt]
             print(
                 f"{v:>6.1f}{seed:>5}{r['passes_completed']:>8}"
                 f"{len(r['stop_outside_field_events']):>6}{len(tt):>6}{','.join(kinds):>14}"
-                f"{lat:>11.2f}{max(exits):>12.2f}{sum(e > 2.0 for e in exits):>9}{wall:>8.1f}"
+                f"{lat:>11.2f}{true:>8.2f}{max(exits):>12.2f}"
+                f"{sum(e > 2.0 for e in exits):>9}{wall:>8.1f}"
             )
 
 
 if __name__ == "__main__":
     nominal()
+    shallow()
     sweep()

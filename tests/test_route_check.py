@@ -518,7 +518,7 @@ def test_the_auto_turn_is_the_one_every_type_built_and_measured_gives(speed):
             assert turn.kind == kind, (name, k)
             assert turn.time_s(speed) == time, (name, k)
             if kind == "spin":
-                assert turn.spin == want, (name, k)
+                assert turn.legged == want, (name, k)
                 assert np.array_equal(turn.poses(), want.poses()), (name, k)
             else:
                 assert turn.path == want.path and turn.curvature == want.curvature, (name, k)

@@ -20,7 +20,7 @@ from rowpilot.vehicle.params import VehicleParams
 V = VehicleParams()
 
 
-def _turn() -> turns.SpinTurn:
+def _turn() -> turns.LegTurn:
     return turns.spin_turn(
         (0.75, 47.0),
         math.pi / 2,
@@ -128,3 +128,76 @@ def test_a_crab_drive_holds_the_heading_and_corrects_sideways():
     assert left.command.front_angle_rad < on.command.front_angle_rad
     assert left.lateral_error_m == pytest.approx(math.hypot(0.05, 0.05), abs=1e-6)
     assert left.command.rear_angle_rad == pytest.approx(left.command.front_angle_rad)  # no turn
+
+
+def _reverse_follower() -> LegFollower:
+    # At 0.5 m/s in a 3.6 m headland: brake, back up, then the steep crab (planning/turns.py).
+    st, _ = turns.best_spin_turn(
+        (0.75, 47.0),
+        math.pi / 2,
+        (0.75, 0.0),
+        [(-10.0, 50.0), (40.0, 50.0)],
+        box(0.0, 0.0, 24.0, 50.0),
+        box(-0.3, -3.9, 24.3, 53.9),
+        1.5,
+        "right",
+        V,
+        0.5,
+    )
+    assert st.kind == "reverse"
+    return LegFollower(st, V, 0.5, -2.0, math.radians(45), math.radians(80))
+
+
+def test_it_brakes_to_a_stand_then_backs_up_slowly_steering_the_other_way():
+    f = _reverse_follower()
+    stop, back_to = f.turn.legs[1].path
+    # Before the back-up it brakes as before any stand (the direction changes).
+    m = f.step(_sensed(Pose(0.75, stop[1] - 0.05, math.pi / 2)), 0.1)
+    assert 0.0 < m.command.speed_mps < 0.2
+    f.leg, f._steering, f._projector = 1, False, None
+    mid = 0.5 * (stop[1] + back_to[1])
+    on = f.step(_sensed(Pose(0.75, mid, math.pi / 2)), 0.1)
+    assert on.command.speed_mps == pytest.approx(-turns.REVERSE_MPS)
+    assert on.command.front_angle_rad == pytest.approx(0.0, abs=1e-9)
+    # Turned 2° to the left (CCW) while backing up: the robot turns right again (CW), which
+    # backing up takes the front wheels to the left and the rear ones to the right.
+    turned = f.step(_sensed(Pose(0.75, mid, math.pi / 2 + math.radians(2.0))), 0.1)
+    assert turned.heading_error_rad == pytest.approx(math.radians(2.0))
+    assert turned.command.front_angle_rad > 0.0 > turned.command.rear_angle_rad
+    # 5 cm to the left of the line (west), backing up south: the crab corrects to the east.
+    aside = f.step(_sensed(Pose(0.70, mid, math.pi / 2)), 0.1)
+    assert aside.lateral_error_m == pytest.approx(-0.05, abs=1e-6)  # right of the way back
+    assert aside.command.front_angle_rad == pytest.approx(aside.command.rear_angle_rad)
+    vx = aside.command.speed_mps * math.cos(math.pi / 2 + aside.command.front_angle_rad)
+    assert vx > 0.0  # moving east
+
+
+def test_the_loop_of_a_shift_turn_is_followed_with_its_curvature_fed_forward():
+    from rowpilot.planning import headland, shift_turn
+
+    st = shift_turn.shift_turn(
+        (0.75, 47.0),
+        math.pi / 2,
+        (0.75, 0.0),
+        [(-10.0, 50.0), (40.0, 50.0)],
+        1.5,
+        "right",
+        V,
+        0.9,
+        headland.turn_limits(V, 0.3),
+    )
+    f = LegFollower(st, V, 0.3, -2.0, math.radians(45), math.radians(80))
+    loop = st.legs[2]
+    f.leg, f._steering = 2, False
+    i = int(max(range(len(loop.curvature)), key=lambda j: abs(loop.curvature[j])))
+    (x0, y0), (x1, y1) = loop.path[i], loop.path[i + 1]
+    heading = math.atan2(y1 - y0, x1 - x0)
+    # Walk the follower along the loop to that point (it keeps its place on the path).
+    for j in range(0, i + 1, 5):
+        (a0, b0), (a1, b1) = loop.path[j], loop.path[j + 1]
+        f.step(_sensed(Pose(a0, b0, math.atan2(b1 - b0, a1 - a0))), 0.1)
+    m = f.step(_sensed(Pose(0.5 * (x0 + x1), 0.5 * (y0 + y1), heading)), 0.1)
+    assert m.lateral_error_m == pytest.approx(0.0, abs=1e-6)
+    want = math.atan(0.5 * loop.curvature[i] * V.wheelbase_m)
+    assert m.command.front_angle_rad == pytest.approx(want, abs=1e-3)
+    assert m.command.rear_angle_rad == pytest.approx(-want, abs=1e-3)

@@ -25,7 +25,7 @@ NORTH_SKEWED = [(-10.0, 50.0 - 10.0 * T8), (40.0, 50.0 + 40.0 * T8)]
 MAIN_SKEWED = Polygon([(0.0, 0.0), (24.0, 0.0), (24.0, 50.0 + 24.0 * T8), (0.0, 50.0)])
 
 
-def _turn(shift: float, boundary=NORTH, speed: float = 0.3, main=MAIN) -> turns.SpinTurn:
+def _turn(shift: float, boundary=NORTH, speed: float = 0.3, main=MAIN) -> turns.LegTurn:
     return turns.spin_turn(
         (0.75, 47.0), math.pi / 2, (0.75, 0.0), boundary, main, 1.5, "right", V, shift, speed
     )
@@ -127,7 +127,7 @@ def test_the_turn_is_shallower_and_quicker_than_the_paper_spline():
     assert st.time_s(0.3, V) > st.length_m / 0.3 + spin_time
 
 
-def _plain_poses(st: turns.SpinTurn) -> np.ndarray:
+def _plain_poses(st: turns.LegTurn) -> np.ndarray:
     """The turn's poses leg by leg: every 0.25 m or a little less along a drive, every 5° about
     the centre on the spot."""
     heading = st.start_heading_rad
@@ -227,3 +227,55 @@ def test_in_a_shallow_headland_the_crabs_are_steep_and_the_turn_reaches_3_7_m_de
     poses = spin.poses(math.pi / 2)
     px, py = route.contour_at_poses(poses, V)
     assert float(py.min()) - 50.0 >= turns.SPIN_CLEAR_M - 0.01
+
+
+#: The same field with headlands 3.6 m deep (3.9 m with the margin).
+SHALLOWER = box(-0.3, -3.9, 24.3, 53.9)
+
+
+def test_in_a_shallower_headland_at_speed_it_backs_up_after_braking():
+    # At 0.5 m/s the robot brakes 0.42 m past where the hoe is out: the steep turn beside the
+    # edge pass then reaches 3.94 m deep, 0.06 m short of the 3.9 m headland with its allowance.
+    steep = turns.spin_turn(
+        (0.75, 47.0),
+        math.pi / 2,
+        (0.75, 0.0),
+        NORTH,
+        MAIN,
+        1.5,
+        "right",
+        V,
+        0.66,
+        0.5,
+        crab_angle_rad=turns.STEEP_CRAB_ANGLE_RAD,
+        approach_m=turns.STEEP_APPROACH_M,
+    )
+    _, py = route.contour_at_poses(steep.poses(), V)
+    assert float(py.max()) - 50.0 == pytest.approx(3.85, abs=0.01)
+    st, room = turns.best_spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, SHALLOWER, 1.5, "right", V, 0.5
+    )
+    assert st.kind == "reverse" and room - route.TRACKING_ALLOWANCE_M["reverse"] > 0.0
+    _, py = route.contour_at_poses(st.poses(), V)
+    assert float(py.max()) - 50.0 == pytest.approx(3.62, abs=0.01)
+    # It stands where it braked and backs up, the hoe still out, to where the crab puts the turn
+    # on the spot just clear of the main field.
+    back = st.legs[1]
+    assert back.reverses and not st.legs[0].reverses
+    brake = 0.5**2 / (2 * turns.BRAKE_MPS2)
+    assert back.path[0][1] + V.hoe_x_m - 50.0 == pytest.approx(turns.HOE_CLEAR_M + brake)
+    hoe_after = back.path[1][1] + V.hoe_x_m - 50.0
+    assert turns.HOE_CLEAR_M - 1e-9 <= hoe_after < turns.HOE_CLEAR_M + brake - 0.2
+    spin = next(leg for leg in st.legs if leg.kind == "spin")
+    _, py = route.contour_at_poses(spin.poses(math.pi / 2), V)
+    assert turns.SPIN_CLEAR_M - 1e-6 <= float(py.min()) - 50.0 < turns.SPIN_CLEAR_M + 0.15
+    cmd = back.command(0.5, V)
+    assert cmd.speed_mps == -0.5 and cmd.front_angle_rad == pytest.approx(0.0)
+    # The back-up counts at REVERSE_MPS in the turn's time.
+    forward = sum(leg.length_m for leg in st.legs if not leg.reverses)
+    assert st.time_s(0.5, V) > forward / 0.5 + back.length_m / turns.REVERSE_MPS
+    # At 0.3 m/s the steep turn fits as it is (braking 0.15 m): no backing up.
+    slow, _ = turns.best_spin_turn(
+        (0.75, 47.0), math.pi / 2, (0.75, 0.0), NORTH, MAIN, SHALLOWER, 1.5, "right", V, 0.3
+    )
+    assert slow.kind == "spin" and not any(leg.reverses for leg in slow.legs)

@@ -248,3 +248,37 @@ def test_a_field_with_4_m_headlands_is_driven_whole_with_steep_crabs(speed):
     # At 1.0 m/s the braking distance before the first crab takes it 4.9 m deep: refused.
     fast = check_route(Mission.for_run(field), speed_mps=1.0)
     assert not fast.fits and fast.route_line().startswith("route: does not fit: turn 1 sticks out")
+
+
+def test_a_field_with_3_6_m_headlands_at_0_5_m_s_backs_up_at_the_edge_pass():
+    # At 0.5 m/s the robot brakes 0.42 m past where its hoe is out; beside the edge pass the
+    # steep turn on the spot then reaches 3.94 m deep, out of 3.6 m headlands with a 0.3 m
+    # margin. Backing up after braking puts it 3.62 m deep.
+    d = make_field(FieldLayout(headland_depth_m=3.6), "shallower").with_settings(
+        boundary_margin_m=0.3
+    )
+    field = build_field(d)
+    fit = check_route(Mission.for_run(field), speed_mps=0.5)
+    turns = [s for s in fit.stretches if s.kind == "turn"]
+    assert fit.fits and [s.turn_type for s in turns] == ["reverse"] + ["spin"] * 4
+    assert turns[0].depth_m == pytest.approx(3.62, abs=0.01)
+    report = build_report(Simulation(field, SimConfig(seed=1, speed_mps=0.5)).run())
+    _assert_acceptance(report)
+    assert [t["type"] for t in report["turns"]] == ["reverse"] + ["spin"] * 4
+    assert max(t["max_lateral_error_cm"] for t in report["turns"]) <= 15.0
+    assert max(t["true_max_lateral_error_cm"] for t in report["turns"]) <= 15.0
+
+
+def test_with_room_beside_the_edge_pass_at_1_m_s_it_shifts_inward_before_the_loop():
+    # A 0.5 m margin: the smooth turn's omega still swings 0.6 m out of it beside the edge pass;
+    # crabbed 1.05 m inward first, its loop fits, and it is quicker than turning on the spot.
+    d = make_field(FieldLayout(), "margin").with_settings(boundary_margin_m=0.5)
+    field = build_field(d)
+    fit = check_route(Mission.for_run(field), speed_mps=1.0)
+    turns = [s for s in fit.stretches if s.kind == "turn"]
+    assert fit.fits and [s.turn_type for s in turns] == ["shift"] + ["smooth"] * 3 + ["spin"]
+    report = build_report(Simulation(field, SimConfig(seed=2, speed_mps=1.0)).run())
+    _assert_acceptance(report)
+    assert report["turns"][0]["type"] == "shift"
+    assert report["turns"][0]["max_lateral_error_cm"] <= 15.0
+    assert report["turns"][0]["true_max_lateral_error_cm"] <= 15.0

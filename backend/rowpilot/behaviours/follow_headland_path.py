@@ -41,7 +41,7 @@ from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.geometry.projection import PathProjector, Projection
-from rowpilot.planning import headland, route, turns
+from rowpilot.planning import headland, route, shift_turn, turns
 from rowpilot.planning.mission import Mission, PassLine
 from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.kinematics import STOP
@@ -85,15 +85,17 @@ class HeadlandTurn:
         path: the robot middle's path, from a to d.
         curvature: for ``smooth``, the discrete curvature at each interior path point (the
             feed-forward); empty for ``paper``.
-        kind: the turn's type: ``paper``, ``smooth``, ``spin`` or ``transit``.
-        spin: for ``spin``, its legs (``planning/turns.py``).
+        kind: the turn's type: ``paper``, ``smooth``, ``spin``, ``reverse``, ``shift`` or
+            ``transit``.
+        legged: for the turns planned in legs (``spin``, ``reverse``, ``shift``), their legs
+            (``planning/turns.py``).
     """
 
     points: headland.HeadlandPoints
     path: list[tuple[float, float]]
     curvature: list[float]
     kind: str = "paper"
-    spin: turns.SpinTurn | None = None
+    legged: turns.LegTurn | None = None
     #: ``path`` as an array (rows of x, y), when the generator has it: measured without
     #: converting the list again.
     xy: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
@@ -104,8 +106,8 @@ class HeadlandTurn:
     def poses(self) -> np.ndarray:
         """The robot middle's poses along the turn, rows of (x, y, heading): the heading along
         the path's tangent, or a spin turn's held and turned headings."""
-        if self.spin is not None:
-            return self.spin.poses()
+        if self.legged is not None:
+            return self.legged.poses()
         xy = self._xy()
         return np.column_stack([xy, route.tangent_headings(xy)])
 
@@ -113,15 +115,15 @@ class HeadlandTurn:
     def length_m(self) -> float:
         """The distance the robot middle drives."""
         return (
-            self.spin.length_m
-            if self.spin is not None
+            self.legged.length_m
+            if self.legged is not None
             else float(polyline.stations(self._xy())[-1])
         )
 
     def time_s(self, speed_mps: float, vehicle: VehicleParams | None = None) -> float:
         """How long the turn takes at a speed."""
-        if self.spin is not None:
-            return self.spin.time_s(speed_mps, vehicle or VehicleParams())
+        if self.legged is not None:
+            return self.legged.time_s(speed_mps, vehicle or VehicleParams())
         return self.length_m / speed_mps
 
 
@@ -309,6 +311,66 @@ def turn_clearance(turn: HeadlandTurn, mission: Mission, vehicle: VehicleParams)
     return route.clearance(mission.region_edges, px, py).clearance_m - allowance
 
 
+def _shift_turns(
+    mission: Mission,
+    line: PassLine,
+    boundary: Sequence[tuple[float, float]],
+    a: tuple[float, float],
+    params: HeadlandParams,
+    limits: headland.TurnLimits,
+    vehicle: VehicleParams,
+    speed_mps: float,
+) -> tuple[list[_Built], list[str]]:
+    """The turns that crab inward before the smooth turn's loop (``planning/shift_turn.py``),
+    one per shift tried, and why the others could not be built."""
+    width = mission.plan.working_width_m
+    out: list[_Built] = []
+    problems: list[str] = []
+    for shift in shift_turn.shifts_m(width):
+        try:
+            legged = shift_turn.shift_turn(
+                a,
+                line.heading_rad,
+                line.start,
+                boundary,
+                width,
+                line.turn,
+                vehicle,
+                shift,
+                limits,
+                speed_mps,
+                overshoot_m=params.overshoot_m,
+                extension_m=params.extension_m,
+            )
+        except ValueError as exc:
+            problems.append(f"shift {shift:.2f} m: {exc}")
+            continue
+        turn = _legged_turn(legged)
+        out.append(_Built(turn, turn.time_s(speed_mps, vehicle), mission, vehicle, "shift"))
+    return out, problems
+
+
+def _legged_turn(legged: turns.LegTurn) -> HeadlandTurn:
+    """A turn planned in legs as a HeadlandTurn, with construction points for the map: a, where
+    the first drive ends (b), where the turning begins (c: the turn on the spot or the loop),
+    where it ends (e: the turn on the spot's end, or the loop's deepest point), where the last
+    drive begins (f) and d."""
+    legs = legged.legs
+    drives = [leg for leg in legs if leg.kind == "drive"]
+    turning = next(leg for leg in legs if leg.kind != "drive")
+    if turning.kind == "spin":
+        e = turning.path[-1]
+        f = drives[-1].path[0]
+    else:
+        h = legged.start_heading_rad
+        e = max(turning.path, key=lambda p: p[0] * math.cos(h) + p[1] * math.sin(h))
+        f = e
+    pts = headland.HeadlandPoints(
+        a=legs[0].path[0], b=drives[0].path[-1], c=turning.path[0], d=legs[-1].path[-1], e=e, f=f
+    )
+    return HeadlandTurn(pts, legged.path, [], legged.kind, legged)
+
+
 def _spin_turn(
     mission: Mission,
     line: PassLine,
@@ -334,18 +396,7 @@ def _spin_turn(
         speed_mps,
         roomy_floor=True,
     )
-    legs = spin.legs
-    drives = [leg for leg in legs if leg.kind == "drive"]
-    turned = next(leg for leg in legs if leg.kind == "spin")
-    pts = headland.HeadlandPoints(
-        a=legs[0].path[0],
-        b=drives[0].path[-1],
-        c=turned.path[0],
-        d=legs[-1].path[-1],
-        e=turned.path[-1],
-        f=drives[-1].path[0],
-    )
-    return HeadlandTurn(pts, spin.path, [], "spin", spin), room
+    return _legged_turn(spin), room
 
 
 def choose_turn(
@@ -361,7 +412,9 @@ def choose_turn(
     speed_mps: float,
 ) -> HeadlandTurn:
     """The ``auto`` generator: of the turn types that can be built here (the smooth turn and,
-    between straight passes, the spin turn; the paper's spline only when neither fits), the
+    between straight passes, the spin turn or the one that backs up, and where the smooth turn
+    does not fit, the ones that shift inward before its loop; the paper's spline only when none
+    of those fits), the
     quickest whose contour, widened by its tracking allowance, stays where the robot may be;
     when none fits, the one with the most clearance (the route check refuses it before the start,
     StopOutsideField stops it if driven all the same).
@@ -383,8 +436,8 @@ def choose_turn(
             except ValueError as exc:
                 problems.append(f"spin: {exc}")
                 return
-            built.append(_Built(turn, turn.time_s(speed_mps, vehicle), mission, vehicle, kind))
-            built[-1].known = room - route.TRACKING_ALLOWANCE_M["spin"]
+            built.append(_Built(turn, turn.time_s(speed_mps, vehicle), mission, vehicle, turn.kind))
+            built[-1].known = room - route.TRACKING_ALLOWANCE_M[turn.kind]
             return
         p = dataclasses.replace(params, generator=kind)
         try:
@@ -437,10 +490,20 @@ def choose_turn(
         for kind in close:
             build(kind)
     # The quickest that fits (the first built of equally quick ones): the rooms of the quicker
-    # ones only are measured.
-    for b in sorted(built, key=lambda b: b.time_s):
+    # ones only are measured. Where the smooth turn does not fit, the turns that shift inward
+    # before its loop join in (never quicker than it: built only then).
+    queue = sorted(built, key=lambda b: b.time_s)
+    shifted = False
+    while queue:
+        b = queue.pop(0)
         if b.room() >= 0.0:
             return b.turn
+        if b.kind == "smooth" and straight and not shifted:
+            shifted = True
+            shifts = _shift_turns(mission, line, boundary, a, params, limits, vehicle, speed_mps)
+            problems.extend(shifts[1])
+            built.extend(shifts[0])
+            queue = sorted(queue + shifts[0], key=lambda b: b.time_s)
     for kind in kinds:
         if kind not in close:
             build(kind)
@@ -597,9 +660,9 @@ class FollowHeadlandPath(Behaviour):
         self.points = pts = turn.points
         self.path = path
         self.turn = turn
-        if turn.spin is not None:
+        if turn.legged is not None:
             self._follower = LegFollower(
-                turn.spin, self.vehicle, self.speed_mps, p.kc, p.max_crab_rad, p.max_turn_rad
+                turn.legged, self.vehicle, self.speed_mps, p.kc, p.max_crab_rad, p.max_turn_rad
             )
         else:
             self._projector = PathProjector(path)
@@ -624,6 +687,13 @@ class FollowHeadlandPath(Behaviour):
                 },
             )
         )
+
+    def leg_errors(self, x: float, y: float, heading: float) -> tuple[float, float] | None:
+        """While a turn planned in legs is followed, the errors a pose has on its current leg
+        (``LegFollower.errors_of``); None otherwise."""
+        if self._follower is None:
+            return None
+        return self._follower.errors_of(x, y, heading)
 
     def _onto_pass(self, mission: Mission, pose: Pose, t_s: float) -> PathProjector | None:
         """The pass to lead the robot onto when it is transmitted with no path, though its last

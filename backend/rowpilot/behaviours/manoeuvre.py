@@ -1,14 +1,17 @@
-"""Driving a spin turn (``planning/turns.py``) leg by leg: FollowHeadlandPath's follower for the
-turns only a four-wheel-steered robot can make.
+"""Driving a turn planned in legs (``planning/turns.py``, ``planning/shift_turn.py``) leg by leg:
+FollowHeadlandPath's follower for the turns only a four-wheel-steered robot can make.
 
 A drive leg is followed as the paper follows a path (§3.3/§3.4, P controllers with Kc = −2),
 except that the heading reference is the leg's held heading rather than the path's direction:
 the parallel (crab) part of the steering gets the angle between the two as feed-forward, so a
-sideways shift is driven with the heading kept. A spin leg turns the robot on the spot with
-opposite steering at the virtual wheels' limit until the heading is reached, slowing over the
-last 20°. Between legs whose steering set-ups differ the robot stands while its wheels steer,
-until every measured wheel angle is within ``STEERED_RAD`` of its setpoint: each leg is driven
-with the steering it was planned with.
+sideways shift is driven with the heading kept. A drive that backs up runs at most at
+``REVERSE_MPS``, its turning part negated (backing up, opposite steering turns the robot the
+other way). A spin leg turns the robot on the spot with opposite steering at the virtual wheels'
+limit until the heading is reached, slowing over the last 20°. A path leg (the loop of the turn
+that shifts before it) is followed as FollowHeadlandPath follows the smooth turn: the heading
+along the tangent, the curvature fed forward. Between legs whose steering set-ups or directions
+differ the robot stands while its wheels steer, until every measured wheel angle is within
+``STEERED_RAD`` of its setpoint: each leg is driven with the steering it was planned with.
 
 With RTK not fixed the errors are zeroed for control (as for every path the robot follows); the
 turn on the spot then keeps turning on the measured heading, which is the dual antenna's and is
@@ -24,8 +27,9 @@ from rowpilot.geometry import normalize_angle
 from rowpilot.geometry.projection import PathProjector
 from rowpilot.planning.turns import (
     BRAKE_MPS2,
+    REVERSE_MPS,
     Leg,
-    SpinTurn,
+    LegTurn,
     spin_middle_speed,
     spin_radius_m,
 )
@@ -55,7 +59,7 @@ class LegFollower:
 
     def __init__(
         self,
-        turn: SpinTurn,
+        turn: LegTurn,
         vehicle: VehicleParams,
         speed_mps: float,
         kc: float,
@@ -75,11 +79,33 @@ class LegFollower:
         self._projector: PathProjector | None = None
         self._spin_speed = spin_middle_speed(speed_mps, vehicle)
         self._centre: tuple[float, float] | None = None  # where the robot turns on the spot
+        self._truth: dict[int, PathProjector] = {}  # per leg, for errors_of
         legs = turn.legs
         #: Per leg, whether the robot stands after it to steer for the next.
         self._stands_after = [
             self._set_up_changes(legs[i], legs[i + 1]) for i in range(len(legs) - 1)
         ] + [False]
+
+    def errors_of(self, x: float, y: float, heading: float) -> tuple[float, float]:
+        """The lateral and heading errors a pose (the robot middle) has on the leg being driven,
+        as the follower measures its own: on a drive or a path, to that leg's line; turning on
+        the spot, from the circle it turns on (heading error 0). For measuring the true pose
+        against the plan leg by leg: a turn that backs up runs over its own path, which one
+        projection along the whole path cannot follow."""
+        leg = self._current()
+        if leg.kind == "spin":
+            if self._centre is None:
+                return 0.0, 0.0
+            return math.hypot(x - self._centre[0], y - self._centre[1]) - spin_radius_m(
+                self.vehicle
+            ), 0.0
+        proj = self._truth.get(self.leg)
+        if proj is None:
+            proj = self._truth[self.leg] = _from_start(leg)
+        p = proj.project(x, y, heading)
+        if leg.kind == "path":
+            return p.lateral_error_m, p.heading_error_rad
+        return p.lateral_error_m, normalize_angle(heading - leg.heading_rad)
 
     @property
     def done(self) -> bool:
@@ -90,8 +116,12 @@ class LegFollower:
         return self.turn.legs[min(self.leg, len(self.turn.legs) - 1)]
 
     def _set_up_changes(self, leg: Leg, nxt: Leg) -> bool:
+        """Whether the robot stands between the legs: its wheels steer, or it drives the other
+        way (it brakes to a stop before it backs up, and after)."""
         v = self.vehicle
-        a = wheel_setpoints(leg.command(1.0, v), v).angles_rad
+        if leg.reverses != nxt.reverses:
+            return True
+        a = wheel_setpoints(leg.end_command(1.0, v), v).angles_rad
         b = wheel_setpoints(nxt.command(1.0, v), v, a).angles_rad
         return max(abs(x - y) for x, y in zip(a, b, strict=True)) > STEERED_RAD
 
@@ -161,7 +191,7 @@ class LegFollower:
         pose = sensed.pose
         assert pose is not None
         if self._projector is None:
-            self._projector = PathProjector(leg.path)
+            self._projector = _from_start(leg)
         proj = self._projector.project(pose.x, pose.y, pose.heading)
         last = proj.segment == self._projector.segment_count - 1
         seg = self._projector.waypoints
@@ -170,12 +200,35 @@ class LegFollower:
             self._next_leg()
             if not self.done:
                 return self.step(sensed, dt_s)
-        speed = self.speed_mps
+        back = leg.reverses
+        speed = min(self.speed_mps, REVERSE_MPS) if back else self.speed_mps
         if not self.done and self._stands_after[self.leg]:
             speed = min(speed, max(_CREEP_MPS, math.sqrt(2.0 * BRAKE_MPS2 * max(0.0, left))))
         good = sensed.gnss_quality is FixQuality.RTK_FIXED
+        if leg.kind == "path":
+            # Along a curved path: the heading along its tangent, the curvature fed forward to
+            # the opposite steering (as FollowHeadlandPath follows the smooth turn).
+            heading_error = proj.heading_error_rad
+            k = leg.curvature[min(proj.segment, len(leg.curvature) - 1)]
+            crab = self._lat.update(proj.lateral_error_m if good else 0.0, dt_s)
+            turn = self._head.update(heading_error if good else 0.0, dt_s)
+            turn += math.atan(0.5 * k * self.vehicle.wheelbase_m)
+            return Motion(crab_and_turn(speed, crab, turn), proj.lateral_error_m, heading_error)
         heading_error = normalize_angle(pose.heading - leg.heading_rad)
-        ff = normalize_angle(proj.path_heading_rad - leg.heading_rad)
+        # The crab angle that runs the middle along the leg with the heading held (backing up:
+        # from straight back).
+        ff = normalize_angle(proj.path_heading_rad - leg.heading_rad - (math.pi if back else 0.0))
         crab = self._lat.update(proj.lateral_error_m if good else 0.0, dt_s) + ff
         turn = self._head.update(heading_error if good else 0.0, dt_s)
+        if back:
+            # Backing up, opposite steering turns the robot the other way.
+            speed, turn = -speed, -turn
         return Motion(crab_and_turn(speed, crab, turn), proj.lateral_error_m, heading_error)
+
+
+def _from_start(leg: Leg) -> PathProjector:
+    """A projector on a leg's path that begins at its first segment: a leg is begun where it
+    starts, and a loop's way back may pass nearer to the start than its first short segment."""
+    proj = PathProjector(leg.path)
+    proj.last_segment = 0
+    return proj

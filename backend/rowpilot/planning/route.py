@@ -43,6 +43,11 @@ TRACKING_ALLOWANCE_M: dict[str, float] = {
     # 9–13 cm largest lateral error (the turn on the spot about where the robot stands), the
     # contour within 0.08 m of the nominal one
     "spin": 0.1,
+    # the spin turn that backs up after braking: followed as the spin turn, the back-up straight
+    # at up to 0.3 m/s (measured with it: docs/navigation.md)
+    "reverse": 0.1,
+    # the crab inward, then the smooth turn's loop: the loop followed as the smooth turn is
+    "shift": 0.12,
 }
 #: The speeds the smooth turn is swept at (its shape depends on the speed's limits).
 _SPEEDS_MPS = (0.3, 0.5, 1.0)

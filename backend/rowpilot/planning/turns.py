@@ -19,7 +19,10 @@ to ±111°, so it need not loop at all (§2.1). The *spin* turn:
 
 In a headland too shallow for the 45° crabs (they take the contour 4.4 m past the main field),
 the crabs are ``STEEP_CRAB_ANGLE_RAD`` and the crab back ends ``STEEP_APPROACH_M`` out: about
-3.65 m deep, near the 3.62 m any turn on the spot needs (the hoe out, the disc clear).
+3.65 m deep, near the 3.62 m any turn on the spot needs (the hoe out, the disc clear). Where
+that does not fit either, the turn is built again backing up (``reverse``): the robot stands
+where it has braked and backs up along the pass, the hoe still out, so the braking distance (0.42
+m at 0.5 m/s) no longer adds to the turn's depth.
 
 The robot stands at every change of steering set-up while its wheels turn (at the hydraulic
 modules' rate): every stretch is driven with the steering it was planned with.
@@ -86,6 +89,8 @@ SPIN_WHEEL_SPEED_MPS = 0.5
 #: A drive that ends in a stand brakes at this deceleration (m/s²), so that it stops where the
 #: next set-up begins and not a drive lag past it.
 BRAKE_MPS2 = 0.3
+#: The fastest the robot backs up (m/s): its camera looks ahead, not behind.
+REVERSE_MPS = 0.3
 #: Settling time added to every stand-and-steer (valve delay, last degrees).
 STEER_SETTLE_S = 0.3
 #: Sampling of the poses along a drive (the contour moves straight along one: the route check
@@ -97,6 +102,8 @@ _SHIFTS = 5
 #: ... unless the middle one keeps this much room (m).
 ROOMY_M = 0.5
 _SPIN_STEP_RAD = math.radians(5.0)
+#: A turn backs up only where its braking distance is more than this (m).
+_BACK_UP_MIN_M = 0.1
 
 
 def spin_radius_m(vehicle: VehicleParams) -> float:
@@ -106,35 +113,69 @@ def spin_radius_m(vehicle: VehicleParams) -> float:
 
 @dataclass(frozen=True, slots=True)
 class Leg:
-    """One stretch of a spin turn, driven with one steering set-up.
+    """One stretch of a turn planned in legs, driven with one steering set-up.
 
     Attributes:
         kind: ``drive`` (along ``path`` with the heading held at ``heading_rad``: straight
-            when the path runs along the heading, crabbing when it runs at an angle to it) or
-            ``spin`` (turning on the spot about ``centre`` until the heading is ``heading_rad``).
-        path: the robot middle's waypoints (a drive: at least two; a spin: where the middle is
-            at the start and at the end).
-        heading_rad: the heading held (drive) or reached (spin).
+            when the path runs along the heading, crabbing when it runs at an angle to it,
+            backing up when it runs against it), ``spin`` (turning on the spot about ``centre``
+            until the heading is ``heading_rad``) or ``path`` (along a curved ``path``, the
+            heading along its tangent, the steering fed forward from ``curvature``).
+        path: the robot middle's waypoints (a drive or a path: at least two; a spin: where the
+            middle is at the start and at the end).
+        heading_rad: the heading held (drive) or reached (spin, path).
         centre: the point a spin turns about.
         sign: a spin's direction, +1 counter-clockwise, −1 clockwise.
         sweep_rad: how far a spin turns (signed; a half turn is ±π, which the headings alone
             cannot tell from a half turn the other way).
+        curvature: a path's signed curvature (1/m, CCW positive) at each of its waypoints.
     """
 
-    kind: Literal["drive", "spin"]
+    kind: Literal["drive", "spin", "path"]
     path: tuple[Point, ...]
     heading_rad: float
     centre: Point | None = None
     sign: float = 0.0
     sweep_rad: float = 0.0
+    curvature: tuple[float, ...] = ()
+
+    @property
+    def reverses(self) -> bool:
+        """Whether the leg is a drive backing up (its path runs against the heading)."""
+        if self.kind != "drive":
+            return False
+        (x0, y0), (x1, y1) = self.path[0], self.path[-1]
+        along = math.atan2(y1 - y0, x1 - x0) - self.heading_rad
+        return abs(normalize_angle(along)) > 0.5 * math.pi
 
     def command(self, speed_mps: float, vehicle: VehicleParams) -> DriveCommand:
-        """The virtual-wheel command the leg is driven with (without corrections)."""
+        """The virtual-wheel command the leg begins with (without corrections; a drive that
+        backs up runs at minus the speed)."""
+        return self._command(speed_mps, vehicle, 0)
+
+    def end_command(self, speed_mps: float, vehicle: VehicleParams) -> DriveCommand:
+        """The virtual-wheel command the leg ends with (a path's steering changes along it)."""
+        return self._command(speed_mps, vehicle, -1)
+
+    def _command(self, speed_mps: float, vehicle: VehicleParams, at: int) -> DriveCommand:
         if self.kind == "spin":
             return DriveCommand(speed_mps, self.sign * SPIN_ANGLE_RAD, -self.sign * SPIN_ANGLE_RAD)
+        if self.kind == "path":
+            turn = math.atan(0.5 * self.curvature[at] * vehicle.wheelbase_m)
+            return DriveCommand(speed_mps, turn, -turn)
         (x0, y0), (x1, y1) = self.path[0], self.path[-1]
         crab = normalize_angle(math.atan2(y1 - y0, x1 - x0) - self.heading_rad)
+        if self.reverses:
+            crab = normalize_angle(crab - math.pi)
+            return DriveCommand(-speed_mps, crab, crab)
         return DriveCommand(speed_mps, crab, crab)
+
+    @property
+    def length_m(self) -> float:
+        """The distance the middle drives along the leg (a spin: none)."""
+        if self.kind == "spin":
+            return 0.0
+        return sum(math.dist(p, q) for p, q in itertools.pairwise(self.path))
 
     def poses(self, start_heading_rad: float) -> np.ndarray:
         """The robot middle's poses along the leg, rows of (x, y, heading)."""
@@ -147,10 +188,17 @@ class Leg:
         """How many poses :meth:`poses` gives."""
         if self.kind == "drive":
             return 1 + sum(_steps(p, q) for p, q in itertools.pairwise(self.path))
+        if self.kind == "path":
+            return len(self.path)
         return max(2, math.ceil(abs(self.sweep_rad) / _SPIN_STEP_RAD) + 1)
 
     def _fill(self, out: np.ndarray, start_heading_rad: float) -> None:
         """Write :meth:`poses` into ``out`` (rows ``pose_count``, 3 columns)."""
+        if self.kind == "path":
+            xy = np.asarray(self.path, dtype=float)
+            out[:, :2] = xy
+            out[:, 2] = route.tangent_headings(xy)
+            return
         if self.kind == "drive":
             # Every _STEP_M or a little less along each piece (p + t (q - p)), then the end.
             i = 0
@@ -199,18 +247,23 @@ def _turned(sweep_rad: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 @dataclass(frozen=True, slots=True)
-class SpinTurn:
-    """A spin turn: its legs, from a to d, and what they take.
+class LegTurn:
+    """A turn planned in legs (the spin turn, the one that backs up, the shift before the loop):
+    its legs, from a to d, and what they take.
 
     Attributes:
         legs: in driving order.
         start_heading_rad: the heading at a.
-        shift_m: where the robot turns on the spot, beside the pass it leaves towards the next.
+        shift_m: how far beside the pass it leaves, towards the next, the robot turns on the
+            spot (``spin``, ``reverse``) or begins its loop (``shift``).
+        kind: the turn's type: ``spin``, ``reverse`` (a spin turn that backs up to where it
+            turns) or ``shift`` (``planning/shift_turn.py``).
     """
 
     legs: tuple[Leg, ...]
     start_heading_rad: float
     shift_m: float
+    kind: Literal["spin", "reverse", "shift"] = "spin"
 
     def poses(self) -> np.ndarray:
         """The robot middle's poses along the whole turn, rows of (x, y, heading)."""
@@ -229,23 +282,19 @@ class SpinTurn:
     @property
     def length_m(self) -> float:
         """The distance the middle drives (the turns on the spot count nothing)."""
-        return sum(
-            math.dist(p, q)
-            for leg in self.legs
-            if leg.kind == "drive"
-            for p, q in itertools.pairwise(leg.path)
-        )
+        return sum(leg.length_m for leg in self.legs)
 
     def time_s(self, speed_mps: float, vehicle: VehicleParams) -> float:
-        """How long the turn takes: the drives at ``speed_mps``, the turn on the spot with the
-        outer wheels at up to ``SPIN_WHEEL_SPEED_MPS``, and the stands while the wheels steer
-        from one leg's set-up to the next's at the modules' top rate."""
+        """How long the turn takes: the drives at ``speed_mps`` (backing up at most at
+        ``REVERSE_MPS``), the turns on the spot with the outer wheels at up to
+        ``SPIN_WHEEL_SPEED_MPS``, and the stands while the wheels steer from one leg's set-up to
+        the next's at the modules' top rate."""
         return _spin_time_s(self, speed_mps, vehicle)
 
 
 @functools.lru_cache(maxsize=16)
-def _spin_poses(turn: SpinTurn) -> np.ndarray:
-    """:meth:`SpinTurn.poses`, cached (read-only): a turn's poses are asked for when it is
+def _spin_poses(turn: LegTurn) -> np.ndarray:
+    """:meth:`LegTurn.poses`, cached (read-only): a turn's poses are asked for when it is
     measured, again when it is chosen, and when it is swept."""
     counts = [leg.pose_count for leg in turn.legs]
     poses = np.empty((sum(counts), 3))
@@ -260,20 +309,21 @@ def _spin_poses(turn: SpinTurn) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=16)
-def _spin_time_s(turn: SpinTurn, speed_mps: float, vehicle: VehicleParams) -> float:
-    """:meth:`SpinTurn.time_s`, cached: a turn's time is asked for when it is chosen and again
+def _spin_time_s(turn: LegTurn, speed_mps: float, vehicle: VehicleParams) -> float:
+    """:meth:`LegTurn.time_s`, cached: a turn's time is asked for when it is chosen and again
     when it is checked."""
-    t = turn.length_m / speed_mps
+    t = 0.0
     angles: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     for leg in turn.legs:
+        t += leg.length_m / (min(speed_mps, REVERSE_MPS) if leg.reverses else speed_mps)
         cmd = leg.command(1.0, vehicle)
         nxt = wheel_setpoints(cmd, vehicle, angles).angles_rad
         change = max(abs(a - b) for a, b in zip(nxt, angles, strict=True))
         if change > math.radians(1.0):
             t += change / vehicle.steering_rate_max_rad_s + STEER_SETTLE_S
-        angles = nxt
+        angles = wheel_setpoints(leg.end_command(1.0, vehicle), vehicle, nxt).angles_rad
         if leg.kind == "spin":
-            t += math.pi / spin_yaw_rate(speed_mps, vehicle)
+            t += abs(leg.sweep_rad) / spin_yaw_rate(speed_mps, vehicle)
     return t
 
 
@@ -315,7 +365,8 @@ def spin_turn(
     *,
     crab_angle_rad: float = CRAB_ANGLE_RAD,
     approach_m: float = APPROACH_M,
-) -> SpinTurn:
+    reverse: bool = False,
+) -> LegTurn:
     """A spin turn from a, near the pass through ``start`` with heading ``heading_rad``, to the
     next pass one working width to the ``turn`` side.
 
@@ -337,6 +388,11 @@ def spin_turn(
         crab_angle_rad: the crabs' angle (``CRAB_ANGLE_RAD``, or ``STEEP_CRAB_ANGLE_RAD`` in
             a shallow headland).
         approach_m: how far out of the main field the crab back onto the next pass ends.
+        reverse: back up after the braking: the robot stands where it has braked (the hoe
+            out of the main field) and backs up along the pass to where the hoe was just out,
+            so the crab, the turn on the spot and the crab back lie as near the main field as
+            they can (in a shallow headland at speed: the braking distance no longer adds to
+            the turn's depth). A turn ``reverse``; without braking to take back, the spin turn.
 
     Raises:
         ValueError: the pass does not cross the boundary ahead.
@@ -354,7 +410,10 @@ def spin_turn(
         raise ValueError("the pass does not cross the headland boundary ahead")
     r0 = spin_radius_m(vehicle)
     # The hoe HOE_CLEAR_M past the main field, and room to brake from the pass's speed.
-    t1 = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M + speed_mps**2 / (2.0 * BRAKE_MPS2)
+    t_out = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M
+    t_stop = t_out + speed_mps**2 / (2.0 * BRAKE_MPS2)
+    backs = reverse and t_stop - t_out > _BACK_UP_MIN_M
+    t1 = t_out if backs else t_stop
     crab_run = abs(shift_m) / math.tan(crab_angle_rad)
     # The turn on the spot: its contour disc clear of the main field. Its centre lies r0 beside
     # the middle towards the turn side (the middle ends 2 r0 further over).
@@ -376,27 +435,34 @@ def spin_turn(
     centre = at(t2, shift_m + r0)
     t1 = t2 - crab_run
     t3 = t2 - back_run
-    reverse = normalize_angle(heading_rad + math.pi)
+    back_heading = normalize_angle(heading_rad + math.pi)
     foot = at(t_a, 0.0)
     # The turn on the spot goes towards the next pass: clockwise for a right turn.
+    # Backing up: stand where braked, back to where the crab begins (if it begins before that).
+    back_up = (
+        (Leg("drive", (at(t_stop, 0.0), at(t1, 0.0)), heading_rad),)
+        if backs and t1 < t_stop - 1e-6
+        else ()
+    )
     legs = (
-        Leg("drive", (foot, at(t1, 0.0)), heading_rad),
+        Leg("drive", (foot, at(t_stop if back_up else t1, 0.0)), heading_rad),
+        *back_up,
         Leg("drive", (at(t1, 0.0), at(t2, shift_m)), heading_rad),
         Leg(
             "spin",
             (at(t2, shift_m), at(t2, shift_m + 2.0 * r0)),
-            reverse,
+            back_heading,
             centre,
             side,
             side * math.pi,
         ),
-        Leg("drive", (at(t2, shift_m + 2.0 * r0), at(t3, working_width_m)), reverse),
-        Leg("drive", (at(t3, working_width_m), at(t_a, working_width_m)), reverse),
+        Leg("drive", (at(t2, shift_m + 2.0 * r0), at(t3, working_width_m)), back_heading),
+        Leg("drive", (at(t3, working_width_m), at(t_a, working_width_m)), back_heading),
     )
     kept = tuple(
         leg for leg in legs if leg.kind == "spin" or math.dist(leg.path[0], leg.path[-1]) > 1e-6
     )
-    return SpinTurn(kept, heading_rad, shift_m)
+    return LegTurn(kept, heading_rad, shift_m, "reverse" if back_up else "spin")
 
 
 def best_spin_turn(
@@ -412,11 +478,15 @@ def best_spin_turn(
     speed_mps: float = 0.3,
     *,
     roomy_floor: bool = False,
-) -> tuple[SpinTurn, float]:
+) -> tuple[LegTurn, float]:
     """Where to turn on the spot: halfway between the two passes when the contour keeps
     ``ROOMY_M`` there (between inner passes), else of ``_SHIFTS`` places from on the pass to
     beside the next the one whose contour keeps the most room to ``region``'s edge (the middle
     one on a tie, the robot beside an edge pass): the turn and that room (m, signed).
+
+    The 45° crabs first; where none of their places fits (its room less the tracking allowance
+    negative), the steep crabs; then each again backing up after braking (``reverse``), where
+    there is braking to take back. A later variant is taken only where it keeps more room.
 
     With ``roomy_floor``, a turn halfway that keeps ``ROOMY_M`` for sure without its contour
     measured (:func:`_room_floor`) is given with that floor of its room, at least ``ROOMY_M``,
@@ -426,10 +496,12 @@ def best_spin_turn(
     top = working_width_m - 2.0 * r0
     mid = 0.5 * top
     shifts = sorted(np.linspace(0.0, top, _SHIFTS).tolist(), key=lambda s: abs(s - mid))
-    best: tuple[float, float, SpinTurn] | None = None
-    for crab, approach in ((CRAB_ANGLE_RAD, APPROACH_M), (STEEP_CRAB_ANGLE_RAD, STEEP_APPROACH_M)):
-        if best is not None and best[0] >= route.TRACKING_ALLOWANCE_M["spin"]:
-            break  # the 45° crabs fit: the steep ones only where the headland is shallow
+    best: tuple[float, float, LegTurn] | None = None
+    for crab, approach, reverse in _VARIANTS:
+        if best is not None and best[0] >= route.TRACKING_ALLOWANCE_M[best[2].kind]:
+            break  # the 45° crabs fit: the steep ones, then backing up, only where shallow
+        if reverse and speed_mps**2 / (2.0 * BRAKE_MPS2) <= _BACK_UP_MIN_M:
+            continue  # nothing to back up
         for shift in shifts:
             st = spin_turn(
                 a,
@@ -444,6 +516,7 @@ def best_spin_turn(
                 speed_mps,
                 crab_angle_rad=crab,
                 approach_m=approach,
+                reverse=reverse,
             )
             halfway = abs(shift - mid) < 1e-9
             if roomy_floor and halfway and isinstance(region, route.RegionEdges):
@@ -460,7 +533,17 @@ def best_spin_turn(
     return best[2], best[0]
 
 
-def _room_floor(turn: SpinTurn, region: route.RegionEdges, vehicle: VehicleParams) -> float:
+#: The spin turn's variants, tried in turn until one fits: 45° crabs, steep crabs (a shallow
+#: headland), and each again backing up after braking (a shallow headland at speed).
+_VARIANTS = (
+    (CRAB_ANGLE_RAD, APPROACH_M, False),
+    (STEEP_CRAB_ANGLE_RAD, STEEP_APPROACH_M, False),
+    (CRAB_ANGLE_RAD, APPROACH_M, True),
+    (STEEP_CRAB_ANGLE_RAD, STEEP_APPROACH_M, True),
+)
+
+
+def _room_floor(turn: LegTurn, region: route.RegionEdges, vehicle: VehicleParams) -> float:
     """A room the turn's contour keeps to the edge of ``region`` at least, found without
     measuring it: the robot middle stays within the box of the drives' ends and the circles
     turned on the spot, the contour within ``reach`` of the middle, and the clearance of any

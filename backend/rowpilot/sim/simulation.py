@@ -350,6 +350,9 @@ class Simulation:
             path = self.mission.line(self.mission.current).waypoints
             x, y = self.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
         elif act.transmitted == "FollowHeadlandPath" and nav.follow_headland.path is not None:
+            legs = nav.follow_headland.leg_errors(self.pose.x, self.pose.y, self.pose.heading)
+            if legs is not None:
+                return legs
             key = ("turn", nav.follow_headland.generation)
             path = nav.follow_headland.path
             x, y = self.pose.x, self.pose.y
