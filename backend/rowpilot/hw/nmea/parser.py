@@ -1,23 +1,5 @@
-"""NMEA 0183 both ways: the sentences the dual-antenna receiver sends (paper §2.2) and a
-streaming reader that turns bytes back into epochs. Pure: no I/O, no clock.
-
-Sentences (``GP`` talker by default; any talker is read):
-
-* ``GGA`` — time, position, fix quality, satellites, HDOP, altitude and geoid separation;
-* ``RMC`` — time, status, position, speed and course over ground, date, FAA mode;
-* ``VTG`` — course and speed over ground, FAA mode;
-* ``GST`` — position error statistics: σ of latitude, longitude and altitude;
-* ``HDT`` — true heading of the antenna baseline (the dual-antenna heading);
-* ``PSSN,HRP`` — Septentrio's proprietary attitude: heading, roll, pitch and their σ, satellites,
-  attitude mode. Field order as Septentrio documents it:
-  ``$PSSN,HRP,hhmmss.ss,ddmmyy,heading,roll,pitch,heading_sd,roll_sd,pitch_sd,sats,mode,
-  magvar,E|W``; mode 0 no attitude, 1 float, 2 fixed ambiguities (two antennas), 3/4 the same
-  with three antennas (roll too). Rowpilot writes roll although a two-antenna receiver leaves it
-  empty, since the IMU/roll-compensation work needs it in the simulator. Sign convention
-  assumed for HRP (the aeronautical one, to be checked against the receiver's manual): roll
-  positive right side down, pitch positive nose UP. :class:`NmeaEpoch` holds Rowpilot's
-  convention (``sensors/gnss.py``): roll positive left side up (the same sign), pitch positive
-  nose DOWN (the opposite sign); the codec converts.
+"""The NMEA 0183 parser: the streaming reader, bytes in, counted sentences and assembled
+epochs out. Pure: no I/O, no clock.
 
 Reading rules (:class:`NmeaReader`): a sentence is ``$``, printable ASCII, ``*`` and two hex
 digits. Each non-blank line — or each ``$``-fragment of a line, so two sentences glued together
@@ -28,7 +10,7 @@ then exactly once in ``valid``, ``bad_checksum`` or ``unparsed``:
 * ``unparsed``: garbage, binary, truncated (no ``*hh``: the checksum cannot be verified), fields
   that do not convert, and types Rowpilot does not read (GSV, GSA, ZDA, …: listed by type in
   ``NmeaStats.other_types``);
-* ``valid``: one of the six types above, checksum verified by pynmea2, fields converted.
+* ``valid``: one of the six ``SENTENCE_TYPES``, checksum verified by pynmea2, fields converted.
 
 Nothing raises on bad input: a bad sentence is counted and skipped.
 
@@ -43,29 +25,14 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from collections.abc import Iterable
-from dataclasses import dataclass, field, replace
-from datetime import UTC, date, datetime, timedelta
+from dataclasses import dataclass, field
+from datetime import date, timedelta
 from typing import Any
 
 import pynmea2
 
+from rowpilot.hw.nmea.epoch import KNOT_MPS, SENTENCE_TYPES, NmeaEpoch
 from rowpilot.sensors.fix import FixQuality
-
-#: Metres per second in one knot.
-KNOT_MPS = 1852.0 / 3600.0
-
-#: The sentence types the encoder writes and the reader reads ("HRP" is ``$PSSN,HRP``).
-SENTENCE_TYPES = ("GGA", "RMC", "VTG", "GST", "HDT", "HRP")
-
-#: The GGA quality indicator written for each fix quality.
-GGA_INDICATOR = {
-    FixQuality.NONE: 0,
-    FixQuality.GPS: 1,
-    FixQuality.DGPS: 2,
-    FixQuality.RTK_FIXED: 4,
-    FixQuality.RTK_FLOAT: 5,
-}
 
 # Read side: 3 (PPS) is a stand-alone fix, 9 (SBAS, some receivers) differential; 6 (dead
 # reckoning), 7 (manual input) and 8 (simulator) are not GNSS fixes.
@@ -79,19 +46,9 @@ _FROM_GGA = {
     9: FixQuality.DGPS,
 }
 
-#: FAA mode indicator of RMC and VTG (NMEA 2.3) per quality.
-FAA_MODE = {
-    FixQuality.RTK_FIXED: "R",
-    FixQuality.RTK_FLOAT: "F",
-    FixQuality.DGPS: "D",
-    FixQuality.GPS: "A",
-    FixQuality.NONE: "N",
-}
+# RMC's FAA mode indicator (NMEA 2.3), read side.
 _FROM_FAA = {"R": FixQuality.RTK_FIXED, "F": FixQuality.RTK_FLOAT, "D": FixQuality.DGPS}
 _FROM_FAA |= {"A": FixQuality.GPS, "P": FixQuality.GPS}
-
-#: Attitude mode of ``$PSSN,HRP`` per quality (two antennas: heading and pitch only).
-HRP_MODE = {FixQuality.RTK_FIXED: 2, FixQuality.RTK_FLOAT: 1}
 
 _NAN = math.nan
 _SENTENCE_RE = re.compile(r"\$[\x20-\x7e]*\*[0-9A-Fa-f]{2}")
@@ -103,282 +60,6 @@ _DAY_S = 86_400.0
 def fix_quality_from_gga(indicator: int) -> FixQuality:
     """The fix quality a GGA quality indicator means (unknown indicators: NONE)."""
     return _FROM_GGA.get(indicator, FixQuality.NONE)
-
-
-@dataclass(frozen=True, slots=True)
-class NmeaEpoch:
-    """One receiver epoch: what the encoder writes and what the reader assembles.
-
-    Attributes:
-        time_s: UTC time of the epoch, seconds since midnight.
-        date: UTC date (from RMC or HRP, or carried on from an earlier epoch), None if unknown.
-        quality: fix quality (GGA indicator, or RMC's FAA mode without a GGA).
-        lat_deg, lon_deg: WGS84 position of the main antenna; nan without a position.
-        height_m: ellipsoidal height (GGA altitude + geoid separation); nan if none.
-        satellites: satellites used.
-        hdop: horizontal dilution of precision; nan if none.
-        heading_deg: true heading of the antenna baseline, [0, 360); nan if none (HDT, or
-            HRP's heading when HDT has none).
-        roll_deg: roll, positive left side up (HRP); nan if none.
-        pitch_deg: pitch, positive nose down (HRP, whose sign is the opposite); nan if none.
-        speed_mps: speed over ground (RMC or VTG); nan if none.
-        course_deg: course over ground, degrees true; nan if none.
-        sigma_lat_m, sigma_lon_m, sigma_height_m: 1σ position errors (GST); nan if none.
-        heading_sigma_deg: 1σ heading error (HRP); nan if none.
-        diff_age_s: age of the differential corrections (GGA); nan if none.
-        station_id: differential reference station (GGA); None if none.
-        day: days since the reader's first epoch (UTC midnight crossings), 0 for the encoder.
-        sentences: the sentence types the epoch was assembled from (reader side).
-        received_s: when its last sentence arrived, on the reader's clock (reader side).
-    """
-
-    time_s: float
-    date: date | None = None
-    quality: FixQuality = FixQuality.NONE
-    lat_deg: float = _NAN
-    lon_deg: float = _NAN
-    height_m: float = _NAN
-    satellites: int = 0
-    hdop: float = _NAN
-    heading_deg: float = _NAN
-    roll_deg: float = _NAN
-    pitch_deg: float = _NAN
-    speed_mps: float = _NAN
-    course_deg: float = _NAN
-    sigma_lat_m: float = _NAN
-    sigma_lon_m: float = _NAN
-    sigma_height_m: float = _NAN
-    heading_sigma_deg: float = _NAN
-    diff_age_s: float = _NAN
-    station_id: int | None = None
-    day: int = 0
-    sentences: tuple[str, ...] = ()
-    received_s: float = _NAN
-
-    @property
-    def has_position(self) -> bool:
-        """Whether the epoch carries a position fix."""
-        return (
-            self.quality is not FixQuality.NONE
-            and math.isfinite(self.lat_deg)
-            and math.isfinite(self.lon_deg)
-        )
-
-    @property
-    def has_heading(self) -> bool:
-        """Whether the epoch carries a heading."""
-        return math.isfinite(self.heading_deg)
-
-    @property
-    def utc(self) -> datetime | None:
-        """The UTC instant, when the date is known."""
-        if self.date is None:
-            return None
-        midnight = datetime(self.date.year, self.date.month, self.date.day, tzinfo=UTC)
-        return midnight + timedelta(seconds=self.time_s)
-
-    @property
-    def iso_time(self) -> str:
-        """ISO 8601 in milliseconds: ``2008-01-14T10:00:00.100Z``, or ``10:00:00.100`` (the
-        time of day) when the date is unknown."""
-        ms = min(round(self.time_s * 1000.0), 86_399_999)
-        h, rest = divmod(ms, 3_600_000)
-        m, rest = divmod(rest, 60_000)
-        s, ms = divmod(rest, 1000)
-        tod = f"{h:02d}:{m:02d}:{s:02d}.{ms:03d}"
-        return tod if self.date is None else f"{self.date.isoformat()}T{tod}Z"
-
-
-# --- encoder ------------------------------------------------------------------------------
-
-
-def checksum(body: str) -> int:
-    """The NMEA checksum: XOR of the characters between ``$`` and ``*``."""
-    c = 0
-    for ch in body.encode("ascii"):
-        c ^= ch
-    return c
-
-
-def sentence(body: str) -> str:
-    """``$body*hh`` (without the line ending)."""
-    return f"${body}*{checksum(body):02X}"
-
-
-def _hhmmss(time_s: float) -> str:
-    cs = round(time_s * 100.0) % 8_640_000
-    h, rest = divmod(cs, 360_000)
-    m, rest = divmod(rest, 6000)
-    s, cs = divmod(rest, 100)
-    return f"{h:02d}{m:02d}{s:02d}.{cs:02d}"
-
-
-def _ddmmyy(d: date | None) -> str:
-    return "" if d is None else f"{d.day:02d}{d.month:02d}{d.year % 100:02d}"
-
-
-def _angle(value: float, deg_digits: int, hemis: str) -> tuple[str, str]:
-    """Degrees as NMEA ``(d)ddmm.mmmmmmm`` (1e-7 minute: 0.2 mm) and the hemisphere."""
-    if not math.isfinite(value):
-        return "", ""
-    units = round(abs(value) * 60.0 * 1e7)  # in 1e-7 minutes, so rounding never gives 60'
-    deg, rest = divmod(units, 60 * 10**7)
-    minutes, frac = divmod(rest, 10**7)
-    return f"{deg:0{deg_digits}d}{minutes:02d}.{frac:07d}", hemis[0] if value >= 0 else hemis[1]
-
-
-def _num(value: float, digits: int) -> str:
-    return f"{value:.{digits}f}" if math.isfinite(value) else ""
-
-
-def encode_gga(epoch: NmeaEpoch, talker: str = "GP", geoid_separation_m: float = 0.0) -> str:
-    """The GGA sentence of an epoch; altitude = ellipsoidal height − geoid separation."""
-    fix = epoch.has_position
-    lat, ns = _angle(epoch.lat_deg, 2, "NS") if fix else ("", "")
-    lon, ew = _angle(epoch.lon_deg, 3, "EW") if fix else ("", "")
-    alt = epoch.height_m - geoid_separation_m if fix else _NAN
-    station = "" if epoch.station_id is None or not fix else f"{epoch.station_id:04d}"
-    fields = (
-        _hhmmss(epoch.time_s),
-        lat,
-        ns,
-        lon,
-        ew,
-        str(GGA_INDICATOR[epoch.quality] if fix else 0),
-        f"{epoch.satellites if fix else 0:02d}",
-        _num(epoch.hdop, 2) if fix else "",
-        _num(alt, 3),
-        "M",
-        _num(geoid_separation_m, 3) if fix else "",
-        "M",
-        _num(epoch.diff_age_s, 1) if fix else "",
-        station,
-    )
-    return sentence(f"{talker}GGA," + ",".join(fields))
-
-
-def _speed_course(epoch: NmeaEpoch) -> tuple[str, str, str]:
-    """Course (degrees true), speed in knots and in km/h, or empty fields."""
-    if not math.isfinite(epoch.speed_mps):
-        return "", "", ""
-    return (
-        _num(epoch.course_deg, 2),
-        _num(epoch.speed_mps / KNOT_MPS, 3),
-        _num(epoch.speed_mps * 3.6, 3),
-    )
-
-
-def encode_rmc(epoch: NmeaEpoch, talker: str = "GP") -> str:
-    """The RMC sentence of an epoch (NMEA 2.3, with the FAA mode indicator)."""
-    fix = epoch.has_position
-    lat, ns = _angle(epoch.lat_deg, 2, "NS") if fix else ("", "")
-    lon, ew = _angle(epoch.lon_deg, 3, "EW") if fix else ("", "")
-    course, knots, _ = _speed_course(epoch)
-    fields = (
-        _hhmmss(epoch.time_s),
-        "A" if fix else "V",
-        lat,
-        ns,
-        lon,
-        ew,
-        knots,
-        course,
-        _ddmmyy(epoch.date),
-        "",
-        "",
-        FAA_MODE[epoch.quality] if fix else "N",
-    )
-    return sentence(f"{talker}RMC," + ",".join(fields))
-
-
-def encode_vtg(epoch: NmeaEpoch, talker: str = "GP") -> str:
-    """The VTG sentence of an epoch (course true, no magnetic course)."""
-    course, knots, kmh = _speed_course(epoch)
-    mode = FAA_MODE[epoch.quality] if epoch.has_position else "N"
-    return sentence(f"{talker}VTG,{course},T,,M,{knots},N,{kmh},K,{mode}")
-
-
-def encode_gst(epoch: NmeaEpoch, talker: str = "GP") -> str:
-    """The GST sentence of an epoch: the ellipse is the σ of latitude and longitude (no RMS)."""
-    sl, so = epoch.sigma_lat_m, epoch.sigma_lon_m
-    if math.isfinite(sl) and math.isfinite(so):
-        major, minor, orient = (sl, so, 0.0) if sl >= so else (so, sl, 90.0)
-    else:
-        major = minor = orient = _NAN
-    fields = (
-        _hhmmss(epoch.time_s),
-        "",
-        _num(major, 3),
-        _num(minor, 3),
-        _num(orient, 1),
-        _num(sl, 3),
-        _num(so, 3),
-        _num(epoch.sigma_height_m, 3),
-    )
-    return sentence(f"{talker}GST," + ",".join(fields))
-
-
-def encode_hdt(epoch: NmeaEpoch, talker: str = "GP") -> str:
-    """The HDT sentence of an epoch (empty heading when it has none)."""
-    return sentence(f"{talker}HDT,{_num(epoch.heading_deg, 3)},T")
-
-
-def encode_hrp(epoch: NmeaEpoch) -> str:
-    """Septentrio's ``$PSSN,HRP`` attitude sentence of an epoch (see the module docstring)."""
-    has = epoch.has_heading
-    mode = HRP_MODE.get(epoch.quality, 0) if has else 0
-    pitch = -epoch.pitch_deg  # HRP: positive nose up
-    fields = (
-        _hhmmss(epoch.time_s),
-        _ddmmyy(epoch.date),
-        _num(epoch.heading_deg, 3) if has else "",
-        _num(epoch.roll_deg, 3) if has else "",
-        _num(pitch, 3) if has else "",
-        _num(epoch.heading_sigma_deg, 3) if has else "",
-        "",
-        "",
-        f"{epoch.satellites:02d}",
-        str(mode),
-        "",
-        "",
-    )
-    return sentence("PSSN,HRP," + ",".join(fields))
-
-
-def encode_epoch(
-    epoch: NmeaEpoch,
-    *,
-    talker: str = "GP",
-    types: Iterable[str] = SENTENCE_TYPES,
-    geoid_separation_m: float = 0.0,
-) -> list[str]:
-    """The sentences of an epoch, in the order given (without line endings).
-
-    Raises:
-        ValueError: for a type not in SENTENCE_TYPES.
-    """
-    out = []
-    for t in types:
-        if t == "GGA":
-            out.append(encode_gga(epoch, talker, geoid_separation_m))
-        elif t == "RMC":
-            out.append(encode_rmc(epoch, talker))
-        elif t == "VTG":
-            out.append(encode_vtg(epoch, talker))
-        elif t == "GST":
-            out.append(encode_gst(epoch, talker))
-        elif t == "HDT":
-            out.append(encode_hdt(epoch, talker))
-        elif t == "HRP":
-            out.append(encode_hrp(epoch))
-        else:
-            raise ValueError(f"unknown NMEA sentence type {t!r} (known: {SENTENCE_TYPES})")
-    return out
-
-
-def to_bytes(sentences: Iterable[str]) -> bytes:
-    """Sentences as they go on the wire: ASCII, each ended by CR LF."""
-    return "".join(s + "\r\n" for s in sentences).encode("ascii")
 
 
 # --- field conversion (raises ValueError on malformed fields) -----------------------------
@@ -816,81 +497,3 @@ class NmeaReader:
         if self.last_epoch is None or self.is_stale(now_s):
             return FixQuality.NONE
         return self.last_epoch.quality
-
-
-# --- log summary --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class NmeaSummary:
-    """What an NMEA log holds (``rowpilot gnss read``).
-
-    Attributes:
-        stats: the reader's counts.
-        epochs: epochs assembled.
-        first_time, last_time: ISO 8601 UTC of the first and last epoch
-            (``2008-01-14T10:00:00.100Z``; the time of day alone when the log has no date:
-            no RMC or HRP), None for a log without a valid timed sentence. A date seen later
-            in the log is carried back to the epochs before it.
-    """
-
-    stats: NmeaStats
-    epochs: int
-    first_time: str | None
-    last_time: str | None
-
-    def to_json(self) -> dict[str, Any]:
-        """The JSON object of ``rowpilot gnss read --json``: exactly these nine keys."""
-        s = self.stats
-        return {
-            "sentences": s.sentences,
-            "valid": s.valid,
-            "bad_checksum": s.bad_checksum,
-            "unparsed": s.unparsed,
-            "fixes": s.fixes,
-            "rtk_fixed": s.rtk_fixed,
-            "rtk_float": s.rtk_float,
-            "first_time": self.first_time,
-            "last_time": self.last_time,
-        }
-
-    def lines(self) -> list[str]:
-        """The human-readable summary."""
-        s = self.stats
-        types = ", ".join(f"{t} {s.by_type[t]}" for t in SENTENCE_TYPES if s.by_type[t])
-        other = ", ".join(f"{t} {n}" for t, n in sorted(s.other_types.items()))
-        span = "none" if self.first_time is None else f"{self.first_time} to {self.last_time}"
-        return [
-            f"sentences: {s.sentences} (valid {s.valid}, bad checksum {s.bad_checksum}, "
-            f"unparsed {s.unparsed})",
-            f"valid by type: {types or 'none'}",
-            f"types not read: {other or 'none'}",
-            f"fixes: {s.fixes} (RTK fixed {s.rtk_fixed}, RTK float {s.rtk_float})",
-            f"epochs: {self.epochs}",
-            f"time: {span}",
-        ]
-
-
-def summarize_nmea(chunks: Iterable[bytes]) -> NmeaSummary:
-    """Read a whole log (as chunks of bytes) and summarise it."""
-    reader = NmeaReader()
-    first: NmeaEpoch | None = None
-    last: NmeaEpoch | None = None
-    n = 0
-    for chunk in chunks:
-        for e in reader.feed(chunk):
-            first = first or e
-            last = e
-            n += 1
-    for e in reader.flush():
-        first = first or e
-        last = e
-        n += 1
-    if first is not None and first.date is None and last is not None and last.date is not None:
-        first = replace(first, date=last.date - timedelta(days=last.day - first.day))
-    return NmeaSummary(
-        reader.stats,
-        n,
-        None if first is None else first.iso_time,
-        None if last is None else last.iso_time,
-    )
