@@ -26,6 +26,7 @@ from dataclasses import field as dc_field
 from datetime import UTC, datetime
 from typing import Any
 
+from rowpilot import step
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event, EventKind
@@ -271,21 +272,21 @@ class ControlLoop:
                 self._stop.wait(delay)
 
     def tick(self) -> dict[str, Any]:
-        """One control period: dynamics, perception, the navigation tick, telemetry, storage."""
+        """One control period: the control step (``step.control_step``: sense, the navigation
+        system, actuate), telemetry and storage, then the world one period on
+        (``step.advance``) — the order the headless simulation runs too."""
         with self.lock:
             wall = self.clock.now()
-            self.robot.advance_period()
             if not self.remote.autonomous and wall - self._joystick_wall > JOYSTICK_TIMEOUT_S:
                 self.remote.speed_mps = 0.0
             link_age = wall - self._heartbeat_wall if self.remote.autonomous else 0.0
-            sensed = self.robot.sense(self.remote, link_age)
+            done = step.control_step(self.robot, self.navigator, self.remote, link_age)
+            sensed, act = done.sensed, done.actuation
             self._last_sensed = sensed
             reading = self.robot.last_reading
             if reading is not None and (not self._readings or self._readings[-1] is not reading):
                 self._readings.append(reading)
                 self._reading_cond.notify_all()
-            act = self.navigator.tick(sensed, self.robot.hitch_height_m)
-            self.robot.actuate(act)
             self._safety_pause()
             frame = self._telemetry(sensed, act)
             events = self._take_events()
@@ -293,6 +294,7 @@ class ControlLoop:
             self._record(sensed, act, frame, events)
             self.last_frame = frame
             stored, self._outbox = self._outbox, []
+            step.advance(self.robot)
         self.publish(frame)
         for e in (*events, *stored):
             self.publish({"type": "event", **e.to_json()})
@@ -614,6 +616,11 @@ class ControlLoop:
             self._joystick_wall = -math.inf
             run = self.run
             paused = run.id if run is not None and run.status == "running" else None
+            # The stop's own event first, stored now: the pause it causes comes after it.
+            for event in (*self._take_events(), *self.navigator.stop_emergency.take_events()):
+                self._outbox.append(event)
+                if run is not None and self.writer is not None:
+                    self.writer.add_event(run.id, event)
             self._safety_pause()
             frame = dict(self.last_frame or {})
             frame.update(
@@ -747,6 +754,11 @@ class ControlLoop:
             self.remote.autonomous = True
             self.remote.speed_mps = 0.0
             self._heartbeat_wall = self.clock.now()
+            self._run_event(
+                self.run,
+                f"run started: {mission}, {count} passes at {speed_mps:g} m/s, first turn {turn}",
+                {"status": "running", **settings},
+            )
             return self.run
 
     def pause(self, run_id: int | None = None) -> dict[str, Any]:

@@ -329,6 +329,17 @@ def test_a_reset_leaves_the_run_paused_until_the_operator_resumes(server):
     assert any(k.startswith("run paused: emergency stop (console)") for k in kinds)
     assert "run resumed by the operator" in kinds
     assert any("person in the field" in k for k in kinds)
+    # Every transition is an event with its reason, in order: started, the e-stop, the pause it
+    # caused, resumed.
+    started = [k for k in kinds if k.startswith("run started: gps, ")]
+    assert len(started) == 1 and "m/s, first turn " in started[0]
+    order = [
+        kinds.index(started[0]),
+        kinds.index("emergency stop pressed over HTTP at 127.0.0.1"),
+        next(i for i, k in enumerate(kinds) if k.startswith("run paused: emergency stop")),
+        kinds.index("run resumed by the operator"),
+    ]
+    assert order == sorted(order), kinds
 
 
 def test_resume_is_refused_while_the_estop_is_engaged(server):

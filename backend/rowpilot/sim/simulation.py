@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from rowpilot import step
 from rowpilot.behaviours.follow_headland_path import Generator, HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
@@ -378,10 +379,11 @@ class Simulation:
         return (lateral, normalize_angle(pose.heading - row_heading - math.pi))
 
     def tick(self) -> Actuation:
-        """Sense, run the navigation system, hold its commands, and record a sample."""
-        sensed = self.robot.sense(self.remote)
-        act = self.navigator.tick(sensed, self.robot.hitch_height_m)
-        self.robot.actuate(act)
+        """One control step (``step.control_step``: sense, the navigation system, actuate) and
+        its sample recorded; :meth:`run` then moves the world one period on (``step.advance``),
+        as the served robot's loop does."""
+        done = step.control_step(self.robot, self.navigator, self.remote)
+        sensed, act = done.sensed, done.actuation
         self.samples.record(
             sensed,
             act,
@@ -412,7 +414,7 @@ class Simulation:
         try:
             while self.robot.now() < limit:
                 self.tick()
-                self.robot.advance_period()
+                step.advance(self.robot)
                 stopped = (
                     nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
                 )
