@@ -15,12 +15,12 @@ import statistics
 import time
 from collections.abc import Callable
 
-from rowpilot.behaviours.follow_headland_path import HeadlandParams, turn_after_pass
 from rowpilot.field import build_field
 from rowpilot.field.model import Field
 from rowpilot.field.synthetic import FieldLayout, make_field
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.turn_choice import HeadlandParams, turn_after_pass
 from rowpilot.route_check import check_route
 from rowpilot.vehicle.params import VehicleParams
 
@@ -49,7 +49,7 @@ def turns_only(mission: Mission, generator: str, speed_mps: float) -> None:
     v = VehicleParams()
     p = HeadlandParams(generator=generator)  # type: ignore[arg-type]
     limits = headland.turn_limits(v, speed_mps)
-    from rowpilot.behaviours.follow_headland_path import ideal_turn_start
+    from rowpilot.planning.turn_choice import ideal_turn_start
 
     m = dataclasses.replace(mission)
     for k in range(m.pass_count - 1):

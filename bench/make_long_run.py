@@ -25,11 +25,6 @@ from typing import Any
 import numpy as np
 import shapely
 
-from rowpilot.behaviours.follow_headland_path import (
-    HeadlandParams,
-    generate_turn,
-    ideal_turn_start,
-)
 from rowpilot.events import Event, EventKind
 from rowpilot.field import build_field
 from rowpilot.field.geojson import to_geojson
@@ -37,6 +32,11 @@ from rowpilot.field.io import read_definition
 from rowpilot.planning.headland import TurnLimits
 from rowpilot.planning.mission import PassLine, headland_edges
 from rowpilot.planning.passes import plan_passes
+from rowpilot.planning.turn_choice import (
+    HeadlandParams,
+    generate_turn,
+    ideal_turn_start,
+)
 from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS, RunStatus, RunStore, RunWriter
 from rowpilot.sim.report import pass_and_turn_stats
 from rowpilot.sim.simulation import Samples

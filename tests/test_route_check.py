@@ -12,17 +12,17 @@ import numpy as np
 import pytest
 import shapely
 
-from rowpilot.behaviours.follow_headland_path import (
-    HeadlandParams,
-    ideal_turn_start,
-    turn_after_pass,
-)
 from rowpilot.field import build_field
 from rowpilot.field.errors import Where
 from rowpilot.field.model import Field, Ring
 from rowpilot.field.synthetic import EDGE_ROWS, FieldLayout, make_field
 from rowpilot.planning import headland, route
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.turn_choice import (
+    HeadlandParams,
+    ideal_turn_start,
+    turn_after_pass,
+)
 from rowpilot.route_check import STOPPING_M, RouteFit, check_route
 from rowpilot.vehicle.params import VehicleParams
 
@@ -476,8 +476,8 @@ def test_the_passes_swept_together_give_each_passs_own_numbers_exactly():
 def _eager_choice(m, k, a, heading, speed):  # type: ignore[no-untyped-def]
     """The ``auto`` turn as choose_turn makes it when it builds and measures every type: the
     smooth turn and the spin turn (every place measured), the paper's only when neither fits."""
-    from rowpilot.behaviours.follow_headland_path import generate_turn, turn_clearance
     from rowpilot.planning import turns
+    from rowpilot.planning.turn_choice import generate_turn, turn_clearance
 
     line, next_line = m.line(k), m.line(k + 1)
     boundary, width = m.boundary_ahead(), m.plan.working_width_m

@@ -172,8 +172,8 @@ def test_either_first_turn_works_the_whole_field_in_cells():
 
 
 def test_what_follows_a_pass_is_the_transit_when_the_next_pass_is_in_another_cell():
-    from rowpilot.behaviours.follow_headland_path import HeadlandParams, turn_after_pass
     from rowpilot.planning import headland
+    from rowpilot.planning.turn_choice import HeadlandParams, turn_after_pass
     from rowpilot.vehicle.params import VehicleParams
 
     mission = Mission.for_run(_field(*POND))

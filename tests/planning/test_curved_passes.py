@@ -12,11 +12,6 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from rowpilot.behaviours.follow_headland_path import (
-    HeadlandParams,
-    generate_turn,
-    ideal_turn_start,
-)
 from rowpilot.field import FieldError, build_field
 from rowpilot.field.errors import Where
 from rowpilot.field.geojson import parse_geojson, to_geojson
@@ -26,6 +21,11 @@ from rowpilot.field.model import Field, FieldDefinition, FieldSettings, Ring, Ro
 from rowpilot.geometry import FieldFrame, normalize_angle, polyline
 from rowpilot.planning import headland, plan_passes
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.turn_choice import (
+    HeadlandParams,
+    generate_turn,
+    ideal_turn_start,
+)
 from rowpilot.vehicle.params import VehicleParams
 
 Point2 = tuple[float, float]

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
-from rowpilot.behaviours.follow_headland_path import Generator, HeadlandParams
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
@@ -29,6 +28,7 @@ from rowpilot.geometry.projection import PathProjector
 from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
+from rowpilot.planning.turn_choice import Generator, HeadlandParams
 from rowpilot.robot import Actuation, RemoteControl, Sensed
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams

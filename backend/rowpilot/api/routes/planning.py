@@ -16,17 +16,17 @@ from pydantic import Field as PydField
 
 from rowpilot.api.deps import FieldId, Sys
 from rowpilot.api.errors import errors
-from rowpilot.behaviours.follow_headland_path import (
-    Generator,
-    HeadlandParams,
-    ideal_turn_start,
-    turn_after_pass,
-)
 from rowpilot.field import FieldError
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.field.validate import MAX_BOUNDARY_MARGIN_M
 from rowpilot.planning import headland
 from rowpilot.planning.mission import Mission
+from rowpilot.planning.turn_choice import (
+    Generator,
+    HeadlandParams,
+    ideal_turn_start,
+    turn_after_pass,
+)
 from rowpilot.route_check import RouteFit, check_route
 from rowpilot.vehicle.params import VehicleParams
 
