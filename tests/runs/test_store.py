@@ -434,7 +434,7 @@ def test_a_dead_writer_thread_is_reported(
     def bug(*args: object) -> None:
         raise RuntimeError("a bug in the writer")
 
-    monkeypatch.setattr("rowpilot.runs.store.insert_rows", bug)
+    monkeypatch.setattr("rowpilot.runs.writes.insert_rows", bug)
     writer.add_sample(run_id, sample(0.0))
     with pytest.raises(StoreError, match="writer thread failed, 1 rows lost"):
         writer.flush()

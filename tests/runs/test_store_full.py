@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+import rowpilot.runs.schema as schema_module
 import rowpilot.runs.store as store_module
 from rowpilot.runs.store import (
     CannotWriteError,
@@ -106,7 +107,9 @@ def page_limit_disk(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> FullDisk
         with real(conn, mode) as c:
             yield c
 
+    # The store's own writes and the writer thread's (which finds it on the schema module).
     monkeypatch.setattr(store_module, "transaction", capped)
+    monkeypatch.setattr(schema_module, "transaction", capped)
 
     def set_limit(pages: int) -> None:
         limit[0] = pages

@@ -5,25 +5,26 @@
 into GeoJSON, CSV or MCAP (import it explicitly: it needs the ``mcap`` package).
 """
 
-from rowpilot.runs.store import (
+from rowpilot.runs.codecs import (
     BOOL_SAMPLE_COLUMNS,
     EVENT_COLUMNS,
     MAPPED_ROW_COLUMNS,
-    MIGRATIONS,
     SAMPLE_COLUMNS,
+    RunStatus,
+)
+from rowpilot.runs.schema import (
+    MIGRATIONS,
     ConflictError,
     Migration,
     NotFoundError,
-    RunStatus,
-    RunStore,
-    RunWriter,
     StoreError,
-    WriterStats,
     connect,
     migrate,
     schema_version,
     transaction,
 )
+from rowpilot.runs.store import RunStore
+from rowpilot.runs.writer import RunWriter, WriterStats
 
 __all__ = [
     "BOOL_SAMPLE_COLUMNS",

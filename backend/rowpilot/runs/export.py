@@ -17,13 +17,9 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from rowpilot.runs.store import (
-    BOOL_SAMPLE_COLUMNS,
-    SAMPLE_COLUMNS,
-    NotFoundError,
-    RunStore,
-    to_json,
-)
+from rowpilot.runs.codecs import BOOL_SAMPLE_COLUMNS, SAMPLE_COLUMNS, to_json
+from rowpilot.runs.schema import NotFoundError
+from rowpilot.runs.store import RunStore
 from rowpilot.vision.rowmap import fuse_row, near_wgs84
 
 _TEXT_SAMPLE_COLUMNS = frozenset({"gps_quality", "behaviour", "mode"})

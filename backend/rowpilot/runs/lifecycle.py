@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from rowpilot.runs.store import ACTIVE_STATUSES, RunStatus
+from rowpilot.runs.codecs import ACTIVE_STATUSES, RunStatus
 
 
 class RunAction(StrEnum):
