@@ -3,20 +3,19 @@ the supervisor (Table 1), on the mission of the deliberate layer.
 
 Order within a tick: the Check behaviours perceive, and FollowRow takes in the camera's new images
 (its line m, RowFitted, is a perception of the ``follow-rows`` mission); the supervisor releases
-and suppresses by the mission's table;
-the mission notes passes begun and completed; the released behaviours step; the supervisor
-arbitrates the wheel setpoints; the vehicle model maps them to four wheels; WheelAngleControl,
+and suppresses by the mission's table; the mission notes passes begun and completed
+(``Mission.note_progress``); the released behaviours step; the supervisor arbitrates the wheel
+setpoints; the vehicle model maps them to four wheels; WheelAngleControl,
 WheelSpeedControl, OperateHitch and OperateLamp act. No behaviour calls another.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from shapely.geometry import Polygon
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Behaviour, Mover
 from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
 from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
@@ -28,14 +27,19 @@ from rowpilot.behaviours.operate_lamp import OperateLamp
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams, StopOnEmergency
 from rowpilot.behaviours.stop_outside_field import StopOutsideField
 from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
-from rowpilot.events import Event, EventKind
+from rowpilot.events import Event
 from rowpilot.field.model import polygon_xy
-from rowpilot.geometry.angles import normalize_angle
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
 from rowpilot.robot import Actuation, Motion, Sensed
 from rowpilot.sensors.camera import CameraParams, rows_area
-from rowpilot.supervisor import MISSIONS, MissionKind, MissionSpec, Supervisor
+from rowpilot.supervisor import (
+    MISSIONS,
+    WHEEL_SETPOINT_BEHAVIOURS,
+    MissionKind,
+    MissionSpec,
+    Supervisor,
+)
 from rowpilot.vehicle.kinematics import STOP, DriveCommand, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
@@ -147,12 +151,14 @@ class Navigator:
             self.wheel_speed,
             self.wheel_angle,
         ]
-        self.supervisor = Supervisor({b.name: b for b in behaviours}, self.mission_spec)
+        by_name = {b.name: b for b in behaviours}
+        self.supervisor = Supervisor(by_name, self.mission_spec)
         self._behaviours = behaviours
+        # The behaviours that move the wheels, stepped in their declared order of precedence.
+        self._movers = [m for n in WHEEL_SETPOINT_BEHAVIOURS if isinstance(m := by_name[n], Mover)]
+        assert len(self._movers) == len(WHEEL_SETPOINT_BEHAVIOURS), "every mover is a Mover"
         self.events: list[Event] = []
-        self._entered_current = False
         self._prev_angles = (0.0, 0.0, 0.0, 0.0)
-        self.mission_complete_reported = False
         self.paused = False
         self._mapped: list[MappedRowPoint] = []
 
@@ -171,74 +177,9 @@ class Navigator:
         self.stop_outside.exclusions = _no_go(mission)
         self.follow_path.mission = mission
         self.follow_headland.mission = mission
-        self._entered_current = False
-        self.mission_complete_reported = False
+        if mission is not None:
+            mission.reset_progress()
         self.paused = False
-
-    def _along(self, sensed: Sensed, k: int) -> bool:
-        """Whether the robot heads along pass k (within 60°), not across or against it: along
-        the tangent of the pass where it runs nearest to the robot (its start, in the headland
-        the robot turns in towards it)."""
-        pose = sensed.pose
-        if pose is None or self.mission is None:
-            return False
-        diff = normalize_angle(pose.heading - self.mission.line(k).heading_at(pose.x, pose.y))
-        return abs(diff) < math.radians(60.0)
-
-    def _mission_bookkeeping(self, m: Mission, sensed: Sensed, act: bool, prev_act: bool) -> None:
-        """Passes begun and completed. Robust to the hoe flickering across the boundary in GNSS
-        noise: a pass completes only when the hoe leaves the main field past half its length,
-        heading along it; the next pass begins only once the robot has turned towards it."""
-        t_s = sensed.t_s
-        if act and not prev_act and not m.done and not self._entered_current:
-            if m.completed == m.current and self._along(sensed, m.current):
-                self._entered_current = True
-                self.events.append(
-                    Event(
-                        t_s,
-                        EventKind.PASS_STARTED,
-                        f"hoe entered the main field on pass {m.current + 1}",
-                        None,
-                        {"pass": m.current},
-                    )
-                )
-        elif prev_act and not act and self._entered_current:
-            line = m.line(m.current)
-            # How far along its pass the hoe left the main field, from the hoe itself: FollowPath
-            # does not project while suppressed (in the follow-rows mission FollowRow drives).
-            along = -math.inf
-            if sensed.pose is not None:
-                hx, hy = sensed.pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
-                along = line.along_m(hx, hy)
-            if along >= 0.5 * line.length_m:
-                self._entered_current = False
-                m.completed += 1
-                self.events.append(
-                    Event(
-                        t_s,
-                        EventKind.PASS_COMPLETED,
-                        f"hoe left the main field at the end of pass {m.current + 1}",
-                        None,
-                        {"pass": m.current},
-                    )
-                )
-                if m.done and not self.mission_complete_reported:
-                    self.mission_complete_reported = True
-                    self.events.append(
-                        Event(t_s, EventKind.MISSION_COMPLETE, f"all {m.pass_count} passes done")
-                    )
-        # A turn is over when the robot heads along the next pass: FollowPath follows that one.
-        if m.completed > m.current and m.has_next and self._along(sensed, m.current + 1):
-            m.current += 1
-            self.events.append(
-                Event(
-                    t_s,
-                    EventKind.PASS_STARTED,
-                    f"turned towards pass {m.current + 1}",
-                    None,
-                    {"pass": m.current},
-                )
-            )
 
     def tick(self, sensed: Sensed, hitch_height_m: float) -> Actuation:
         """One control tick."""
@@ -268,16 +209,13 @@ class Navigator:
                 self._mapped.extend(MappedRowPoint(k, q) for q in new)
         self.events.extend(sup.update(sensed.t_s, autonomous, act, rows, fitted))
         if autonomous and self.mission is not None:
-            self._mission_bookkeeping(self.mission, sensed, act, prev_act and prev_auto)
+            pose = sensed.pose
+            hoe = pose.transform(self.vehicle.hoe_x_m, self.vehicle.hoe_y_m) if pose else None
+            self.events.extend(
+                self.mission.note_progress(sensed.t_s, pose, hoe, act, prev_act and prev_auto)
+            )
         outputs: dict[str, Motion | None] = {}
-        for mover in (
-            self.stop_emergency,
-            self.stop_outside,
-            self.follow_path,
-            self.follow_headland,
-            self.follow_row,
-            self.remote,
-        ):
+        for mover in self._movers:
             if mover.released:
                 outputs[mover.name] = mover.step(sensed)
         winner, motion, events = sup.arbitrate(sensed.t_s, outputs)

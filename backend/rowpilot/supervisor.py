@@ -76,6 +76,19 @@ TABLE_1: tuple[Rule, ...] = (
 )
 # fmt: on
 
+#: The behaviours whose outputs are wheel angle and wheel speed setpoints (the navigator steps
+#: them in this order), in order of precedence when more than one is transmitted: the stop
+#: behaviours first (they can always suppress), then the movers of the table's rows above.
+WHEEL_SETPOINT_BEHAVIOURS = (
+    "StopOnEmergency",
+    "StopOutsideField",
+    "FollowPath",
+    "FollowHeadlandPath",
+    "FollowRow",
+    "Listen2RemoteControl",
+)
+STOP_BEHAVIOURS = ("StopOnEmergency", "StopOutsideField")
+
 # fmt: off
 #: Beyond the paper (§4.3's unfinished goal, §5): vision-guided row following. As Table 1, but in
 #: the main field (the hoe in it, or the camera's view already in it at a pass's start) FollowRow
@@ -147,17 +160,6 @@ MISSIONS: dict[str, MissionSpec] = {
 }
 
 BEHAVIOURS: tuple[str, ...] = tuple(dict.fromkeys(r.behaviour for r in TABLE_1))
-#: Behaviours whose outputs are wheel angle and wheel speed setpoints, in order of precedence
-#: when more than one is transmitted (the stop behaviours first: they can always suppress).
-WHEEL_SETPOINT_BEHAVIOURS = (
-    "StopOnEmergency",
-    "StopOutsideField",
-    "FollowPath",
-    "FollowHeadlandPath",
-    "FollowRow",
-    "Listen2RemoteControl",
-)
-STOP_BEHAVIOURS = ("StopOnEmergency", "StopOutsideField")
 
 
 def encode_state(state: Mapping[str, Mapping[str, bool]]) -> int:

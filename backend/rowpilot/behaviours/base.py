@@ -5,13 +5,32 @@ A released behaviour is active: it steps every tick. A suppressed behaviour stil
 keep perceiving, as FollowHeadlandPath does), but its output is not transmitted: the supervisor
 replaces it with the suppressing signal. Subclasses override ``step`` and, where they keep state,
 the lifecycle hooks.
+
+The step's contract, by what a behaviour gives:
+
+* a :class:`Perceiver` (CheckActuatorInMidField, CheckRowsInViewOfCam) steps on the tick's
+  :class:`~rowpilot.robot.Sensed` and gives its perception (a flag of Table 1);
+* a :class:`Mover` (StopOnEmergency, StopOutsideField, FollowPath, FollowHeadlandPath, FollowRow,
+  Listen2RemoteControl) steps on the tick's Sensed, with what the deliberate layer gave it before
+  (its mission, its settings), and gives a :class:`~rowpilot.robot.Motion` or None; the navigator
+  steps the released ones in ``supervisor.WHEEL_SETPOINT_BEHAVIOURS`` order and the supervisor
+  arbitrates their outputs by that precedence;
+* the actors (WheelAngleControl, WheelSpeedControl, OperateHitch, OperateLamp) act on what the
+  tick decided — the four wheels' setpoints, the hoe's place, the lamps' states — and give the
+  actuators' commands (``robot.Actuation``).
+
+Adding a behaviour is one module with such a class, and its rows in the tables
+(``supervisor.TABLE_1``; a mover also in ``WHEEL_SETPOINT_BEHAVIOURS``): see
+``docs/architecture.md``.
 """
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from typing import ClassVar
 
 from rowpilot.events import Event
+from rowpilot.robot import Motion, Sensed
 
 #: Hysteresis band of the Check behaviours along the main field's boundary: 5 cm, over three
 #: times the RTK noise, so their flags do not flicker while a point crosses it (the
@@ -60,3 +79,19 @@ class Behaviour:
         """Events the behaviour raised since the last call."""
         out, self.events = self.events, []
         return out
+
+
+class Perceiver(Behaviour):
+    """A behaviour that perceives: its step gives one of the supervisor's perceptions."""
+
+    @abstractmethod
+    def step(self, sensed: Sensed) -> bool:
+        """This tick's perception."""
+
+
+class Mover(Behaviour):
+    """A behaviour that moves the robot: its step gives wheel setpoints (as a Motion) or none."""
+
+    @abstractmethod
+    def step(self, sensed: Sensed) -> Motion | None:
+        """This tick's setpoints, or None to transmit nothing."""

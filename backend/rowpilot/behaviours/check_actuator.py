@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import HYSTERESIS_M, Behaviour
+from rowpilot.behaviours.base import HYSTERESIS_M, Perceiver
 from rowpilot.geometry.polygon import inside_with_hysteresis
 from rowpilot.robot import Sensed
 from rowpilot.vehicle.params import VehicleParams
 
 
-class CheckActuatorInMidField(Behaviour):
+class CheckActuatorInMidField(Perceiver):
     """Sets ``act_in_mid_field`` from the hoe position with the point-in-polygon test."""
 
     name = "CheckActuatorInMidField"

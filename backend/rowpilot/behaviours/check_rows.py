@@ -14,12 +14,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import HYSTERESIS_M, Behaviour
+from rowpilot.behaviours.base import HYSTERESIS_M, Perceiver
 from rowpilot.geometry.polygon import inside_with_hysteresis
 from rowpilot.robot import Sensed
 
 
-class CheckRowsInViewOfCam(Behaviour):
+class CheckRowsInViewOfCam(Perceiver):
     """Sets ``rows_in_view`` when every corner of ``area`` (the camera's row-recognition area,
     :func:`rowpilot.sensors.camera.rows_area`, vehicle frame) is in the main field."""
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.manoeuvre import LegFollower
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PController
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 
-class FollowHeadlandPath(Behaviour):
+class FollowHeadlandPath(Mover):
     """Headland turn generation and following."""
 
     name = "FollowHeadlandPath"

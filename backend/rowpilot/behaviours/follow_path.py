@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry.projection import PathProjector, Projection
@@ -43,7 +43,7 @@ class FollowPathParams:
     integrate_heading_within_rad: float = 0.04
 
 
-class FollowPath(Behaviour):
+class FollowPath(Mover):
     """Pre-planned path following of the hoe."""
 
     name = "FollowPath"

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.follow_path import FollowPathParams
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
@@ -197,7 +197,7 @@ def interpolate_pose(log: deque[_LoggedPose] | list[_LoggedPose], t_s: float) ->
     )
 
 
-class FollowRow(Behaviour):
+class FollowRow(Mover):
     """Row following from vision and RTK-GPS (§3.5)."""
 
     name = "FollowRow"

@@ -3,12 +3,12 @@ the vehicle model then gives the four wheels."""
 
 from __future__ import annotations
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.robot import Motion, Sensed
 from rowpilot.vehicle.kinematics import steer
 
 
-class Listen2RemoteControl(Behaviour):
+class Listen2RemoteControl(Mover):
     """Manual driving from the remote control."""
 
     name = "Listen2RemoteControl"

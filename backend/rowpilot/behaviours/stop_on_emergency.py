@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.events import Event, EventKind
 from rowpilot.robot import Motion, Sensed
 from rowpilot.sensors.fix import FixQuality
@@ -41,7 +41,7 @@ class EmergencyParams:
     gnss_degraded_stop_s: float | None = 5.0
 
 
-class StopOnEmergency(Behaviour):
+class StopOnEmergency(Mover):
     """Always released; engaged while any emergency source is active."""
 
     name = "StopOnEmergency"

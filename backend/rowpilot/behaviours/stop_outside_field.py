@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Mover
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose
 from rowpilot.geometry.polygon import distance_to_ring, first_outside, point_in_ring
@@ -29,7 +29,7 @@ _STOP = Motion(STOP, engaged=True)
 _IDLE = Motion(STOP, engaged=False)
 
 
-class StopOutsideField(Behaviour):
+class StopOutsideField(Mover):
     """Zero wheel setpoints once the contour leaves field ∪ headlands."""
 
     name = "StopOutsideField"

@@ -19,14 +19,19 @@ from dataclasses import field as dc_field
 from shapely.geometry import LineString
 from shapely.geometry.base import BaseGeometry
 
+from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
-from rowpilot.geometry import Pose, polyline
+from rowpilot.geometry import Pose, normalize_angle, polyline
 from rowpilot.planning.passes import PassPlan, opposite, plan_passes
 from rowpilot.planning.route import RegionEdges, allowed_region
 from rowpilot.vehicle.params import VehicleParams
 
 #: Headland edges are those main-field edges within this distance of a headland.
 EDGE_TOLERANCE_M = 0.5
+
+
+#: A robot heads along a pass when within this of its direction.
+_ALONG_RAD = math.radians(60.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,6 +145,10 @@ class Mission:
     _beyond: dict[tuple[int, TurnDirection], PassLine] = dc_field(
         default_factory=dict, init=False, repr=False, compare=False
     )
+    #: The hoe has entered the main field on the current pass (and not left it at its end yet).
+    entered_current: bool = dc_field(default=False, init=False, repr=False, compare=False)
+    #: The mission's completion has been reported (once).
+    complete_reported: bool = dc_field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.edges and not self.plan.in_cells:
@@ -255,3 +264,96 @@ class Mission:
             return None
         poly = self.plan.cells[self.plan.passes[k].cell]
         return [(float(x), float(y)) for x, y in list(poly.exterior.coords)[:-1]]
+
+    def reset_progress(self) -> None:
+        """Forget a pass begun but not completed, and the completion report (the mission taken
+        on afresh)."""
+        self.entered_current = False
+        self.complete_reported = False
+
+    def heading_along(self, k: int, pose: Pose | None) -> bool:
+        """Whether a robot at ``pose`` heads along pass k (within 60°), not across or against it:
+        along the tangent of the pass where it runs nearest to the robot (its start, in the
+        headland the robot turns in towards it)."""
+        if pose is None:
+            return False
+        diff = normalize_angle(pose.heading - self.line(k).heading_at(pose.x, pose.y))
+        return abs(diff) < _ALONG_RAD
+
+    def note_progress(
+        self,
+        t_s: float,
+        pose: Pose | None,
+        hoe_xy: tuple[float, float] | None,
+        hoe_in_mid_field: bool,
+        was_in_mid_field: bool,
+    ) -> list[Event]:
+        """Passes begun and completed at a control tick, and the events that say so.
+
+        Robust to the hoe flickering across the boundary in GNSS noise: a pass completes only
+        when the hoe leaves the main field past half its length, heading along it; the next pass
+        begins only once the robot has turned towards it (a turn is over when the robot heads
+        along the next pass: FollowPath follows that one).
+
+        Args:
+            t_s: the tick's time.
+            pose: the robot middle's pose, if known.
+            hoe_xy: where the hoe is (field frame), if known.
+            hoe_in_mid_field: CheckActuatorInMidField's perception this tick ...
+            was_in_mid_field: ... and the tick before (in autonomous mode).
+        """
+        events: list[Event] = []
+        if hoe_in_mid_field and not was_in_mid_field and not self.done:
+            if (
+                not self.entered_current
+                and self.completed == self.current
+                and self.heading_along(self.current, pose)
+            ):
+                self.entered_current = True
+                events.append(
+                    Event(
+                        t_s,
+                        EventKind.PASS_STARTED,
+                        f"hoe entered the main field on pass {self.current + 1}",
+                        None,
+                        {"pass": self.current},
+                    )
+                )
+        elif was_in_mid_field and not hoe_in_mid_field and self.entered_current:
+            line = self.line(self.current)
+            # How far along its pass the hoe left the main field, from the hoe itself: FollowPath
+            # does not project while suppressed (in the follow-rows mission FollowRow drives).
+            along = line.along_m(*hoe_xy) if hoe_xy is not None else -math.inf
+            if along >= 0.5 * line.length_m:
+                self.entered_current = False
+                self.completed += 1
+                events.append(
+                    Event(
+                        t_s,
+                        EventKind.PASS_COMPLETED,
+                        f"hoe left the main field at the end of pass {self.current + 1}",
+                        None,
+                        {"pass": self.current},
+                    )
+                )
+                if self.done and not self.complete_reported:
+                    self.complete_reported = True
+                    events.append(
+                        Event(t_s, EventKind.MISSION_COMPLETE, f"all {self.pass_count} passes done")
+                    )
+        if (
+            self.completed > self.current
+            and self.has_next
+            and self.heading_along(self.current + 1, pose)
+        ):
+            self.current += 1
+            events.append(
+                Event(
+                    t_s,
+                    EventKind.PASS_STARTED,
+                    f"turned towards pass {self.current + 1}",
+                    None,
+                    {"pass": self.current},
+                )
+            )
+        return events
