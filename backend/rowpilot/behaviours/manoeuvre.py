@@ -1,5 +1,6 @@
-"""Driving a turn planned in legs (``planning/turns.py``, ``planning/shift_turn.py``) leg by leg:
-FollowHeadlandPath's follower for the turns only a four-wheel-steered robot can make.
+"""Driving a turn planned in legs (``planning/legs.py``, built by ``planning/turns.py`` and
+``planning/shift_turn.py``) leg by leg: FollowHeadlandPath's follower for the turns only a
+four-wheel-steered robot can make.
 
 A drive leg is followed as the paper follows a path (§3.3/§3.4, P controllers with Kc = −2),
 except that the heading reference is the leg's held heading rather than the path's direction:

@@ -62,7 +62,7 @@ class HeadlandTurn:
         kind: the turn's type: ``paper``, ``smooth``, ``spin``, ``reverse``, ``shift`` or
             ``transit``.
         legged: for the turns planned in legs (``spin``, ``reverse``, ``shift``), their legs
-            (``planning/turns.py``).
+            (``planning/legs.py``).
     """
 
     points: headland.HeadlandPoints

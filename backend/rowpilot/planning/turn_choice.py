@@ -1,5 +1,5 @@
 """Which headland turn a pass ends with: the deliberate layer's choice, which FollowHeadlandPath
-makes when the robot nears the headland and the route check (``route_check.py``) makes for every
+makes when the robot nears the headland and the route check (``route_check/``) makes for every
 turn before the start.
 
 ``auto`` (the default) builds, per turn, every type that can be built there — the paper's spline
