@@ -11,20 +11,18 @@ record is a guidance line (a row A→B, or a curve through its points); Points a
 MultiPatches refused. A shapefile holds one kind of shape and has no roles, so it supplies no
 headlands. Several polygons make a farm register, from which one is picked
 (``FieldFile.pick``). Of a zip with several layers, the one of polygons is read.
+
+The files are read and checked in ``field/shapefile_binary.py``; this module maps their
+records, in the ``.prj``'s coordinates, to boundaries and guidance lines.
 """
 
 from __future__ import annotations
 
-import codecs
 import io
 import math
-import struct
 import warnings
 import zipfile
 import zlib
-from collections.abc import Sequence
-from dataclasses import dataclass
-from datetime import date
 from pathlib import PurePosixPath
 
 import shapefile as pyshp
@@ -36,14 +34,27 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from rowpilot.field.choice import Boundary, FieldFile, Supplies
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import Ring, Row
+from rowpilot.field.shapefile_binary import (
+    FILE_CODE,
+    HEADER_BYTES,
+    MEMBERS,
+    MULTIPATCH,
+    NAME_ATTRIBUTES,
+    POLYGONS,
+    POLYLINES,
+    READ_ERRORS,
+    SHAPE_TYPES,
+    Layer,
+    check_index,
+    counted,
+    is_junk,
+    pick_layer,
+    record_names,
+    record_types,
+)
 from rowpilot.field.validate import check_lat_lon
 from rowpilot.geometry import GeoPoint
 
-#: The files of one shapefile that are read, by extension (others, .sbn or .qmd, are ignored).
-MEMBERS = (".shp", ".shx", ".dbf", ".prj", ".cpg")
-#: Attributes that name a parcel, first found first (compared case-insensitively): English,
-#: and the German portals' Feldname, Schlag(name) and Feldblock identifier (FLIK).
-NAME_ATTRIBUTES = ("NAME", "FIELD_NAME", "FELDNAME", "SCHLAG", "SCHLAGNAME", "FLIK", "PARCEL")
 #: The most a zip's shapefiles may unpack to (a farm's export is kilobytes; a zip bomb is not).
 MAX_UNPACKED_BYTES = 100_000_000
 SUPPLIES = Supplies(
@@ -51,318 +62,15 @@ SUPPLIES = Supplies(
     headland="a shapefile has no roles to mark them",
     row="a PolyLine record, which a Polygon shapefile cannot hold",
 )
-
-#: The ESRI Shapefile Technical Description (1998): the file code and header length of .shp/.shx.
-FILE_CODE = 9994
-HEADER_BYTES = 100
-SHAPE_TYPES = {
-    0: "Null",
-    1: "Point",
-    3: "PolyLine",
-    5: "Polygon",
-    8: "MultiPoint",
-    11: "PointZ",
-    13: "PolyLineZ",
-    15: "PolygonZ",
-    18: "MultiPointZ",
-    21: "PointM",
-    23: "PolyLineM",
-    25: "PolygonM",
-    28: "MultiPointM",
-    31: "MultiPatch",
-}
-POLYGONS = (5, 15, 25)
-POLYLINES = (3, 13, 23)
-MULTIPATCH = 31
-#: Content bytes of a PolyLine or Polygon record before its part indices: type, box, counts.
-_PARTS_AT, _PARTS_HEADER = 36, 44
 _WGS84 = CRS.from_epsg(4326)
-#: What pyshp raises on a table or record it cannot read.
-_READ_ERRORS = (pyshp.ShapefileException, struct.error, ValueError, IndexError, KeyError)
 
 XY = tuple[float, float]
-
-
-@dataclass(frozen=True, slots=True)
-class _Layer:
-    """The files of one shapefile: its path without extension and its members by extension."""
-
-    stem: str
-    members: dict[str, str]
-
-    def member(self, ext: str) -> str:
-        """The member's name, or the name it would have (for a message saying it is missing)."""
-        return self.members.get(ext, self.stem + ext)
-
-
-def _count(n: int, noun: str) -> str:
-    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
-
-
-def _listing(names: Sequence[str], most: int = 5) -> str:
-    shown = ", ".join(names[:most])
-    return shown + (f" and {len(names) - most} more" if len(names) > most else "")
-
-
-def _junk(name: str) -> bool:
-    """A macOS resource fork or Finder folder, as zips made on a Mac carry."""
-    path = PurePosixPath(name)
-    return path.parts[:1] == ("__MACOSX",) or path.name.startswith("._")
-
-
-def _layers(names: Sequence[str]) -> list[_Layer]:
-    """The shapefiles among file names, grouped by stem (extensions in any case)."""
-    groups: dict[str, _Layer] = {}
-    for name in names:
-        ext = PurePosixPath(name).suffix.lower()
-        if ext not in MEMBERS or _junk(name):
-            continue
-        stem = name[: -len(ext)]
-        layer = groups.setdefault(stem.casefold(), _Layer(stem, {}))
-        layer.members.setdefault(ext, name)
-    return [layer for layer in groups.values() if ".shp" in layer.members]
-
-
-def _shape_type(shp: bytes) -> int | None:
-    """The shape type in a .shp header, or None when it has none."""
-    if len(shp) < HEADER_BYTES or struct.unpack_from(">i", shp, 0)[0] != FILE_CODE:
-        return None
-    return int(struct.unpack_from("<i", shp, 32)[0])
-
-
-def _pick_layer(files: dict[str, bytes], display: str, among: str) -> _Layer:
-    """The one shapefile in ``files``, or the one of polygons of several."""
-    names = [n for n in files if not _junk(n)]
-    layers = _layers(names)
-    if not layers:
-        held = _listing(names) if names else "it is empty"
-        raise FieldError(
-            Where(display),
-            f"no .shp file {among} ({held}): a shapefile is a .shp with its .dbf, .shx and .prj",
-        )
-    if len(layers) == 1:
-        return layers[0]
-    kinds = {layer.stem: _shape_type(files[layer.members[".shp"]]) for layer in layers}
-    polygons = [layer for layer in layers if kinds[layer.stem] in POLYGONS]
-    if len(polygons) == 1:
-        return polygons[0]
-    shown = _listing([layer.members[".shp"] for layer in polygons or layers])
-    if polygons:
-        raise FieldError(
-            Where(display),
-            f"{len(polygons)} Polygon shapefiles {among} ({shown}): "
-            "give the one with the field alone",
-        )
-    described = _listing(
-        [
-            f"{layer.members['.shp']}: {SHAPE_TYPES.get(kinds[layer.stem] or 0, 'unreadable')}"
-            for layer in layers
-        ]
-    )
-    raise FieldError(
-        Where(display),
-        f"{len(layers)} shapefiles {among} and none of Polygons ({described}): "
-        "a field boundary is a Polygon shapefile",
-    )
-
-
-# --- the .shp's layout --------------------------------------------------------------------------
-
-
-def _records(shp: bytes, name: str, display: str) -> tuple[int, list[int]]:
-    """The file's shape type and each record's, the layout checked against the ESRI spec
-    before pyshp reads it (so that a damaged file is said to be, with where)."""
-    where = Where(display)
-    if len(shp) < HEADER_BYTES:
-        size = "empty" if not shp else f"{len(shp)} bytes, shorter than its 100-byte header"
-        raise FieldError(where, f"{name} is not a shapefile: {size}")
-    if struct.unpack_from(">i", shp, 0)[0] != FILE_CODE:
-        raise FieldError(where, f"{name} is not a shapefile: it does not begin with file code 9994")
-    declared = 2 * int(struct.unpack_from(">i", shp, 24)[0])
-    kind = int(struct.unpack_from("<i", shp, 32)[0])
-    if kind not in SHAPE_TYPES:
-        raise FieldError(where, f"{name}: shape type {kind} is none of the shapefile types")
-    if kind == MULTIPATCH:
-        raise FieldError(
-            where, f"{name} holds MultiPatches (3D surfaces): export the field as Polygons"
-        )
-    if declared > len(shp):
-        raise FieldError(
-            where,
-            f"{name} is truncated: its header says {declared} bytes, the file has {len(shp)}",
-        )
-    if declared < HEADER_BYTES:
-        raise FieldError(where, f"{name} is damaged: its header says {declared} bytes")
-    end = declared  # bytes after the declared length are not records
-    kinds: list[int] = []
-    pos = HEADER_BYTES
-    while pos < end:
-        k = len(kinds) + 1
-        here = Where(display, feature=f"record {k}")
-        if pos + 12 > end:
-            raise FieldError(here, f"{name} ends inside the record's header (truncated)")
-        length = 2 * int(struct.unpack_from(">i", shp, pos + 4)[0])
-        if length < 4 or pos + 8 + length > end:
-            raise FieldError(
-                here,
-                f"the record's {length} bytes run past the end of {name} (truncated or damaged)",
-            )
-        rtype = int(struct.unpack_from("<i", shp, pos + 8)[0])
-        if rtype not in (0, kind):
-            shown = SHAPE_TYPES.get(rtype, f"shape type {rtype}")
-            raise FieldError(here, f"a {shown} record in a {SHAPE_TYPES[kind]} shapefile")
-        if rtype in POLYGONS + POLYLINES:
-            if length < _PARTS_HEADER:
-                raise FieldError(here, f"the record is {length} bytes, too short for its shape")
-            parts, points = struct.unpack_from("<2i", shp, pos + 8 + _PARTS_AT)
-            if parts < 0 or points < 0 or _PARTS_HEADER + 4 * parts + 16 * points > length:
-                raise FieldError(
-                    here,
-                    f"{_count(parts, 'part')} and {_count(points, 'point')} do not fit in the "
-                    f"record's {length} bytes (a damaged file)",
-                )
-            if points == 0:
-                rtype = 0  # an empty shape, as some writers give a record without geometry
-        kinds.append(rtype)
-        pos += 8 + length
-    return kind, kinds
-
-
-def _index_check(layer: _Layer, files: dict[str, bytes], count: int, display: str) -> None:
-    """A .shx of another shapefile (or a damaged one) means the files were mixed up."""
-    if ".shx" not in layer.members:
-        return  # the index is not needed: the .shp's record headers say the same
-    shx = files[layer.members[".shx"]]
-    name = layer.members[".shx"]
-    if len(shx) < HEADER_BYTES or struct.unpack_from(">i", shx, 0)[0] != FILE_CODE:
-        raise FieldError(Where(display), f"{name} is not a shapefile index")
-    length = min(2 * int(struct.unpack_from(">i", shx, 24)[0]), len(shx))
-    if length < HEADER_BYTES:
-        raise FieldError(Where(display), f"{name} is damaged: its header says {length} bytes")
-    indexed = (length - HEADER_BYTES) // 8
-    if indexed != count:
-        raise FieldError(
-            Where(display),
-            f"{name} indexes {_count(indexed, 'record')}, {layer.members['.shp']} holds "
-            f"{count}: they are not of one shapefile (or one is damaged)",
-        )
-
-
-# --- the attribute table ------------------------------------------------------------------------
-
-
-def _encoding(layer: _Layer, files: dict[str, bytes], display: str) -> str | None:
-    """The Python codec the .cpg names, or None without one (or with QGIS's "System")."""
-    if ".cpg" not in layer.members:
-        return None
-    text = files[layer.members[".cpg"]].decode("latin-1").strip()
-    label = text.upper().removeprefix("ANSI ").strip()
-    if not label or label == "SYSTEM":
-        return None
-    if label.isdigit():  # an ESRI code page number: 1252, 65001, 88591 (ISO 8859-1), 437
-        label = (
-            "utf-8"
-            if label == "65001"
-            else f"iso8859_{label[4:]}"
-            if label.startswith("8859") and len(label) > 4
-            else f"cp{label}"
-        )
-    try:
-        return codecs.lookup(label).name
-    except (LookupError, ValueError):  # ValueError: a NUL in the name
-        raise FieldError(
-            Where(display),
-            f"{layer.members['.cpg']} names the text encoding {text!r}, which is unknown "
-            "(UTF-8, 1252 or ISO-8859-1, say)",
-        ) from None
-
-
-def _dbf_layout(dbf: bytes, name: str, display: str) -> int:
-    """The table's record count, its header checked against its length (dBASE III)."""
-    if len(dbf) < 32:
-        raise FieldError(Where(display), f"{name} is not a dBASE table: {len(dbf)} bytes")
-    count, header, length = struct.unpack_from("<4xIHH", dbf, 0)
-    if header < 33 or length < 1:
-        raise FieldError(Where(display), f"{name} is not a dBASE table: its header is damaged")
-    if len(dbf) < header + count * length:
-        raise FieldError(
-            Where(display),
-            f"{name} is truncated: its header says {_count(count, 'record')} of {length} bytes "
-            f"after {header} bytes of header, the file has {len(dbf)} bytes",
-        )
-    return int(count)
-
-
-def _text(value: object) -> str:
-    """An attribute as a name: text stripped, numbers as written, nothing for no value."""
-    if isinstance(value, bool) or value is None:
-        return ""
-    if isinstance(value, float):
-        return str(int(value)) if value.is_integer() else str(value)
-    if isinstance(value, date):
-        return value.isoformat()
-    return str(value).strip()
-
-
-def _open(shp: bytes, dbf: bytes, encoding: str) -> pyshp.Reader:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # pyshp warns of what the checks above refuse
-        return pyshp.Reader(shp=io.BytesIO(shp), dbf=io.BytesIO(dbf), encoding=encoding)
-
-
-def _names(
-    layer: _Layer, files: dict[str, bytes], count: int, display: str
-) -> tuple[pyshp.Reader, list[str | None]]:
-    """A reader of the shapefile and each record's name (None for a record deleted from the
-    table); the text decoded as the .cpg says, else as UTF-8, Windows-1252 or Latin-1."""
-    shp, dbf_name = files[layer.members[".shp"]], layer.members[".dbf"]
-    dbf = files[dbf_name]
-    rows = _dbf_layout(dbf, dbf_name, display)
-    if rows != count:
-        raise FieldError(
-            Where(display),
-            f"{dbf_name} has {_count(rows, 'record')} and {layer.members['.shp']} {count}: "
-            "they are not of one shapefile (or one is damaged)",
-        )
-    declared = _encoding(layer, files, display)
-    # Without a .cpg: UTF-8 (QGIS's), else Windows-1252 (ArcGIS's "ANSI"), else Latin-1.
-    encodings = [declared] if declared else ["utf-8", "cp1252", "latin-1"]
-    for attempt, encoding in enumerate(encodings, start=1):
-        try:
-            reader = _open(shp, dbf, encoding)
-            fields = {f.name.casefold(): f.name for f in reader.fields[1:]}
-        except _READ_ERRORS:
-            if attempt < len(encodings):
-                continue
-            raise FieldError(
-                Where(display), f"{dbf_name}: the table's header cannot be read (damaged)"
-            ) from None
-        key = next((fields[a.casefold()] for a in NAME_ATTRIBUTES if a.casefold() in fields), None)
-        names: list[str | None] = []
-        try:
-            for i in range(count):
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    record = reader.record(i, fields=[key] if key else [])
-                names.append(None if record is None else _text(record[0]) if key else "")
-        except _READ_ERRORS:
-            if attempt < len(encodings):
-                continue
-            said = f" ({declared}, as {layer.members['.cpg']} says)" if declared else ""
-            problem = (
-                f"its {key} attribute in {dbf_name} cannot be read as text{said}"
-                if key
-                else f"its row in {dbf_name} cannot be read (a damaged file)"
-            )
-            raise FieldError(Where(display, feature=f"record {len(names) + 1}"), problem) from None
-        return reader, names
-    raise AssertionError("unreachable: the last encoding returns or raises")
 
 
 # --- the coordinate system ----------------------------------------------------------------------
 
 
-def _transformer(layer: _Layer, files: dict[str, bytes], display: str) -> Transformer | None:
+def _transformer(layer: Layer, files: dict[str, bytes], display: str) -> Transformer | None:
     """The conversion the .prj names to WGS84 longitude and latitude; None without a .prj."""
     if ".prj" not in layer.members:
         return None
@@ -460,7 +168,7 @@ def _outer_and_holes(
         if len(set(ring)) < 3:
             raise FieldError(
                 where,
-                f"ring {k} of the polygon has {_count(len(set(ring)), 'distinct point')}, "
+                f"ring {k} of the polygon has {counted(len(set(ring)), 'distinct point')}, "
                 "a ring needs 3",
             )
         rings.append(ring)
@@ -536,7 +244,7 @@ def read_shapefile_zip(data: bytes, display: str) -> FieldFile:
         for info in archive.infolist():
             if not info.filename or info.is_dir():
                 continue
-            if _junk(info.filename) or PurePosixPath(info.filename).suffix.lower() not in MEMBERS:
+            if is_junk(info.filename) or PurePosixPath(info.filename).suffix.lower() not in MEMBERS:
                 files[info.filename] = b""  # listed when no shapefile is found, never unpacked
                 continue
             unpacked += info.file_size
@@ -564,7 +272,7 @@ def read_shapefile_zip(data: bytes, display: str) -> FieldFile:
 
 
 def _read(files: dict[str, bytes], display: str, among: str) -> FieldFile:
-    layer = _pick_layer(files, display, among)
+    layer = pick_layer(files, display, among)
     shp_name = layer.members[".shp"]
     if ".dbf" not in layer.members:
         raise FieldError(
@@ -573,9 +281,9 @@ def _read(files: dict[str, bytes], display: str, among: str) -> FieldFile:
             "attribute table) and the .prj (the coordinate system); give them together, or "
             "zipped",
         )
-    kind, kinds = _records(files[shp_name], shp_name, display)
-    _index_check(layer, files, len(kinds), display)
-    reader, names = _names(layer, files, len(kinds), display)
+    kind, kinds = record_types(files[shp_name], shp_name, display)
+    check_index(layer, files, len(kinds), display)
+    reader, names = record_names(layer, files, len(kinds), display)
     prj = layer.member(".prj")
     to_wgs84 = _transformer(layer, files, display)
     shapes: list[tuple[Where, str, list[list[XY]]]] = []
@@ -588,7 +296,7 @@ def _read(files: dict[str, bytes], display: str, among: str) -> FieldFile:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 shape = reader.shape(i)
-        except _READ_ERRORS:
+        except READ_ERRORS:
             raise FieldError(where, f"its shape in {shp_name} cannot be read (damaged)") from None
         shapes.append((where, name, _parts(shape, where)))
     if to_wgs84 is None:
@@ -623,3 +331,20 @@ def _read(files: dict[str, bytes], display: str, among: str) -> FieldFile:
         rows.append(Row(points[0], points[-1], where, via=tuple(points[1:-1])))
     layer_name = PurePosixPath(layer.stem).name
     return FieldFile(display, layer_name, tuple(boundaries), (), tuple(rows), SUPPLIES)
+
+
+__all__ = [
+    "FILE_CODE",
+    "HEADER_BYTES",
+    "MAX_UNPACKED_BYTES",
+    "MEMBERS",
+    "MULTIPATCH",
+    "NAME_ATTRIBUTES",
+    "POLYGONS",
+    "POLYLINES",
+    "SHAPE_TYPES",
+    "SUPPLIES",
+    "XY",
+    "read_shapefile",
+    "read_shapefile_zip",
+]

@@ -7,12 +7,13 @@ camera with ``cv2.remap`` through the precomputed ground point of every pixel (f
 light is applied in the image: exposure, a smooth gradient, vignetting, cloud shadows fixed to the
 ground and drifting with the wind, the robot's own shadow from the sun, and sensor noise.
 
-:func:`row_truth` gives the true εδ_img and εθ_img of a pose with the detector's definition.
+The truth of a pose (:func:`row_truth`) and the poses to render from (:func:`pose_for_view`,
+:func:`poses_along_first_pass`) are in ``vision/views.py``, re-exported here; the patterns the
+renderer draws from (soil, cloud shadows, sensor noise, leaves) in ``vision/appearance.py``.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import struct
 import zlib
@@ -21,16 +22,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from rowpilot.field.model import Field
 from rowpilot.geometry import Pose
-from rowpilot.geometry.polygon import all_inside
-from rowpilot.planning import plan_passes
-from rowpilot.sensors.camera import CameraParams, rows_area
+from rowpilot.sensors.camera import CameraParams
 from rowpilot.vehicle.params import VehicleParams
+from rowpilot.vision.appearance import cloud_tile, leaf_layouts, noise_bank, soil_tile
 from rowpilot.vision.crop import CROP, CropField
+from rowpilot.vision.views import pose_for_view, poses_along_first_pass, row_truth
 
-#: Leaf slots per plant in the leaf layout.
-_LEAVES = 8
 #: Fractional bits of the coordinates given to cv2's drawing.
 _SHIFT = 4
 #: The light's gain is applied as 8 bits: this value is a gain of 1.
@@ -93,84 +91,6 @@ class RenderInfo:
     shadow_fraction: float
 
 
-def row_truth(crop: CropField, camera: CameraParams, pose: Pose) -> tuple[float, float]:
-    """The true εδ_img and εθ_img of a vehicle pose, as the detector defines them.
-
-    εδ_img: along the image border nearest the robot, from the camera's centre line to where
-    the nearest true row crosses that border; positive when the row lies to the right. εθ_img:
-    direction (vehicle frame, CCW positive) of the chord from that crossing to the row's
-    crossing of the far border — the straight row the image shows. (NaN, NaN) when no row
-    crosses the near border (outside the main field).
-    """
-    x_near, x_far = camera.image_borders()
-    h = pose.heading
-    fx, fy = math.cos(h), math.sin(h)
-    near = _crossings(crop, pose, x_near, fx, fy)
-    if not near:
-        return math.nan, math.nan
-    k, y_n, s_n = min(near, key=lambda c: abs(c[1] - camera.y_m))
-    row = crop.rows[k]
-    far = [c for c in _crossings(crop, pose, x_far, fx, fy, only=k, clamp=True) if c[0] == k]
-    if not far:
-        return camera.y_m - y_n, math.nan
-    _, y_f, s_f = far[0]
-    if abs(s_f - s_n) < 0.2:  # the row ends just past the border: its tangent
-        pt = row.points(np.array([s_n, s_n + 0.01]))
-        vx = pt[1] - pt[0]
-        heading = math.atan2(-fy * vx[0] + fx * vx[1], fx * vx[0] + fy * vx[1])
-        heading = (heading + math.pi / 2) % math.pi - math.pi / 2
-        return camera.y_m - y_n, heading
-    # a point at s_f in vehicle coordinates
-    pf = row.points(np.array([s_f]))[0]
-    dx, dy = pf[0] - pose.x, pf[1] - pose.y
-    xv_f = fx * dx + fy * dy
-    return camera.y_m - y_n, math.atan2(y_f - y_n, xv_f - x_near)
-
-
-def _crossings(
-    crop: CropField,
-    pose: Pose,
-    x_v: float,
-    fx: float,
-    fy: float,
-    only: int | None = None,
-    clamp: bool = False,
-) -> list[tuple[int, float, float]]:
-    """Where true rows cross the vehicle-frame line x = x_v: (row, y_v, arc length)."""
-    cx, cy = pose.x + fx * x_v, pose.y + fy * x_v  # on the vehicle x axis
-    if only is None:
-        k0, _, _ = crop.nearest_row(cx, cy)
-        if k0 < 0:
-            return []
-        ks = range(max(k0 - 2, 0), min(k0 + 3, len(crop.rows)))
-    else:
-        ks = range(only, only + 1)
-    out = []
-    for k in ks:
-        row = crop.rows[k]
-        c, s = math.cos(row.heading_rad), math.sin(row.heading_rad)
-        uf = c * fx + s * fy  # row direction · vehicle forward
-        nf = -s * fx + c * fy  # row normal · vehicle forward
-        if abs(uf) < 0.2:
-            continue
-        # g(s) = (P(s) − C)·f with P(s) = start + u s + n lateral(s)
-        g0 = (row.start[0] - cx) * fx + (row.start[1] - cy) * fy
-        sa = -g0 / uf
-        for _ in range(4):
-            lat = float(row.lateral(sa))
-            slope = float(row.wander.slope(row.u_start_m + sa))
-            g = g0 + uf * sa + nf * lat
-            sa -= g / (uf + nf * slope)
-        if not 0.0 <= sa <= row.length_m:
-            if not clamp:
-                continue
-            sa = min(max(sa, 0.0), row.length_m)
-        p = row.points(np.array([sa]))[0]
-        dx, dy = p[0] - pose.x, p[1] - pose.y
-        out.append((k, -fy * dx + fx * dy, sa))
-    return out
-
-
 class CameraRenderer:
     """Renders the row camera's images of a simulated crop, deterministic from a seed."""
 
@@ -213,8 +133,8 @@ class CameraRenderer:
         uu, vv = np.meshgrid((cu - camera.cx_px) / w, (cv - camera.cy_px) / h)
         self._cuv = (uu, vv)
         self._vignette = 1.0 - p.vignetting * (uu**2 + vv**2) / 0.5
-        self._soil, self._soil_period = _soil_tile(seed, res)
-        self._clouds = _cloud_tile(seed)
+        self._soil, self._soil_period = soil_tile(seed, res)
+        self._clouds = cloud_tile(seed)
         self._sun_az = (
             p.sun_azimuth_rad
             if p.sun_azimuth_rad is not None
@@ -225,8 +145,8 @@ class CameraRenderer:
             if p.sun_elevation_deg is not None
             else float(rng.uniform(25.0, 50.0))
         )
-        self._noise = _noise_bank(seed, (h, w), p.noise_sigma)
-        self._leaves = _leaf_layouts(rng, crop)
+        self._noise = noise_bank(seed, (h, w), p.noise_sigma)
+        self._leaves = leaf_layouts(rng, crop)
 
     # -- public -------------------------------------------------------------------------------
 
@@ -427,184 +347,11 @@ def _bilinear_wrap(grid: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarr
     return top * (1 - fy) + bottom * fy
 
 
-def _periodic_noise(rng: np.random.Generator, n: int, scale_px: float) -> np.ndarray:
-    """Periodic (n × n) Gaussian-filtered noise of unit standard deviation."""
-    white = rng.standard_normal((n, n))
-    fy = np.fft.fftfreq(n)[:, None]
-    fx = np.fft.rfftfreq(n)[None, :]
-    filt = np.exp(-2.0 * (math.pi * scale_px) ** 2 * (fx**2 + fy**2))
-    out = np.fft.irfft2(np.fft.rfft2(white) * filt, s=(n, n))
-    return out / max(float(out.std()), 1e-12)
-
-
-@functools.lru_cache(maxsize=4)
-def _soil_tile(seed: int, res_m: float) -> tuple[np.ndarray, int]:
-    """A periodic soil texture (BGR, period n px at ``res_m``) stored 2n × 2n (read only)."""
-    rng = np.random.default_rng([seed, 0x5011])
-    n = 1024
-    moisture = _periodic_noise(rng, n, 0.25 / res_m)
-    clods = _periodic_noise(rng, n, 0.02 / res_m)
-    grain = _periodic_noise(rng, n, 0.004 / res_m)
-    light = 1.0 + 0.12 * moisture + 0.10 * clods + 0.07 * grain
-    # clod tops catch the light, hollows between them are dark
-    light += 0.08 * np.clip(clods - 1.2, 0.0, None) - 0.10 * np.clip(-clods - 1.3, 0.0, None)
-    base = np.array([68.0, 92.0, 122.0])  # brown, BGR
-    tint = 0.04 * moisture[..., None] * np.array([1.0, 0.0, -1.0])
-    img = base[None, None, :] * (light[..., None] + tint)
-    # a few pale stones
-    stones = rng.uniform(0.0, 1.0, (n, n)) < 0.0015
-    img[stones] = np.array([150.0, 158.0, 165.0]) * rng.uniform(0.8, 1.1, (int(stones.sum()), 1))
-    tile = np.clip(img, 0, 255).astype(np.uint8)
-    tile = cv2.GaussianBlur(tile, (3, 3), 0.6)
-    return np.tile(tile, (2, 2, 1)), n
-
-
-@functools.lru_cache(maxsize=4)
-def _cloud_tile(seed: int) -> np.ndarray:
-    """Periodic values in [0, 1] on 0.5 m cells (64 m period): ground under a cloud's shadow
-    where the value is below the cloud cover (read only)."""
-    noise = _periodic_noise(np.random.default_rng([seed, 0xC10D]), 128, 6.0)
-    # ranks, so that the share below c is c
-    ranks = np.argsort(np.argsort(noise.ravel())).reshape(noise.shape)
-    return ranks / float(noise.size)
-
-
-@functools.lru_cache(maxsize=4)
-def _noise_bank(
-    seed: int, shape: tuple[int, int], sigma: float, count: int = 6
-) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """Sensor noise frames as (positive part, negative part) uint8, for saturating adds (read
-    only)."""
-    rng = np.random.default_rng([seed, 0x7015E])
-    out = []
-    for _ in range(count):
-        z = rng.normal(0.0, sigma, (*shape, 3))
-        out.append((np.clip(z, 0, 255).astype(np.uint8), np.clip(-z, 0, 255).astype(np.uint8)))
-    return tuple(out)
-
-
-@dataclass(frozen=True, slots=True)
-class _LeafLayouts:
-    """Per plant, ``_LEAVES`` leaf ellipses relative to its centre and size (radius units)."""
-
-    angle: np.ndarray  # (N, L) direction of the leaf from the centre, added to the orientation
-    dist: np.ndarray  # centre distance
-    length: np.ndarray  # full length (0: no leaf)
-    width: np.ndarray  # full width
-    color: np.ndarray  # (N, L, 3) BGR
-
-
-def _leaf_layouts(rng: np.random.Generator, crop: CropField) -> _LeafLayouts:
-    """Sugar beet at four true leaves (cotyledons, two opposite pairs of true leaves) and two
-    kinds of weed (grass blades; small round leaves)."""
-    n = len(crop.plants)
-    shape = (n, _LEAVES)
-    angle = np.zeros(shape)
-    dist = np.zeros(shape)
-    length = np.zeros(shape)
-    width = np.zeros(shape)
-    color = np.zeros((*shape, 3))
-    crop_mask = crop.plants.kind == CROP
-    jit = rng.normal(0.0, 0.15, shape)
-    # sugar beet: cotyledons (slots 0–1), first pair (2–3), second pair (4–5)
-    base_ang = np.array([math.pi / 4, 5 * math.pi / 4, 0.0, math.pi, math.pi / 2, 3 * math.pi / 2])
-    ln = np.array([0.55, 0.55, 1.0, 1.0, 0.78, 0.78])
-    wd = np.array([0.2, 0.2, 0.6, 0.6, 0.5, 0.5])
-    leaf_bgr = np.array(
-        [[40, 150, 115], [40, 150, 115], [42, 128, 62], [42, 128, 62], [52, 152, 84], [52, 152, 84]]
-    )
-    shade = rng.uniform(0.8, 1.12, (n, 1, 1))
-    m = crop_mask
-    angle[m, :6] = base_ang + jit[m, :6]
-    length[m, :6] = ln * rng.uniform(0.85, 1.15, (int(m.sum()), 6))
-    width[m, :6] = wd
-    dist[m, :6] = 0.5 * length[m, :6] + 0.08
-    color[m, :6] = leaf_bgr * shade[m]
-    # weeds: half grass (3–5 thin blades), half broadleaf (4–8 small round leaves)
-    weeds = np.flatnonzero(~crop_mask)
-    grass = rng.uniform(0.0, 1.0, weeds.size) < 0.5
-    for i, is_grass in zip(weeds, grass, strict=True):
-        if is_grass:
-            k = int(rng.integers(3, 6))
-            angle[i, :k] = rng.uniform(0.0, 2.0 * math.pi, k)
-            length[i, :k] = rng.uniform(1.0, 1.8, k)
-            width[i, :k] = 0.14
-            dist[i, :k] = 0.5 * length[i, :k]
-            color[i, :k] = np.array([60, 160, 120]) * rng.uniform(0.8, 1.1)
-        else:
-            k = int(rng.integers(4, 9))
-            angle[i, :k] = np.linspace(0.0, 2.0 * math.pi, k, endpoint=False)
-            length[i, :k] = rng.uniform(0.5, 0.7, k)
-            width[i, :k] = length[i, :k] * 0.85
-            dist[i, :k] = 0.55
-            color[i, :k] = np.array([78, 122, 78]) * rng.uniform(0.85, 1.1)
-    return _LeafLayouts(angle, dist, length, width, np.clip(color, 0, 255).astype(np.uint8))
-
-
-def poses_along_first_pass(
-    fld: Field, camera: CameraParams, count: int, seed: int = 0, speed_mps: float | None = None
-) -> list[tuple[float, Pose]]:
-    """``count`` robot poses evenly along the first pass with the camera's row-recognition area
-    (:func:`rowpilot.sensors.camera.rows_area`: the three rows the detector fits) on the main
-    field, as CheckRowsInViewOfCam asks before the robot looks for rows; each a little off the
-    pass (up to ±10 cm and ±0.05 rad, from the seed, as far as that area stays on the main
-    field), with the time at which the robot drives there at the field's speed. Beside the
-    field's edge the rest of the image sees the ground beyond it, without crop.
-
-    Returns:
-        (t_s, pose) pairs in driving order; empty when the area fits nowhere on the main field.
-    """
-    first = plan_passes(fld).passes[0]
-    speed = speed_mps or fld.settings.speed_mps
-    h = first.heading_rad
-    c, s = math.cos(h), math.sin(h)
-    fp = rows_area(camera, fld.settings.row_spacing_m)
-    ring = [tuple(p) for p in np.asarray(fld.main.exterior.coords)[:-1].tolist()]
-    ok = [
-        d
-        for d in np.arange(0.0, first.length_m, 0.05)
-        if all_inside(
-            Pose(first.start[0] + c * d, first.start[1] + s * d, h).transform_all(fp), [ring]
-        )
-    ]
-    if not ok or count <= 0:
-        return []
-    rng = np.random.default_rng([seed, 0xF1E1D])
-    out = []
-    for d in np.linspace(ok[0], ok[-1], count):
-        pose = Pose(first.start[0] + c * d, first.start[1] + s * d, h)
-        for k in range(20):  # perturbed, while the footprint stays on the main field
-            scale = 1.0 - k / 20.0
-            lat = scale * float(rng.uniform(-0.1, 0.1))
-            dh = scale * float(rng.uniform(-0.05, 0.05))
-            moved = Pose(pose.x - s * lat, pose.y + c * lat, h + dh)
-            if all_inside(moved.transform_all(fp), [ring]):
-                pose = moved
-                break
-        out.append((float(d) / speed, pose))
-    return out
-
-
-def pose_for_view(
-    crop: CropField,
-    camera: CameraParams,
-    row: int,
-    s_m: float,
-    offset_m: float,
-    heading_rad: float,
-    reverse: bool = False,
-) -> Pose:
-    """The vehicle pose from which row ``row`` crosses the image border nearest the robot at
-    its arc length ``s_m``, ``offset_m`` to the right of the camera's centre line, running
-    ``heading_rad`` counter-clockwise from the camera's forward axis (εδ_img and εθ_img up to
-    the row's wander); ``reverse`` drives against the row direction."""
-    r = crop.rows[row]
-    x_near, _ = camera.image_borders()
-    q = r.points(np.array([s_m]))[0]
-    h = r.heading_rad + (math.pi if reverse else 0.0) - heading_rad
-    c, s = math.cos(h), math.sin(h)
-    # the centre line's point on the near border lies offset_m to the left of the row point
-    px, py = q[0] - s * offset_m, q[1] + c * offset_m
-    x = px - c * x_near + s * camera.y_m
-    y = py - s * x_near - c * camera.y_m
-    return Pose(float(x), float(y), h)
+__all__ = [
+    "CameraRenderer",
+    "RenderInfo",
+    "RenderParams",
+    "pose_for_view",
+    "poses_along_first_pass",
+    "row_truth",
+]
