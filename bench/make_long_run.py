@@ -8,7 +8,7 @@ would have written. The robot drives the field's planned passes back and forth (
 generates them, with a ``headland_path`` event each); positions carry a smooth lateral error
 and GNSS noise, lat/lon come from the field frame, flags, the transmitted behaviour and the
 Table 1 bitmask follow the hoe and camera positions, wheel angles the path's curvature. The
-run ends ``completed`` with the statistics ``live.py`` stores (``pass_and_turn_stats``).
+run ends ``completed`` with the statistics ``live/`` stores (``pass_and_turn_stats``).
 
 Run: .venv/bin/python bench/make_long_run.py DB.sqlite   (prints one JSON line: ids, counts)
 """

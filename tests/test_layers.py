@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "backend" / "rowpilot"
+#: "None over ~500 lines": a little over is allowed where the cut would split one job.
+LONGEST_LINES = 560
 
 
 def _imports(path: Path) -> set[str]:
@@ -56,6 +58,35 @@ def test_the_hardware_side_never_imports_the_simulator():
 )
 def test_the_navigation_core_imports_no_device_and_no_simulator(part):
     assert _offending(_files(part), ("rowpilot.hw", "rowpilot.sim", "rowpilot.api")) == []
+
+
+@pytest.mark.parametrize("part", ["planning", "field", "route_check", "survey"])
+def test_the_deliberate_layer_never_imports_the_reactive_one(part):
+    # The mission, the field and the route are planned without the behaviours, the supervisor
+    # or the loop that runs them (FollowHeadlandPath calls the turn generator, not the reverse).
+    reactive = ("rowpilot.behaviours", "rowpilot.supervisor", "rowpilot.navigator")
+    assert _offending(_files(part), (*reactive, "rowpilot.live", "rowpilot.step")) == []
+
+
+@pytest.mark.parametrize("part", ["behaviours", "supervisor.py", "navigator.py", "step.py"])
+def test_behaviours_and_the_supervisor_know_no_server_store_device_or_simulator(part):
+    forbidden = ("rowpilot.api", "rowpilot.runs", "rowpilot.hw", "rowpilot.sim", "rowpilot.live")
+    assert _offending(_files(part), forbidden) == []
+
+
+def test_vision_never_imports_the_behaviours():
+    forbidden = ("rowpilot.behaviours", "rowpilot.supervisor", "rowpilot.navigator")
+    assert _offending(_files("vision"), forbidden) == []
+
+
+def test_no_hand_written_module_is_over_about_500_lines():
+    # Files by job (issue 14): a module over ~500 lines does more than one.
+    long = {
+        str(f.relative_to(PACKAGE)): n
+        for f in _files(".")
+        if (n := len(f.read_text(encoding="utf-8").splitlines())) > LONGEST_LINES
+    }
+    assert long == {}
 
 
 def test_the_check_reads_imports_inside_functions_too():

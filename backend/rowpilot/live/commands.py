@@ -1,0 +1,392 @@
+"""The live loop's command interface: the run's lifecycle (start, pause, resume, stop, the
+pauses the loop makes by itself, the run's end) and the operator's commands (heartbeat,
+joystick, emergency stop, placing the simulator).
+
+A mixin of ``ControlLoop``, whose state it works on: every command takes the loop's lock around
+plain state changes, and what waits (building a navigator or a camera, flushing the store,
+storing a run's end) waits outside it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from rowpilot.clock import Clock
+from rowpilot.events import Event, EventKind
+from rowpilot.field.model import Field, TurnDirection
+from rowpilot.geometry import Pose
+from rowpilot.live import telemetry
+from rowpilot.live.recorder import Recorder
+from rowpilot.live.run import LiveRun
+from rowpilot.navigator import Navigator
+from rowpilot.planning.mission import Mission
+from rowpilot.robot import RemoteControl, Robot, Sensed
+from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
+from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
+from rowpilot.sim.robot import SimulatedRobot
+from rowpilot.supervisor import MISSIONS, MissionKind
+from rowpilot.vehicle.kinematics import SteeringMode
+
+
+class ControlError(RuntimeError):
+    """A command the robot cannot carry out now, with the reason."""
+
+
+class Commands:
+    """The run's lifecycle and the operator's commands, on ``ControlLoop``'s state."""
+
+    if TYPE_CHECKING:
+        # ControlLoop's state and set-up, which the commands work on.
+        lock: threading.RLock
+        clock: Clock
+        remote: RemoteControl
+        robot: Robot
+        navigator: Navigator
+        run: LiveRun | None
+        recorder: Recorder
+        vision: Vision
+        row_camera: RowCameraSource | None
+        publish: Callable[[dict[str, Any]], None]
+        last_frame: dict[str, Any] | None
+        _heartbeat_wall: float
+        _joystick_wall: float
+        _last_sensed: Sensed | None
+        _outbox: list[Event]
+
+        def _navigator(
+            self, field_: Field, mission: Mission | None, kind: MissionKind
+        ) -> Navigator: ...
+
+        def _place(
+            self,
+            field_: Field,
+            mission: Mission | None,
+            kind: MissionKind = ...,
+            camera: tuple[ThreadedRowCamera, Any] | None = ...,
+            navigator: Navigator | None = ...,
+        ) -> None: ...
+
+        def _new_camera(self, field_: Field) -> tuple[ThreadedRowCamera, Any]: ...
+
+        def _set_camera(self, camera: tuple[ThreadedRowCamera, Any] | None) -> None: ...
+
+        def _take_events(self) -> list[Event]: ...
+
+    # --- the run's end and what may start (under the lock) ------------------------------
+
+    def _finish(self, status: str, outcome: str) -> None:
+        """End the run in progress: its end stored, the robot in manual mode, no mission."""
+        run = self.run
+        if run is None:
+            return
+        run.status = next_status(run.id, run.status, RunAction.FINISH, status)
+        summary = telemetry.run_summary(run, self.navigator, self.vision)
+        self._run_event(run, f"run {status}: {outcome}", {"status": status})
+        self.recorder.end_run(run, status, outcome, summary)
+        self.remote.autonomous = False
+        self.navigator.set_mission(None)
+        self._set_camera(None)
+        self.run = None
+
+    def _emergency_refusal(self) -> str | None:
+        """Why nothing may start driving now because of an emergency stop, or None."""
+        active = self.navigator.stop_emergency.active
+        return (
+            f"emergency stop active ({', '.join(sorted(active))}): reset it first"
+            if active
+            else None
+        )
+
+    def start_refusal(self) -> str | None:
+        """Why a run cannot start now (a run in progress, an emergency stop, a store that cannot
+        write), or None. Call under the lock."""
+        if self.run is not None:
+            return f"run {self.run.id} is in progress: stop it first"
+        problem = self.recorder.problem()
+        return self._emergency_refusal() or (
+            f"the run store cannot write: {problem}" if problem else None
+        )
+
+    # --- the run's lifecycle (under the lock) ------------------------------------------
+
+    def _pause(self, run: LiveRun, cause: PauseCause, reason: str) -> None:
+        """Hold the robot, keeping the mission; the reason is shown and stored."""
+        run.status = next_status(run.id, run.status, RunAction.PAUSE)
+        run.pause_cause, run.pause_reason = cause, reason
+        self.navigator.paused = True
+        self._run_event(run, f"run paused: {reason}", {"status": "paused", "cause": cause.value})
+        self.recorder.update_run(run.id, "paused")
+
+    def _run_event(self, run: LiveRun, text: str, data: dict[str, Any]) -> None:
+        """A lifecycle event: stored now, published with the next frame."""
+        event = Event(self.robot.now(), EventKind.MODE, text, None, data)
+        self._outbox.append(event)
+        self.recorder.add_event(run.id, event)
+
+    def _safety_pause(self) -> None:
+        """A stop the operator did not ask for pauses the run: once its cause is gone and the
+        stop reset, the robot stays where it is until the operator resumes."""
+        run = self.run
+        if run is None or run.status != "running":
+            return
+        emergency = self.navigator.stop_emergency.active
+        if emergency:
+            source, cause = next(iter(emergency.items()))
+            self._pause(run, PauseCause.EMERGENCY, f"emergency stop ({source}): {cause}")
+            return
+        problem = self.recorder.problem()
+        if problem is not None:
+            self._pause(run, PauseCause.STORE, f"the run store cannot write: {problem}")
+
+    # --- commands (any thread) -----------------------------------------------------------
+
+    def heartbeat(self) -> None:
+        """An operator is there."""
+        with self.lock:
+            self._heartbeat_wall = self.clock.now()
+
+    def estop(self, source: str, reason: str) -> dict[str, Any]:
+        """Engage the emergency stop now, not at the next tick."""
+        with self.lock:
+            self.navigator.stop_emergency.engage(self.robot.now(), source, reason)
+            self.robot.neutral()
+            # The joystick's last command is void: after a reset only a new one drives.
+            self.remote.speed_mps = self.remote.steer_rad = 0.0
+            self._joystick_wall = -math.inf
+            run = self.run
+            paused = run.id if run is not None and run.status == "running" else None
+            # The stop's own event first, stored now: the pause it causes comes after it.
+            for event in (*self._take_events(), *self.navigator.stop_emergency.take_events()):
+                self._outbox.append(event)
+                if run is not None:
+                    self.recorder.add_event(run.id, event)
+            self._safety_pause()
+            frame = dict(self.last_frame or {})
+            frame.update(
+                type="telemetry",
+                estop=True,
+                emergency_sources=dict(self.navigator.stop_emergency.active),
+                speed_setpoint_mps=0.0,
+            )
+            if run is not None:
+                frame.update(
+                    paused=self.navigator.paused,
+                    run_status=run.status,
+                    pause_reason=run.pause_reason,
+                )
+            self.last_frame = frame
+            events = self._take_events()
+            if self.run is not None:
+                for e in events:
+                    self.recorder.add_event(self.run.id, e)
+        self.publish(frame)
+        for e in events:
+            self.publish({"type": "event", **e.to_json()})
+        return {
+            "estop": True,
+            "sources": sorted(frame["emergency_sources"]),
+            "run_paused": paused,
+        }
+
+    def note_estop(self, text: str) -> None:
+        """Log who pressed an e-stop and why (the request's metadata) with the run."""
+        with self.lock:
+            run = self.run
+            if run is not None:
+                self.recorder.add_event(
+                    run.id,
+                    Event(self.robot.now(), EventKind.EMERGENCY, text, "StopOnEmergency", {}),
+                )
+
+    def estop_reset(self) -> dict[str, Any]:
+        """Release every emergency source whose cause is gone (judged on the last tick's
+        perception, with the operator link as it is now)."""
+        with self.lock:
+            last = self._last_sensed
+            if last is None:
+                still = sorted(self.navigator.stop_emergency.active)
+            else:
+                link_age = (
+                    self.clock.now() - self._heartbeat_wall if self.remote.autonomous else 0.0
+                )
+                still = self.navigator.stop_emergency.reset(replace(last, link_age_s=link_age))
+        return {"estop": bool(still), "sources": still}
+
+    def drive(self, speed_mps: float, steer_rad: float, mode: SteeringMode) -> None:
+        """Joystick input (manual mode only)."""
+        with self.lock:
+            if self.remote.autonomous:
+                raise ControlError("the robot is in autonomous mode: stop the run to drive it")
+            refusal = self._emergency_refusal()
+            if refusal:
+                raise ControlError(refusal)
+            self.remote.speed_mps = speed_mps
+            self.remote.steer_rad = steer_rad
+            self.remote.mode = mode
+            self._joystick_wall = self.clock.now()
+            self._heartbeat_wall = self._joystick_wall
+
+    def start_run(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        first_turn: TurnDirection | None,
+        speed_mps: float,
+        passes: int | None = None,
+        mission: MissionKind = "gps",
+    ) -> LiveRun:
+        """Put the robot at the first pass of a field and start driving it autonomously on a
+        mission (``gps``, ``map-rows`` or ``follow-rows``)."""
+        if mission not in MISSIONS:
+            raise ControlError(f"unknown mission {mission!r}")
+        camera = None
+        robot = self.robot
+        if (
+            MISSIONS[mission].camera
+            and isinstance(robot, SimulatedRobot)
+            and not robot.has_own_camera
+        ):
+            camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
+        try:
+            # The plan and the navigator (seconds on a large field) outside the lock: the loop
+            # ticks and the e-stop engages meanwhile.
+            plan = Mission.for_run(field_, first_turn, passes)
+            navigator = self._navigator(field_, plan, mission)
+            return self._start_run(
+                run_id, field_id, field_, plan, speed_mps, mission, camera, navigator
+            )
+        except BaseException:
+            if camera is not None and camera[0] is not self.row_camera:
+                camera[0].close()
+            raise
+
+    def _start_run(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        plan: Mission,
+        speed_mps: float,
+        mission: MissionKind,
+        camera: tuple[ThreadedRowCamera, Any] | None,
+        navigator: Navigator,
+    ) -> LiveRun:
+        with self.lock:
+            refusal = self.start_refusal()
+            if refusal:
+                raise ControlError(refusal)
+            turn, count = plan.first_turn, plan.pass_count
+            self._place(field_, plan, mission, camera, navigator)
+            self.navigator.follow_path.speed_mps = speed_mps
+            self.navigator.follow_headland.speed_mps = speed_mps
+            self.navigator.follow_row.speed_mps = speed_mps
+            settings = {
+                "first_turn": turn,
+                "speed_mps": speed_mps,
+                "passes": count,
+                "mission": mission,
+            }
+            self.run = LiveRun(
+                run_id, field_id, field_, plan, settings, self.robot.now(), mission_kind=mission
+            )
+            self.remote.autonomous = True
+            self.remote.speed_mps = 0.0
+            self._heartbeat_wall = self.clock.now()
+            self._run_event(
+                self.run,
+                f"run started: {mission}, {count} passes at {speed_mps:g} m/s, first turn {turn}",
+                {"status": "running", **settings},
+            )
+            return self.run
+
+    def pause(self, run_id: int | None = None) -> dict[str, Any]:
+        """Hold the robot, keeping the mission (the operator's pause).
+
+        Raises:
+            ControlError: no such run in progress, or it is not running.
+        """
+        with self.lock:
+            run = self._current(run_id)
+            try:
+                self._pause(run, PauseCause.OPERATOR, "paused by the operator")
+            except TransitionError as exc:
+                raise ControlError(str(exc)) from None
+            reason = run.pause_reason
+        return {"status": "paused", "reason": reason, "stored": self.recorder.flush()}
+
+    def resume(self, run_id: int | None = None) -> dict[str, Any]:
+        """Go on after a pause: the only way a paused run drives again.
+
+        Raises:
+            ControlError: no such run in progress, it is not paused, an emergency stop is
+                still active, or the run store cannot write.
+        """
+        with self.lock:
+            run = self._current(run_id)
+            if run.status == "paused":
+                problem = self.recorder.problem()
+                refusal = self._emergency_refusal() or (
+                    f"the run store cannot write: {problem}" if problem else None
+                )
+                if refusal:
+                    raise ControlError(refusal)
+            try:
+                run.status = next_status(run.id, run.status, RunAction.RESUME)
+            except TransitionError as exc:
+                raise ControlError(str(exc)) from None
+            run.pause_cause = run.pause_reason = None
+            self.navigator.paused = False
+            # The operator's presence counts from the resume, not from before the pause.
+            self._heartbeat_wall = self.clock.now()
+            self._run_event(run, "run resumed by the operator", {"status": "running"})
+            self.recorder.update_run(run.id, "running")
+        return {"status": "running", "reason": None, "stored": self.recorder.flush()}
+
+    def stop_run(
+        self, reason: str = "stopped by the operator", run_id: int | None = None
+    ) -> dict[str, Any]:
+        """End the run; the robot stands still in manual mode. Returns once the run's end
+        (status, statistics) is stored, or the store said it cannot write now (then they are
+        stored once it can).
+
+        Raises:
+            ControlError: no such run in progress.
+        """
+        with self.lock:
+            self._current(run_id)
+            self._finish("stopped", reason)
+            ending = self.recorder.ending
+        if ending is not None:
+            ending.join(timeout=30.0)
+        return {"status": "stopped", "reason": reason, "stored": self.recorder.flush(5.0)}
+
+    def place_robot(self, pose: Pose) -> None:
+        """Put the simulated robot at a pose (the simulator's teleport, for demos and tests).
+
+        Raises:
+            ControlError: the robot is not the simulator, a run is in progress, or the robot
+                is in autonomous mode.
+        """
+        with self.lock:
+            if not isinstance(self.robot, SimulatedRobot):
+                raise ControlError("the robot is not simulated")
+            if self.run is not None:
+                raise ControlError(f"run {self.run.id} is in progress: stop it first")
+            if self.remote.autonomous:
+                raise ControlError("the robot is in autonomous mode: stop the run first")
+            self.robot.place(pose)
+            # A joystick command from before must not drive it off from its new place.
+            self.remote.speed_mps = 0.0
+
+    def _current(self, run_id: int | None = None) -> LiveRun:
+        run = self.run
+        if run is None or (run_id is not None and run.id != run_id):
+            raise ControlError(
+                "no run in progress" if run_id is None else f"run {run_id} is not in progress"
+            )
+        return run
