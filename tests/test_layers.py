@@ -54,7 +54,17 @@ def test_the_hardware_side_never_imports_the_simulator():
 
 @pytest.mark.parametrize(
     "part",
-    ["robot.py", "navigator.py", "supervisor.py", "behaviours", "planning", "geometry", "control"],
+    [
+        "robot.py",
+        "devices.py",
+        "step.py",
+        "navigator.py",
+        "supervisor.py",
+        "behaviours",
+        "planning",
+        "geometry",
+        "control",
+    ],
 )
 def test_the_navigation_core_imports_no_device_and_no_simulator(part):
     assert _offending(_files(part), ("rowpilot.hw", "rowpilot.sim", "rowpilot.api")) == []

@@ -20,13 +20,13 @@ from __future__ import annotations
 import contextlib
 import itertools
 import logging
-import math
 import os
 
 import can
 
 from rowpilot.clock import Clock, WallClock
-from rowpilot.geometry import FieldFrame, Pose
+from rowpilot.devices import DeviceRobot
+from rowpilot.geometry import FieldFrame
 from rowpilot.hw.can_nodes import (
     CanImplements,
     CanImu,
@@ -36,10 +36,8 @@ from rowpilot.hw.can_nodes import (
 from rowpilot.hw.gnss import (
     open_gnss,
 )
-from rowpilot.robot import Actuation, RemoteControl, Sensed, perceive
-from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
+from rowpilot.sensors.gnss import GnssSource
 from rowpilot.sensors.row_camera import RowCameraSource
-from rowpilot.vehicle.kinematics import BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 
 log = logging.getLogger("rowpilot.hw")
@@ -70,8 +68,8 @@ def private_channel() -> str:
 # --- the robot -------------------------------------------------------------------------------
 
 
-class HardwareRobot:
-    """The robot over NMEA 0183 and CAN (implements ``rowpilot.robot.Robot``).
+class HardwareRobot(DeviceRobot):
+    """The robot over NMEA 0183 and CAN (``devices.DeviceRobot`` with the CAN devices).
 
     ``sense`` polls the GNSS source (through :class:`GnssPose`: roll and pitch from the
     receiver's ``$PSSN,HRP`` when it reports them, else from the CAN IMU), the wheel modules'
@@ -110,111 +108,37 @@ class HardwareRobot:
         roll_compensation: bool = True,
         poll_bus: bool = False,
     ) -> None:
-        self.gnss = gnss
-        self.wheels = wheels
-        self.implements = implements
-        self.imu = imu
-        self.vehicle = vehicle
-        self.control_dt = control_dt
-        self._clock: Clock = clock or WallClock()
-        self.row_camera = row_camera
-        self.poll_bus = poll_bus
-        self.localisation = GnssPose(frame, vehicle, imu, roll_compensation=roll_compensation)
-        self.last_reading: GnssReading | None = None
-        self.command_errors = 0
-        self._body = BodyFromWheels(vehicle)
-        self._measured_speed = 0.0
-
-    @property
-    def frame(self) -> FieldFrame:
-        """The field frame (a new field's frame replaces it: the robot stays where it is)."""
-        return self.localisation.frame
-
-    @frame.setter
-    def frame(self, frame: FieldFrame) -> None:
-        self.localisation.frame = frame
-        self.localisation.pose = None
-
-    def now(self) -> float:
-        """The navigation clock."""
-        return self._clock.now()
-
-    def advance_period(self) -> None:
-        """Nothing: the real world moves on by itself."""
-
-    @property
-    def hitch_height_m(self) -> float:
-        """The hitch controller's last reported height (nan before it or on a sensor fault)."""
-        return self.implements.hitch_height_m
-
-    @property
-    def speed_mps(self) -> float:
-        """The robot middle's speed from the wheels' measured angles and speeds."""
-        return self._measured_speed
-
-    def truth(self) -> Pose | None:
-        """No truth on a real robot."""
-        return None
-
-    def place(self, pose: Pose) -> bool:
-        """A real robot is driven there by the operator."""
-        return False
-
-    def sense(
-        self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
-    ) -> Sensed:
-        """Poll the receiver, the bus and the camera."""
-        t = self._clock.now()
-        if self.poll_bus:
-            self.wheels.poll()
-            self.implements.poll()
-            if self.imu is not None:
-                self.imu.poll()
-        wheels = self.wheels.measurements(t)
-        sensed = perceive(
-            t,
-            self.localisation,
-            self.gnss,
+        super().__init__(
+            gnss,
             wheels,
-            self.wheels.silence_s(t),
-            self.row_camera,
-            remote,
-            link_age_s,
-            console_estop,
+            implements,
+            implements,
+            frame=frame,
+            vehicle=vehicle,
+            control_dt=control_dt,
+            clock=clock or WallClock(),
+            imu=imu,
+            row_camera=row_camera,
+            roll_compensation=roll_compensation,
         )
-        self.last_reading = self.localisation.last_reading
-        heard = [w for w in wheels if w is not None]
-        if len(heard) == len(wheels):
-            bv = self._body([w.angle_rad for w in heard], [w.speed_mps for w in heard])
-            self._measured_speed = math.hypot(bv.vx_mps, bv.vy_mps)
-        return sensed
+        self.can_wheels = wheels
+        self.implements = implements
+        self.can_imu = imu
+        self.poll_bus = poll_bus
 
-    def actuate(self, act: Actuation) -> None:
-        """Send the tick's wheel commands, the hitch valve and the lamps."""
-        sp = act.setpoints
-        try:
-            self.wheels.command(sp.angles_rad, sp.speeds_mps, act.steer_valves, act.drive_valves)
-        except ValueError as exc:
-            # A value the message cannot carry is a bug upstream: never send it clipped.
-            self.command_errors += 1
-            if self.command_errors == 1:
-                log.error("wheel command not sent (%s): valves to neutral", exc)
-            self.wheels.neutral()
-        self.implements.command_hitch(act.hitch_valve)
-        self.implements.command_lamps(act.lamps)
+    @property
+    def gnss(self) -> GnssSource:
+        """The receiver navigation reads."""
+        return self.gnss_source
 
-    def neutral(self) -> None:
-        """Every valve to neutral now: the wheel modules' and the hitch's."""
-        self.wheels.neutral()
-        self.implements.command_hitch(0)
-
-    def close(self) -> None:
-        """Stop the receiver's and the adapters' threads and close their ports and buses."""
-        for part in (self.gnss, self.wheels, self.implements, self.imu, self.row_camera):
-            close = getattr(part, "close", None)
-            if close is not None:
-                with contextlib.suppress(Exception):
-                    close()
+    def poll(self) -> None:
+        """Take the CAN frames off the bus (the simulator's deterministic way; on hardware the
+        adapters' receive threads do)."""
+        if self.poll_bus:
+            self.can_wheels.poll()
+            self.implements.poll()
+            if self.can_imu is not None:
+                self.can_imu.poll()
 
 
 # --- builders --------------------------------------------------------------------------------

@@ -162,7 +162,7 @@ class SimBusNodes:
             n.close()
 
 
-class ProtocolSimRobot(HardwareRobot, SimulatedRobot):
+class ProtocolSimRobot(SimulatedRobot, HardwareRobot):
     """The hardware robot with the simulated platform behind the protocols: its controllers
     on python-can's virtual bus (stepped with the dynamics, in the caller's thread), its IMU
     there too, and its receiver read directly, through NMEA bytes, or over TCP.
@@ -221,18 +221,9 @@ class ProtocolSimRobot(HardwareRobot, SimulatedRobot):
         platform.start()
 
     @property
-    def speed_mps(self) -> float:
-        """The robot middle's true speed (the simulator's truth, as for SimRobot)."""
-        return self.platform.speed_mps
-
-    @property
     def hitch(self) -> HitchSim:
         """The simulated hitch."""
         return self.platform.hitch
-
-    def truth(self) -> Pose:
-        """The true pose."""
-        return self.platform.pose
 
     def advance_period(self) -> None:
         """Step the platform's dynamics and controllers one period on; emit its NMEA."""

@@ -21,18 +21,18 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
 from rowpilot.clock import SimClock
+from rowpilot.devices import DeviceRobot
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.robot import Actuation, RemoteControl, Sensed, perceive
-from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSim, GnssSimParams, GnssSource
+from rowpilot.sensors.gnss import GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.terrain import Terrain
 from rowpilot.vehicle.hitch import HitchSim
-from rowpilot.vehicle.hydraulics import WheelModuleFaults, WheelModuleSim
+from rowpilot.vehicle.hydraulics import WheelMeasurement, WheelModuleFaults, WheelModuleSim
 from rowpilot.vehicle.kinematics import BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 
@@ -213,9 +213,71 @@ class SimulatedRobot:
         return self.platform.pose
 
 
-class SimRobot(SimulatedRobot):
-    """The simulated platform with its devices called directly (no bus, no NMEA unless
-    ``gnss_source`` wraps the receiver): the headless simulation's fast path.
+class SimWheelModules:
+    """The platform's four wheel modules as a robot's device (``devices.WheelModules``), called
+    directly: their measurements as read this tick, how long each has been silent, and the
+    valve openings held until the next tick (the simulated modules close no loop of their own:
+    the setpoints are WheelAngleControl's and WheelSpeedControl's to follow)."""
+
+    def __init__(self, platform: SimPlatform) -> None:
+        self.platform = platform
+        self._last_heard = [0.0] * len(platform.modules)
+
+    def measurements(self, now_s: float) -> tuple[WheelMeasurement | None, ...]:
+        out = []
+        for i, m in enumerate(self.platform.modules):
+            meas = m.measurement()
+            if meas is not None:
+                self._last_heard[i] = now_s
+            out.append(meas)
+        return tuple(out)
+
+    def silence_s(self, now_s: float) -> tuple[float, ...]:
+        return tuple(now_s - t for t in self._last_heard)
+
+    def command(
+        self,
+        angles_rad: Sequence[float | None],
+        speeds_mps: Sequence[float | None],
+        steer_valves: Sequence[float | None] | None = None,
+        drive_valves: Sequence[float | None] | None = None,
+    ) -> None:
+        p = self.platform
+        if steer_valves is not None:
+            p.steer = steer_valves  # type: ignore[assignment]
+        if drive_valves is not None:
+            p.drive = drive_valves  # type: ignore[assignment]
+
+    def neutral(self) -> None:
+        self.platform.steer = [0.0] * 4
+        self.platform.drive = [0.0] * 4
+
+
+class SimImplements:
+    """The platform's hitch and lamps as a robot's devices (``devices.Hitch``,
+    ``devices.Lamps``): the hitch sensor reads the height exactly; the valve is held until the
+    next tick; the lamps are kept as switched (the simulator shows them in telemetry only)."""
+
+    def __init__(self, platform: SimPlatform) -> None:
+        self.platform = platform
+        self.lamps: dict[str, bool] = {}
+
+    @property
+    def hitch_height_m(self) -> float:
+        return self.platform.hitch.height_m
+
+    def command_hitch(self, valve: int) -> None:
+        self.platform.hitch_valve = valve
+
+    def command_lamps(self, lamps: Mapping[str, bool]) -> None:
+        self.lamps = dict(lamps)
+
+
+class SimRobot(SimulatedRobot, DeviceRobot):
+    """The simulated platform with its devices called directly (``SimWheelModules``,
+    ``SimImplements``, the receiver and the IMU; no bus, no NMEA unless ``gnss_source`` wraps
+    the receiver): the headless simulation's fast path. ``sense`` and ``actuate`` are
+    ``devices.DeviceRobot``'s, as the hardware robot's.
 
     Args:
         vehicle, frame, gnss, pose, seed, dynamics_dt_s, roll_deg, wheel_faults, row_camera:
@@ -243,8 +305,7 @@ class SimRobot(SimulatedRobot):
         roll_compensation: bool = True,
         gnss_source: Callable[[SimPlatform], GnssSource] | None = None,
     ) -> None:
-        self.vehicle = vehicle
-        self.platform = SimPlatform(
+        self.platform = platform = SimPlatform(
             vehicle,
             frame,
             gnss,
@@ -256,17 +317,21 @@ class SimRobot(SimulatedRobot):
             wheel_faults=wheel_faults,
             imu=imu,
         )
+        implements = SimImplements(platform)
+        DeviceRobot.__init__(
+            self,
+            gnss_source(platform) if gnss_source is not None else platform.gnss,
+            SimWheelModules(platform),
+            implements,
+            implements,
+            frame=frame,
+            vehicle=vehicle,
+            control_dt=platform.control_dt,
+            clock=platform.clock,
+            imu=platform.imu,
+            roll_compensation=roll_compensation,
+        )
         self.row_camera = row_camera
-        self.frame = frame
-        self.control_dt = self.platform.control_dt
-        self.gnss_source: GnssSource = (
-            gnss_source(self.platform) if gnss_source is not None else self.platform.gnss
-        )
-        self.localisation = GnssPose(
-            frame, vehicle, self.platform.imu, roll_compensation=roll_compensation
-        )
-        self.last_reading: GnssReading | None = None
-        self._last_heard = [0.0] * 4
 
     @property
     def gnss(self) -> GnssSim:
@@ -277,11 +342,6 @@ class SimRobot(SimulatedRobot):
     def hitch(self) -> HitchSim:
         """The simulated hitch."""
         return self.platform.hitch
-
-    @property
-    def hitch_height_m(self) -> float:
-        """Hitch height (the hitch sensor reads it exactly)."""
-        return self.platform.hitch.height_m
 
     def advance_period(self) -> None:
         """Move the dynamics on by one control period with the valves held."""
@@ -294,46 +354,5 @@ class SimRobot(SimulatedRobot):
         self.localisation.pose = None
         return True
 
-    def sense(
-        self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
-    ) -> Sensed:
-        """Poll the GNSS, the IMU and the wheel modules."""
-        t = self.platform.clock.now()
-        wheels = []
-        silence = []
-        for i, m in enumerate(self.platform.modules):
-            meas = m.measurement()
-            if meas is not None:
-                self._last_heard[i] = t
-            wheels.append(meas)
-            silence.append(t - self._last_heard[i])
-        sensed = perceive(
-            t,
-            self.localisation,
-            self.gnss_source,
-            tuple(wheels),
-            tuple(silence),
-            self.row_camera,
-            remote,
-            link_age_s,
-            console_estop,
-        )
-        self.last_reading = self.localisation.last_reading
-        return sensed
-
-    def actuate(self, act: Actuation) -> None:
-        """Hold the tick's valve commands until the next tick."""
-        p = self.platform
-        p.steer = act.steer_valves
-        p.drive = act.drive_valves
-        p.hitch_valve = act.hitch_valve
-
-    def neutral(self) -> None:
-        """Every valve to neutral now."""
-        p = self.platform
-        p.steer = [0.0] * 4
-        p.drive = [0.0] * 4
-        p.hitch_valve = 0
-
     def close(self) -> None:
-        """Nothing to release."""
+        """Nothing to release (the row camera is its owner's to close)."""
