@@ -11,13 +11,22 @@ from pathlib import Path
 import pytest
 
 from rowpilot.field.io import load_field
+from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlError, ControlLoop
 from rowpilot.runs.export import mapped_rows_geojson
 from rowpilot.runs.store import RunStore, RunWriter
+from rowpilot.sim.robot import SimRobot
+from rowpilot.sim.simulation import default_gnss
+from rowpilot.vehicle.params import VehicleParams
 
 from .conftest import Heartbeat
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
+
+
+def _simulator(frame: FieldFrame, pose: Pose) -> SimRobot:
+    """The embedded simulator called directly (what ``serve --can direct`` chooses)."""
+    return SimRobot(VehicleParams(), frame, default_gnss(), pose)
 
 
 def test_the_live_loop_maps_rows_into_the_store(tmp_path):
@@ -27,7 +36,12 @@ def test_the_live_loop_maps_rows_into_the_store(tmp_path):
     writer = RunWriter(db)
     published: list[dict] = []
     loop = ControlLoop(
-        field, store=store, writer=writer, publish=published.append, vision="geometric"
+        field,
+        robot_factory=_simulator,
+        store=store,
+        writer=writer,
+        publish=published.append,
+        vision="geometric",
     )
     try:
         run_id = store.create_run(None, {"mission": "map-rows"}, 0.0)
@@ -68,7 +82,7 @@ def test_the_live_loop_maps_rows_into_the_store(tmp_path):
 
 def test_an_unknown_mission_is_refused():
     field = load_field(EXAMPLE)
-    loop = ControlLoop(field)
+    loop = ControlLoop(field, robot_factory=_simulator)
     with pytest.raises(ControlError, match="unknown mission"):
         loop.start_run(1, 1, field, None, 0.3, mission="camera-only")  # type: ignore[arg-type]
 

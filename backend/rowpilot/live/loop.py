@@ -17,7 +17,7 @@ from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event
 from rowpilot.field.model import Field
-from rowpilot.geometry import FieldFrame, Pose
+from rowpilot.geometry import Pose
 from rowpilot.live import telemetry
 from rowpilot.live.commands import Commands, ControlError
 from rowpilot.live.recorder import Recorder
@@ -38,8 +38,7 @@ from rowpilot.sensors.row_camera import (
     make_detector,
     vision_available,
 )
-from rowpilot.sim.robot import SimRobot, SimulatedRobot
-from rowpilot.sim.simulation import default_gnss
+from rowpilot.sim.robot import SimulatedRobot
 from rowpilot.supervisor import MissionKind
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.params import VehicleParams
@@ -56,9 +55,9 @@ class ControlLoop(Commands):
         self,
         field_: Field,
         *,
+        robot_factory: RobotFactory,
         vehicle: VehicleParams | None = None,
         camera: CameraParams | None = None,
-        robot_factory: RobotFactory | None = None,
         publish: Callable[[dict[str, Any]], None] = lambda frame: None,
         store: Any = None,
         writer: Any = None,
@@ -75,7 +74,8 @@ class ControlLoop(Commands):
         # The storage side: samples, events, mapped rows and run status to the one writer.
         self.recorder = Recorder(store, writer)
         self.seed = seed
-        self.robot_factory = robot_factory or self._sim_robot
+        # The robot is the composition root's choice (api/system.py): the loop only builds it.
+        self.robot_factory = robot_factory
         self.link_timeout_s = link_timeout_s
         # StopOnEmergency's timeouts; the operator link's is ``link_timeout_s``.
         self.emergency = replace(emergency or EmergencyParams(), link_timeout_s=link_timeout_s)
@@ -194,10 +194,6 @@ class ControlLoop(Commands):
         """The navigator's events since the last call (so the list does not grow for ever)."""
         events, self.navigator.events = self.navigator.events, []
         return events
-
-    def _sim_robot(self, frame: FieldFrame, pose: Pose) -> Robot:
-        """The embedded simulator, standing at ``pose`` (the default robot)."""
-        return SimRobot(self.vehicle, frame, default_gnss(), pose, seed=self.seed)
 
     def start(self) -> None:
         """Start the loop thread."""
