@@ -2,8 +2,7 @@
 // W/A/S/D), in a chosen steering mode. While the stick is off centre the console repeats the
 // command every 100 ms; the server takes the speed back to zero if it hears nothing for 0.5 s.
 
-export type SteeringMode = "front" | "rear" | "opposite" | "parallel";
-export type DriveCommand = { speed_mps: number; steer_rad: number; steering_mode: SteeringMode };
+import type { DriveCommand, SteeringMode } from "./types";
 
 const MAX_STEER_RAD = (85 * Math.PI) / 180;
 const REPEAT_MS = 100;

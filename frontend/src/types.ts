@@ -4,6 +4,9 @@ import type { components } from "./api/client";
 
 type S = components["schemas"];
 export type Frame = S["TelemetryFrame"];
+/** The joystick command POST /api/drive takes. */
+export type DriveCommand = S["Drive"];
+export type SteeringMode = DriveCommand["steering_mode"];
 export type FieldDetail = S["FieldDetail"];
 export type FirstTurn = S["FirstTurnPlan"];
 export type RouteCheck = S["RouteCheck"];
