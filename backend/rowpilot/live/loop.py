@@ -20,6 +20,7 @@ from rowpilot.field.model import Field
 from rowpilot.geometry import Pose
 from rowpilot.live import telemetry
 from rowpilot.live.commands import Commands, ControlError
+from rowpilot.live.frame import TelemetryFrame
 from rowpilot.live.recorder import Recorder
 from rowpilot.live.run import LiveRun
 from rowpilot.navigator import Navigator, NavigatorParams
@@ -255,10 +256,11 @@ class ControlLoop(Commands):
                 self._readings.append(reading)
                 self._reading_cond.notify_all()
             self._safety_pause()
-            frame = self._telemetry(sensed, act)
+            model = self._telemetry(sensed, act)
+            frame = telemetry.frame_json(model)
             events = self._take_events()
             mapped = self._mapped_rows(sensed.t_s)
-            self._record(sensed, act, frame, events)
+            self._record(sensed, act, model, events)
             self.last_frame = frame
             stored, self._outbox = self._outbox, []
             step.advance(self.robot)
@@ -282,7 +284,7 @@ class ControlLoop(Commands):
 
     # --- telemetry and storage -----------------------------------------------------------
 
-    def _telemetry(self, sensed: Sensed, act: Actuation) -> dict[str, Any]:
+    def _telemetry(self, sensed: Sensed, act: Actuation) -> TelemetryFrame:
         """The tick's telemetry frame (``telemetry.telemetry_frame``)."""
         return telemetry.telemetry_frame(
             sensed,
@@ -295,7 +297,7 @@ class ControlLoop(Commands):
         )
 
     def _record(
-        self, sensed: Sensed, act: Actuation, frame: dict[str, Any], events: list[Event]
+        self, sensed: Sensed, act: Actuation, frame: TelemetryFrame, events: list[Event]
     ) -> None:
         """Record the tick with the run in progress (its samples, the store), and end the run
         when it is over."""

@@ -12,6 +12,7 @@ from typing import Any
 
 from rowpilot.events import Event
 from rowpilot.geometry import FieldFrame
+from rowpilot.live.frame import TelemetryFrame
 from rowpilot.live.run import LiveRun
 from rowpilot.live.telemetry import stored_sample
 from rowpilot.navigator import MappedRowPoint, Navigator
@@ -42,7 +43,7 @@ class Recorder:
         sensed: Sensed,
         act: Actuation,
         nav: Navigator,
-        frame: dict[str, Any],
+        frame: TelemetryFrame,
         events: list[Event],
     ) -> None:
         """Queue a tick's sample (from its telemetry frame) and its events with the run."""

@@ -1,19 +1,36 @@
-"""The dicts a tick of the live loop publishes and stores, built from plain data: the telemetry
-frame (the WebSocket's ``telemetry`` message), the stored sample, the mapped-rows event and the
-summary stored with a run's end. No I/O, no clock, no lock: the loop calls them under its lock.
+"""What a tick of the live loop publishes and stores, built from plain data: the telemetry frame
+(``live/frame.py``'s model; its JSON is the WebSocket's ``telemetry`` message), the sample stored
+from it, the mapped-rows event and the summary stored with a run's end. No I/O, no clock, no
+lock: the loop calls them under its lock.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, cast
 
 from rowpilot.events import Event, EventKind
+from rowpilot.live.frame import (
+    BehaviourState,
+    Hitch,
+    Lamps,
+    Perception,
+    RowLine,
+    StoreHealth,
+    TelemetryFrame,
+    TelemetryPose,
+    TruePose,
+    VisionTelemetry,
+    WheelTelemetry,
+)
 from rowpilot.live.run import LiveRun
 from rowpilot.navigator import MappedRowPoint, Navigator
 from rowpilot.robot import Actuation, Robot, Sensed
 from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS
 from rowpilot.sensors.row_camera import Vision
 from rowpilot.supervisor import encode_state
+
+#: A run in progress, as telemetry shows it.
+RunStatus = Literal["running", "paused"]
 
 
 def telemetry_frame(
@@ -25,8 +42,8 @@ def telemetry_frame(
     *,
     autonomous: bool,
     store: dict[str, Any],
-) -> dict[str, Any]:
-    """The telemetry frame of a tick.
+) -> TelemetryFrame:
+    """The telemetry frame of a tick, as the one model that defines it (``live/frame.py``).
 
     Args:
         sensed: the tick's perception.
@@ -38,107 +55,111 @@ def telemetry_frame(
         store: the run store's health (``{"ok": ..., "reason": ...}``).
     """
     pose = sensed.pose
+    pose_model: TelemetryPose | None = None
     if pose is not None:
         geo = robot.frame.point_to_wgs84(pose.x, pose.y)
-        pose_json: dict[str, Any] | None = {
-            "x": pose.x,
-            "y": pose.y,
-            "heading": pose.heading,
-            "lat": geo.lat,
-            "lon": geo.lon,
-        }
-    else:
-        pose_json = None
+        pose_model = TelemetryPose(
+            x=pose.x, y=pose.y, heading=pose.heading, lat=geo.lat, lon=geo.lon
+        )
     m = act.motion
     truth = robot.truth()
     auto, act_mid, rows = nav.supervisor.perception
-    wheels = sensed.wheels
     fr = nav.follow_row
     line = fr.line
-    vision: dict[str, Any] | None = None
+    vision: VisionTelemetry | None = None
     if nav.mission_spec.camera and run is not None:
-        vision = {
-            "images": fr.images_seen,
-            "images_added": fr.images_added,
-            "points": len(fr.points),
-            "reg_points": line.points if line else 0,
-            "row_fitted": line is not None,
-            "line": ({"x": line.x, "y": line.y, "heading": line.heading_rad} if line else None),
-            "row_lateral_error_m": line.lateral_error_m if line else None,
-            "row_heading_error_rad": line.heading_error_rad if line else None,
-        }
-    return {
-        "type": "telemetry",
-        "t": sensed.t_s,
-        "mission": run.mission_kind if run else None,
-        "vision": vision,
-        "mode": "autonomous" if autonomous else "manual",
-        "estop": nav.stop_emergency.engaged,
-        "emergency_sources": dict(nav.stop_emergency.active),
-        "paused": nav.paused,
-        "run_id": run.id if run else None,
-        "run_status": run.status if run else None,
-        "pause_reason": run.pause_reason if run else None,
-        "store": store,
-        "pass": (run.mission.current + 1) if run else None,
-        "field_id": run.field_id if run else None,
-        "pose": pose_json,
-        "true_pose": ({"x": truth.x, "y": truth.y, "heading": truth.heading} if truth else None),
-        "speed_setpoint_mps": _speed_setpoint(act),
-        "speed_mps": robot.speed_mps,
-        "lateral_error_m": m.lateral_error_m if m else 0.0,
-        "heading_error_rad": m.heading_error_rad if m else 0.0,
-        "gps_quality": sensed.gnss_quality.value,
-        "transmitted": act.transmitted,
-        "behaviours": nav.supervisor.state(),
-        "perception": {
-            "Autonomous": bool(auto),
-            "ActInMidField": bool(act_mid),
-            "RowsInViewOfCam": bool(rows),
+        vision = VisionTelemetry(
+            images=fr.images_seen,
+            images_added=fr.images_added,
+            points=len(fr.points),
+            reg_points=line.points if line else 0,
+            row_fitted=line is not None,
+            line=RowLine(x=line.x, y=line.y, heading=line.heading_rad) if line else None,
+            row_lateral_error_m=line.lateral_error_m if line else None,
+            row_heading_error_rad=line.heading_error_rad if line else None,
+        )
+    return TelemetryFrame(
+        type="telemetry",
+        t=sensed.t_s,
+        mission=run.mission_kind if run else None,
+        vision=vision,
+        mode="autonomous" if autonomous else "manual",
+        estop=nav.stop_emergency.engaged,
+        emergency_sources=dict(nav.stop_emergency.active),
+        paused=nav.paused,
+        run_id=run.id if run else None,
+        run_status=cast(RunStatus, run.status) if run else None,
+        pause_reason=run.pause_reason if run else None,
+        store=StoreHealth(**store),
+        field_id=run.field_id if run else None,
+        pose=pose_model,
+        true_pose=TruePose(x=truth.x, y=truth.y, heading=truth.heading) if truth else None,
+        speed_setpoint_mps=act.command.speed_mps,
+        speed_mps=robot.speed_mps,
+        lateral_error_m=m.lateral_error_m if m else 0.0,
+        heading_error_rad=m.heading_error_rad if m else 0.0,
+        gps_quality=sensed.gnss_quality,
+        transmitted=act.transmitted,
+        behaviours={
+            name: BehaviourState(**state) for name, state in nav.supervisor.state().items()
         },
-        "lamps": act.lamps,
-        "hitch": {"height_m": robot.hitch_height_m, "target_m": nav.hitch.target_m},
-        "wheels": [
-            {
-                "angle_rad": w.angle_rad if w else None,
-                "speed_mps": w.speed_mps if w else None,
-                "angle_setpoint_rad": act.setpoints.angles_rad[i],
-                "speed_setpoint_mps": act.setpoints.speeds_mps[i],
-            }
-            for i, w in enumerate(wheels)
+        perception=Perception(
+            Autonomous=bool(auto), ActInMidField=bool(act_mid), RowsInViewOfCam=bool(rows)
+        ),
+        lamps=Lamps(**act.lamps),
+        hitch=Hitch(height_m=robot.hitch_height_m, target_m=nav.hitch.target_m),
+        wheels=[
+            WheelTelemetry(
+                angle_rad=w.angle_rad if w else None,
+                speed_mps=w.speed_mps if w else None,
+                angle_setpoint_rad=act.setpoints.angles_rad[i],
+                speed_setpoint_mps=act.setpoints.speeds_mps[i],
+            )
+            for i, w in enumerate(sensed.wheels)
         ],
-    }
+        # ``pass`` is a Python keyword: given by its name on the wire.
+        **{"pass": (run.mission.current + 1) if run else None},
+    )
+
+
+def frame_json(frame: TelemetryFrame) -> dict[str, Any]:
+    """The frame as the WebSocket sends it (and ``GET /api/state`` answers): its JSON keys,
+    ``pass`` by its name on the wire."""
+    return frame.model_dump(mode="json", by_alias=True)
 
 
 def stored_sample(
-    sensed: Sensed, act: Actuation, nav: Navigator, run: LiveRun, frame: dict[str, Any]
+    sensed: Sensed, act: Actuation, nav: Navigator, run: LiveRun, frame: TelemetryFrame
 ) -> dict[str, Any]:
     """The sample a tick stores with the run, from its telemetry frame (``telemetry_frame``)."""
     m = act.motion
-    p = frame["pose"] or {}
+    p = frame.pose
+    wheels = frame.wheels or []
     return {
         "t": sensed.t_s,
-        "x": p.get("x"),
-        "y": p.get("y"),
-        "heading": p.get("heading"),
-        "lat": p.get("lat"),
-        "lon": p.get("lon"),
-        "speed_mps": frame["speed_mps"],
-        "speed_setpoint_mps": frame["speed_setpoint_mps"],
+        "x": p.x if p else None,
+        "y": p.y if p else None,
+        "heading": p.heading if p else None,
+        "lat": p.lat if p else None,
+        "lon": p.lon if p else None,
+        "speed_mps": frame.speed_mps,
+        "speed_setpoint_mps": frame.speed_setpoint_mps,
         "lateral_error_m": m.lateral_error_m if m else None,
         "heading_error_rad": m.heading_error_rad if m else None,
-        "gps_quality": frame["gps_quality"],
+        "gps_quality": frame.gps_quality.value if frame.gps_quality else None,
         "behaviour": act.transmitted,
         "pass_index": run.mission.current,
         "act_in_mid_field": nav.check_actuator.act_in_mid_field,
         "rows_in_view": nav.check_rows.rows_in_view,
-        "mode": frame["mode"],
-        "estop": frame["estop"],
-        "behaviours": encode_state(frame["behaviours"]),
-        **{
-            column: w["angle_rad"]
-            for column, w in zip(WHEEL_ANGLE_COLUMNS, frame["wheels"], strict=True)
-        },
+        "mode": frame.mode,
+        "estop": frame.estop,
+        "behaviours": encode_state(
+            {
+                name: {"released": b.released, "suppressed": b.suppressed}
+                for name, b in (frame.behaviours or {}).items()
+            }
+        ),
+        **{column: w.angle_rad for column, w in zip(WHEEL_ANGLE_COLUMNS, wheels, strict=True)},
     }
 
 
@@ -178,8 +199,3 @@ def run_summary(run: LiveRun, nav: Navigator, detector: Vision) -> dict[str, Any
             "mapped_points": run.mapped_points,
         }
     return summary
-
-
-def _speed_setpoint(act: Actuation) -> float:
-    """The transmitted speed setpoint of the robot middle."""
-    return act.command.speed_mps
