@@ -161,3 +161,24 @@ def test_a_run_without_a_mission_is_a_gps_run_and_a_bad_mission_is_422(server):
     assert server.http.get(f"/api/runs/{run_id}").json()["settings"]["mission"] == "gps"
     rows = server.http.get(f"/api/runs/{run_id}/export.rows.geojson").json()
     assert rows == {"type": "FeatureCollection", "features": []}
+
+
+def test_a_run_started_after_the_robot_stood_elsewhere_sees_it_where_it_was_put():
+    # Starting a run puts the simulated robot at the first pass: the GNSS readings measured
+    # before, still on their way, must not tell navigation it is where it stood (StopOutsideField
+    # fired on the first tick and ended the run at once).
+    field = load_field(EXAMPLE)
+    loop = ControlLoop(field, robot_factory=_simulator)
+    for _ in range(20):
+        loop.tick()
+    loop.place_robot(Pose(5.0, 30.0, 0.0))
+    for _ in range(20):
+        loop.tick()
+    loop.start_run(1, 1, field, "right", 1.0)
+    transmitted = []
+    for _ in range(15):
+        loop.heartbeat()
+        transmitted.append(loop.tick()["transmitted"])
+    assert "StopOutsideField" not in transmitted
+    assert transmitted[-10:] == ["FollowPath"] * 10
+    assert loop.run is not None and loop.run.status == "running"

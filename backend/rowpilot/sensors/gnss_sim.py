@@ -305,3 +305,8 @@ class GnssSim:
         while queue and queue[0].received_s <= limit:
             out.append(queue.popleft())
         return out
+
+    def discard_queued(self) -> None:
+        """Drop the readings measured but not yet arrived: the robot was put somewhere else
+        (the simulator's stand-in for driving it there), and they tell of where it was."""
+        self._queue.clear()

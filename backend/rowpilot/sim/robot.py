@@ -160,8 +160,10 @@ class SimPlatform:
         self.advance(self.substeps)
 
     def place(self, pose: Pose) -> None:
-        """Put the robot somewhere (the simulator's stand-in for driving it there)."""
+        """Put the robot somewhere (the simulator's stand-in for driving it there). The GNSS
+        readings measured before, still on their way, are dropped: they tell of where it was."""
         self.pose = pose
+        self.gnss.discard_queued()
 
 
 class SimulatedRobot:
