@@ -36,6 +36,10 @@ from rowpilot.vehicle.hydraulics import WheelMeasurement, WheelModuleFaults, Whe
 from rowpilot.vehicle.kinematics import BodyFromWheels
 from rowpilot.vehicle.params import VehicleParams
 
+#: Put within this of where it stands (and of its heading), the robot has not moved.
+_SAME_PLACE_M = 0.01
+_SAME_HEADING_RAD = 1e-3
+
 
 class SimPlatform:
     """The simulated platform: truth, four hydraulic wheel modules, the hitch, the GNSS
@@ -160,10 +164,17 @@ class SimPlatform:
         self.advance(self.substeps)
 
     def place(self, pose: Pose) -> None:
-        """Put the robot somewhere (the simulator's stand-in for driving it there). The GNSS
-        readings measured before, still on their way, are dropped: they tell of where it was."""
+        """Put the robot somewhere (the simulator's stand-in for driving it there). Put
+        elsewhere, the GNSS readings measured before and still on their way are dropped: they
+        tell of where it was (put where it stands, they are its own)."""
+        old = self.pose
+        moved = (
+            math.hypot(pose.x - old.x, pose.y - old.y) > _SAME_PLACE_M
+            or abs(math.remainder(pose.heading - old.heading, 2.0 * math.pi)) > _SAME_HEADING_RAD
+        )
         self.pose = pose
-        self.gnss.discard_queued()
+        if moved:
+            self.gnss.discard_queued()
 
 
 class SimulatedRobot:
