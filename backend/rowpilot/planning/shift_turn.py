@@ -29,13 +29,7 @@ from typing import Literal
 import numpy as np
 
 from rowpilot.planning import headland
-from rowpilot.planning.turns import (
-    BRAKE_MPS2,
-    CRAB_ANGLE_RAD,
-    HOE_CLEAR_M,
-    Leg,
-    LegTurn,
-)
+from rowpilot.planning.turns import CRAB_ANGLE_RAD, Leg, LegTurn, PassEnd
 from rowpilot.vehicle.params import VehicleParams
 
 Point = tuple[float, float]
@@ -85,18 +79,9 @@ def shift_turn(
     """
     if not 0.0 < shift_m < working_width_m:
         raise ValueError(f"the shift must lie between 0 and {working_width_m} m, not {shift_m}")
-    side = 1.0 if turn == "left" else -1.0
-    ux, uy = math.cos(heading_rad), math.sin(heading_rad)
-    nx, ny = -uy * side, ux * side  # towards the next pass
-
-    def at(t: float, lat: float) -> Point:
-        return (start[0] + t * ux + lat * nx, start[1] + t * uy + lat * ny)
-
-    to_edge = headland.distance_to_boundary(start, heading_rad, boundary)
-    if to_edge is None:
-        raise ValueError("the pass does not cross the headland boundary ahead")
-    t_a = (a[0] - start[0]) * ux + (a[1] - start[1]) * uy
-    t1 = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M + speed_mps**2 / (2.0 * BRAKE_MPS2)
+    end = PassEnd.of(a, heading_rad, start, boundary, turn, vehicle, speed_mps)
+    at, t_a, t1 = end.at, end.t_a, end.t_stop
+    ux, uy, nx, ny = end.ux, end.uy, end.nx, end.ny
     t2 = t1 + shift_m / math.tan(CRAB_ANGLE_RAD)
     # The loop from the shifted line, a's station on it: its lead-in runs along that line, and
     # the loop is kept from where the crab ends. Where the loop would begin before that (at

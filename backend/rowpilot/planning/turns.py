@@ -46,6 +46,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -128,6 +129,62 @@ def _disc_radius(vehicle: VehicleParams, centre_y: float) -> float:
     return max(math.hypot(x, y - centre_y) for x, y in vehicle.contour)
 
 
+@dataclass(frozen=True, slots=True)
+class PassEnd:
+    """Where a turn planned in legs leaves its pass: the pass's axes and stations along it.
+
+    Attributes:
+        start: a point of the pass line (its start).
+        ux, uy: along the pass; nx, ny: across it, towards the next pass.
+        t_a: the station of a (where the turn is generated).
+        t_out: the station where the hoe is ``HOE_CLEAR_M`` out of the main field ...
+        t_stop: ... and where the robot has braked from the pass's speed after that.
+    """
+
+    start: Point
+    ux: float
+    uy: float
+    nx: float
+    ny: float
+    t_a: float
+    t_out: float
+    t_stop: float
+
+    @classmethod
+    def of(
+        cls,
+        a: Point,
+        heading_rad: float,
+        start: Point,
+        boundary: Sequence[Point],
+        turn: Literal["left", "right"],
+        vehicle: VehicleParams,
+        speed_mps: float,
+    ) -> PassEnd:
+        """The end of the pass through ``start`` with heading ``heading_rad`` at ``boundary``.
+
+        Raises:
+            ValueError: the pass does not cross the boundary ahead.
+        """
+        side = 1.0 if turn == "left" else -1.0
+        ux, uy = math.cos(heading_rad), math.sin(heading_rad)
+        to_edge = headland.distance_to_boundary(start, heading_rad, boundary)
+        if to_edge is None:
+            raise ValueError("the pass does not cross the headland boundary ahead")
+        t_a = (a[0] - start[0]) * ux + (a[1] - start[1]) * uy
+        # The hoe HOE_CLEAR_M past the main field, and room to brake from the pass's speed.
+        t_out = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M
+        t_stop = t_out + speed_mps**2 / (2.0 * BRAKE_MPS2)
+        return cls(start, ux, uy, -uy * side, ux * side, t_a, t_out, t_stop)
+
+    def at(self, t: float, lat: float) -> Point:
+        """The point at station t along the pass, ``lat`` towards the next pass."""
+        return (
+            self.start[0] + t * self.ux + lat * self.nx,
+            self.start[1] + t * self.uy + lat * self.ny,
+        )
+
+
 def spin_turn(
     a: Point,
     heading_rad: float,
@@ -174,21 +231,10 @@ def spin_turn(
     Raises:
         ValueError: the pass does not cross the boundary ahead.
     """
+    end = PassEnd.of(a, heading_rad, start, boundary, turn, vehicle, speed_mps)
+    at, t_a, t_out, t_stop = end.at, end.t_a, end.t_out, end.t_stop
     side = 1.0 if turn == "left" else -1.0
-    ux, uy = math.cos(heading_rad), math.sin(heading_rad)
-    nx, ny = -uy * side, ux * side  # towards the next pass
-
-    def at(t: float, lat: float) -> Point:
-        return (start[0] + t * ux + lat * nx, start[1] + t * uy + lat * ny)
-
-    t_a = (a[0] - start[0]) * ux + (a[1] - start[1]) * uy
-    to_edge = headland.distance_to_boundary(start, heading_rad, boundary)
-    if to_edge is None:
-        raise ValueError("the pass does not cross the headland boundary ahead")
     r0 = spin_radius_m(vehicle)
-    # The hoe HOE_CLEAR_M past the main field, and room to brake from the pass's speed.
-    t_out = to_edge - vehicle.hoe_x_m + HOE_CLEAR_M
-    t_stop = t_out + speed_mps**2 / (2.0 * BRAKE_MPS2)
     backs = reverse and t_stop - t_out > _BACK_UP_MIN_M
     t1 = t_out if backs else t_stop
     crab_run = abs(shift_m) / math.tan(crab_angle_rad)
