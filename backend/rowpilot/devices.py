@@ -137,7 +137,10 @@ class DeviceRobot:
         self.last_reading: GnssReading | None = None
         self.command_errors = 0
         self._body = BodyFromWheels(vehicle)
-        self._measured_speed = 0.0
+        # The last tick's wheels when all four were heard; the speed from them, worked out when
+        # first asked for (the simulated robots report their true speed and never ask).
+        self._heard: list[WheelMeasurement] = []
+        self._measured_speed: float | None = 0.0
 
     @property
     def frame(self) -> FieldFrame:
@@ -163,7 +166,12 @@ class DeviceRobot:
 
     @property
     def speed_mps(self) -> float:
-        """The robot middle's speed from the wheels' measured angles and speeds."""
+        """The robot middle's speed from the wheels' measured angles and speeds (the last tick
+        all four were heard)."""
+        if self._measured_speed is None:
+            heard = self._heard
+            bv = self._body([w.angle_rad for w in heard], [w.speed_mps for w in heard])
+            self._measured_speed = math.hypot(bv.vx_mps, bv.vy_mps)
         return self._measured_speed
 
     def truth(self) -> Pose | None:
@@ -199,8 +207,7 @@ class DeviceRobot:
         self.last_reading = self.localisation.last_reading
         heard = [w for w in wheels if w is not None]
         if len(heard) == len(wheels):
-            bv = self._body([w.angle_rad for w in heard], [w.speed_mps for w in heard])
-            self._measured_speed = math.hypot(bv.vx_mps, bv.vy_mps)
+            self._heard, self._measured_speed = heard, None
         return sensed
 
     def actuate(self, act: Actuation) -> None:
