@@ -1,5 +1,6 @@
 """What the dual-antenna receiver reports and the interfaces it comes through
-(``sensors/gnss.py``): :class:`GnssReading`, :class:`GnssSource` and :class:`EpochSource` (with
+(``sensors/gnss.py``): :class:`GnssReading` (a :class:`PositionFix`, as a receiver's NMEA epoch
+is), :class:`GnssSource` and :class:`EpochSource` (with
 the attitude an epoch may carry), :func:`is_good`; and :func:`tilted`, the antenna lever arm
 tilted by roll and pitch, which the simulator and
 :func:`~rowpilot.sensors.gnss.pose_from_reading` both apply (conventions in ``sensors/gnss.py``).
@@ -14,8 +15,33 @@ from typing import Protocol, runtime_checkable
 from rowpilot.sensors.fix import FixQuality
 
 
+class PositionFix:
+    """What a solution says of itself, whether a reading (:class:`GnssReading`) or a receiver's
+    whole epoch (``hw.nmea.NmeaEpoch``): a position, a heading, or neither."""
+
+    __slots__ = ()
+    quality: FixQuality
+    lat_deg: float
+    lon_deg: float
+    heading_deg: float
+
+    @property
+    def has_position(self) -> bool:
+        """Whether it carries a position."""
+        return (
+            self.quality is not FixQuality.NONE
+            and math.isfinite(self.lat_deg)
+            and math.isfinite(self.lon_deg)
+        )
+
+    @property
+    def has_heading(self) -> bool:
+        """Whether it carries a heading."""
+        return math.isfinite(self.heading_deg)
+
+
 @dataclass(frozen=True, slots=True)
-class GnssReading:
+class GnssReading(PositionFix):
     """One position-and-heading solution, as the receiver reports it.
 
     Attributes:
@@ -46,20 +72,6 @@ class GnssReading:
     satellites: int
     hdop: float
     received_s: float
-
-    @property
-    def has_position(self) -> bool:
-        """Whether the reading carries a position."""
-        return (
-            self.quality is not FixQuality.NONE
-            and math.isfinite(self.lat_deg)
-            and math.isfinite(self.lon_deg)
-        )
-
-    @property
-    def has_heading(self) -> bool:
-        """Whether the reading carries a heading."""
-        return math.isfinite(self.heading_deg)
 
 
 @runtime_checkable

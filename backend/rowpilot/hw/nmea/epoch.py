@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from datetime import UTC, date, datetime, timedelta
 
 from rowpilot.sensors.fix import FixQuality
+from rowpilot.sensors.gnss_reading import PositionFix
 
 #: Metres per second in one knot.
 KNOT_MPS = 1852.0 / 3600.0
@@ -19,8 +20,10 @@ _NAN = math.nan
 
 
 @dataclass(frozen=True, slots=True)
-class NmeaEpoch:
-    """One receiver epoch: what the encoder writes and what the reader assembles.
+class NmeaEpoch(PositionFix):
+    """One receiver epoch: what the encoder writes and what the reader assembles — the
+    solution a :class:`~rowpilot.sensors.gnss_reading.GnssReading` carries (``hw.gnss`` makes
+    one of it) and everything else the sentences say.
 
     Attributes:
         time_s: UTC time of the epoch, seconds since midnight.
@@ -67,20 +70,6 @@ class NmeaEpoch:
     day: int = 0
     sentences: tuple[str, ...] = ()
     received_s: float = _NAN
-
-    @property
-    def has_position(self) -> bool:
-        """Whether the epoch carries a position fix."""
-        return (
-            self.quality is not FixQuality.NONE
-            and math.isfinite(self.lat_deg)
-            and math.isfinite(self.lon_deg)
-        )
-
-    @property
-    def has_heading(self) -> bool:
-        """Whether the epoch carries a heading."""
-        return math.isfinite(self.heading_deg)
 
     @property
     def utc(self) -> datetime | None:
