@@ -141,7 +141,7 @@ class FieldDefinition:
 
 
 @dataclass(frozen=True)
-class LocalRow:
+class LocalRow(polyline.Track):
     """A surveyed row in field-frame metres: straight from start to end or, for a curve, the
     polyline through the positions ``via`` between them.
 
@@ -158,30 +158,6 @@ class LocalRow:
     def points(self) -> tuple[tuple[float, float], ...]:
         """Every position, start to end."""
         return (self.start, *self.via, self.end)
-
-    @property
-    def curved(self) -> bool:
-        """Whether the row is a curve (has positions between its ends)."""
-        return bool(self.via)
-
-    @property
-    def heading_rad(self) -> float:
-        """Heading at the start (of start→end for a straight row), CCW from east."""
-        nxt = self.via[0] if self.via else self.end
-        return math.atan2(nxt[1] - self.start[1], nxt[0] - self.start[0])
-
-    @property
-    def end_heading_rad(self) -> float:
-        """Heading at the end, CCW from east (the start's for a straight row)."""
-        prev = self.via[-1] if self.via else self.start
-        return math.atan2(self.end[1] - prev[1], self.end[0] - prev[0])
-
-    @property
-    def length_m(self) -> float:
-        """Length along the row."""
-        if not self.via:
-            return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
-        return polyline.length_m(self.points)
 
     @property
     def line(self) -> LineString:

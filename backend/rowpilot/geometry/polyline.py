@@ -189,3 +189,54 @@ def between(points: Sequence[Point], from_m: float, to_m: float) -> list[Point]:
     lo, hi = min(from_m, to_m), max(from_m, to_m)
     inside = [(float(x), float(y)) for (x, y), si in zip(points, s, strict=True) if lo < si < hi]
     return inside if from_m <= to_m else inside[::-1]
+
+
+class Track:
+    """What a surveyed row, a planned pass and a mission's pass have in common: a line driven
+    from ``start`` to ``end``, straight or through the waypoints of :attr:`points`, its headings
+    and its length (a straight one's exactly from its ends). A mixin for frozen slots
+    dataclasses that define ``start``, ``end`` and :attr:`points`."""
+
+    __slots__ = ()
+    start: Point
+    end: Point
+
+    @property
+    def points(self) -> Sequence[Point]:
+        """Every position, start to end (at least the two ends)."""
+        raise NotImplementedError
+
+    @property
+    def curved(self) -> bool:
+        """Whether it has positions between its ends."""
+        return len(self.points) > 2
+
+    @property
+    def heading_rad(self) -> float:
+        """Driving direction at the start (a curve's start tangent), CCW from east."""
+        if self.curved:
+            return start_heading(self.points)
+        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+
+    @property
+    def end_heading_rad(self) -> float:
+        """Driving direction at the end (a curve's end tangent; the start's when straight)."""
+        return end_heading(self.points) if self.curved else self.heading_rad
+
+    @property
+    def length_m(self) -> float:
+        """Length along it."""
+        return length_m(self.points) if self.curved else math.dist(self.start, self.end)
+
+    def heading_at(self, x: float, y: float) -> float:
+        """Driving direction where it runs nearest to a point (a curve's tangent there; before
+        its start or past its end the tangent at that end)."""
+        return heading_at(self.points, x, y) if self.curved else self.heading_rad
+
+    def along_m(self, x: float, y: float) -> float:
+        """How far along it a point lies: the distance from the start along it of its nearest
+        point (along the line, before the start negative, when straight)."""
+        if self.curved:
+            return station_of(self.points, x, y)
+        h = self.heading_rad
+        return (x - self.start[0]) * math.cos(h) + (y - self.start[1]) * math.sin(h)

@@ -35,7 +35,7 @@ _ALONG_RAD = math.radians(60.0)
 
 
 @dataclass(frozen=True, slots=True)
-class PassLine:
+class PassLine(polyline.Track):
     """A pass, straight or curved: its path and where it ends.
 
     Attributes:
@@ -56,44 +56,14 @@ class PassLine:
     path: tuple[tuple[float, float], ...] = ()
 
     @property
-    def curved(self) -> bool:
-        """Whether the pass has waypoints between its ends."""
-        return len(self.path) > 2
-
-    @property
-    def heading_rad(self) -> float:
-        """Driving direction at the start (a curve's start tangent)."""
-        if self.curved:
-            return polyline.start_heading(self.path)
-        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
-
-    @property
-    def end_heading_rad(self) -> float:
-        """Driving direction at the end (a curve's end tangent)."""
-        return polyline.end_heading(self.path) if self.curved else self.heading_rad
-
-    def heading_at(self, x: float, y: float) -> float:
-        """Driving direction where the pass runs nearest to a point (a curve's tangent there;
-        before its start or past its end the tangent at that end)."""
-        return polyline.heading_at(self.path, x, y) if self.curved else self.heading_rad
-
-    @property
-    def length_m(self) -> float:
-        """Length along the path."""
-        return polyline.length_m(self.path) if self.curved else math.dist(self.start, self.end)
-
-    def along_m(self, x: float, y: float) -> float:
-        """How far along the pass a point lies: the distance from the start along the path of
-        its nearest point (along the line, before the start negative, of a straight pass)."""
-        if self.curved:
-            return polyline.station_of(self.path, x, y)
-        h = self.heading_rad
-        return (x - self.start[0]) * math.cos(h) + (y - self.start[1]) * math.sin(h)
+    def points(self) -> tuple[tuple[float, float], ...]:
+        """The path from start to end (its two ends when straight)."""
+        return self.path if len(self.path) > 2 else (self.start, self.end)
 
     @property
     def waypoints(self) -> list[tuple[float, float]]:
         """The path FollowPath follows."""
-        return list(self.path) if self.curved else [self.start, self.end]
+        return list(self.points)
 
 
 def headland_edges(field: Field) -> tuple[list[tuple[float, float]], ...]:

@@ -42,7 +42,7 @@ def opposite(turn: TurnDirection) -> TurnDirection:
 
 
 @dataclass(frozen=True, slots=True)
-class Pass:
+class Pass(polyline.Track):
     """One pass over the main field, straight or curved.
 
     Attributes:
@@ -74,30 +74,9 @@ class Pass:
             object.__setattr__(self, "path", (self.start, self.end))
 
     @property
-    def curved(self) -> bool:
-        """Whether the pass has waypoints between its ends."""
-        return len(self.path) > 2
-
-    @property
-    def heading_rad(self) -> float:
-        """Driving direction at the start (the start tangent of a curve), CCW from east."""
-        if not self.curved:
-            return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
-        return polyline.start_heading(self.path)
-
-    @property
-    def end_heading_rad(self) -> float:
-        """Driving direction at the end (the end tangent of a curve), CCW from east."""
-        if not self.curved:
-            return self.heading_rad
-        return polyline.end_heading(self.path)
-
-    @property
-    def length_m(self) -> float:
-        """Length inside the main field, along the path."""
-        if not self.curved:
-            return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
-        return polyline.length_m(self.path)
+    def points(self) -> tuple[tuple[float, float], ...]:
+        """The path from start to end (inside the main field)."""
+        return self.path
 
 
 @dataclass(frozen=True)
