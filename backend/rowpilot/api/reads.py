@@ -17,9 +17,11 @@ from pydantic import TypeAdapter
 
 from rowpilot.api import schemas
 from rowpilot.field import Field, FieldError, build_field
+from rowpilot.field.choice import FieldChoice, FieldChoiceError
 from rowpilot.field.derive import DeriveOptions, outline_of, rederive
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.model import polygon_xy
+from rowpilot.field.upload import upload_definition
 from rowpilot.planning import plan_passes
 from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
@@ -139,9 +141,55 @@ def edited_field(db: str, field_id: int, edit: dict[str, Any]) -> EditedField | 
     )
 
 
+@dataclass(frozen=True)
+class PreparedField:
+    """A checked upload, ready to store: its name as checked, its GeoJSON, its pass count.
+
+    Only text crosses back from the worker process: unpickling the checked geometry of a
+    large field would hold the server's interpreter lock for a fifth of a second.
+    """
+
+    name: str
+    geojson: str
+    passes: int
+
+
+@dataclass(frozen=True)
+class ChoiceNeeded:
+    """An upload of several fields with none picked: the problem in words, and the fields to
+    pick from (number, name, area, outline in longitude and latitude)."""
+
+    message: str
+    choices: tuple[FieldChoice, ...]
+
+
+def prepare_upload(
+    files: list[tuple[str, bytes]],
+    name: str | None,
+    feature: int | str | None = None,
+    derive: DeriveOptions | None = None,
+) -> PreparedField | ChoiceNeeded | str:
+    """Parse, check and plan an upload: the field ready to store, or the problem in words
+    (a string, not an exception: it crosses a process boundary); several fields in one file
+    are listed, with how to pick one."""
+    try:
+        defn = upload_definition(files, name, feature, derive)
+        built = build_field(defn)
+        passes = len(plan_passes(built).passes)
+    except FieldChoiceError as exc:
+        listed = "; ".join(" ".join(str(c).split()) for c in exc.choices)
+        return ChoiceNeeded(
+            f"{exc.where}: {exc.problem}: send the form field feature=N|NAME ({listed})",
+            exc.choices,
+        )
+    except FieldError as exc:
+        return str(exc)
+    return PreparedField(built.definition.name, to_geojson(built.definition), passes)
+
+
 def warm_up() -> None:
     """Import what the worker's calls need (run once in each fresh worker process)."""
-    from rowpilot.field import upload  # noqa: F401
+    from rowpilot.field import upload  # noqa: F401  (the parsers of every format)
 
 
 def _store(db: str) -> RunStore:

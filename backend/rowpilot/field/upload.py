@@ -1,19 +1,18 @@
 """Uploaded files as a field: the plain-text folder's files, one GeoJSON/KML/TASKDATA file, or
 a shapefile (one .zip, or its .shp, .dbf and .prj uploaded together).
 
-A pure function of bytes, run in the server's worker process (a large file takes seconds of
-pure Python to parse and check): it returns the checked field, or the problem in words.
+A pure function of bytes (:func:`upload_definition`), run in the server's worker process, where
+a large file takes seconds of pure Python to parse (``api.reads.prepare_upload`` checks and plans
+it there too).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
-from rowpilot.field.choice import FieldChoice, FieldChoiceError
 from rowpilot.field.derive import FORM_OPTIONS, DeriveOptions, complete
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.geojson import to_geojson
 from rowpilot.field.io import format_of, parse_file
 from rowpilot.field.model import FieldDefinition
 from rowpilot.field.shapefile import MEMBERS, read_shapefile
@@ -24,26 +23,12 @@ from rowpilot.field.textdir import (
     SETTINGS_FILE,
     definition_from_texts,
 )
-from rowpilot.field.validate import build_field
 
 FOLDER_FILES = (FIELD_FILE, *HEADLAND_FILES, PATH_FILE, SETTINGS_FILE)
 DOCUMENTS = (".geojson", ".json", ".kml", ".xml", ".zip", ".shp")
 #: A shapefile's files uploaded together; the indexes and metadata GIS writes beside them
 #: (.sbn, .qix, .shp.xml) are taken and ignored.
 SHAPEFILE_FILES = (*MEMBERS, ".sbn", ".sbx", ".qix", ".qmd", ".xml")
-
-
-@dataclass(frozen=True)
-class PreparedField:
-    """A checked upload, ready to store: its name as checked, its GeoJSON, its pass count.
-
-    Only text crosses back from the worker process: unpickling the checked geometry of a
-    large field would hold the server's interpreter lock for a fifth of a second.
-    """
-
-    name: str
-    geojson: str
-    passes: int
 
 
 def upload_definition(
@@ -109,39 +94,3 @@ def _shapefile_files(
     shps = [n for n in names if n.lower().endswith(".shp")]
     display = shps[0] if len(shps) == 1 else "upload"
     return read_shapefile(dict(files), display).definition(feature, derive, FORM_OPTIONS)
-
-
-@dataclass(frozen=True)
-class ChoiceNeeded:
-    """An upload of several fields with none picked: the problem in words, and the fields to
-    pick from (number, name, area, outline in longitude and latitude)."""
-
-    message: str
-    choices: tuple[FieldChoice, ...]
-
-
-def prepare_upload(
-    files: list[tuple[str, bytes]],
-    name: str | None,
-    feature: int | str | None = None,
-    derive: DeriveOptions | None = None,
-) -> PreparedField | ChoiceNeeded | str:
-    """Parse, check and plan an upload: the field ready to store, or the problem in words
-    (a string, not an exception: it crosses a process boundary); several fields in one file
-    are listed, with how to pick one."""
-    # Imported here: the worker process pays for the planner only when it needs it.
-    from rowpilot.planning import plan_passes
-
-    try:
-        defn = upload_definition(files, name, feature, derive)
-        built = build_field(defn)
-        passes = len(plan_passes(built).passes)
-    except FieldChoiceError as exc:
-        listed = "; ".join(" ".join(str(c).split()) for c in exc.choices)
-        return ChoiceNeeded(
-            f"{exc.where}: {exc.problem}: send the form field feature=N|NAME ({listed})",
-            exc.choices,
-        )
-    except FieldError as exc:
-        return str(exc)
-    return PreparedField(built.definition.name, to_geojson(built.definition), passes)

@@ -13,8 +13,8 @@ from starlette.concurrency import run_in_threadpool
 from rowpilot.api import reads, schemas
 from rowpilot.api.deps import FieldId, Operator, Strict, Sys
 from rowpilot.api.errors import errors
+from rowpilot.api.reads import ChoiceNeeded, prepare_upload
 from rowpilot.field.derive import DeriveOptions
-from rowpilot.field.upload import ChoiceNeeded, prepare_upload
 from rowpilot.field.validate import MAX_VERTICES
 from rowpilot.planning.route import turn_room
 from rowpilot.runs.store import ConflictError
