@@ -18,7 +18,7 @@ from rowpilot.field import build_field
 from rowpilot.field.io import load_field
 from rowpilot.field.model import Field
 from rowpilot.field.synthetic import FieldLayout, make_field
-from rowpilot.sim.simulation import SimConfig, Simulation
+from rowpilot.headless.simulation import SimConfig, Simulation
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "fields" / "wageningen-2008"
 
@@ -81,7 +81,7 @@ def _roomy() -> Field:
 
 
 def _gnss20():
-    from rowpilot.sim.simulation import default_gnss
+    from rowpilot.sensors.gnss_sim import default_gnss
 
     return default_gnss(rate_hz=20.0)
 

@@ -27,9 +27,9 @@ from shapely.geometry import box
 from rowpilot.events import EventKind
 from rowpilot.field import build_field
 from rowpilot.field.synthetic import EDGE_ROWS, make_field
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.planning import headland, route, shift_turn, turns
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation
 from rowpilot.vehicle.params import VehicleParams
 
 V = VehicleParams()

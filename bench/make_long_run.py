@@ -37,9 +37,8 @@ from rowpilot.planning.turn_choice import (
     generate_turn,
     ideal_turn_start,
 )
+from rowpilot.runs.stats import Samples, pass_and_turn_stats
 from rowpilot.runs.store import WHEEL_ANGLE_COLUMNS, RunStatus, RunStore, RunWriter
-from rowpilot.sim.report import pass_and_turn_stats
-from rowpilot.sim.simulation import Samples
 from rowpilot.supervisor import decide, encode_state
 from rowpilot.vehicle.kinematics import DriveCommand, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams

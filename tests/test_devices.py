@@ -12,8 +12,8 @@ import pytest
 from rowpilot.devices import DeviceRobot
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.robot import Actuation, RemoteControl
+from rowpilot.sensors.gnss_sim import default_gnss
 from rowpilot.sim.robot import SimImplements, SimPlatform, SimRobot, SimWheelModules
-from rowpilot.sim.simulation import default_gnss
 from rowpilot.vehicle.kinematics import STOP, WheelSetpoints
 from rowpilot.vehicle.params import VehicleParams
 
@@ -49,7 +49,7 @@ def test_the_simulated_wheel_modules_report_silence_as_the_can_ones_do():
 
 
 def test_actuate_and_neutral_reach_the_platform_through_the_devices():
-    robot = SimRobot(V, FRAME, default_gnss(), START, seed=1)
+    robot = SimRobot(SimPlatform(V, FRAME, default_gnss(), START, seed=1))
     p = robot.platform
     robot.advance_period()
     sensed = robot.sense(RemoteControl(autonomous=True))

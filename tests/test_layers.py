@@ -81,7 +81,53 @@ def test_the_deliberate_layer_never_imports_the_reactive_one(part):
 @pytest.mark.parametrize("part", ["behaviours", "supervisor.py", "navigator.py", "step.py"])
 def test_behaviours_and_the_supervisor_know_no_server_store_device_or_simulator(part):
     forbidden = ("rowpilot.api", "rowpilot.runs", "rowpilot.hw", "rowpilot.sim", "rowpilot.live")
-    assert _offending(_files(part), forbidden) == []
+    offending = _offending(_files(part), forbidden)
+    # The step records its samples into the run's statistics (pure data, no store).
+    assert [o for o in offending if o != "step.py imports rowpilot.runs.stats"] == []
+
+
+def test_the_served_loop_knows_no_device_and_no_simulator():
+    # It drives whatever robot the composition root made: what it asks of one is the protocol.
+    assert _offending(_files("live"), ("rowpilot.hw", "rowpilot.sim", "rowpilot.compose")) == []
+
+
+def test_a_runs_statistics_are_plain_data():
+    assert _offending(_files("runs/stats.py"), ("rowpilot",)) == []
+
+
+def test_the_simulator_builds_on_no_runner():
+    # The simulated world and its devices: neither the loops that drive it nor the place that
+    # chooses it.
+    runners = ("rowpilot.live", "rowpilot.headless", "rowpilot.api", "rowpilot.compose")
+    assert _offending(_files("sim"), (*runners, "rowpilot.cli")) == []
+
+
+#: What makes a robot: only ``compose`` calls them (and the module that defines each).
+ROBOT_MAKERS = {
+    "SimRobot": "sim/robot.py",
+    "ProtocolSimRobot": "sim/protocol_robot.py",
+    "HardwareRobot": "hw/robot.py",
+    "hardware_robot": "hw/robot.py",
+}
+
+
+def test_the_robot_is_chosen_in_one_place():
+    calls = []
+    for f in _files("."):
+        rel = str(f.relative_to(PACKAGE))
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call):
+                fn = node.func
+                name = fn.id if isinstance(fn, ast.Name) else getattr(fn, "attr", None)
+                if name in ROBOT_MAKERS and rel not in ("compose.py", ROBOT_MAKERS[name]):
+                    calls.append(f"{rel}:{node.lineno} {name}")
+    assert calls == []
+
+
+def test_the_field_model_builds_on_no_plan():
+    # A field is what was surveyed; the passes and the route are planned on it.
+    planned = ("rowpilot.planning", "rowpilot.route_check", "rowpilot.survey")
+    assert _offending(_files("field"), planned) == []
 
 
 def test_vision_never_imports_the_behaviours():
@@ -100,5 +146,5 @@ def test_no_hand_written_module_is_over_about_500_lines():
 
 
 def test_the_check_reads_imports_inside_functions_too():
-    # sim/simulation.py imports the protocol robot inside a function: the check must see it.
-    assert "rowpilot.sim.protocol_robot" in _imports(PACKAGE / "sim" / "simulation.py")
+    # compose.py imports the protocol robot inside a function: the check must see it.
+    assert "rowpilot.sim.protocol_robot" in _imports(PACKAGE / "compose.py")

@@ -109,6 +109,9 @@ class DeviceRobot:
         roll_compensation: correct the antenna positions for roll and pitch.
     """
 
+    #: A robot over devices is a real one unless the simulator says otherwise.
+    simulated: bool = False
+
     def __init__(
         self,
         gnss: GnssSource,
@@ -133,6 +136,7 @@ class DeviceRobot:
         self.control_dt = control_dt
         self._clock: Clock = clock or WallClock()
         self.row_camera = row_camera
+        self.has_own_camera = row_camera is not None
         self.localisation = GnssPose(frame, vehicle, imu, roll_compensation=roll_compensation)
         self.last_reading: GnssReading | None = None
         self.command_errors = 0
@@ -189,7 +193,7 @@ class DeviceRobot:
     def sense(
         self, remote: RemoteControl, link_age_s: float = 0.0, console_estop: bool = False
     ) -> Sensed:
-        """Poll the receiver, the wheel modules, the IMU and the camera."""
+        """Poll the receiver, the wheel modules, the IMU, the camera and the hitch sensor."""
         t = self.now()
         self.poll()
         wheels = self.wheels.measurements(t)
@@ -203,6 +207,7 @@ class DeviceRobot:
             remote,
             link_age_s,
             console_estop,
+            self.hitch_height_m,
         )
         self.last_reading = self.localisation.last_reading
         heard = [w for w in wheels if w is not None]

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from shapely.geometry import Polygon
 
-from rowpilot.behaviours.base import Behaviour, Mover
+from rowpilot.behaviours.base import Behaviour, Decided, Mover
 from rowpilot.behaviours.check_actuator import CheckActuatorInMidField
 from rowpilot.behaviours.check_rows import CheckRowsInViewOfCam
 from rowpilot.behaviours.follow_headland_path import FollowHeadlandPath, HeadlandParams
@@ -181,7 +181,7 @@ class Navigator:
             mission.reset_progress()
         self.paused = False
 
-    def tick(self, sensed: Sensed, hitch_height_m: float) -> Actuation:
+    def tick(self, sensed: Sensed) -> Actuation:
         """One control tick."""
         autonomous = sensed.remote.autonomous
         sup = self.supervisor
@@ -236,15 +236,16 @@ class Navigator:
         )
         setpoints = wheel_setpoints(cmd, self.vehicle, measured)
         self._prev_angles = setpoints.angles_rad
-        steer = self.wheel_angle.step(setpoints, sensed.wheels)
-        drive = self.wheel_speed.step(setpoints, sensed.wheels)
-        hitch = self.hitch.step(act, hitch_height_m)
-        lamps = self.lamp.step(
-            self.follow_headland.suppressed,
+        decided = Decided(
+            setpoints,
+            act_in_mid_field=act,
+            headland_path_suppressed=self.follow_headland.suppressed,
             # The paper's red lamp shows the remote's emergency button; it shows every active
             # emergency source here, so people at the robot see any emergency stop.
-            sensed.remote.emergency or self.stop_emergency.engaged,
-            sensed.gnss_quality,
-            autonomous,
+            emergency=sensed.remote.emergency or self.stop_emergency.engaged,
         )
+        steer = self.wheel_angle.step(sensed, decided)
+        drive = self.wheel_speed.step(sensed, decided)
+        hitch = self.hitch.step(sensed, decided)
+        lamps = self.lamp.step(sensed, decided)
         return Actuation(steer, drive, hitch, lamps, setpoints, winner, motion, cmd)

@@ -7,6 +7,7 @@ defines these; the devices import them, never the other way round.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -53,6 +54,7 @@ class Sensed:
         console_estop: the emergency stop of the operator console.
         row_images: the row camera's images processed since the last tick, oldest first (each
             with its row detection, capture time and processing time; empty without a camera).
+        hitch_height_m: the hitch's measured height (nan if unknown).
     """
 
     t_s: float
@@ -66,6 +68,7 @@ class Sensed:
     safety_switch: bool = False
     console_estop: bool = False
     row_images: tuple[RowImage, ...] = ()
+    hitch_height_m: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,6 +118,13 @@ class Robot(Protocol):
     control_dt: float
     frame: FieldFrame
     last_reading: GnssReading | None
+    #: The embedded simulator: it can be put anywhere (``place``), is made anew for a field
+    #: elsewhere on Earth, and takes the simulated crop's row camera for a camera mission.
+    simulated: bool
+    #: A camera device of the robot's own (a simulated robot with one keeps it).
+    has_own_camera: bool
+    #: The row camera navigation polls (set by the live server for a simulated robot).
+    row_camera: RowCameraSource | None
 
     def now(self) -> float:
         """The robot's clock (simulated, or the computer's for hardware)."""
@@ -176,11 +186,12 @@ def perceive(
     remote: RemoteControl,
     link_age_s: float = 0.0,
     console_estop: bool = False,
+    hitch_height_m: float = math.nan,
 ) -> Sensed:
     """One tick's :class:`Sensed` from a robot's devices, as every robot builds it (``sense``):
     the GNSS readings arrived by ``t_s`` taken into the roll-compensated pose, the wheel
     modules' measurements as the robot read them, the camera's images processed since the
-    last tick."""
+    last tick, the hitch's height."""
     localisation.update(gnss, t_s)
     return Sensed(
         t_s=t_s,
@@ -193,4 +204,5 @@ def perceive(
         link_age_s=link_age_s,
         console_estop=console_estop,
         row_images=camera.poll(t_s) if camera is not None else (),
+        hitch_height_m=hitch_height_m,
     )

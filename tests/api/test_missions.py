@@ -15,8 +15,8 @@ from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlError, ControlLoop
 from rowpilot.runs.export import mapped_rows_geojson
 from rowpilot.runs.store import RunStore, RunWriter
-from rowpilot.sim.robot import SimRobot
-from rowpilot.sim.simulation import default_gnss
+from rowpilot.sensors.gnss_sim import default_gnss
+from rowpilot.sim.robot import SimPlatform, SimRobot
 from rowpilot.vehicle.params import VehicleParams
 
 from .conftest import Heartbeat
@@ -26,7 +26,7 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 
 def _simulator(frame: FieldFrame, pose: Pose) -> SimRobot:
     """The embedded simulator called directly (what ``serve --can direct`` chooses)."""
-    return SimRobot(VehicleParams(), frame, default_gnss(), pose)
+    return SimRobot(SimPlatform(VehicleParams(), frame, default_gnss(), pose))
 
 
 def test_the_live_loop_maps_rows_into_the_store(tmp_path):

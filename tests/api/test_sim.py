@@ -60,7 +60,9 @@ def test_placing_a_robot_that_is_not_simulated_is_refused(server):
     loop = server.system.loop
 
     class Hardware:
-        """Stands in for a hardware adapter: the simulator's calls, but not a SimRobot."""
+        """Stands in for a hardware adapter: the simulator's calls, but a real robot."""
+
+        simulated = False
 
         def __init__(self, robot):
             self._robot = robot

@@ -70,8 +70,8 @@ def test_a_field_surveyed_as_the_paper_did_drives_its_edge_pass_with_a_margin():
     # Issue 13's field: 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern
     # hemisphere, the first row the middle of the first three-row bed (0.75 m from the edge):
     # the 1.75 m robot sticks out 12.5 cm on the first pass.
-    from rowpilot.sim.report import build_report
-    from rowpilot.sim.simulation import SimConfig, Simulation
+    from rowpilot.headless.report import build_report
+    from rowpilot.headless.simulation import SimConfig, Simulation
 
     layout = EDGE_ROWS
     defn = make_field(layout)

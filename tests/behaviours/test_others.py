@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
+from rowpilot.behaviours.base import Decided
 from rowpilot.behaviours.listen_remote import Listen2RemoteControl
 from rowpilot.behaviours.operate_hitch import HITCH_DEADBAND_M, OperateHitch
 from rowpilot.behaviours.operate_lamp import OperateLamp
@@ -18,6 +21,32 @@ from rowpilot.vehicle.lamps import LAMPS
 from .conftest import VEHICLE, middle_pose, mission, sensed
 
 POSE = middle_pose(mission().line(0), 20.0)
+SETPOINTS = WheelSetpoints((0.1, 0.1, -0.1, -0.1), (0.3, 0.3, 0.3, 0.3))
+
+
+def _decided(
+    act_in_mid_field: bool = False,
+    suppressed: bool = False,
+    emergency: bool = False,
+    setpoints: WheelSetpoints = SETPOINTS,
+) -> Decided:
+    return Decided(setpoints, act_in_mid_field, suppressed, emergency)
+
+
+def _hitch(b: OperateHitch, act_in_mid_field: bool, height_m: float) -> int:
+    return b.step(replace(sensed(POSE), hitch_height_m=height_m), _decided(act_in_mid_field))
+
+
+def _lamps(
+    suppressed: bool, emergency: bool, quality: FixQuality, autonomous: bool
+) -> dict[str, bool]:
+    tick = sensed(POSE, quality=quality, remote=RemoteControl(autonomous=autonomous))
+    return OperateLamp().step(tick, _decided(suppressed=suppressed, emergency=emergency))
+
+
+def _wheel_step(b, setpoints: WheelSetpoints, wheels) -> list[float]:
+    return b.step(replace(sensed(POSE), wheels=wheels), _decided(setpoints=setpoints))
+
 
 # --- Listen2RemoteControl -------------------------------------------------------------------
 
@@ -73,16 +102,16 @@ def test_hitch_deadband_is_1_cm():
 )
 def test_hitch_on_off_control(act_in_mid_field, height_m, valve):
     b = OperateHitch(VEHICLE)
-    assert b.step(act_in_mid_field, height_m) == valve
+    assert _hitch(b, act_in_mid_field, height_m) == valve
     assert b.target_m == (VEHICLE.hitch_min_m if act_in_mid_field else VEHICLE.hitch_max_m)
 
 
 def test_hitch_follows_the_actuator_flag():
     b = OperateHitch(VEHICLE)
-    assert b.step(False, 0.45) == 0
-    assert b.step(True, 0.45) == -1  # the hoe entered the main field: lower
-    assert b.step(True, 0.05) == 0
-    assert b.step(False, 0.05) == 1  # it left: lift
+    assert _hitch(b, False, 0.45) == 0
+    assert _hitch(b, True, 0.45) == -1  # the hoe entered the main field: lower
+    assert _hitch(b, True, 0.05) == 0
+    assert _hitch(b, False, 0.05) == 1  # it left: lift
 
 
 # --- OperateLamp ----------------------------------------------------------------------------
@@ -100,7 +129,7 @@ def test_five_lamps_with_colours():
 
 
 def test_lamps_manual_mode_with_emergency_and_poor_fix():
-    lamps = OperateLamp().step(True, True, FixQuality.RTK_FLOAT, False)
+    lamps = _lamps(True, True, FixQuality.RTK_FLOAT, False)
     assert lamps == {
         "headland_path_suppressed": True,
         "emergency": True,
@@ -111,7 +140,7 @@ def test_lamps_manual_mode_with_emergency_and_poor_fix():
 
 
 def test_lamps_autonomous_turning_with_rtk_fixed():
-    lamps = OperateLamp().step(False, False, FixQuality.RTK_FIXED, True)
+    lamps = _lamps(False, False, FixQuality.RTK_FIXED, True)
     assert lamps == {
         "headland_path_suppressed": False,
         "emergency": False,
@@ -125,12 +154,10 @@ def test_lamps_autonomous_turning_with_rtk_fixed():
     "q", [FixQuality.RTK_FLOAT, FixQuality.DGPS, FixQuality.GPS, FixQuality.NONE]
 )
 def test_only_rtk_fixed_is_accurate(q):
-    assert OperateLamp().step(False, False, q, True)["gps_accurate"] is False
+    assert _lamps(False, False, q, True)["gps_accurate"] is False
 
 
 # --- WheelSpeedControl / WheelAngleControl --------------------------------------------------
-
-SETPOINTS = WheelSetpoints((0.1, 0.1, -0.1, -0.1), (0.3, 0.3, 0.3, 0.3))
 
 
 def _wheels(silent: int) -> tuple[WheelMeasurement | None, ...]:
@@ -141,7 +168,7 @@ def _wheels(silent: int) -> tuple[WheelMeasurement | None, ...]:
 def test_speed_control_neutral_for_a_silent_wheel():
     b = WheelSpeedControl(VEHICLE, 0.1)
     b.set_state(True, False)
-    out = b.step(SETPOINTS, _wheels(silent=2))
+    out = _wheel_step(b, SETPOINTS, _wheels(silent=2))
     assert len(out) == 4
     assert out[2] == 0.0
     for i in (0, 1, 3):
@@ -154,15 +181,15 @@ def test_speed_control_live_wheel_error_moves_the_valve():
     fast = WheelSpeedControl(VEHICLE, 0.1)
     sp = WheelSetpoints((0.0,) * 4, (0.3,) * 4)
     for _ in range(30):  # let the reference model settle at the setpoint
-        u_slow = slow.step(sp, tuple(WheelMeasurement(0.0, 0.2, 0) for _ in range(4)))
-        u_fast = fast.step(sp, tuple(WheelMeasurement(0.0, 0.4, 0) for _ in range(4)))
+        u_slow = _wheel_step(slow, sp, tuple(WheelMeasurement(0.0, 0.2, 0) for _ in range(4)))
+        u_fast = _wheel_step(fast, sp, tuple(WheelMeasurement(0.0, 0.4, 0) for _ in range(4)))
     assert u_slow[0] > u_fast[0]
 
 
 def test_angle_control_neutral_for_a_silent_wheel():
     b = WheelAngleControl(VEHICLE, 0.1)
     b.set_state(True, False)
-    out = b.step(SETPOINTS, _wheels(silent=0))
+    out = _wheel_step(b, SETPOINTS, _wheels(silent=0))
     assert out[0] == 0.0
     assert out[1] > 0.0  # wants +0.1 rad, measures 0: steer CCW
     assert out[2] < 0.0 and out[3] < 0.0
@@ -173,7 +200,32 @@ def test_angle_control_silent_wheel_does_not_accumulate_commands():
     b = WheelAngleControl(VEHICLE, 0.1)
     ref = WheelAngleControl(VEHICLE, 0.1)
     for _ in range(5):
-        b.step(SETPOINTS, _wheels(silent=1))
+        _wheel_step(b, SETPOINTS, _wheels(silent=1))
     # Back on the bus: it acts like a fresh controller.
     live = _wheels(silent=-1)
-    assert b.step(SETPOINTS, live)[1] == pytest.approx(ref.step(SETPOINTS, live)[1])
+    assert _wheel_step(b, SETPOINTS, live)[1] == pytest.approx(_wheel_step(ref, SETPOINTS, live)[1])
+
+
+def test_the_hitch_holds_while_its_height_is_unknown():
+    b = OperateHitch(VEHICLE)
+    assert _hitch(b, True, float("nan")) == 0 and _hitch(b, False, float("nan")) == 0
+
+
+def test_every_behaviour_steps_on_the_tick_and_what_the_deliberate_layer_gave_it():
+    # One contract (issue 14): perceivers and movers step on the Sensed alone, actors on the
+    # Sensed and what the tick decided; nothing else goes into a step.
+    import inspect
+
+    from rowpilot.behaviours.base import Actor, Mover, Perceiver
+    from rowpilot.navigator import Navigator
+    from rowpilot.sensors.camera import CameraParams
+
+    nav = Navigator(mission(), VEHICLE, CameraParams(), 0.1)
+    kinds = {}
+    for b in nav._behaviours:
+        kind = next(k for k in (Perceiver, Mover, Actor) if isinstance(b, k))
+        params = list(inspect.signature(b.step).parameters)
+        assert params == (["sensed", "decided"] if kind is Actor else ["sensed"]), b.name
+        kinds[b.name] = kind.__name__
+    assert kinds["OperateHitch"] == kinds["WheelAngleControl"] == "Actor"
+    assert kinds["CheckActuatorInMidField"] == "Perceiver" and kinds["FollowPath"] == "Mover"

@@ -1,5 +1,5 @@
 """The row camera sensor: when images are taken and delivered, the modelled (seeded) processing
-time, the geometric stand-in against the renderer's truth, and the worker-thread camera."""
+time, the geometric stand-in on the renderer's truth, and the worker-thread camera."""
 
 from __future__ import annotations
 
@@ -22,9 +22,9 @@ from rowpilot.sensors.row_camera import (
     RowCameraParams,
     ThreadedRowCamera,
     camera_rng,
-    geometric_detector,
-    true_row_in_image,
 )
+from rowpilot.vision.detectors import geometric_detector, real_detector
+from rowpilot.vision.views import row_truth
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 CAMERA = CameraParams()
@@ -91,21 +91,38 @@ def test_no_rows_give_nan_values():
     "k,along,left,dheading",
     [(0, 5.0, 0.0, 0.0), (0, 20.0, 0.07, 0.03), (1, 10.0, -0.05, -0.04), (3, 30.0, 0.12, 0.0)],
 )
-def test_the_geometric_truth_is_the_renderers_truth(k, along, left, dheading):
-    from rowpilot.vision.render import row_truth
-
+def test_the_geometric_detector_sees_the_renderers_truth(k, along, left, dheading):
     crop = _crop()
     pose = _pose_on_pass(k, along, left, dheading)
-    mine = true_row_in_image(CAMERA, crop, pose)
-    theirs = row_truth(crop, CAMERA, pose)
-    assert mine is not None
-    assert mine == pytest.approx(theirs, abs=1e-9)
+    exact = geometric_detector(
+        CAMERA, crop, RowCameraParams(offset_sigma_m=0.0, heading_sigma_rad=0.0), random.Random(1)
+    )
+    d = exact(pose, 0.0)
+    assert d.rows_found
+    assert (d.offset_m, d.heading_rad) == pytest.approx(row_truth(crop, CAMERA, pose), abs=1e-12)
     # Signs: a pose left of its row sees the row to the right (positive), turned left it sees
     # the row turned right (negative).
     if abs(left) > 0.05:
-        assert math.copysign(1.0, mine[0]) == math.copysign(1.0, left)
+        assert math.copysign(1.0, d.offset_m) == math.copysign(1.0, left)
     if abs(dheading) > 0.02:
-        assert math.copysign(1.0, mine[1]) == -math.copysign(1.0, dheading)
+        assert math.copysign(1.0, d.heading_rad) == -math.copysign(1.0, dheading)
+
+
+def test_the_geometric_detector_sees_no_rows_past_their_end():
+    # As the real detector: where no row crosses the image's near border there is none to see.
+    line = Mission.create(load_field(EXAMPLE), plan_passes(load_field(EXAMPLE))).line(0)
+    near, _ = CAMERA.image_borders()
+    exact = geometric_detector(
+        CAMERA,
+        _crop(),
+        RowCameraParams(offset_sigma_m=0.0, heading_sigma_rad=0.0),
+        random.Random(1),
+    )
+    inside = _pose_on_pass(0, line.length_m - near - 1.0)
+    beyond = _pose_on_pass(0, line.length_m - near + 3.0)
+    assert exact(inside, 0.0).rows_found
+    d = exact(beyond, 0.0)
+    assert not d.rows_found and math.isnan(d.offset_m)
 
 
 def test_the_geometric_detector_adds_seeded_noise_of_the_configured_size():
@@ -113,7 +130,7 @@ def test_the_geometric_detector_adds_seeded_noise_of_the_configured_size():
     params = RowCameraParams(offset_sigma_m=0.003, heading_sigma_rad=0.002)
     detect = geometric_detector(CAMERA, crop, params, random.Random(5))
     pose = _pose_on_pass(0, 15.0, 0.02)
-    truth = true_row_in_image(CAMERA, crop, pose)
+    truth = row_truth(crop, CAMERA, pose)
     offsets = [detect(pose, 0.0).offset_m - truth[0] for _ in range(400)]
     mean = sum(offsets) / len(offsets)
     std = math.sqrt(sum((o - mean) ** 2 for o in offsets) / len(offsets))
@@ -159,10 +176,9 @@ def test_the_worker_camera_delivers_with_the_capture_time_and_drops_frames_while
 def test_the_real_detector_combs_the_crops_row_spacing():
     # Rows 0.75 m apart (maize, say): a detector combing the default 0.5 m finds no rows in
     # these images; the simulator's real detector takes the crop's spacing and finds them.
-    from rowpilot.sensors.row_camera import real_detector
     from rowpilot.vision.crop import CropField, CropParams
     from rowpilot.vision.detect import RowDetector
-    from rowpilot.vision.render import CameraRenderer, row_truth
+    from rowpilot.vision.render import CameraRenderer
 
     crop = CropField.for_field(load_field(EXAMPLE), CropParams(row_spacing_m=0.75), seed=1)
     detect = real_detector(CAMERA, crop, 1)

@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from rowpilot.field import build_field
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 
 from ..planning.test_curved_passes import ARC_RIGHT, S_CURVE, curved_field
 

@@ -14,9 +14,9 @@ from rowpilot.field import build_field
 from rowpilot.field.derive import DeriveOptions
 from rowpilot.field.io import parse_file
 from rowpilot.geometry import FieldFrame
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.planning.route import turn_room
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation
 
 FRAME = FieldFrame(-34.61, -58.95)  # a farm west of Buenos Aires: the southern hemisphere
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from rowpilot.field.io import load_field
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.sim.protocol_robot import ProtocolSimRobot
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 

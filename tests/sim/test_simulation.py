@@ -11,13 +11,14 @@ import shapely
 from rowpilot.field import build_field
 from rowpilot.field.io import load_field
 from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
 from rowpilot.route_check import check_route
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import Dropout
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
+from rowpilot.sensors.gnss_sim import default_gnss
 from rowpilot.vehicle.hydraulics import WheelModuleFaults
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"

@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from rowpilot.field.io import load_field
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
+from rowpilot.sensors.gnss_sim import default_gnss
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
 OFFSET_CM = 200.0 * math.sin(math.radians(5.0))  # 17.43

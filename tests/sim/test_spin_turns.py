@@ -9,8 +9,8 @@ import pytest
 from rowpilot.events import EventKind
 from rowpilot.field import build_field
 from rowpilot.field.synthetic import EDGE_ROWS, make_field
-from rowpilot.sim.report import build_report
-from rowpilot.sim.simulation import SimConfig, Simulation
+from rowpilot.headless.report import build_report
+from rowpilot.headless.simulation import SimConfig, Simulation
 
 # 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern hemisphere, the first row
 # the middle of the first three-row bed: 16 passes, the outer ones 0.75 m from the edge.

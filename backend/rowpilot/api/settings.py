@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from rowpilot.compose import is_embedded
+
 
 @dataclass(frozen=True)
 class ServerSettings:
@@ -68,7 +70,7 @@ class ServerSettings:
     @property
     def embedded_simulator(self) -> bool:
         """Whether the robot is the embedded simulator (the bus is not a real one)."""
-        return self.can in ("sim", "direct") or self.can.startswith("virtual:")
+        return is_embedded(self.can)
 
     @property
     def resolved_token_path(self) -> Path:

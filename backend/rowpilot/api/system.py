@@ -1,25 +1,13 @@
-"""The composition root: builds the server's parts and chooses the robot. Nothing else decides
-that.
-
-The robot, from the settings (``rowpilot serve --can``, ``--gnss``, ``--gnss-sim-port``,
-``--camera-device``):
-
-* ``--can sim`` (default) or ``virtual:NAME``: the embedded simulator behind the hardware
-  robot's protocols (``sim.protocol_robot.ProtocolSimRobot``): its wheel modules, hitch, lamps
-  and IMU on python-can's virtual bus. Its GNSS: the simulator's receiver directly; through
-  NMEA bytes when it also serves them on ``--gnss-sim-port``; or whatever ``--gnss URL`` reads — the
-  simulator's own port (closed loop over TCP), another process's simulator or a real receiver
-  (then the positions are that source's, while the simulated wheels still move the simulator's
-  truth).
-* ``--can direct``: the embedded simulator called directly (``sim.robot.SimRobot``, no bus).
-* ``--can INTERFACE:CHANNEL`` of a real bus (``socketcan:can0``): the real robot
-  (``hw.robot.HardwareRobot``), with the receiver at ``--gnss URL``.
+"""The server's composition root: builds its parts from the settings, and asks
+``rowpilot.compose`` (the one place that chooses the robot) for the robot they name:
+``--can sim`` (default), ``virtual:NAME``, ``direct`` or a real bus, ``--gnss URL``,
+``--gnss-sim-port`` (the simulator's NMEA served over TCP; ``--gnss`` at that port closes the loop
+over TCP), ``--camera-device``.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,20 +20,15 @@ from rowpilot.api.settings import ServerSettings
 from rowpilot.api.viewer import Viewer3D
 from rowpilot.api.worker import WorkerProcess
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.compose import RobotChoice, SimWorld, robot_factory
 from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
-from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.live import ControlLoop
-from rowpilot.robot import Robot, RobotFactory
 from rowpilot.runs.store import ConflictError, RunStore, RunWriter
 from rowpilot.sensors.camera import CameraParams
-from rowpilot.sensors.gnss import GnssSource
-from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.nmea_receiver import NmeaTcpServer
-from rowpilot.sim.robot import SimPlatform, SimRobot
-from rowpilot.sim.simulation import default_gnss
 from rowpilot.survey import SurveyStore
 from rowpilot.vehicle.params import VehicleParams
 
@@ -172,107 +155,17 @@ def _reads_own_port(url: str, server: NmeaTcpServer | None) -> bool:
     return u.scheme == "tcp" and local and u.port == server.address[1]
 
 
-def robot_factory(
-    settings: ServerSettings,
-    vehicle: VehicleParams,
-    camera: CameraParams,
-    nmea_server: NmeaTcpServer | None = None,
-) -> tuple[RobotFactory, str]:
-    """The factory of the robot the settings name, and a line saying what it is."""
-    # Imported here: the protocol layer only where it is used.
-    from rowpilot.hw.gnss import open_gnss
-    from rowpilot.hw.robot import hardware_robot
-    from rowpilot.sim.protocol_robot import ProtocolSimRobot, nmea_loopback
-
+def robot_choice(settings: ServerSettings, nmea_server: NmeaTcpServer | None) -> RobotChoice:
+    """The robot the settings name."""
     url = settings.gnss_url
-    device = settings.camera_device
-
-    def capture(clock: Any) -> RowCameraSource | None:
-        if device is None:
-            return None
-        from rowpilot.hw.capture import CaptureRowCamera
-
-        return CaptureRowCamera(device, camera, clock=clock, loop=True)
-
-    cam_text = f", row camera {device}" if device else ""
-    send = nmea_server.send if nmea_server is not None else None
-    served = f", serving its NMEA on {nmea_server.url}" if nmea_server is not None else ""
-    if not settings.embedded_simulator:
-        assert url is not None
-
-        def hardware(frame: FieldFrame, pose: Pose) -> Robot:
-            from rowpilot.clock import WallClock
-
-            return hardware_robot(
-                frame,
-                vehicle,
-                gnss_url=url,
-                can_spec=settings.can,
-                row_camera=capture(WallClock()),
-                roll_compensation=settings.roll_compensation,
-            )
-
-        return hardware, f"the real robot: CAN {settings.can}, GNSS {url}{cam_text}"
-
-    if settings.can == "direct":
-
-        def direct(frame: FieldFrame, pose: Pose) -> Robot:
-            loopback: Callable[[SimPlatform], GnssSource] | None = None
-            if send is not None:
-                loopback = lambda p: nmea_loopback(p, on_bytes=send)  # noqa: E731
-            robot = SimRobot(
-                vehicle,
-                frame,
-                default_gnss(),
-                pose,
-                seed=settings.seed,
-                roll_compensation=settings.roll_compensation,
-                gnss_source=loopback,
-            )
-            return robot
-
-        return direct, f"the embedded simulator, called directly (no bus){served}"
-
-    channel = settings.can.partition(":")[2] if settings.can.startswith("virtual:") else None
-    echo = url is not None and _reads_own_port(url, nmea_server)
-
-    def simulated(frame: FieldFrame, pose: Pose) -> Robot:
-        platform = SimPlatform(
-            vehicle, frame, default_gnss(), pose, seed=settings.seed, start=False
-        )
-        gnss: Callable[[SimPlatform], GnssSource] | None = None
-        emitter = None
-        if url is not None:
-            latency = platform.gnss_params.latency_s if echo else 0.0
-
-            def gnss(p: SimPlatform) -> GnssSource:
-                return open_gnss(url, clock=p.clock, latency_s=latency)
-
-            if send is not None:
-                emitter = nmea_loopback(platform, on_bytes=send)
-        elif send is not None:
-
-            def gnss(p: SimPlatform) -> GnssSource:
-                return nmea_loopback(p, on_bytes=send)
-
-        return ProtocolSimRobot(
-            platform,
-            channel=channel,
-            gnss_source=gnss,
-            emitter=emitter,
-            await_echo=echo,
-            row_camera=capture(platform.clock),
-            roll_compensation=settings.roll_compensation,
-        )
-
-    bus = f"virtual CAN channel {channel!r}" if channel else "a private virtual CAN bus"
-    source = (
-        "its own NMEA over TCP"
-        if echo
-        else (f"GNSS from {url}" if url else "its receiver directly")
+    return RobotChoice(
+        can=settings.can,
+        gnss_url=url,
+        nmea_out=nmea_server.send if nmea_server is not None else None,
+        echo=url is not None and _reads_own_port(url, nmea_server),
+        camera_device=settings.camera_device,
+        roll_compensation=settings.roll_compensation,
     )
-    text = f"the embedded simulator on {bus}, {source}{served}{cam_text}"
-    return simulated, text
 
 
 def build_system(settings: ServerSettings) -> System:
@@ -307,8 +200,9 @@ def build_system(settings: ServerSettings) -> System:
     nmea_server = None
     if settings.gnss_sim_port is not None and settings.embedded_simulator:
         nmea_server = NmeaTcpServer("127.0.0.1", settings.gnss_sim_port).start()
-    # The one place that chooses the robot.
-    factory, description = robot_factory(settings, vehicle, camera, nmea_server)
+    choice = robot_choice(settings, nmea_server)
+    factory = robot_factory(choice, vehicle, camera, SimWorld(seed=settings.seed))
+    description = choice.describe(nmea_server.url if nmea_server is not None else None)
 
     viewer = None
     publish = hub.publish

@@ -15,9 +15,9 @@ The step's contract, by what a behaviour gives:
   (its mission, its settings), and gives a :class:`~rowpilot.robot.Motion` or None; the navigator
   steps the released ones in ``supervisor.WHEEL_SETPOINT_BEHAVIOURS`` order and the supervisor
   arbitrates their outputs by that precedence;
-* the actors (WheelAngleControl, WheelSpeedControl, OperateHitch, OperateLamp) act on what the
-  tick decided — the four wheels' setpoints, the hoe's place, the lamps' states — and give the
-  actuators' commands (``robot.Actuation``).
+* an :class:`Actor` (WheelAngleControl, WheelSpeedControl, OperateHitch, OperateLamp) steps on
+  the tick's Sensed and what the tick decided (:class:`Decided`: the four wheels' setpoints,
+  the hoe's place, what the lamps show) and gives one actuator's command (``robot.Actuation``).
 
 Adding a behaviour is one module with such a class, and its rows in the tables
 (``supervisor.TABLE_1``; a mover also in ``WHEEL_SETPOINT_BEHAVIOURS``): see
@@ -27,10 +27,15 @@ Adding a behaviour is one module with such a class, and its rows in the tables
 from __future__ import annotations
 
 from abc import abstractmethod
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import ClassVar, Generic, TypeVar
 
 from rowpilot.events import Event
 from rowpilot.robot import Motion, Sensed
+from rowpilot.vehicle.kinematics import WheelSetpoints
+
+#: An actor's command: valve openings per wheel, the hitch valve, the lamps' states.
+Command = TypeVar("Command")
 
 #: Hysteresis band of the Check behaviours along the main field's boundary: 5 cm, over three
 #: times the RTK noise, so their flags do not flicker while a point crosses it (the
@@ -95,3 +100,28 @@ class Mover(Behaviour):
     @abstractmethod
     def step(self, sensed: Sensed) -> Motion | None:
         """This tick's setpoints, or None to transmit nothing."""
+
+
+@dataclass(frozen=True, slots=True)
+class Decided:
+    """What the tick decided before the actors act on it.
+
+    Attributes:
+        setpoints: the four wheels' setpoints transmitted (from the winning mover's command).
+        act_in_mid_field: the hoe is in the main field (CheckActuatorInMidField): hitch down.
+        headland_path_suppressed: FollowHeadlandPath is suppressed (its lamp).
+        emergency: an emergency stop is active (the red lamp).
+    """
+
+    setpoints: WheelSetpoints
+    act_in_mid_field: bool
+    headland_path_suppressed: bool
+    emergency: bool
+
+
+class Actor(Behaviour, Generic[Command]):
+    """A behaviour that acts: its step gives one actuator's command."""
+
+    @abstractmethod
+    def step(self, sensed: Sensed, decided: Decided) -> Command:
+        """This tick's command."""

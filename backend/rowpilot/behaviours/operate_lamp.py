@@ -6,27 +6,23 @@ any emergency stop is active, the remote's button among them), whether the GPS h
 
 from __future__ import annotations
 
-from rowpilot.behaviours.base import Behaviour
+from rowpilot.behaviours.base import Actor, Decided
+from rowpilot.robot import Sensed
 from rowpilot.sensors.fix import FixQuality
 
 
-class OperateLamp(Behaviour):
+class OperateLamp(Actor[dict[str, bool]]):
     """Switches the five lamps."""
 
     name = "OperateLamp"
 
-    def step(
-        self,
-        headland_path_suppressed: bool,
-        remote_emergency: bool,
-        gnss_quality: FixQuality,
-        autonomous: bool,
-    ) -> dict[str, bool]:
+    def step(self, sensed: Sensed, decided: Decided) -> dict[str, bool]:
         """The state of each lamp."""
+        autonomous = sensed.remote.autonomous
         return {
-            "headland_path_suppressed": headland_path_suppressed,
-            "emergency": remote_emergency,
-            "gps_accurate": gnss_quality is FixQuality.RTK_FIXED,
+            "headland_path_suppressed": decided.headland_path_suppressed,
+            "emergency": decided.emergency,
+            "gps_accurate": sensed.gnss_quality is FixQuality.RTK_FIXED,
             "manual": not autonomous,
             "autonomous": autonomous,
         }

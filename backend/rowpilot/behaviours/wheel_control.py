@@ -4,14 +4,13 @@ Smith predictor angle controller per wheel."""
 
 from __future__ import annotations
 
-from rowpilot.behaviours.base import Behaviour
-from rowpilot.vehicle.hydraulics import WheelMeasurement
-from rowpilot.vehicle.kinematics import WheelSetpoints
+from rowpilot.behaviours.base import Actor, Decided
+from rowpilot.robot import Sensed
 from rowpilot.vehicle.params import VehicleParams
 from rowpilot.vehicle.wheel_control import WheelAnglePSmith, WheelSpeedPI
 
 
-class WheelSpeedControl(Behaviour):
+class WheelSpeedControl(Actor[list[float]]):
     """Four PI controllers; a silent wheel gets a neutral valve."""
 
     name = "WheelSpeedControl"
@@ -20,12 +19,11 @@ class WheelSpeedControl(Behaviour):
         super().__init__()
         self._pi = [WheelSpeedPI(vehicle, dt_s) for _ in range(4)]
 
-    def step(
-        self, setpoints: WheelSetpoints, wheels: tuple[WheelMeasurement | None, ...]
-    ) -> list[float]:
+    def step(self, sensed: Sensed, decided: Decided) -> list[float]:
         """Drive valve per wheel."""
         out = []
-        for pi, sp, m in zip(self._pi, setpoints.speeds_mps, wheels, strict=True):
+        speeds = decided.setpoints.speeds_mps
+        for pi, sp, m in zip(self._pi, speeds, sensed.wheels, strict=True):
             if m is None:
                 pi.reset()
                 out.append(0.0)
@@ -34,7 +32,7 @@ class WheelSpeedControl(Behaviour):
         return out
 
 
-class WheelAngleControl(Behaviour):
+class WheelAngleControl(Actor[list[float]]):
     """Four P + Smith predictor controllers; a silent wheel gets a neutral valve."""
 
     name = "WheelAngleControl"
@@ -43,12 +41,11 @@ class WheelAngleControl(Behaviour):
         super().__init__()
         self._p = [WheelAnglePSmith(vehicle, dt_s) for _ in range(4)]
 
-    def step(
-        self, setpoints: WheelSetpoints, wheels: tuple[WheelMeasurement | None, ...]
-    ) -> list[float]:
+    def step(self, sensed: Sensed, decided: Decided) -> list[float]:
         """Steering valve per wheel."""
         out = []
-        for ctl, sp, m in zip(self._p, setpoints.angles_rad, wheels, strict=True):
+        angles = decided.setpoints.angles_rad
+        for ctl, sp, m in zip(self._p, angles, sensed.wheels, strict=True):
             if m is None:
                 ctl.reset(ctl.model_rad)
                 out.append(0.0)

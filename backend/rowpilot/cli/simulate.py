@@ -25,9 +25,11 @@ from rowpilot.field.choice import FieldChoiceError
 
 def _simulate(args: argparse.Namespace) -> int:
     # Imported here: the simulator is heavier than the field tools.
-    from rowpilot.sensors.row_camera import RowCameraParams, vision_available
-    from rowpilot.sim.report import build_report, report_lines
-    from rowpilot.sim.simulation import SimConfig, Simulation, default_gnss
+    from rowpilot.headless.report import build_report, report_lines
+    from rowpilot.headless.simulation import SimConfig, Simulation
+    from rowpilot.sensors.gnss_sim import default_gnss
+    from rowpilot.sensors.row_camera import RowCameraParams
+    from rowpilot.vision.detectors import vision_available
 
     try:
         field = build_field(_definition(args, _resolve_field(args.field)))

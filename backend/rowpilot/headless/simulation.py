@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.compose import RobotChoice, SimWorld, simulated_robot
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
@@ -29,40 +30,27 @@ from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.planning.turn_choice import Generator, HeadlandParams
-from rowpilot.robot import Actuation, RemoteControl, Sensed
+from rowpilot.robot import Actuation, RemoteControl
+from rowpilot.runs.stats import Samples
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams
+from rowpilot.sensors.gnss_sim import default_gnss
 from rowpilot.sensors.imu import ImuParams
 from rowpilot.sensors.row_camera import (
     RowCamera,
     RowCameraParams,
     Vision,
     camera_rng,
-    make_detector,
 )
 from rowpilot.sim.robot import SimPlatform, SimRobot
 from rowpilot.sim.terrain import Terrain
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.hydraulics import WheelModuleFaults
 from rowpilot.vehicle.params import VehicleParams
+from rowpilot.vision.detectors import make_detector
 
 if TYPE_CHECKING:
     from rowpilot.sim.protocol_robot import ProtocolSimRobot
-
-
-def default_gnss(**changes: object) -> GnssSimParams:
-    """The simulated receiver's defaults: 10 Hz, 40 ms latency, RTK σ 1.5 cm of which 60 % of
-    the variance is time-correlated (Gauss–Markov, τ = 5 s) and 40 % white epoch-to-epoch
-    scatter — RTK errors wander slowly (multipath, residual atmosphere); purely white noise
-    would be both pessimistic for the measured errors and optimistic for the true ones."""
-    base: dict[str, object] = {
-        "rate_hz": 10.0,
-        "latency_s": 0.04,
-        "noise_correlation_s": 5.0,
-        "correlated_fraction": 0.6,
-    }
-    base.update(changes)
-    return GnssSimParams(**base)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -125,79 +113,6 @@ class SimConfig:
     vision: Vision = "real"
     row_camera: RowCameraParams = field(default_factory=RowCameraParams)
     crop_seed: int | None = None
-
-
-@dataclass
-class Samples:
-    """Columns recorded at every control tick."""
-
-    t: list[float] = field(default_factory=list)
-    x: list[float] = field(default_factory=list)
-    y: list[float] = field(default_factory=list)
-    heading: list[float] = field(default_factory=list)
-    est_x: list[float] = field(default_factory=list)
-    est_y: list[float] = field(default_factory=list)
-    est_heading: list[float] = field(default_factory=list)
-    speed: list[float] = field(default_factory=list)
-    behaviour: list[str] = field(default_factory=list)
-    pass_index: list[int] = field(default_factory=list)
-    act_in_mid_field: list[bool] = field(default_factory=list)
-    rows_in_view: list[bool] = field(default_factory=list)
-    lateral_error: list[float] = field(default_factory=list)
-    heading_error: list[float] = field(default_factory=list)
-    true_lateral_error: list[float] = field(default_factory=list)
-    true_heading_error: list[float] = field(default_factory=list)
-    gnss_quality: list[str] = field(default_factory=list)
-    turning: list[bool] = field(default_factory=list)
-    # FollowRow's errors to its line m (nan without one), whether it has one, and the hoe's
-    # errors to the true crop row (nan without a simulated crop).
-    row_lateral_error: list[float] = field(default_factory=list)
-    row_heading_error: list[float] = field(default_factory=list)
-    row_fitted: list[bool] = field(default_factory=list)
-    true_row_lateral_error: list[float] = field(default_factory=list)
-    true_row_heading_error: list[float] = field(default_factory=list)
-
-    def __len__(self) -> int:
-        return len(self.t)
-
-    def record(
-        self,
-        sensed: Sensed,
-        act: Actuation,
-        navigator: Navigator,
-        truth: Pose,
-        speed_mps: float,
-        true_errors: tuple[float, float] = (math.nan, math.nan),
-        true_row_errors: tuple[float, float] = (math.nan, math.nan),
-    ) -> None:
-        """Append one control tick."""
-        est = sensed.pose
-        m = act.motion
-        mission = navigator.mission
-        self.t.append(sensed.t_s)
-        self.x.append(truth.x)
-        self.y.append(truth.y)
-        self.heading.append(truth.heading)
-        self.est_x.append(est.x if est else math.nan)
-        self.est_y.append(est.y if est else math.nan)
-        self.est_heading.append(est.heading if est else math.nan)
-        self.speed.append(speed_mps)
-        self.behaviour.append(act.transmitted or "")
-        self.pass_index.append(mission.current if mission else -1)
-        self.act_in_mid_field.append(navigator.check_actuator.act_in_mid_field)
-        self.rows_in_view.append(navigator.check_rows.rows_in_view)
-        self.lateral_error.append(m.lateral_error_m if m else math.nan)
-        self.heading_error.append(m.heading_error_rad if m else math.nan)
-        self.true_lateral_error.append(true_errors[0])
-        self.true_heading_error.append(true_errors[1])
-        self.gnss_quality.append(sensed.gnss_quality.value)
-        self.turning.append(navigator.follow_headland.path is not None)
-        line = navigator.follow_row.line
-        self.row_lateral_error.append(line.lateral_error_m if line else math.nan)
-        self.row_heading_error.append(line.heading_error_rad if line else math.nan)
-        self.row_fitted.append(line is not None)
-        self.true_row_lateral_error.append(true_row_errors[0])
-        self.true_row_heading_error.append(true_row_errors[1])
 
 
 @dataclass
@@ -295,40 +210,26 @@ class Simulation:
         self.mapped_rows: list[MappedRowPoint] = []
 
     def _robot(self, start: Pose, terrain: Terrain) -> SimRobot | ProtocolSimRobot:
-        """The simulated robot: the direct calls, or the hardware robot's protocols."""
+        """The simulated robot, chosen where the server chooses its own (``compose``): the
+        direct calls, or the hardware robot's protocols."""
         c = self.config
-        kwargs: dict[str, Any] = {
-            "seed": c.seed,
-            "dynamics_dt_s": c.dynamics_dt_s,
-            "roll_deg": c.roll_deg,
-            "wheel_faults": c.wheel_faults,
-            "terrain": terrain,
-            "imu": c.imu,
-        }
-        v, frame = self.vehicle, self.field.frame
-        gnss_source = None
-        if c.gnss_nmea or c.can:
-            # Imported here: the direct path needs no protocol layer.
-            from rowpilot.sim.protocol_robot import ProtocolSimRobot, nmea_loopback
-
-            gnss_source = nmea_loopback if c.gnss_nmea else None
-            if c.can:
-                platform = SimPlatform(v, frame, c.gnss, start, start=False, **kwargs)
-                robot = ProtocolSimRobot(
-                    platform, gnss_source=gnss_source, roll_compensation=c.roll_compensation
-                )
-                robot.row_camera = self.row_camera
-                return robot
-        return SimRobot(
-            v,
-            frame,
-            c.gnss,
-            start,
-            row_camera=self.row_camera,
+        choice = RobotChoice(
+            can="sim" if c.can else "direct",
+            gnss_nmea=c.gnss_nmea,
             roll_compensation=c.roll_compensation,
-            gnss_source=gnss_source,
-            **kwargs,
         )
+        world = SimWorld(
+            gnss=c.gnss,
+            seed=c.seed,
+            dynamics_dt_s=c.dynamics_dt_s,
+            terrain=terrain,
+            roll_deg=c.roll_deg,
+            wheel_faults=c.wheel_faults,
+            imu=c.imu,
+        )
+        robot = simulated_robot(choice, world, self.vehicle, self.camera, self.field.frame, start)
+        robot.row_camera = self.row_camera
+        return robot
 
     def close(self) -> None:
         """Release the simulated robot's buses (``run`` does it at its end)."""
@@ -383,10 +284,10 @@ class Simulation:
         its sample recorded; :meth:`run` then moves the world one period on (``step.advance``),
         as the served robot's loop does."""
         done = step.control_step(self.robot, self.navigator, self.remote)
-        sensed, act = done.sensed, done.actuation
-        self.samples.record(
-            sensed,
-            act,
+        act = done.actuation
+        step.record(
+            self.samples,
+            done,
             self.navigator,
             self.pose,
             self.speed_mps,

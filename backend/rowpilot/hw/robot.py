@@ -12,7 +12,7 @@ for the embedded simulator alike.
 * ``sim.protocol_robot.ProtocolSimRobot`` is the same class with the simulated platform on the
   other side of the protocols; this module never builds on the simulator.
 
-Choosing one is the composition root's work (``api/system.py``, ``sim/simulation.py``).
+Choosing one is ``compose.py``'s work, for the server and the headless simulation alike.
 """
 
 from __future__ import annotations

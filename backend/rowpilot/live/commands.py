@@ -27,7 +27,6 @@ from rowpilot.planning.mission import Mission
 from rowpilot.robot import RemoteControl, Robot, Sensed
 from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
 from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
-from rowpilot.sim.robot import SimulatedRobot
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.kinematics import SteeringMode
 
@@ -246,11 +245,7 @@ class Commands:
             raise ControlError(f"unknown mission {mission!r}")
         camera = None
         robot = self.robot
-        if (
-            MISSIONS[mission].camera
-            and isinstance(robot, SimulatedRobot)
-            and not robot.has_own_camera
-        ):
+        if MISSIONS[mission].camera and robot.simulated and not robot.has_own_camera:
             camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
         try:
             # The plan and the navigator (seconds on a large field) outside the lock: the loop
@@ -373,7 +368,7 @@ class Commands:
                 is in autonomous mode.
         """
         with self.lock:
-            if not isinstance(self.robot, SimulatedRobot):
+            if not self.robot.simulated:
                 raise ControlError("the robot is not simulated")
             if self.run is not None:
                 raise ControlError(f"run {self.run.id} is in progress: stop it first")

@@ -36,13 +36,11 @@ from rowpilot.sensors.row_camera import (
     ThreadedRowCamera,
     Vision,
     camera_rng,
-    make_detector,
-    vision_available,
 )
-from rowpilot.sim.robot import SimulatedRobot
 from rowpilot.supervisor import MissionKind
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.params import VehicleParams
+from rowpilot.vision.detectors import make_detector, vision_available
 
 #: In manual mode a joystick command older than this is taken back to zero (a deadman).
 JOYSTICK_TIMEOUT_S = 0.5
@@ -144,7 +142,7 @@ class ControlLoop(Commands):
         # On the same field frame the robot stays (its clock runs on) and the simulator is
         # placed at the start; a field elsewhere on Earth needs a simulator in that frame, while
         # a real robot stays where it is and takes the new frame.
-        if robot is None or (robot.frame != field_.frame and isinstance(robot, SimulatedRobot)):
+        if robot is None or (robot.frame != field_.frame and robot.simulated):
             if robot is not None:
                 robot.close()  # its buses and ports first: the new one may take the same
             self.robot: Robot = self.robot_factory(field_.frame, start)
@@ -183,7 +181,7 @@ class ControlLoop(Commands):
         self.row_camera = None
         self.crop = None
         robot = self.robot
-        if not isinstance(robot, SimulatedRobot) or robot.has_own_camera:
+        if not robot.simulated or robot.has_own_camera:
             if camera is not None:
                 camera[0].close()
             return
@@ -260,7 +258,7 @@ class ControlLoop(Commands):
             frame = telemetry.frame_json(model)
             events = self._take_events()
             mapped = self._mapped_rows(sensed.t_s)
-            self._record(sensed, act, model, events)
+            self._record(done, model, events)
             self.last_frame = frame
             stored, self._outbox = self._outbox, []
             step.advance(self.robot)
@@ -296,17 +294,16 @@ class ControlLoop(Commands):
             store=self.recorder.health(),
         )
 
-    def _record(
-        self, sensed: Sensed, act: Actuation, frame: TelemetryFrame, events: list[Event]
-    ) -> None:
+    def _record(self, done: step.Step, frame: TelemetryFrame, events: list[Event]) -> None:
         """Record the tick with the run in progress (its samples, the store), and end the run
         when it is over."""
         run = self.run
         if run is None:
             return
+        sensed, act = done.sensed, done.actuation
         truth = self.robot.truth() or sensed.pose or Pose(math.nan, math.nan, math.nan)
-        run.samples.record(sensed, act, self.navigator, truth, self.robot.speed_mps)
         nav = self.navigator
+        step.record(run.samples, done, nav, truth, self.robot.speed_mps)
         self.recorder.record(run, sensed, act, nav, frame, events)
         # The run ends by itself when the mission is done, or when a stop behaviour has
         # stopped the robot.

@@ -17,8 +17,8 @@ from rowpilot.live.run import LiveRun
 from rowpilot.live.telemetry import stored_sample
 from rowpilot.navigator import MappedRowPoint, Navigator
 from rowpilot.robot import Actuation, Sensed
+from rowpilot.runs.stats import pass_and_turn_stats
 from rowpilot.runs.store import StoreError
-from rowpilot.sim.report import pass_and_turn_stats
 
 log = logging.getLogger("rowpilot")
 

@@ -9,7 +9,7 @@ from typing import Any
 from rowpilot.field.model import Field
 from rowpilot.planning.mission import Mission
 from rowpilot.runs.lifecycle import PauseCause
-from rowpilot.sim.simulation import Samples
+from rowpilot.runs.stats import Samples
 from rowpilot.supervisor import MissionKind
 
 

@@ -138,6 +138,21 @@ class GnssSimParams:
         return quality
 
 
+def default_gnss(**changes: object) -> GnssSimParams:
+    """The simulated receiver's defaults: 10 Hz, 40 ms latency, RTK σ 1.5 cm of which 60 % of
+    the variance is time-correlated (Gauss–Markov, τ = 5 s) and 40 % white epoch-to-epoch
+    scatter — RTK errors wander slowly (multipath, residual atmosphere); purely white noise
+    would be both pessimistic for the measured errors and optimistic for the true ones."""
+    base: dict[str, object] = {
+        "rate_hz": 10.0,
+        "latency_s": 0.04,
+        "noise_correlation_s": 5.0,
+        "correlated_fraction": 0.6,
+    }
+    base.update(changes)
+    return GnssSimParams(**base)  # type: ignore[arg-type]
+
+
 class GnssSim:
     """A simulated dual-antenna RTK receiver; implements :class:`GnssSource`.
 

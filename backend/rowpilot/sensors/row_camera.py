@@ -1,12 +1,9 @@
 """The row camera as a sensor (paper §2.2, §3.5): at the camera rate it takes an image from where
 the robot really is and, Δt_image_proc later, delivers the row detection for it.
 
-Two ways for the simulator to see:
-
-* ``real``: the image of the simulated crop is rendered (``vision.render``) and the rows are
-  detected in it (``vision.detect``) — the pipeline a real camera feeds;
-* ``geometric``: the truth from the crop field (the nearest row where the image's near and far
-  borders cross it) plus Gaussian noise — a fast stand-in for tests.
+The simulator sees through a :data:`Detector` (``vision.detectors``): ``real`` renders the image
+of the simulated crop and detects the rows in it, ``geometric`` takes the truth of the pose plus
+Gaussian noise.
 
 Determinism: the processing time navigation is told (Δt_image_proc, which FollowRow uses to
 find ξ(t − Δt)) is modelled and seeded, so the same seed gives the same run; the detector's
@@ -28,11 +25,10 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, Protocol
+from typing import TYPE_CHECKING, Literal, Protocol
 
 if TYPE_CHECKING:
     from rowpilot.geometry import Pose
-    from rowpilot.sensors.camera import CameraParams
 
 Vision = Literal["real", "geometric"]
 
@@ -284,109 +280,6 @@ def _image(seq: int, t_s: float, processing_s: float, det: Detection) -> RowImag
         det.confidence,
         det.ms,
     )
-
-
-# --- detectors -------------------------------------------------------------------------------
-
-
-def _border_crossing(crop: Any, k: int, pose: Pose, x_v: float, y_v: float) -> float:
-    """y (vehicle frame) where row ``k`` crosses the image border x = ``x_v``, from a first
-    guess ``y_v``: a few fixed-point steps along the border (the row's wander turns it by
-    hundredths of a radian, so three steps leave micrometres)."""
-    c, s = math.cos(pose.heading), math.sin(pose.heading)
-    # moving left along the border moves this much to the left of the row direction A→B
-    cos_psi = math.cos(pose.heading - crop.heading_rad)
-    if abs(cos_psi) < 0.2:
-        return math.nan  # the row runs nearly along the border: no crossing to speak of
-    for _ in range(3):
-        x = pose.x + c * x_v - s * y_v
-        y = pose.y + s * x_v + c * y_v
-        y_v += crop.true_row_lateral(k, x, y) / cos_psi
-    return y_v
-
-
-def true_row_in_image(camera: CameraParams, crop: Any, pose: Pose) -> tuple[float, float] | None:
-    """The truth a row detector should find from a robot-middle pose: (εδ_img, εθ_img) of the
-    crop row nearest the camera's centre line at the image's near border — the offset where the
-    row crosses the near border, the heading of the chord between its near- and far-border
-    crossings (rows taken as extended beyond the field). None without rows."""
-    if not crop.rows:
-        return None
-    near, far = camera.image_borders()
-    c, s = math.cos(pose.heading), math.sin(pose.heading)
-    px = pose.x + c * near - s * camera.y_m
-    py = pose.y + s * near + c * camera.y_m
-    k = crop.nearest_row(px, py)[0]
-    y_near = _border_crossing(crop, k, pose, near, camera.y_m)
-    y_far = _border_crossing(crop, k, pose, far, y_near)
-    if not (math.isfinite(y_near) and math.isfinite(y_far)):
-        return None
-    return camera.y_m - y_near, math.atan2(y_far - y_near, far - near)
-
-
-def geometric_detector(
-    camera: CameraParams, crop: Any, params: RowCameraParams, rng: random.Random
-) -> Detector:
-    """The fast stand-in: the truth (:func:`true_row_in_image`) plus Gaussian noise."""
-
-    def detect(pose: Pose, t_s: float) -> Detection:
-        truth = true_row_in_image(camera, crop, pose)
-        if truth is None:
-            return NO_ROWS
-        return Detection(
-            True,
-            truth[0] + rng.gauss(0.0, params.offset_sigma_m),
-            truth[1] + rng.gauss(0.0, params.heading_sigma_rad),
-            1.0,
-        )
-
-    return detect
-
-
-def real_detector(camera: CameraParams, crop: Any, seed: int) -> Detector:
-    """Render the camera's image of the simulated crop and detect the rows in it."""
-    # Imported here: OpenCV and the renderer are only needed when this pipeline runs.
-    from rowpilot.vision.detect import DetectorParams, RowDetector
-    from rowpilot.vision.render import CameraRenderer
-
-    renderer = CameraRenderer(camera, crop, seed)
-    # The detector's comb is the crop's row spacing (the field's ``row_spacing_m``).
-    detector = RowDetector(camera, DetectorParams(row_spacing_m=crop.params.row_spacing_m))
-
-    def detect(pose: Pose, t_s: float) -> Detection:
-        image = renderer.render(pose, t_s)
-        d = detector(image)
-        return Detection(
-            bool(d.rows_found),
-            float(d.offset_m),
-            float(d.heading_rad),
-            float(d.confidence),
-            float(d.ms),
-        )
-
-    return detect
-
-
-def make_detector(
-    vision: Vision, camera: CameraParams, crop: Any, params: RowCameraParams, seed: int
-) -> Detector:
-    """The detector of a vision mode, its randomness seeded from ``seed``."""
-    if vision == "geometric":
-        return geometric_detector(camera, crop, params, random.Random(f"row-detector-{seed}"))
-    return real_detector(camera, crop, seed)
-
-
-def vision_available() -> bool:
-    """Whether the real render-and-detect pipeline is installed."""
-    import importlib.util
-
-    try:
-        return all(
-            importlib.util.find_spec(m) is not None
-            for m in ("rowpilot.vision.detect", "rowpilot.vision.render", "cv2")
-        )
-    except ImportError:
-        return False
 
 
 def camera_rng(seed: int) -> random.Random:

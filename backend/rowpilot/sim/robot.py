@@ -183,6 +183,7 @@ class SimulatedRobot:
     camera device of its own keeps that one: ``has_own_camera``)."""
 
     platform: SimPlatform
+    simulated: bool = True
     has_own_camera: bool = False
     _camera: RowCameraSource | None = None
 
@@ -293,43 +294,23 @@ class SimRobot(SimulatedRobot, DeviceRobot):
     ``devices.DeviceRobot``'s, as the hardware robot's.
 
     Args:
-        vehicle, frame, gnss, pose, seed, dynamics_dt_s, roll_deg, wheel_faults, row_camera:
-            as :class:`SimPlatform`.
-        terrain, imu: as :class:`SimPlatform`.
-        roll_compensation: correct the antenna positions with the IMU's roll and pitch.
+        platform: the simulated platform.
         gnss_source: wraps the platform's receiver (``rowpilot simulate --gnss-nmea``: the
             NMEA loopback); default: its readings as they are.
+        row_camera: a camera device of the robot's own (``hw.capture.CaptureRowCamera``);
+            default: none, until the live server hands it the simulated one.
+        roll_compensation: correct the antenna positions with the IMU's roll and pitch.
     """
 
     def __init__(
         self,
-        vehicle: VehicleParams,
-        frame: FieldFrame,
-        gnss: GnssSimParams,
-        pose: Pose,
+        platform: SimPlatform,
         *,
-        seed: int = 0,
-        dynamics_dt_s: float = 0.02,
-        roll_deg: float = 0.0,
-        wheel_faults: Mapping[int, WheelModuleFaults] | None = None,
-        row_camera: RowCameraSource | None = None,
-        terrain: Terrain | None = None,
-        imu: ImuParams | None = None,
-        roll_compensation: bool = True,
         gnss_source: Callable[[SimPlatform], GnssSource] | None = None,
+        row_camera: RowCameraSource | None = None,
+        roll_compensation: bool = True,
     ) -> None:
-        self.platform = platform = SimPlatform(
-            vehicle,
-            frame,
-            gnss,
-            pose,
-            seed=seed,
-            dynamics_dt_s=dynamics_dt_s,
-            terrain=terrain,
-            roll_deg=roll_deg,
-            wheel_faults=wheel_faults,
-            imu=imu,
-        )
+        self.platform = platform
         implements = SimImplements(platform)
         DeviceRobot.__init__(
             self,
@@ -337,14 +318,15 @@ class SimRobot(SimulatedRobot, DeviceRobot):
             SimWheelModules(platform),
             implements,
             implements,
-            frame=frame,
-            vehicle=vehicle,
+            frame=platform.frame,
+            vehicle=platform.vehicle,
             control_dt=platform.control_dt,
             clock=platform.clock,
             imu=platform.imu,
             roll_compensation=roll_compensation,
         )
         self.row_camera = row_camera
+        self.has_own_camera = row_camera is not None
 
     @property
     def gnss(self) -> GnssSim:
