@@ -15,7 +15,6 @@ from collections.abc import Callable
 
 import can
 
-from rowpilot.geometry import Pose
 from rowpilot.hw.can_nodes import CanImplements, CanImu, CanWheelModules, open_bus
 from rowpilot.hw.gnss import NmeaGnssSource
 from rowpilot.hw.nmea import NmeaEpoch
@@ -25,7 +24,6 @@ from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.can_nodes import SimHitchNode, SimImuNode, SimLampNode, SimWheelModuleNode
 from rowpilot.sim.nmea_receiver import Attitude, NmeaLoopbackSource, SimNmeaReceiver
 from rowpilot.sim.robot import SimPlatform, SimulatedRobot
-from rowpilot.vehicle.hitch import HitchSim
 
 #: How long the embedded simulator waits for its own NMEA to come back over its TCP port
 #: before the control tick goes on without it (loopback delivers in well under 1 ms).
@@ -220,11 +218,6 @@ class ProtocolSimRobot(SimulatedRobot, HardwareRobot):
         platform.device_step = self.nodes.step
         platform.start()
 
-    @property
-    def hitch(self) -> HitchSim:
-        """The simulated hitch."""
-        return self.platform.hitch
-
     def advance_period(self) -> None:
         """Step the platform's dynamics and controllers one period on; emit its NMEA."""
         self.platform.advance_period()
@@ -239,12 +232,6 @@ class ProtocolSimRobot(SimulatedRobot, HardwareRobot):
                     self.echo_timeouts += 1
                     break
                 time.sleep(0.0002)
-
-    def place(self, pose: Pose) -> bool:
-        """Teleport the simulated robot; the estimate waits for the next reading."""
-        self.platform.place(pose)
-        self.localisation.pose = None
-        return True
 
     def close(self) -> None:
         """Close the navigation side and the simulated controllers."""

@@ -27,7 +27,7 @@ from dataclasses import replace
 from rowpilot.clock import SimClock
 from rowpilot.devices import DeviceRobot
 from rowpilot.geometry import FieldFrame, Pose
-from rowpilot.sensors.gnss import GnssSim, GnssSimParams, GnssSource
+from rowpilot.sensors.gnss import GnssPose, GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.terrain import Terrain
@@ -186,6 +186,19 @@ class SimulatedRobot:
     simulated: bool = True
     has_own_camera: bool = False
     _camera: RowCameraSource | None = None
+    localisation: GnssPose  # the device robot's
+
+    @property
+    def hitch(self) -> HitchSim:
+        """The simulated hitch."""
+        return self.platform.hitch
+
+    def place(self, pose: Pose) -> bool:
+        """Put the robot somewhere (the simulator's stand-in for driving it there). The clock
+        runs on; the position estimate waits for the next reading from the new place."""
+        self.platform.place(pose)
+        self.localisation.pose = None
+        return True
 
     @property
     def pose(self) -> Pose:
@@ -333,21 +346,9 @@ class SimRobot(SimulatedRobot, DeviceRobot):
         """The simulated receiver."""
         return self.platform.gnss
 
-    @property
-    def hitch(self) -> HitchSim:
-        """The simulated hitch."""
-        return self.platform.hitch
-
     def advance_period(self) -> None:
         """Move the dynamics on by one control period with the valves held."""
         self.platform.advance_period()
-
-    def place(self, pose: Pose) -> bool:
-        """Put the robot somewhere (the simulator's stand-in for driving it there). The clock
-        runs on; the position estimate waits for the next reading from the new place."""
-        self.platform.place(pose)
-        self.localisation.pose = None
-        return True
 
     def close(self) -> None:
         """Nothing to release (the row camera is its owner's to close)."""
