@@ -103,3 +103,4 @@ def record(
     s.row_fitted.append(line is not None)
     s.true_row_lateral_error.append(true_row_errors[0])
     s.true_row_heading_error.append(true_row_errors[1])
+    s.hitch_height.append(sensed.hitch_height_m)

@@ -74,6 +74,10 @@ def sample(t: float, **changes: object) -> dict[str, object]:
         "wheel_fr_rad": 0.019,
         "wheel_rl_rad": -0.02,
         "wheel_rr_rad": -0.019,
+        "hitch_m": 0.05,
+        "true_x": 0.5 * t + 0.003,
+        "true_y": 0.012,
+        "true_heading": 0.001,
     }
     base.update(changes)
     return base
@@ -92,8 +96,8 @@ def bulk_insert(db: Path, run_id: int, ts: list[float]) -> None:
 
 def test_a_fresh_file_is_migrated_and_in_wal_mode(db: Path) -> None:
     store = RunStore(db)
-    assert store.migrated == [1, 2, 3]
-    assert store.schema_version() == len(MIGRATIONS) == 3
+    assert store.migrated == [1, 2, 3, 4]
+    assert store.schema_version() == len(MIGRATIONS) == 4
     store.close()
 
     raw = sqlite3.connect(db)
@@ -162,7 +166,7 @@ def test_a_newer_file_is_refused(db: Path) -> None:
 V1_SAMPLE_COLUMNS = SAMPLE_COLUMNS[: SAMPLE_COLUMNS.index("behaviours")]
 
 
-def test_a_version_1_file_with_runs_migrates_to_version_2(db: Path) -> None:
+def test_a_version_1_file_with_runs_migrates_to_the_current_version(db: Path) -> None:
     old = RunStore(db, migrations=MIGRATIONS[:1])
     assert old.schema_version() == 1
     run_id = old.create_run(None, {"speed_mps": 0.3}, 10.0)
@@ -177,12 +181,13 @@ def test_a_version_1_file_with_runs_migrates_to_version_2(db: Path) -> None:
     raw.close()
 
     store = RunStore(db)
-    assert store.migrated == [2, 3] and store.schema_version() == 3
+    assert store.migrated == [2, 3, 4] and store.schema_version() == 4
     raw = connect(db)
     assert [r[1] for r in raw.execute("PRAGMA table_info(samples)")] == ["run_id", *SAMPLE_COLUMNS]
     raw.close()
     (got,) = store.samples(run_id)
-    assert got == {**sample(1.0), "behaviours": None, **dict.fromkeys(SAMPLE_COLUMNS[-4:])}
+    later = SAMPLE_COLUMNS[len(V1_SAMPLE_COLUMNS) :]  # v2's and v4's columns: NULL
+    assert got == {**sample(1.0), **dict.fromkeys(later)}
     # New samples of the old run carry the new columns.
     with RunWriter(db) as writer:
         writer.add_sample(run_id, sample(2.0))

@@ -10,6 +10,7 @@ A run that does not exist is ``None`` (the route answers 404).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,16 +24,20 @@ from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.model import polygon_xy
 from rowpilot.field.upload import upload_definition
 from rowpilot.planning import plan_passes
+from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
 from rowpilot.runs import export
+from rowpilot.runs.coverage import Hoe, Track, coverage_json
 from rowpilot.runs.store import RunStore
+from rowpilot.vehicle.params import VehicleParams
 
 _stores: dict[str, RunStore] = {}
 _fields: dict[tuple[str, int, float, int, int], Field] = {}
 _FIELD: TypeAdapter[schemas.FieldDetail] = TypeAdapter(schemas.FieldDetail)
 _SAMPLES: TypeAdapter[list[schemas.Sample]] = TypeAdapter(list[schemas.Sample])
 _EVENTS: TypeAdapter[list[schemas.RunEvent]] = TypeAdapter(list[schemas.RunEvent])
+_COVERAGE: TypeAdapter[schemas.Coverage] = TypeAdapter(schemas.Coverage)
 _GEOJSON: TypeAdapter[schemas.GeoJsonFeatureCollection] = TypeAdapter(
     schemas.GeoJsonFeatureCollection
 )
@@ -252,6 +257,38 @@ def _paged(
         return body, None, 0
     t_next = rows[skip + page]["t"]
     return body, t_next, sum(1 for r in rows[: skip + page] if r["t"] == t_next)
+
+
+def run_coverage(db: str, run_id: int) -> bytes | None:
+    """What a run worked of its planned passes (``runs.coverage``), from its stored samples:
+    the GNSS-measured poses, and the simulator's true ones where it stored them; None: no
+    such run."""
+    store = _store(db)
+    run = store.get_run(run_id)
+    if run is None:
+        return None
+    row = store.get_field(run["field_id"])
+    if row is None:
+        return None
+    field = _built(db, run["field_id"], row)
+    st = run["settings"] or {}
+    mission = Mission.for_run(field, st.get("first_turn") or field.first_turn, st.get("passes"))
+    plan = mission.plan
+    paths = [plan.passes[k].points for k in range(min(mission.pass_count, len(plan.passes)))]
+    rows = store.samples(run_id)
+
+    def column(name: str) -> list[float]:
+        return [math.nan if r.get(name) is None else float(r[name]) for r in rows]
+
+    t, hitch = column("t"), column("hitch_m")
+    measured = Track(t, column("x"), column("y"), column("heading"), hitch)
+    true_x = column("true_x")
+    truth = None
+    if any(math.isfinite(v) for v in true_x):
+        truth = Track(t, true_x, column("true_y"), column("true_heading"), hitch)
+    hoe = Hoe.of(VehicleParams(), plan.working_width_m)
+    out = coverage_json(paths, field.main, field.frame, hoe, measured, truth)
+    return _json(_COVERAGE, {"run_id": run_id, **out})
 
 
 def exported(db: str, run_id: int, kind: str) -> bytes | None:

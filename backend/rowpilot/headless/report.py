@@ -220,6 +220,7 @@ def build_report(result: SimResult) -> dict[str, Any]:
         "wall_time_s": result.wall_time_s,
         "real_time_factor": result.sim_time_s / result.wall_time_s if result.wall_time_s else None,
         **({"vision": vision} if (vision := vision_report(result)) is not None else {}),
+        **({"coverage": result.coverage} if result.coverage else {}),
     }
 
 
@@ -272,8 +273,26 @@ def report_lines(r: dict[str, Any]) -> list[str]:
         f"simulated time: {r['sim_time_s']:.1f} s, wall time: {r['wall_time_s']:.2f} s "
         f"({_f(r['real_time_factor'], '.0f')}x real time)",
     ]
+    if "coverage" in r:
+        lines += ["", *coverage_lines(r["coverage"])]
     if "vision" in r:
         lines += ["", *vision_lines(r["vision"])]
+    return lines
+
+
+def coverage_lines(c: dict[str, Any]) -> list[str]:
+    """The worked area in words: the target, the part worked, the gaps."""
+    lines = []
+    for label, figs in (("GPS-measured", c), ("true", c.get("true"))):
+        if figs is None:
+            continue
+        gaps = figs["gaps"]["features"]
+        widest = max((g["properties"]["width_m"] for g in gaps), default=0.0)
+        lines.append(
+            f"worked area ({label}): {figs['worked_area_m2']:.1f} of {figs['target_area_m2']:.1f}"
+            f" m² ({100.0 * figs['fraction']:.1f} %), overlap {figs['overlap_m2']:.2f} m², "
+            f"{len(gaps)} gaps over 5 cm (widest {100.0 * widest:.0f} cm)"
+        )
     return lines
 
 

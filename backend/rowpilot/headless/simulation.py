@@ -31,6 +31,7 @@ from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.planning.turn_choice import Generator, HeadlandParams
 from rowpilot.robot import Actuation, RemoteControl
+from rowpilot.runs.coverage import Hoe, Track, coverage_json
 from rowpilot.runs.stats import Samples
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.gnss import GnssSimParams
@@ -132,6 +133,7 @@ class SimResult:
     headland_paths: list[dict[str, object]]
     mapped_rows: list[MappedRowPoint] = field(default_factory=list)
     vision: VisionRecord | None = None
+    coverage: dict[str, object] = field(default_factory=dict)
 
 
 @dataclass
@@ -298,6 +300,21 @@ class Simulation:
             self.mapped_rows.extend(self.navigator.take_mapped_rows())
         return act
 
+    def coverage(self) -> dict[str, object]:
+        """What the hoe worked of the passes driven (``runs.coverage``), from the GNSS-measured
+        poses (what a real robot records), with the figures from the true ones (what was
+        really weeded) under ``true``."""
+        m, s = self.mission, self.samples
+        paths = [m.plan.passes[k].points for k in range(min(m.pass_count, len(m.plan.passes)))]
+        return coverage_json(
+            paths,
+            self.field.main,
+            self.field.frame,
+            Hoe.of(self.vehicle, m.plan.working_width_m),
+            Track(s.t, s.est_x, s.est_y, s.est_heading, s.hitch_height),
+            Track(s.t, s.x, s.y, s.heading, s.hitch_height),
+        )
+
     def run(self) -> SimResult:
         """Run until the mission is complete or the robot has been stopped, then report."""
         c = self.config
@@ -326,6 +343,7 @@ class Simulation:
             self.close()
         events = nav.events
         return SimResult(
+            coverage=self.coverage(),
             config=c,
             samples=self.samples,
             events=list(events),

@@ -134,6 +134,7 @@ def stored_sample(
     """The sample a tick stores with the run, from its telemetry frame (``telemetry_frame``)."""
     m = act.motion
     p = frame.pose
+    truth = frame.true_pose
     wheels = frame.wheels or []
     return {
         "t": sensed.t_s,
@@ -160,6 +161,10 @@ def stored_sample(
             }
         ),
         **{column: w.angle_rad for column, w in zip(WHEEL_ANGLE_COLUMNS, wheels, strict=True)},
+        "hitch_m": frame.hitch.height_m if frame.hitch else None,
+        "true_x": truth.x if truth else None,
+        "true_y": truth.y if truth else None,
+        "true_heading": truth.heading if truth else None,
     }
 
 

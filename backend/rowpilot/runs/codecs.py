@@ -53,13 +53,19 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
     "wheel_fr_rad",
     "wheel_rl_rad",
     "wheel_rr_rad",
+    # v4
+    "hitch_m",
+    "true_x",
+    "true_y",
+    "true_heading",
 )
 """Columns of a sample, in table order (after ``run_id``); also the keys a sample dict may have.
 
 ``behaviours`` is the supervisor's state as a bitmask (:func:`rowpilot.supervisor.encode_state`:
 bit 2i released, bit 2i + 1 suppressed, for behaviour i of ``supervisor.BEHAVIOURS``);
 ``wheel_*_rad`` are the measured wheel angles, front left, front right, rear left, rear right
-(NULL for a silent wheel module)."""
+(NULL for a silent wheel module); ``hitch_m`` the hitch's measured height; ``true_*`` the
+simulator's true pose of the robot middle (NULL for a real robot)."""
 
 WHEEL_ANGLE_COLUMNS: tuple[str, ...] = (
     "wheel_fl_rad",

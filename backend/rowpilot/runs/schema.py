@@ -193,7 +193,23 @@ def _v3(conn: sqlite3.Connection) -> None:
         conn.execute(statement)
 
 
-MIGRATIONS: tuple[Migration, ...] = (_v1, _v2, _v3)
+_V4 = (
+    "ALTER TABLE samples ADD COLUMN hitch_m REAL",
+    "ALTER TABLE samples ADD COLUMN true_x REAL",
+    "ALTER TABLE samples ADD COLUMN true_y REAL",
+    "ALTER TABLE samples ADD COLUMN true_heading REAL",
+)
+
+
+def _v4(conn: sqlite3.Connection) -> None:
+    """Version 4: samples get the hitch's measured height (the hoe works while it is down) and
+    the simulator's true pose (NULL for a real robot, and in the samples of older runs), from
+    which a run's worked area is made. Frozen."""
+    for statement in _V4:
+        conn.execute(statement)
+
+
+MIGRATIONS: tuple[Migration, ...] = (_v1, _v2, _v3, _v4)
 """The schema's history: ``MIGRATIONS[i]`` takes a database from version ``i`` to ``i + 1``.
 Append new steps; never edit a released one."""
 

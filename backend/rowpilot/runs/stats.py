@@ -40,6 +40,8 @@ class Samples:
     row_fitted: list[bool] = field(default_factory=list)
     true_row_lateral_error: list[float] = field(default_factory=list)
     true_row_heading_error: list[float] = field(default_factory=list)
+    # The hitch's measured height (nan if unknown): the hoe works while it is down.
+    hitch_height: list[float] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.t)

@@ -379,6 +379,29 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/coverage": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Coverage
+         * @description What the run worked: the hoe's swath (working width, at the hoe, while the hitch is
+         *     down) against the planned passes' strips in the main field — target and worked area, the
+         *     worked part per pass, the area worked twice, and the gaps over 5 cm wide as GeoJSON; from
+         *     the GNSS-measured poses, and from the simulator's true ones under ``true``.
+         */
+        get: operations["get_coverage_api_runs__run_id__coverage_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/export.geojson": {
         parameters: {
             query?: never;
@@ -791,6 +814,78 @@ export interface components {
              * @default false
              */
             force: boolean;
+        };
+        /**
+         * Coverage
+         * @description A run's worked area, from the GNSS-measured poses it stored (what a real robot knows),
+         *     and from the simulator's true poses under ``true`` (null for a real robot).
+         */
+        Coverage: {
+            /**
+             * Target Area M2
+             * @description the planned passes' strips in the main field
+             */
+            target_area_m2: number;
+            /**
+             * Worked Area M2
+             * @description what the hoe worked of them
+             */
+            worked_area_m2: number;
+            /**
+             * Fraction
+             * @description worked / target, 0–1
+             */
+            fraction: number;
+            /**
+             * Overlap M2
+             * @description area the hoe worked more than once
+             */
+            overlap_m2: number;
+            /** Passes */
+            passes: components["schemas"]["PassCoverage"][];
+            /** @description unworked strips of the target wider than 5 cm (properties: area_m2, width_m) */
+            gaps: components["schemas"]["GeoJsonFeatureCollection"];
+            /** Run Id */
+            run_id: number;
+            /**
+             * Swept Area M2
+             * @description all that the hoe swept, in the target or not
+             */
+            swept_area_m2: number;
+            /** @description the worked area (a MultiPolygon) */
+            worked: components["schemas"]["GeoJsonFeatureCollection"];
+            /** @description the same from the simulator's true poses; null on hardware */
+            true: components["schemas"]["CoverageFigures"] | null;
+        };
+        /**
+         * CoverageFigures
+         * @description The figures of a coverage from one pose source.
+         */
+        CoverageFigures: {
+            /**
+             * Target Area M2
+             * @description the planned passes' strips in the main field
+             */
+            target_area_m2: number;
+            /**
+             * Worked Area M2
+             * @description what the hoe worked of them
+             */
+            worked_area_m2: number;
+            /**
+             * Fraction
+             * @description worked / target, 0–1
+             */
+            fraction: number;
+            /**
+             * Overlap M2
+             * @description area the hoe worked more than once
+             */
+            overlap_m2: number;
+            /** Passes */
+            passes: components["schemas"]["PassCoverage"][];
+            /** @description unworked strips of the target wider than 5 cm (properties: area_m2, width_m) */
+            gaps: components["schemas"]["GeoJsonFeatureCollection"];
         };
         /**
          * Drive
@@ -1616,6 +1711,26 @@ export interface components {
         Ok: {
             /** Ok */
             ok: boolean;
+        };
+        /**
+         * PassCoverage
+         * @description One planned pass's strip: how much of it was worked.
+         */
+        PassCoverage: {
+            /**
+             * Index
+             * @description the pass, in driving order (0-based)
+             */
+            index: number;
+            /**
+             * Fraction
+             * @description worked part of the pass's strip, 0–1
+             */
+            fraction: number;
+            /** Target Area M2 */
+            target_area_m2: number;
+            /** Worked Area M2 */
+            worked_area_m2: number;
         };
         /**
          * PassStats
@@ -2465,6 +2580,26 @@ export interface components {
              * @description rear right wheel angle
              */
             wheel_rr_rad: number | null;
+            /**
+             * Hitch M
+             * @description the hitch's measured height (m)
+             */
+            hitch_m: number | null;
+            /**
+             * True X
+             * @description the simulator's true x (m)
+             */
+            true_x: number | null;
+            /**
+             * True Y
+             * @description the simulator's true y (m)
+             */
+            true_y: number | null;
+            /**
+             * True Heading
+             * @description the simulator's true heading (rad), CCW from east
+             */
+            true_heading: number | null;
         };
         /**
          * SimPlace
@@ -4302,6 +4437,65 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunEvent"][];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    get_coverage_api_runs__run_id__coverage_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Coverage"];
                 };
             };
             /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */

@@ -278,6 +278,19 @@ async def get_events(
     return _page(request, run_id, got)
 
 
+@router.get("/{run_id}/coverage", response_model=schemas.Coverage, responses=errors(404, 503))
+async def get_coverage(run_id: RunId, system: Sys) -> Response:
+    """What the run worked: the hoe's swath (working width, at the hoe, while the hitch is
+    down) against the planned passes' strips in the main field — target and worked area, the
+    worked part per pass, the area worked twice, and the gaps over 5 cm wide as GeoJSON; from
+    the GNSS-measured poses, and from the simulator's true ones under ``true``."""
+    db = str(system.settings.db_path)
+    got = await system.worker.run(reads.run_coverage, db, run_id)
+    if got is None:
+        raise HTTPException(404, detail=f"no run {run_id}")
+    return Response(bytes(got), media_type="application/json")
+
+
 @router.get(
     "/{run_id}/export.geojson",
     response_model=schemas.GeoJsonFeatureCollection,

@@ -22,6 +22,7 @@ from rowpilot.api.schemas.common import (
     ResponseModel,
     SurveyLabel,
 )
+from rowpilot.api.schemas.coverage import Coverage, CoverageFigures, PassCoverage
 from rowpilot.api.schemas.fields import (
     FieldChoiceItem,
     FieldChoices,
@@ -78,6 +79,8 @@ from rowpilot.api.schemas.telemetry import (
 
 __all__ = [
     "BehaviourState",
+    "Coverage",
+    "CoverageFigures",
     "EStopPressed",
     "EStopResult",
     "EStopState",
@@ -102,6 +105,7 @@ __all__ = [
     "Lamps",
     "Mode",
     "Ok",
+    "PassCoverage",
     "PassStats",
     "Perception",
     "PlannedPass",

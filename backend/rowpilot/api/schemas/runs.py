@@ -179,6 +179,12 @@ class Sample(ResponseModel):
     wheel_fr_rad: float | None = Field(default=None, description="front right wheel angle")
     wheel_rl_rad: float | None = Field(default=None, description="rear left wheel angle")
     wheel_rr_rad: float | None = Field(default=None, description="rear right wheel angle")
+    hitch_m: float | None = Field(default=None, description="the hitch's measured height (m)")
+    true_x: float | None = Field(default=None, description="the simulator's true x (m)")
+    true_y: float | None = Field(default=None, description="the simulator's true y (m)")
+    true_heading: float | None = Field(
+        default=None, description="the simulator's true heading (rad), CCW from east"
+    )
 
 
 class RunEvent(ResponseModel):

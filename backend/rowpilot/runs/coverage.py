@@ -1,0 +1,288 @@
+"""What was really weeded: the hoe's swath over a run, against the planned passes.
+
+The hoe works while it is down (the hitch within :data:`HITCH_DOWN_TOLERANCE_M` of its lowest
+height): from one sample to the next its bar — the working width across the robot at the hoe —
+sweeps a strip, and a run of working samples sweeps one polygon. The **target** is the planned
+passes' strips (each pass's path, widened by half the working width either side with flat ends,
+inside the main field); the **worked** area is the union of the swept polygons inside the
+target; **overlap** what was swept more than once; **gaps** the unworked parts of the target
+wider than :data:`GAP_MIN_WIDTH_M` (an opening by half that width drops the slivers between
+two passes that the tracking error leaves, narrower than any weed a hoe would miss).
+
+Pure: numbers in (positions in the field frame, metres), areas and polygons out; ``to_json``
+writes the polygons as GeoJSON in WGS84 through the field's frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiPolygon, Polygon, mapping
+from shapely.geometry.base import BaseGeometry
+
+from rowpilot.geometry import FieldFrame
+from rowpilot.vehicle.params import VehicleParams
+
+#: The hoe is working while the hitch is within this of its lowest height (the hitch's own
+#: on/off control holds within 1 cm of its target).
+HITCH_DOWN_TOLERANCE_M = 0.02
+#: Unworked strips of the target narrower than this are not gaps.
+GAP_MIN_WIDTH_M = 0.05
+#: A break of more than this between two samples ends a swept polygon (a lost fix, a pause of
+#: the recorder): nothing is assumed worked across it.
+MAX_SAMPLE_GAP_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class Hoe:
+    """The hoe on the robot.
+
+    Attributes:
+        width_m: its working width across the robot (the distance between passes).
+        x_m, y_m: its middle in the vehicle frame (x forward, y left).
+        down_below_m: the hitch height under which it works.
+    """
+
+    width_m: float
+    x_m: float
+    y_m: float
+    down_below_m: float
+
+    @classmethod
+    def of(cls, vehicle: VehicleParams, width_m: float) -> Hoe:
+        """The platform's hoe (its place and hitch) working ``width_m``."""
+        return cls(
+            width_m, vehicle.hoe_x_m, vehicle.hoe_y_m, vehicle.hitch_min_m + HITCH_DOWN_TOLERANCE_M
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Track:
+    """A run's poses, one per control tick (the field frame; nan without a position).
+
+    Attributes:
+        t: time of each sample (s).
+        x, y, heading: the robot middle's pose.
+        hitch_m: the measured hitch height (nan if unknown: not working).
+    """
+
+    t: Sequence[float]
+    x: Sequence[float]
+    y: Sequence[float]
+    heading: Sequence[float]
+    hitch_m: Sequence[float]
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """A run's worked area against its target.
+
+    Attributes:
+        target: the planned passes' strips inside the main field (their union).
+        pass_targets: each planned pass's strip, in driving order.
+        worked: what the hoe swept inside the target.
+        gaps: the unworked parts of the target wider than ``GAP_MIN_WIDTH_M``.
+        overlap_m2: area swept more than once.
+        swept_m2: all that the hoe swept, inside the target or not.
+    """
+
+    target: BaseGeometry
+    pass_targets: tuple[BaseGeometry, ...]
+    worked: BaseGeometry
+    gaps: tuple[Polygon, ...]
+    overlap_m2: float
+    swept_m2: float
+
+    @property
+    def target_area_m2(self) -> float:
+        """Area of the target."""
+        return float(self.target.area)
+
+    @property
+    def worked_area_m2(self) -> float:
+        """Area worked inside the target."""
+        return float(self.worked.area)
+
+    @property
+    def fraction(self) -> float:
+        """Worked part of the target (0 for an empty target)."""
+        a = self.target_area_m2
+        return self.worked_area_m2 / a if a > 0.0 else 0.0
+
+    def pass_fractions(self) -> list[float]:
+        """The worked part of each planned pass's strip."""
+        return [
+            float(p.intersection(self.worked).area / p.area) if p.area > 0.0 else 0.0
+            for p in self.pass_targets
+        ]
+
+    def to_json(self, frame: FieldFrame) -> dict[str, object]:
+        """The figures, the gaps and the worked area, polygons as GeoJSON in WGS84."""
+        passes = [
+            {
+                "index": k,
+                "fraction": round(f, 6),
+                "target_area_m2": round(float(p.area), 4),
+                "worked_area_m2": round(float(p.intersection(self.worked).area), 4),
+            }
+            for k, (p, f) in enumerate(zip(self.pass_targets, self.pass_fractions(), strict=True))
+        ]
+        gaps = [
+            _feature(
+                frame, g, {"area_m2": round(float(g.area), 4), "width_m": round(width_of(g), 4)}
+            )
+            for g in self.gaps
+        ]
+        return {
+            "target_area_m2": round(self.target_area_m2, 4),
+            "worked_area_m2": round(self.worked_area_m2, 4),
+            "fraction": round(self.fraction, 6),
+            "overlap_m2": round(self.overlap_m2, 4),
+            "swept_area_m2": round(self.swept_m2, 4),
+            "passes": passes,
+            "gaps": {"type": "FeatureCollection", "features": gaps},
+            "worked": {
+                "type": "FeatureCollection",
+                "features": [
+                    _feature(frame, self.worked, {"area_m2": round(self.worked_area_m2, 4)})
+                ]
+                if not self.worked.is_empty
+                else [],
+            },
+        }
+
+
+def pass_strip(points: Sequence[tuple[float, float]], width_m: float) -> Polygon:
+    """A pass's strip: its path widened by half the working width either side, flat ends."""
+    return LineString(points).buffer(width_m / 2.0, cap_style="flat", join_style="mitre")
+
+
+def swept(track: Track, hoe: Hoe, max_gap_s: float = MAX_SAMPLE_GAP_S) -> list[BaseGeometry]:
+    """The polygons the hoe's bar swept, one per run of consecutive working samples."""
+    out: list[BaseGeometry] = []
+    left: list[tuple[float, float]] = []
+    right: list[tuple[float, float]] = []
+    half = hoe.width_m / 2.0
+    last_t = -math.inf
+
+    def close() -> None:
+        if len(left) >= 2:
+            ring = [*left, *reversed(right)]
+            out.append(shapely.make_valid(Polygon(ring)))
+        left.clear()
+        right.clear()
+
+    for t, x, y, h, hitch in zip(
+        track.t, track.x, track.y, track.heading, track.hitch_m, strict=True
+    ):
+        working = (
+            math.isfinite(x)
+            and math.isfinite(y)
+            and math.isfinite(h)
+            and math.isfinite(hitch)
+            and hitch <= hoe.down_below_m
+        )
+        if not working or t - last_t > max_gap_s:
+            close()
+        if not working:
+            continue
+        c, s = math.cos(h), math.sin(h)
+        hx = x + c * hoe.x_m - s * hoe.y_m
+        hy = y + s * hoe.x_m + c * hoe.y_m
+        left.append((hx - s * half, hy + c * half))
+        right.append((hx + s * half, hy - c * half))
+        last_t = t
+    close()
+    return out
+
+
+def coverage(
+    pass_paths: Sequence[Sequence[tuple[float, float]]],
+    main: Polygon,
+    track: Track,
+    hoe: Hoe,
+) -> Coverage:
+    """A run's coverage of its planned passes (their paths in driving order) in the main
+    field, from the poses it drove and the hitch's height."""
+    targets = tuple(pass_strip(p, hoe.width_m).intersection(main) for p in pass_paths)
+    target = shapely.union_all(targets) if targets else Polygon()
+    pieces = swept(track, hoe)
+    union = shapely.union_all(pieces) if pieces else Polygon()
+    swept_m2 = float(sum(p.area for p in pieces))
+    worked = union.intersection(target)
+    # What was swept twice: the pieces' areas beyond their union (a piece does not overlap
+    # itself: make_valid keeps one layer of a bar that turns back over its own strip).
+    overlap = max(0.0, swept_m2 - float(union.area))
+    missed = target.difference(union)
+    opened = missed.buffer(-GAP_MIN_WIDTH_M / 2.0).buffer(GAP_MIN_WIDTH_M / 2.0, join_style="mitre")
+    gaps = tuple(g for g in _polygons(opened.intersection(missed)) if g.area > 1e-6)
+    return Coverage(target, targets, worked, gaps, overlap, swept_m2)
+
+
+def coverage_json(
+    pass_paths: Sequence[Sequence[tuple[float, float]]],
+    main: Polygon,
+    frame: FieldFrame,
+    hoe: Hoe,
+    measured: Track,
+    truth: Track | None = None,
+) -> dict[str, object]:
+    """The coverage from the measured poses as JSON, with the figures from the true poses
+    under ``true`` (None: no truth)."""
+    out = coverage(pass_paths, main, measured, hoe).to_json(frame)
+    if truth is not None:
+        t = coverage(pass_paths, main, truth, hoe).to_json(frame)
+        keys = ("target_area_m2", "worked_area_m2", "fraction", "overlap_m2", "passes", "gaps")
+        out["true"] = {k: t[k] for k in keys}
+    return out
+
+
+def width_of(poly: Polygon) -> float:
+    """A polygon's narrow side: its minimum rotated rectangle's shorter side."""
+    rect = poly.minimum_rotated_rectangle
+    if not isinstance(rect, Polygon):
+        return 0.0
+    xs, ys = rect.exterior.coords.xy
+    a = math.dist((xs[0], ys[0]), (xs[1], ys[1]))
+    b = math.dist((xs[1], ys[1]), (xs[2], ys[2]))
+    return min(a, b)
+
+
+def _polygons(geom: BaseGeometry) -> list[Polygon]:
+    if isinstance(geom, Polygon):
+        return [] if geom.is_empty else [geom]
+    if isinstance(geom, MultiPolygon):
+        return list(geom.geoms)
+    return [g for part in getattr(geom, "geoms", ()) for g in _polygons(part)]
+
+
+def _feature(frame: FieldFrame, geom: BaseGeometry, props: dict[str, object]) -> dict[str, object]:
+    """A GeoJSON Feature of a field-frame geometry in WGS84 (lon, lat)."""
+
+    def to_wgs84(xy: np.ndarray) -> np.ndarray:
+        lat, lon = frame.to_wgs84(xy[:, 0], xy[:, 1])
+        return np.column_stack((lon, lat))
+
+    return {
+        "type": "Feature",
+        "properties": {k: v for k, v in props.items() if v is not None},
+        "geometry": mapping(shapely.transform(geom, to_wgs84)),
+    }
+
+
+__all__ = [
+    "GAP_MIN_WIDTH_M",
+    "HITCH_DOWN_TOLERANCE_M",
+    "Coverage",
+    "Hoe",
+    "Track",
+    "coverage",
+    "coverage_json",
+    "pass_strip",
+    "swept",
+    "width_of",
+]

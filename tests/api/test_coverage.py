@@ -1,0 +1,80 @@
+"""A run's worked area (``GET /api/runs/{id}/coverage``): the live loop drives a pass on the
+embedded simulator, its samples go through the batched writer into SQLite, and the coverage is
+made from them in the worker's read — from the GNSS-measured poses and the simulator's truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rowpilot.api import reads
+from rowpilot.field.geojson import to_geojson
+from rowpilot.field.io import load_field
+from rowpilot.live import ControlLoop
+from rowpilot.planning.passes import plan_passes
+from rowpilot.runs.store import RunStore, RunWriter
+from rowpilot.vehicle.params import VehicleParams
+
+from .test_missions import _simulator
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
+V = VehicleParams()
+
+
+def test_a_pass_driven_live_is_worked_but_where_the_hitch_was_still_coming_down(tmp_path):
+    field = load_field(EXAMPLE)
+    db = tmp_path / "runs.sqlite"
+    store, writer = RunStore(db), RunWriter(db)
+    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    speed = 0.8
+    try:
+        field_id = store.add_field(field.definition.name, to_geojson(field.definition))
+        run_id = store.create_run(field_id, {"first_turn": None, "passes": 1}, 0.0)
+        loop.start_run(run_id, field_id, field, None, speed, 1)
+        for _ in range(2000):  # 200 s at most: the pass takes about 70 s
+            loop.heartbeat()
+            loop.tick()
+            if loop.run is None:
+                break
+        assert loop.run is None, "the one-pass run ended by itself"
+        writer.flush(10.0)
+    finally:
+        loop.stop()
+        writer.close()
+    assert store.get_run(run_id)["status"] == "completed"
+    got = reads.run_coverage(str(db), run_id)
+    store.close()
+    cov = json.loads(got)
+    assert cov["run_id"] == run_id and len(cov["passes"]) == 1
+    target = cov["target_area_m2"]
+    assert target == pytest.approx(cov["passes"][0]["target_area_m2"])
+    # The hoe is lowered when it enters the main field (the paper's OperateHitch): it reaches
+    # its working depth after the hitch's travel, so the pass's start is left unworked over
+    # about speed × travel time; the rest of the pass is worked.
+    travel_m = speed * (V.hitch_max_m - V.hitch_min_m) / V.hitch_speed_mps
+    width = plan_passes(field).working_width_m
+    for figs in (cov, cov["true"]):
+        gaps = figs["gaps"]["features"]
+        start_gaps = [g for g in gaps if g["properties"]["area_m2"] > 1.0]
+        assert len(start_gaps) == 1, [g["properties"] for g in gaps]
+        area = start_gaps[0]["properties"]["area_m2"]
+        assert area == pytest.approx(travel_m * width, rel=0.35)
+        assert figs["fraction"] == pytest.approx(1.0 - area / target, abs=0.01)
+        assert figs["fraction"] < 1.0 - 0.5 * travel_m * width / target
+
+
+def test_the_coverage_route(server):
+    assert server.http.get("/api/runs/999/coverage").status_code == 404
+    fid = server.http.get("/api/fields").json()[0]["id"]
+    r = server.http.post("/api/runs", json={"field_id": fid, "passes": 1}, headers=server.auth)
+    assert r.status_code == 201, r.text
+    run_id = r.json()["id"]
+    server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
+    cov = server.http.get(f"/api/runs/{run_id}/coverage")
+    assert cov.status_code == 200, cov.text
+    body = cov.json()
+    assert body["run_id"] == run_id and body["target_area_m2"] > 50.0
+    assert 0.0 <= body["fraction"] < 0.2  # stopped at once: next to nothing worked
+    assert body["gaps"]["type"] == "FeatureCollection" and body["passes"][0]["index"] == 0

@@ -1,0 +1,118 @@
+"""The worked area: the hoe's swath against the planned passes' strips (runs/coverage.py), on
+tracks made by hand, where the answer is known to the square centimetre."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from shapely.geometry import box
+
+from rowpilot.field.io import load_field
+from rowpilot.runs.coverage import Hoe, Track, coverage, coverage_json, swept, width_of
+
+HOE = Hoe(width_m=1.5, x_m=-1.4, y_m=0.0, down_below_m=0.07)
+MAIN = box(0.0, 0.0, 50.0, 3.0)
+#: Two passes 1.5 m apart along x, the hoe's strips tiling the 3 m wide main field.
+PASSES = [[(0.0, 0.75), (50.0, 0.75)], [(50.0, 2.25), (0.0, 2.25)]]
+DOWN, UP = 0.05, 0.45
+
+
+def _drive(
+    y_hoe: float,
+    x0: float,
+    x1: float,
+    hitch: float = DOWN,
+    dt: float = 0.1,
+    speed: float = 0.5,
+    t0: float = 0.0,
+) -> Track:
+    """A straight drive with the hoe on y = y_hoe from x0 to x1 (either way)."""
+    heading = 0.0 if x1 >= x0 else math.pi
+    n = int(abs(x1 - x0) / (speed * dt)) + 1
+    t, x, y, h, hm = [], [], [], [], []
+    for i in range(n):
+        hoe_x = x0 + math.copysign(i * speed * dt, x1 - x0)
+        # the robot middle is 1.4 m ahead of the hoe
+        t.append(t0 + i * dt)
+        x.append(hoe_x + 1.4 * math.cos(heading))
+        y.append(y_hoe)
+        h.append(heading)
+        hm.append(hitch)
+    return Track(t, x, y, h, hm)
+
+
+def _join(*tracks: Track) -> Track:
+    return Track(*([v for tr in tracks for v in getattr(tr, f)] for f in Track.__slots__))
+
+
+def test_two_passes_on_their_lines_work_the_whole_target():
+    c = coverage(PASSES, MAIN, _join(_drive(0.75, -1, 51), _drive(2.25, 51, -1, t0=200)), HOE)
+    assert c.target_area_m2 == pytest.approx(150.0)
+    assert c.worked_area_m2 == pytest.approx(150.0, abs=1e-6)
+    assert c.fraction == pytest.approx(1.0) and c.pass_fractions() == pytest.approx([1.0, 1.0])
+    assert c.gaps == () and c.overlap_m2 == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_pass_10_cm_off_leaves_a_10_cm_gap_and_works_10_cm_beyond():
+    c = coverage(PASSES, MAIN, _join(_drive(0.75, -1, 51), _drive(2.35, 51, -1, t0=200)), HOE)
+    (gap,) = c.gaps
+    assert width_of(gap) == pytest.approx(0.10, abs=1e-6)
+    assert gap.area == pytest.approx(0.10 * 50.0, rel=1e-6)
+    # The strip beyond the main field is swept but not worked target.
+    assert c.worked_area_m2 == pytest.approx(150.0 - 5.0, abs=1e-6)
+    assert c.pass_fractions()[1] == pytest.approx((75.0 - 0.1 * 50.0) / 75.0, abs=1e-6)
+
+
+def test_slivers_under_5_cm_are_no_gaps_but_are_not_worked_either():
+    c = coverage(PASSES, MAIN, _join(_drive(0.75, -1, 51), _drive(2.29, 51, -1, t0=200)), HOE)
+    assert c.gaps == ()
+    assert c.worked_area_m2 == pytest.approx(150.0 - 0.04 * 50.0, abs=1e-6)
+
+
+def test_passes_10_cm_too_close_overlap_by_10_cm():
+    c = coverage(PASSES, MAIN, _join(_drive(0.75, -1, 51), _drive(2.15, 51, -1, t0=200)), HOE)
+    assert c.overlap_m2 == pytest.approx(0.10 * 52.0, rel=1e-6)  # swept from x = -1 to 51
+    (gap,) = c.gaps  # the far edge of the second pass's strip is missed
+    assert width_of(gap) == pytest.approx(0.10, abs=1e-6)
+
+
+def test_the_hoe_works_only_while_the_hitch_is_down():
+    raised = _drive(0.75, 20, 30, hitch=UP, t0=40.0)
+    track = _join(_drive(0.75, -1, 20), raised, _drive(0.75, 30, 51, t0=60.0))
+    c = coverage(PASSES[:1], MAIN, track, HOE)
+    (gap,) = c.gaps
+    assert gap.bounds == pytest.approx((20.0, 0.0, 30.0, 1.5), abs=0.06)
+    assert c.fraction == pytest.approx(40.0 / 50.0, abs=0.003)
+
+
+def test_a_break_in_the_samples_is_not_assumed_worked():
+    # 10 m without a sample for 20 s (a lost fix): nothing is swept across it.
+    before = _drive(0.75, -1, 20)
+    after = _drive(0.75, 30, 51, t0=before.t[-1] + 20.0)
+    assert len(swept(_join(before, after), HOE)) == 2
+    c = coverage(PASSES[:1], MAIN, _join(before, after), HOE)
+    assert c.fraction == pytest.approx(40.0 / 50.0, abs=0.003)
+
+
+def test_a_track_without_positions_works_nothing():
+    nan = [math.nan] * 5
+    c = coverage(PASSES, MAIN, Track([0.0, 0.1, 0.2, 0.3, 0.4], nan, nan, nan, [DOWN] * 5), HOE)
+    assert c.worked_area_m2 == 0.0 and c.fraction == 0.0
+    (gap,) = c.gaps
+    assert gap.area == pytest.approx(150.0)
+
+
+def test_the_json_is_geojson_in_wgs84_with_the_figures():
+    frame = load_field(Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008").frame
+    track = _join(_drive(0.75, -1, 51), _drive(2.35, 51, -1, t0=200))
+    out = coverage_json(PASSES, MAIN, frame, HOE, track, track)
+    assert set(out) >= {"target_area_m2", "worked_area_m2", "fraction", "passes", "gaps", "worked"}
+    assert [p["index"] for p in out["passes"]] == [0, 1]
+    (gap,) = out["gaps"]["features"]
+    assert gap["properties"]["width_m"] == pytest.approx(0.10, abs=1e-4)
+    lon, lat = gap["geometry"]["coordinates"][0][0]
+    assert -180.0 <= lon <= 180.0 and -90.0 <= lat <= 90.0
+    assert out["true"]["fraction"] == out["fraction"]
+    assert out["worked"]["features"][0]["geometry"]["type"] in ("Polygon", "MultiPolygon")
