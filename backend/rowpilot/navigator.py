@@ -40,6 +40,7 @@ from rowpilot.supervisor import (
     MissionSpec,
     Supervisor,
 )
+from rowpilot.vehicle.hitch import lowering_s
 from rowpilot.vehicle.kinematics import STOP, DriveCommand, wheel_setpoints
 from rowpilot.vehicle.params import VehicleParams
 
@@ -122,6 +123,7 @@ class Navigator:
         self.params = p = params or NavigatorParams()
         self.mission = mission
         self.vehicle = vehicle
+        self.dt_s = dt_s
         main_ring, rings = _rings(mission)
         self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
         spacing = mission.field.settings.row_spacing_m if mission is not None else 0.5
@@ -181,6 +183,16 @@ class Navigator:
             mission.reset_progress()
         self.paused = False
 
+    def _hoe_entering(self, sensed: Sensed, cmd: DriveCommand) -> bool:
+        """Whether the hoe reaches the next pass's start within the hitch's full lowering time
+        at the commanded speed (and one control period more)."""
+        pose, mission, v = sensed.pose, self.mission, self.vehicle
+        if pose is None or mission is None or self.paused or cmd.speed_mps <= 0.0:
+            return False
+        hoe = pose.transform(v.hoe_x_m, v.hoe_y_m)
+        lead_m = cmd.speed_mps * (lowering_s(v) + self.dt_s)
+        return mission.entry_ahead(hoe, pose.heading, lead_m)
+
     def tick(self, sensed: Sensed) -> Actuation:
         """One control tick."""
         autonomous = sensed.remote.autonomous
@@ -239,6 +251,7 @@ class Navigator:
         decided = Decided(
             setpoints,
             act_in_mid_field=act,
+            hoe_entering=self._hoe_entering(sensed, cmd) if autonomous else False,
             headland_path_suppressed=self.follow_headland.suppressed,
             # The paper's red lamp shows the remote's emergency button; it shows every active
             # emergency source here, so people at the robot see any emergency stop.

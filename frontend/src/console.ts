@@ -3,13 +3,15 @@
 import { createApiClient, unwrap, type ApiClient, type ApiError } from "./api/client";
 import { FieldFrame } from "./geo";
 import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
-import { MapView, type FieldShape, type PassShape, type RobotShape, type RouteShape, type TurnShape, type XY } from "./map";
+import { MapView, type CoverageShape, type FieldShape, type PassShape, type RobotShape, type RouteShape, type TurnShape, type XY } from "./map";
 import { ErrorPlots, Scrolling } from "./plots";
 import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RouteCheck, RouteStretch, RunEvent } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 /** How long the speed or margin input rests before the route is checked again (ms). */
 const ROUTE_CHECK_DELAY_MS = 300;
+/** How often a run's worked area is fetched while it runs (ms). */
+const COVERAGE_EVERY_MS = 3000;
 export type Tab = "mission" | "survey" | "import" | "replay";
 
 export class Console {
@@ -35,6 +37,8 @@ export class Console {
   private previewSeq = 0;
   private routeSeq = 0;
   private routeTimer: number | null = null;
+  private coverageAt = 0;
+  private coverageBusy = false;
 
   constructor() {
     const tokenInput = $<HTMLInputElement>("token");
@@ -124,7 +128,40 @@ export class Console {
       ` · ${headlandText(s.headlands)}${noGoText(s.no_go_zones)} · version ${detail.version}`;
     $<HTMLInputElement>("margin").placeholder = `the field's: ${s.boundary_margin_m} m`;
     if (fit) this.fitField();
-    await this.preview();
+    await Promise.all([this.preview(), this.liveRun == null && !this.replaying ? this.showFieldCoverage(id) : null]);
+  }
+
+  /** The field's worked area over all its runs, on the map and in the mission panel. */
+  async showFieldCoverage(id: number) {
+    const c = await this.must(this.api.GET("/api/fields/{field_id}/coverage", { params: { path: { field_id: id } } }));
+    if (this.field?.id !== id || this.liveRun != null || this.replaying) return;
+    this.showCoverage(c);
+    $("field-coverage").textContent = c.run_ids.length
+      ? `field worked ${percent(c.fraction)} over ${c.run_ids.length} run${c.run_ids.length === 1 ? "" : "s"}` +
+        ` · ${c.gaps.features.length} missed strip${c.gaps.features.length === 1 ? "" : "s"} over 5 cm`
+      : "field not worked yet";
+  }
+
+  /** A coverage (a run's or a field's) on the map (null: none). */
+  showCoverage(c: CoverageLike | null) {
+    this.map.coverage = c && this.map.frame ? coverageShape(c, this.map.frame) : null;
+    this.map.changed();
+  }
+
+  /** The live run's worked area: fetched every few seconds while it runs, and once at its end. */
+  private async liveCoverage(runId: number, force = false) {
+    const now = performance.now();
+    if (this.coverageBusy || (!force && now - this.coverageAt < COVERAGE_EVERY_MS)) return;
+    this.coverageBusy = true; this.coverageAt = now;
+    try {
+      const c = await this.must(this.api.GET("/api/runs/{run_id}/coverage", { params: { path: { run_id: runId } } }));
+      if (this.replaying || (this.liveRun !== runId && !force)) return;
+      this.showCoverage(c);
+      setPill("worked", `worked ${percent(c.fraction)}`, c.gaps.features.length === 0 ? null : false);
+      $("worked").hidden = false;
+      $("worked").title = `the hoe has worked ${c.worked_area_m2.toFixed(1)} of ${c.target_area_m2.toFixed(1)} m² of run ${runId}'s passes` +
+        `; ${c.gaps.features.length} missed strip${c.gaps.features.length === 1 ? "" : "s"} over 5 cm`;
+    } catch { /* the next frame asks again */ } finally { this.coverageBusy = false; }
   }
 
   fitField() {
@@ -282,6 +319,7 @@ export class Console {
     for (const id of ["speed", "margin"]) $(id).addEventListener("input", () => this.checkRouteSoon());
     $("route-override").addEventListener("change", () => this.gateStart());
     $<HTMLInputElement>("show-route").addEventListener("change", (e) => { this.map.showRoute = (e.target as HTMLInputElement).checked; this.map.changed(); });
+    $<HTMLInputElement>("show-coverage").addEventListener("change", (e) => { this.map.showCoverage = (e.target as HTMLInputElement).checked; this.map.changed(); });
     $("start").addEventListener("click", () => void this.act(async () => {
       const overridden = $<HTMLInputElement>("route-override").checked;
       const call = this.api.POST("/api/runs", { body: {
@@ -297,6 +335,7 @@ export class Console {
         throw e;
       }
       this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
+      this.showCoverage(null);
       $<HTMLInputElement>("follow").checked = this.map.follow = true;
       this.say(`run ${r.id} started`, true);
     }));
@@ -372,8 +411,12 @@ export class Console {
     $("errors").textContent = errorText(f);
     renderBehaviours($("behaviours").querySelector("tbody")!, f.behaviours ?? {}, f.transmitted);
     if (f.run_id !== this.liveRun) {
-      const started = f.run_id != null;
+      const started = f.run_id != null, ended = this.liveRun;
       this.liveRun = f.run_id ?? null;
+      // The run that ended: its last worked area, then (when the map is free) the field's.
+      if (ended != null && !this.replaying) void this.liveCoverage(ended, true).then(() => {
+        if (this.liveRun == null && !this.replaying && this.field) void this.showFieldCoverage(this.field.id).catch(() => {});
+      });
       if (started) {
         this.map.preview = null;
         this.clearRoute();
@@ -391,6 +434,7 @@ export class Console {
         if (!last || Math.hypot(p.x - last.x, p.y - last.y) > 0.05) this.map.track.push({ x: p.x, y: p.y, e: f.lateral_error_m ?? 0 });
       }
     }
+    if (f.run_id != null && !this.replaying) void this.liveCoverage(f.run_id);
     if (f.run_id != null && f.t != null && f.lateral_error_m != null && f.heading_error_rad != null) {
       this.series.push(f.t, f.lateral_error_m, f.heading_error_rad);
       this.plots.set(this.series);
@@ -511,6 +555,23 @@ function robotShape(g: RobotGeometry): RobotShape {
     wheelWidth: g.wheel_width_m, hoe: xy(g.hoe), antennas: g.antennas.map((a) => [a.x, a.y] as XY), camera: g.camera.footprint.map(xy),
   };
 }
+
+/** A coverage's polygons: what the map draws of a run's or a field's worked area. */
+export type CoverageLike = { worked: GeoPolygons; gaps: GeoPolygons };
+type GeoPolygons = { features: { geometry: { [key: string]: unknown } | null }[] };
+
+/** The worked area and the gaps of a coverage (GeoJSON, [lon, lat]) in the map's frame. */
+export function coverageShape(c: CoverageLike, frame: FieldFrame): CoverageShape {
+  const polygons = (fc: GeoPolygons): XY[][][] => fc.features.flatMap((f) => {
+    const g = f.geometry as { type?: string; coordinates?: unknown } | null;
+    const list = (g?.type === "Polygon" ? [g.coordinates] : g?.type === "MultiPolygon" ? g.coordinates : []) as number[][][][];
+    return list.map((rings) => rings.map((ring) => ring.map(([lon, lat]) => frame.toLocal(lat, lon) as XY)));
+  });
+  return { worked: polygons(c.worked), gaps: polygons(c.gaps) };
+}
+
+/** A fraction as a percentage with one decimal. */
+export function percent(f: number): string { return `${(100 * f).toFixed(1)} %`; }
 
 export function escapeHtml(s: string): string {
   return s.replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]!);

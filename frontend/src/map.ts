@@ -29,6 +29,11 @@ export type RouteStretchShape = { label: string; fits: boolean; outline: XY[]; a
 export type RouteShape = { fits: boolean; stretches: RouteStretchShape[] };
 /** What the route layer drew last (tests read it back; the canvas carries it as data-route-*). */
 export type RouteDrawn = { fit: number; misfit: number; markers: number };
+/** What the hoe worked (a run's or a field's coverage): polygons as rings, the first ring the
+ * outline and the rest holes, in the map's frame; the gaps are the unworked strips over 5 cm. */
+export type CoverageShape = { worked: XY[][][]; gaps: XY[][][] };
+/** What the coverage layer drew last (the canvas carries it as data-coverage-*). */
+export type CoverageDrawn = { worked: number; gaps: number };
 /** One field of several in an imported file, offered to pick: its boundary in the map's frame. */
 export type CandidateShape = { ring: XY[]; label: string; hot: boolean };
 
@@ -47,6 +52,9 @@ const PASS_COLOUR = "#3657c0";
 const ROUTE_FIT_FILL = "rgba(70,95,80,0.10)", ROUTE_FIT_LINE = "rgba(70,95,80,0.45)";
 const ROUTE_MISFIT_FILL = "rgba(225,25,25,0.4)", ROUTE_MISFIT_LINE = "#d0021b";
 const TRANSIT_COLOUR = "#1b1f5e";
+/** The coverage layer: worked ground a solid green, the gaps a strong magenta (not the no-go red). */
+const WORKED_FILL = "rgba(22,130,60,0.55)", WORKED_LINE = "rgba(10,90,40,0.9)";
+const GAP_FILL = "rgba(230,0,140,0.75)", GAP_LINE = "#9c005e";
 /** One colour per cell (repeating after six), none of them the no-go zones' red. */
 const CELL_COLOURS = ["#3657c0", "#a0309a", "#00838f", "#b45f06", "#5e35b1", "#6d7a00"];
 
@@ -87,6 +95,11 @@ export class MapView {
   /** The route layer is shown (the map's "route contour" toggle). */
   showRoute = true;
   routeDrawn: RouteDrawn = { fit: 0, misfit: 0, markers: 0 };
+  /** What the hoe worked, with the gaps (null: nothing to show). */
+  coverage: CoverageShape | null = null;
+  /** The coverage layer is shown (the map's "worked area" toggle). */
+  showCoverage = true;
+  coverageDrawn: CoverageDrawn = { worked: 0, gaps: 0 };
   /** Headland paths generated during the run (live or replayed). */
   turns: TurnShape[] = [];
   track: TrackPoint[] = [];
@@ -266,6 +279,7 @@ export class MapView {
       this.poly(f.main, "#2f7a2f", this.tileUrl ? "rgba(212,236,208,0.35)" : "#d9eed5", true, 2);
       f.headlands.slice(2).forEach(headland);
       f.noGo.forEach((z) => this.drawNoGo(z));
+      this.drawCoverage();
       this.drawRoute();
       this.ctx.setLineDash([2, 3]);
       f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
@@ -313,6 +327,7 @@ export class MapView {
     this.drawScale();
     const d = canvas.dataset, drawn = this.routeDrawn;
     d.routeFit = String(drawn.fit); d.routeMisfit = String(drawn.misfit); d.routeMarkers = String(drawn.markers);
+    d.coverageWorked = String(this.coverageDrawn.worked); d.coverageGaps = String(this.coverageDrawn.gaps);
     this.onDraw();
   }
 
@@ -348,6 +363,30 @@ export class MapView {
   }
 
   /** A no-go zone: dark red, hatched, outlined and labelled — nothing may drive there. */
+  /** The worked area over the field (its holes left open), the gaps over it, outlined so that
+   * a strip a few centimetres wide still shows at field scale. */
+  private drawCoverage() {
+    const drawn = { worked: 0, gaps: 0 }, c = this.showCoverage ? this.coverage : null;
+    this.coverageDrawn = drawn;
+    if (!c) return;
+    const ctx = this.ctx;
+    const fill = (polys: XY[][][], fillStyle: string, line: string, width: number) => {
+      for (const rings of polys) {
+        ctx.beginPath();
+        for (const ring of rings) {
+          ring.forEach(([x, y], i) => { const [sx, sy] = this.toScreen(x, y); if (i) ctx.lineTo(sx, sy); else ctx.moveTo(sx, sy); });
+          ctx.closePath();
+        }
+        ctx.fillStyle = fillStyle; ctx.fill("evenodd");
+        ctx.lineWidth = width; ctx.strokeStyle = line; ctx.stroke();
+      }
+      ctx.lineWidth = 1;
+      return polys.length;
+    };
+    drawn.worked = fill(c.worked, WORKED_FILL, WORKED_LINE, 0.5);
+    drawn.gaps = fill(c.gaps, GAP_FILL, GAP_LINE, 2);
+  }
+
   private drawNoGo(z: XY[]) {
     this.hatch ??= hatchPattern(this.ctx);
     this.poly(z, "#7a0000", this.hatch ?? "rgba(150,20,20,0.6)", true, 2.5);

@@ -15,15 +15,15 @@ from rowpilot.field.io import load_field
 from rowpilot.live import ControlLoop
 from rowpilot.planning.passes import plan_passes
 from rowpilot.runs.store import RunStore, RunWriter
+from rowpilot.vehicle.hitch import lowering_s
 from rowpilot.vehicle.params import VehicleParams
 
 from .test_missions import _simulator
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
-V = VehicleParams()
 
 
-def test_a_pass_driven_live_is_worked_but_where_the_hitch_was_still_coming_down(tmp_path):
+def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp_path):
     field = load_field(EXAMPLE)
     db = tmp_path / "runs.sqlite"
     store, writer = RunStore(db), RunWriter(db)
@@ -45,24 +45,25 @@ def test_a_pass_driven_live_is_worked_but_where_the_hitch_was_still_coming_down(
         writer.close()
     assert store.get_run(run_id)["status"] == "completed"
     got = reads.run_coverage(str(db), run_id)
+    rows = store.samples(run_id)
     store.close()
     cov = json.loads(got)
     assert cov["run_id"] == run_id and len(cov["passes"]) == 1
     target = cov["target_area_m2"]
     assert target == pytest.approx(cov["passes"][0]["target_area_m2"])
-    # The hoe is lowered when it enters the main field (the paper's OperateHitch): it reaches
-    # its working depth after the hitch's travel, so the pass's start is left unworked over
-    # about speed × travel time; the rest of the pass is worked.
-    travel_m = speed * (V.hitch_max_m - V.hitch_min_m) / V.hitch_speed_mps
+    # The run begins with the hitch up: the hoe is lowered where it stands, 0.2 m into the
+    # field, and works once the hitch is down, about speed x 4 s on; the rest of the pass is
+    # worked to the far edge.
+    travel_m = speed * lowering_s(VehicleParams())
     width = plan_passes(field).working_width_m
     for figs in (cov, cov["true"]):
-        gaps = figs["gaps"]["features"]
-        start_gaps = [g for g in gaps if g["properties"]["area_m2"] > 1.0]
-        assert len(start_gaps) == 1, [g["properties"] for g in gaps]
-        area = start_gaps[0]["properties"]["area_m2"]
-        assert area == pytest.approx(travel_m * width, rel=0.35)
-        assert figs["fraction"] == pytest.approx(1.0 - area / target, abs=0.01)
-        assert figs["fraction"] < 1.0 - 0.5 * travel_m * width / target
+        gaps = [
+            g["properties"] for g in figs["gaps"]["features"] if g["properties"]["area_m2"] > 0.1
+        ]
+        assert len(gaps) == 1, gaps
+        assert gaps[0]["area_m2"] == pytest.approx((0.2 + travel_m) * width, rel=0.3)
+        assert figs["fraction"] == pytest.approx(1.0 - gaps[0]["area_m2"] / target, abs=0.01)
+    assert rows[0]["hitch_m"] == pytest.approx(VehicleParams().hitch_max_m, abs=0.02)
 
 
 def test_the_coverage_route(server):

@@ -75,9 +75,13 @@ def test_a_run_stores_the_behaviour_bitmask_and_the_wheel_angles(server):
         assert state["FollowHeadlandPath"]["suppressed"] is True
         assert state["Listen2RemoteControl"]["released"] is False
         assert all(isinstance(s[c], float) for c in ("wheel_fl_rad", "wheel_rr_rad"))
+        # The hitch's height and the simulator's truth, from which the worked area is made.
+        assert VehicleParams().hitch_min_m <= s["hitch_m"] <= VehicleParams().hitch_max_m
+        assert math.hypot(s["true_x"] - s["x"], s["true_y"] - s["y"]) < 0.1
     decimated = server.http.get(f"/api/runs/{run_id}/samples", params={"max": 3}).json()
     assert decimated[-1] == samples[-1]
     csv = server.http.get(f"/api/runs/{run_id}/export.csv").text
     assert csv.splitlines()[0].endswith(
-        "behaviours,wheel_fl_rad,wheel_fr_rad,wheel_rl_rad,wheel_rr_rad"
+        "behaviours,wheel_fl_rad,wheel_fr_rad,wheel_rl_rad,wheel_rr_rad,"
+        "hitch_m,true_x,true_y,true_heading"
     )

@@ -66,17 +66,18 @@ def test_the_example_field_is_driven_whole_turning_on_the_spot_beside_its_edges(
         assert t["max_lateral_error_cm"] <= 15.0, t
         # The crabs hold the heading (σ 0.3° heading noise); the turn on the spot tracks none.
         assert t["max_heading_error_rad"] < 0.05, t
-    # What was weeded: every pass, but for its first metre or so — the hoe is lowered where it
-    # enters the main field (§3.6) and works once the hitch is down, 4 s later at 0.1 m/s.
+    # What was weeded: the hoe lowered ahead of every pass's start works each from the field's
+    # edge; the paper's hitch left 1.2 m of each unworked. Left: the first pass's start, where
+    # the run begins with the hitch up (the hoe works 4 s later, 1.2 m on), and slivers under
+    # 5 cm between passes.
     cov = report["coverage"]
     assert [p["index"] for p in cov["passes"]] == list(range(6))
     for figs in (cov, cov["true"]):
-        starts = [g for g in figs["gaps"]["features"] if g["properties"]["area_m2"] > 1.0]
-        assert len(starts) == 6, figs["gaps"]
-        for g in starts:  # 1.5 m across the pass, 0.3 m/s × ~4 s along it
-            assert 1.0 < g["properties"]["width_m"] < 1.4 and g["properties"]["area_m2"] < 2.1
-        assert 0.95 < figs["fraction"] < 0.98
-        assert all(p["fraction"] > 0.95 for p in figs["passes"])
+        assert figs["fraction"] >= 0.985, figs["passes"]
+        first, *others = (p["fraction"] for p in figs["passes"])
+        assert 0.95 < first < 0.975 and all(f >= 0.99 for f in others), figs["passes"]
+        big = [g for g in figs["gaps"]["features"] if g["properties"]["area_m2"] > 0.1]
+        assert len(big) == 1 and 1.0 < big[0]["properties"]["width_m"] < 1.4, big
 
 
 def test_two_passes_and_a_turn_meet_the_acceptance_figures(roomy):

@@ -111,12 +111,15 @@ class Decided:
         act_in_mid_field: the hoe is in the main field (CheckActuatorInMidField): hitch down.
         headland_path_suppressed: FollowHeadlandPath is suppressed (its lamp).
         emergency: an emergency stop is active (the red lamp).
+        hoe_entering: the hoe, lined up with the next pass, reaches the main field within the
+            hitch's lowering time (``planning.mission.Mission.entry_ahead``): lower it now.
     """
 
     setpoints: WheelSetpoints
     act_in_mid_field: bool
     headland_path_suppressed: bool
     emergency: bool
+    hoe_entering: bool = False
 
 
 class Actor(Behaviour, Generic[Command]):

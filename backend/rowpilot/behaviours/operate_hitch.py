@@ -1,5 +1,12 @@
 """OperateHitch (paper §3.6): hitch down (minimum height) while the actuator is in the main
-field, up (maximum height) otherwise, by on/off control of the hitch valve."""
+field, up (maximum height) otherwise, by on/off control of the hitch valve.
+
+Lowered ahead of the field: the paper lowers the hoe where it enters the main field, so the
+first metre or so of every pass (the hitch's 0.40 m travel at 0.10 m/s, 4 s of driving) went
+unworked. Here the hoe also goes down while, lined up with the pass it is about to begin, it is
+within that lowering time of the pass's start (``Decided.hoe_entering``): it works from the
+field's edge. It is raised where the paper raises it.
+"""
 
 from __future__ import annotations
 
@@ -24,7 +31,8 @@ class OperateHitch(Actor[int]):
 
     def step(self, sensed: Sensed, decided: Decided) -> int:
         """On/off valve command for the measured hitch height (hold while it is unknown)."""
-        self.target_m = self._min if decided.act_in_mid_field else self._max
+        down = decided.act_in_mid_field or decided.hoe_entering
+        self.target_m = self._min if down else self._max
         height_m = sensed.hitch_height_m
         if height_m < self.target_m - HITCH_DEADBAND_M:
             return 1

@@ -32,6 +32,12 @@ EDGE_TOLERANCE_M = 0.5
 
 #: A robot heads along a pass when within this of its direction.
 _ALONG_RAD = math.radians(60.0)
+#: The hoe is lowered ahead of a pass's start only when the robot is lined up with the pass:
+#: heading within this of it, and the hoe within a quarter of the working width of its line.
+_LOWER_ALIGN_RAD = math.radians(15.0)
+#: ... and until it is this far into the main field, where CheckActuatorInMidField (with its
+#: 5 cm hysteresis) has taken over.
+_LOWER_UNTIL_M = 0.25
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,6 +255,23 @@ class Mission:
             return False
         diff = normalize_angle(pose.heading - self.line(k).heading_at(pose.x, pose.y))
         return abs(diff) < _ALONG_RAD
+
+    def entry_ahead(
+        self, hoe_xy: tuple[float, float] | None, heading: float, within_m: float
+    ) -> bool:
+        """Whether the hoe, lined up with the pass it is about to begin, reaches that pass's
+        start — where it enters the main field — within ``within_m`` (or has just passed it):
+        OperateHitch lowers the hoe from there, so that it works from the field's edge."""
+        if hoe_xy is None or self.done or self.entered_current or self.completed != self.current:
+            return False
+        line = self.line(self.current)
+        along = line.along_m(*hoe_xy)
+        if not -within_m <= along < _LOWER_UNTIL_M:
+            return False
+        if abs(normalize_angle(heading - line.heading_rad)) > _LOWER_ALIGN_RAD:
+            return False
+        across = polyline.side_offset(line.points, *hoe_xy)
+        return abs(across) <= self.plan.working_width_m / 4.0
 
     def note_progress(
         self,

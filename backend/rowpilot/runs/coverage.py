@@ -1,13 +1,13 @@
 """What was really weeded: the hoe's swath over a run, against the planned passes.
 
-The hoe works while it is down (the hitch within :data:`HITCH_DOWN_TOLERANCE_M` of its lowest
-height): from one sample to the next its bar — the working width across the robot at the hoe —
-sweeps a strip, and a run of working samples sweeps one polygon. The **target** is the planned
-passes' strips (each pass's path, widened by half the working width either side with flat ends,
-inside the main field); the **worked** area is the union of the swept polygons inside the
-target; **overlap** what was swept more than once; **gaps** the unworked parts of the target
-wider than :data:`GAP_MIN_WIDTH_M` (an opening by half that width drops the slivers between
-two passes that the tracking error leaves, narrower than any weed a hoe would miss).
+The hoe works while it is down (the hitch within ``vehicle.hitch.HITCH_DOWN_TOLERANCE_M`` of
+its lowest height): from one sample to the next its bar — the working width across the robot
+at the hoe — sweeps a strip, and a run of working samples sweeps one polygon. The **target** is
+the planned passes' strips (each pass's path, widened by half the working width either side
+with flat ends, inside the main field); the **worked** area is the union of the swept polygons
+inside the target; **overlap** what was swept more than once; **gaps** the unworked parts of
+the target wider than :data:`GAP_MIN_WIDTH_M` (an opening by half that width drops the slivers
+between two passes that the tracking error leaves, narrower than any weed a hoe would miss).
 
 Pure: numbers in (positions in the field frame, metres), areas and polygons out; ``to_json``
 writes the polygons as GeoJSON in WGS84 through the field's frame.
@@ -25,11 +25,9 @@ from shapely.geometry import LineString, MultiPolygon, Polygon, mapping
 from shapely.geometry.base import BaseGeometry
 
 from rowpilot.geometry import FieldFrame
+from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M
 from rowpilot.vehicle.params import VehicleParams
 
-#: The hoe is working while the hitch is within this of its lowest height (the hitch's own
-#: on/off control holds within 1 cm of its target).
-HITCH_DOWN_TOLERANCE_M = 0.02
 #: Unworked strips of the target narrower than this are not gaps.
 GAP_MIN_WIDTH_M = 0.05
 #: A break of more than this between two samples ends a swept polygon (a lost fix, a pause of

@@ -4,6 +4,15 @@ from __future__ import annotations
 
 from rowpilot.vehicle.params import VehicleParams
 
+#: The hoe is down (working) while the hitch is within this of its lowest height (OperateHitch's
+#: on/off control holds within 1 cm of its target).
+HITCH_DOWN_TOLERANCE_M = 0.02
+
+
+def lowering_s(vehicle: VehicleParams) -> float:
+    """How long the hitch takes from its highest to its lowest height."""
+    return (vehicle.hitch_max_m - vehicle.hitch_min_m) / vehicle.hitch_speed_mps
+
 
 class HitchSim:
     """Hitch height moving at the lift speed while its valve is open (+1 up, −1 down)."""
