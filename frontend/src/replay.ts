@@ -5,11 +5,11 @@
 // A run of any length opens at once: the whole run comes as OVERVIEW samples decimated on the
 // server, and the few seconds around the cursor at full rate once the cursor rests.
 import type { Console } from "./console";
-import { escapeHtml, fieldShape, runPassShapes, turnShape } from "./console";
+import { escapeHtml, fieldShape, percent, runPassShapes, turnShape } from "./console";
 import { errorText, renderBehaviours, type BehaviourStates } from "./live";
 import type { TrackPoint, TurnShape, XY } from "./map";
 import { ErrorPlots } from "./plots";
-import type { RunInfo, Sample } from "./types";
+import type { Coverage, RunInfo, Sample } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 const OVERVIEW = 2000;
@@ -107,11 +107,31 @@ export class Replay {
     $("replay-title").textContent = `run ${run.id}: ${run.status}${run.outcome ? ` — ${run.outcome}` : ""}`;
     $("replay-body").hidden = false;
     for (const fmt of ["geojson", "csv", "mcap"]) $<HTMLAnchorElement>(`export-${fmt}`).href = `/api/runs/${run.id}/export.${fmt}`;
+    $<HTMLAnchorElement>("export-worked-geojson").href = `/api/runs/${run.id}/export.worked.geojson`;
+    $<HTMLAnchorElement>("export-worked-shp").href = `/api/runs/${run.id}/export.worked.shp.zip`;
+    $<HTMLAnchorElement>("export-isoxml").href = `/api/runs/${run.id}/export.isoxml.zip`;
+    await this.showCoverage(run.id);
     this.renderStats();
     const pts = overview.filter((s) => s.x != null).map((s) => [s.x!, s.y!] as XY);
     if (map.field) pts.push(...map.field.main);
     map.fit(pts);
     this.seek(t0);
+  }
+
+  /** The run's worked area on the map, its figures under the title (none: a run without a
+   * field to measure against). */
+  private async showCoverage(id: number) {
+    const line = $("replay-coverage");
+    let c: Coverage;
+    try {
+      c = await this.app.must(this.app.api.GET("/api/runs/{run_id}/coverage", { params: { path: { run_id: id } } }));
+    } catch (e) { this.app.showCoverage(null); line.textContent = `worked area: ${(e as Error).message}`; return; }
+    if (this.run?.id !== id) return;
+    this.app.showCoverage(c);
+    const gaps = c.gaps.features.length;
+    line.textContent = `worked ${percent(c.fraction)} of the planned passes (${c.worked_area_m2.toFixed(1)} of ${c.target_area_m2.toFixed(1)} m²)` +
+      ` · ${gaps} missed strip${gaps === 1 ? "" : "s"} over 5 cm · worked twice ${c.overlap_m2.toFixed(1)} m²` +
+      (c.true ? ` · by the simulator's truth ${percent(c.true.fraction)}` : "");
   }
 
   async close() {
@@ -121,8 +141,10 @@ export class Replay {
     const map = this.app.map;
     map.track = []; map.trackCursor = null; map.turns = []; map.mappedRows = []; map.mappedPoints = [];
     $("replay-body").hidden = true;
+    this.app.showCoverage(null);
     await fetch("/api/viewer/replay", { method: "DELETE" }).catch(() => undefined);
     await this.app.preview();
+    if (this.app.field) await this.app.showFieldCoverage(this.app.field.id);
     map.changed();
   }
 

@@ -18,3 +18,5 @@ export type SurveyLabel = NonNullable<Survey["next"]>;
 export type RunInfo = S["Run"];
 export type Sample = S["Sample"];
 export type RunEvent = S["RunEvent"];
+export type Coverage = S["Coverage"];
+export type FieldCoverage = S["FieldCoverage"];

@@ -4,7 +4,9 @@ made from them in the worker's read — from the GNSS-measured poses and the sim
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -15,7 +17,7 @@ from rowpilot.field.io import load_field
 from rowpilot.live import ControlLoop
 from rowpilot.planning.passes import plan_passes
 from rowpilot.runs.store import RunStore, RunWriter
-from rowpilot.vehicle.hitch import lowering_s
+from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M, lowering_s
 from rowpilot.vehicle.params import VehicleParams
 
 from .test_missions import _simulator
@@ -31,7 +33,7 @@ def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp
     speed = 0.8
     try:
         field_id = store.add_field(field.definition.name, to_geojson(field.definition))
-        run_id = store.create_run(field_id, {"first_turn": None, "passes": 1}, 0.0)
+        run_id = store.create_run(field_id, {"first_turn": None, "passes": 1}, 1.78e9)
         loop.start_run(run_id, field_id, field, None, speed, 1)
         for _ in range(2000):  # 200 s at most: the pass takes about 70 s
             loop.heartbeat()
@@ -64,6 +66,25 @@ def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp
         assert gaps[0]["area_m2"] == pytest.approx((0.2 + travel_m) * width, rel=0.3)
         assert figs["fraction"] == pytest.approx(1.0 - gaps[0]["area_m2"] / target, abs=0.01)
     assert rows[0]["hitch_m"] == pytest.approx(VehicleParams().hitch_max_m, abs=0.02)
+    # The field's coverage over its one run: the same worked area, against all its passes; the
+    # passes the run did not reach are not missed, so the field has the run's one gap.
+    whole = json.loads(reads.field_coverage(str(db), field_id))
+    assert whole["run_ids"] == [run_id]
+    # (a little more: what the hoe swept beyond its pass's strip lies in the next pass's)
+    assert cov["worked_area_m2"] <= whole["worked_area_m2"] < cov["worked_area_m2"] * 1.01
+    assert whole["target_area_m2"] > 5 * target
+    big = [g for g in whole["gaps"]["features"] if g["properties"]["area_m2"] > 0.1]
+    assert len(big) == 1
+    # The ISO 11783-10 TimeLog: one record per located sample, the work state from the hitch.
+    data = reads.exported(str(db), run_id, "isoxml.zip")
+    records = zipfile.ZipFile(io.BytesIO(data)).read("TASKDATA/TLG00001.BIN")
+    located = [r for r in rows if r["x"] is not None]
+    size = 4 + 2 + 4 + 4 + 1 + 1 + 2 * 5  # time, date, north, east, status, count, 2 values
+    assert len(records) == size * len(located)
+    states = [records[k * size + 17] for k in range(len(located))]  # after the first index
+    below = VehicleParams().hitch_min_m + HITCH_DOWN_TOLERANCE_M
+    down = [r["hitch_m"] is not None and r["hitch_m"] <= below for r in located]
+    assert states.count(1) == sum(down) > 0.8 * len(located)
 
 
 def test_the_coverage_route(server):
@@ -79,3 +100,24 @@ def test_the_coverage_route(server):
     assert body["run_id"] == run_id and body["target_area_m2"] > 50.0
     assert 0.0 <= body["fraction"] < 0.2  # stopped at once: next to nothing worked
     assert body["gaps"]["type"] == "FeatureCollection" and body["passes"][0]["index"] == 0
+    # Stopped at once: nothing gone past, nothing missed.
+    assert body["gaps"]["features"] == []
+    field = server.http.get(f"/api/fields/{fid}/coverage")
+    assert field.status_code == 200, field.text
+    assert (
+        run_id in field.json()["run_ids"]
+        and field.json()["target_area_m2"] > body["target_area_m2"]
+    )
+    assert server.http.get("/api/fields/999/coverage").status_code == 404
+    geo = server.http.get(f"/api/runs/{run_id}/export.worked.geojson")
+    assert geo.status_code == 200 and geo.headers["content-type"] == "application/geo+json"
+    assert all(f["properties"]["run_id"] == run_id for f in geo.json()["features"])
+    for kind, inside in (
+        ("worked.shp.zip", f"run-{run_id}-worked.shp"),
+        ("isoxml.zip", "TASKDATA/TASKDATA.XML"),
+    ):
+        r = server.http.get(f"/api/runs/{run_id}/export.{kind}")
+        assert r.status_code == 200 and r.headers["content-type"] == "application/zip", kind
+        assert inside in zipfile.ZipFile(io.BytesIO(r.content)).namelist()
+        missing = server.http.get(f"/api/runs/999/export.{kind}")
+        assert missing.status_code == 404 and "no run 999" in missing.json()["detail"]

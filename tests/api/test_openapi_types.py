@@ -79,7 +79,7 @@ def test_every_json_get_under_api_has_a_typed_response_schema(live):
         content = ok.get("content", {})
         assert content, path
         if "application/json" not in content:
-            assert set(content) <= {"text/csv", "application/octet-stream"}, path
+            assert set(content) <= {"text/csv", "application/octet-stream", "application/zip"}, path
             continue
         assert _typed(spec, content["application/json"]["schema"]), path
         checked.append(path)

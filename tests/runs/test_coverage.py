@@ -10,7 +10,16 @@ import pytest
 from shapely.geometry import box
 
 from rowpilot.field.io import load_field
-from rowpilot.runs.coverage import Hoe, Track, coverage, coverage_json, swept, width_of
+from rowpilot.runs.coverage import (
+    Hoe,
+    Track,
+    coverage,
+    coverage_json,
+    field_coverage,
+    reach,
+    swept,
+    width_of,
+)
 
 HOE = Hoe(width_m=1.5, x_m=-1.4, y_m=0.0, down_below_m=0.07)
 MAIN = box(0.0, 0.0, 50.0, 3.0)
@@ -27,8 +36,10 @@ def _drive(
     dt: float = 0.1,
     speed: float = 0.5,
     t0: float = 0.0,
+    pass_index: int | None = None,
 ) -> Track:
-    """A straight drive with the hoe on y = y_hoe from x0 to x1 (either way)."""
+    """A straight drive with the hoe on y = y_hoe from x0 to x1 (either way), on the mission's
+    pass ``pass_index`` (None: not known)."""
     heading = 0.0 if x1 >= x0 else math.pi
     n = int(abs(x1 - x0) / (speed * dt)) + 1
     t, x, y, h, hm = [], [], [], [], []
@@ -40,11 +51,15 @@ def _drive(
         y.append(y_hoe)
         h.append(heading)
         hm.append(hitch)
-    return Track(t, x, y, h, hm)
+    return Track(t, x, y, h, hm, None if pass_index is None else [pass_index] * n)
 
 
 def _join(*tracks: Track) -> Track:
-    return Track(*([v for tr in tracks for v in getattr(tr, f)] for f in Track.__slots__))
+    def joined(f: str) -> list[float] | None:
+        parts = [getattr(tr, f) for tr in tracks]
+        return None if all(p is None for p in parts) else [v for p in parts for v in p]
+
+    return Track(*(joined(f) for f in Track.__slots__))
 
 
 def test_two_passes_on_their_lines_work_the_whole_target():
@@ -116,3 +131,48 @@ def test_the_json_is_geojson_in_wgs84_with_the_figures():
     assert -180.0 <= lon <= 180.0 and -90.0 <= lat <= 90.0
     assert out["true"]["fraction"] == out["fraction"]
     assert out["worked"]["features"][0]["geometry"]["type"] in ("Polygon", "MultiPolygon")
+
+
+def test_a_run_stopped_half_way_has_missed_nothing_ahead_of_it():
+    # Pass 0 worked from its start to x = 25 (the hoe there), then the run stopped.
+    track = _drive(0.75, -1, 25, pass_index=0)
+    assert reach(PASSES, track, HOE) == [pytest.approx(25.0, abs=0.06), 0.0]
+    c = coverage(PASSES, MAIN, track, HOE)
+    assert c.gaps == ()
+    assert c.fraction == pytest.approx(25.0 * 1.5 / 150.0, abs=0.002)
+    assert c.pass_fractions() == [pytest.approx(0.5, abs=0.002), 0.0]
+
+
+def test_what_was_left_behind_is_missed_and_what_lies_ahead_is_not():
+    # On pass 1 (its hoe from x = 51 towards 0) with the hoe raised from 40 to 30, now at 20.
+    track = _join(
+        _drive(0.75, -1, 51, pass_index=0),
+        _drive(2.25, 51, 40, t0=200.0, pass_index=1),
+        _drive(2.25, 40, 30, hitch=UP, t0=222.0, pass_index=1),
+        _drive(2.25, 30, 20, t0=242.0, pass_index=1),
+    )
+    (gap,) = coverage(PASSES, MAIN, track, HOE).gaps
+    assert gap.bounds == pytest.approx((30.0, 1.5, 40.0, 3.0), abs=0.06)
+
+
+def test_two_runs_of_a_field_together_work_it_whole():
+    first = _drive(0.75, -1, 25, pass_index=0)  # stopped at x = 25
+    second = _join(  # "finish this field": from where the first stopped
+        _drive(0.75, 25, 51, t0=1000.0, pass_index=0),
+        _drive(2.25, 51, -1, t0=1100.0, pass_index=1),
+    )
+    c = field_coverage(PASSES, MAIN, [(first, PASSES), (second, PASSES)], HOE)
+    assert c.fraction == pytest.approx(1.0, abs=1e-6) and c.gaps == ()
+    # The second run started 5 m further on: it went past the 5 m the first did not reach.
+    later = _join(_drive(0.75, 30, 51, t0=1000.0, pass_index=0))
+    (gap,) = field_coverage(PASSES, MAIN, [(first, PASSES), (later, PASSES)], HOE).gaps
+    assert gap.bounds == pytest.approx((25.0, 0.0, 30.0, 1.5), abs=0.06)
+
+
+def test_a_run_driving_the_passes_the_other_way_counts_by_its_own_order():
+    # A run that began with the field's pass 1 (its own pass 0) and stopped on it at x = 20.
+    reversed_order = [PASSES[1], PASSES[0]]
+    run = _drive(2.25, 51, 20, pass_index=0)
+    c = field_coverage(PASSES, MAIN, [(run, reversed_order)], HOE)
+    assert c.gaps == ()
+    assert c.pass_fractions() == [0.0, pytest.approx(30.0 / 50.0, abs=0.002)]

@@ -21,15 +21,18 @@ from rowpilot.field import Field, FieldError, build_field
 from rowpilot.field.choice import FieldChoice, FieldChoiceError
 from rowpilot.field.derive import DeriveOptions, outline_of, rederive
 from rowpilot.field.geojson import parse_geojson, to_geojson
+from rowpilot.field.isoxml import to_isoxml
 from rowpilot.field.model import polygon_xy
 from rowpilot.field.upload import upload_definition
 from rowpilot.planning import plan_passes
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
-from rowpilot.runs import export
+from rowpilot.runs import export, worked_export
 from rowpilot.runs.coverage import Hoe, Track, coverage_json
+from rowpilot.runs.coverage import field_coverage as runs_coverage
 from rowpilot.runs.store import RunStore
+from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.params import VehicleParams
 
 _stores: dict[str, RunStore] = {}
@@ -38,6 +41,7 @@ _FIELD: TypeAdapter[schemas.FieldDetail] = TypeAdapter(schemas.FieldDetail)
 _SAMPLES: TypeAdapter[list[schemas.Sample]] = TypeAdapter(list[schemas.Sample])
 _EVENTS: TypeAdapter[list[schemas.RunEvent]] = TypeAdapter(list[schemas.RunEvent])
 _COVERAGE: TypeAdapter[schemas.Coverage] = TypeAdapter(schemas.Coverage)
+_FIELD_COVERAGE: TypeAdapter[schemas.FieldCoverage] = TypeAdapter(schemas.FieldCoverage)
 _GEOJSON: TypeAdapter[schemas.GeoJsonFeatureCollection] = TypeAdapter(
     schemas.GeoJsonFeatureCollection
 )
@@ -259,36 +263,103 @@ def _paged(
     return body, t_next, sum(1 for r in rows[: skip + page] if r["t"] == t_next)
 
 
-def run_coverage(db: str, run_id: int) -> bytes | None:
-    """What a run worked of its planned passes (``runs.coverage``), from its stored samples:
-    the GNSS-measured poses, and the simulator's true ones where it stored them; None: no
-    such run."""
-    store = _store(db)
-    run = store.get_run(run_id)
-    if run is None:
-        return None
-    row = store.get_field(run["field_id"])
+@dataclass(frozen=True)
+class _Worked:
+    """A stored run as its coverage needs it: the run, its field, its passes in driving order,
+    its measured track, and its true one (the simulator's; None on hardware)."""
+
+    run: dict[str, Any]
+    field_row: dict[str, Any]
+    field: Field
+    paths: list[list[tuple[float, float]]]
+    measured: Track
+    truth: Track | None
+    rows: list[dict[str, Any]]
+
+
+def _mission_paths(field: Field, settings: dict[str, Any]) -> list[list[tuple[float, float]]]:
+    """The paths of a run's passes, in the order it drives them."""
+    mission = Mission.for_run(
+        field, settings.get("first_turn") or field.first_turn, settings.get("passes")
+    )
+    plan = mission.plan
+    return [list(plan.passes[k].points) for k in range(min(mission.pass_count, len(plan.passes)))]
+
+
+def _worked(
+    store: RunStore, db: str, run: dict[str, Any], field: Field | None = None
+) -> _Worked | None:
+    row = store.get_field(run["field_id"]) if run["field_id"] is not None else None
     if row is None:
         return None
-    field = _built(db, run["field_id"], row)
-    st = run["settings"] or {}
-    mission = Mission.for_run(field, st.get("first_turn") or field.first_turn, st.get("passes"))
-    plan = mission.plan
-    paths = [plan.passes[k].points for k in range(min(mission.pass_count, len(plan.passes)))]
-    rows = store.samples(run_id)
+    built = _built(db, run["field_id"], row)
+    rows = store.samples(run["id"])
 
     def column(name: str) -> list[float]:
         return [math.nan if r.get(name) is None else float(r[name]) for r in rows]
 
     t, hitch = column("t"), column("hitch_m")
-    measured = Track(t, column("x"), column("y"), column("heading"), hitch)
+    passes = [-1 if r.get("pass_index") is None else int(r["pass_index"]) for r in rows]
+    if field is None:
+        x, y = column("x"), column("y")
+    else:
+        # Over several runs, one frame: the field's now, from each sample's WGS84 position.
+        lat, lon = column("lat"), column("lon")
+        xs, ys = field.frame.to_local(lat, lon)
+        x, y = xs.tolist(), ys.tolist()
+    measured = Track(t, x, y, column("heading"), hitch, passes)
     true_x = column("true_x")
     truth = None
     if any(math.isfinite(v) for v in true_x):
-        truth = Track(t, true_x, column("true_y"), column("true_heading"), hitch)
-    hoe = Hoe.of(VehicleParams(), plan.working_width_m)
-    out = coverage_json(paths, field.main, field.frame, hoe, measured, truth)
-    return _json(_COVERAGE, {"run_id": run_id, **out})
+        truth = Track(t, true_x, column("true_y"), column("true_heading"), hitch, passes)
+    paths = _mission_paths(built, run["settings"] or {})
+    return _Worked(run, row, built, paths, measured, truth, rows)
+
+
+def _hoe(field: Field) -> Hoe:
+    return Hoe.of(VehicleParams(), plan_passes(field).working_width_m)
+
+
+def run_coverage(db: str, run_id: int) -> bytes | None:
+    """What a run worked of its planned passes (``runs.coverage``), from its stored samples:
+    the GNSS-measured poses, and the simulator's true ones where it stored them; None: no
+    such run (or its field is gone)."""
+    out = _run_coverage_json(db, run_id)
+    return None if out is None else _json(_COVERAGE, out)
+
+
+def _run_coverage_json(db: str, run_id: int) -> dict[str, Any] | None:
+    store = _store(db)
+    run = store.get_run(run_id)
+    w = None if run is None else _worked(store, db, run)
+    if w is None:
+        return None
+    f = w.field
+    out = coverage_json(w.paths, f.main, f.frame, _hoe(f), w.measured, w.truth)
+    return {"run_id": run_id, **out}
+
+
+def field_coverage(db: str, field_id: int) -> bytes | None:
+    """What the runs of a field worked of all its planned passes together (the union of their
+    swaths; a strip is missed where a run went past it and none worked it); None: no such
+    field."""
+    store = _store(db)
+    row = store.get_field(field_id)
+    if row is None:
+        return None
+    field = _built(db, field_id, row)
+    runs = [r for r in store.list_runs() if r["field_id"] == field_id]
+    worked = [w for r in runs if (w := _worked(store, db, r, field)) is not None]
+    hoe = _hoe(field)
+    cov = runs_coverage(
+        _mission_paths(field, {}), field.main, [(w.measured, w.paths) for w in worked], hoe
+    )
+    body = {
+        "field_id": field_id,
+        "run_ids": [w.run["id"] for w in worked],
+        **cov.to_json(field.frame),
+    }
+    return _json(_FIELD_COVERAGE, body)
 
 
 def exported(db: str, run_id: int, kind: str) -> bytes | None:
@@ -305,4 +376,64 @@ def exported(db: str, run_id: int, kind: str) -> bytes | None:
         return export.run_csv(store, run_id).encode()
     if kind == "mcap":
         return export.run_mcap(store, run_id)
+    if kind in _WORKED_EXPORTS:
+        return _worked_export(db, run_id, kind)
     raise ValueError(f"no export {kind!r}")
+
+
+#: The worked-area exports: GeoJSON, an ESRI shapefile (zip), an ISO 11783-10 task (zip).
+_WORKED_EXPORTS = frozenset({"worked.geojson", "worked.shp.zip", "isoxml.zip"})
+
+
+def _worked_export(db: str, run_id: int, kind: str) -> bytes | None:
+    """A run's worked area for farm software; None: the run or its field is gone."""
+    store = _store(db)
+    run = store.get_run(run_id)
+    w = None if run is None else _worked(store, db, run)
+    if w is None:
+        return None
+    f, hoe = w.field, _hoe(w.field)
+    props = {"run_id": run_id, "field_name": f.name, "working_width_m": hoe.width_m}
+    cov = coverage_json(w.paths, f.main, f.frame, hoe, w.measured)
+    collection = worked_export.worked_geojson(cov, props)
+    if kind == "worked.geojson":
+        return _json(_GEOJSON, collection)
+    if kind == "worked.shp.zip":
+        return worked_export.worked_shapefile_zip(collection, f"run-{run_id}")
+    return worked_export.task_data_zip(
+        to_isoxml(parse_geojson(w.field_row["geojson"], f"field {w.run['field_id']}")),
+        f"run {run_id}: {f.name}",
+        _log_points(w, hoe),
+        hoe.width_m,
+    )
+
+
+def _log_points(w: _Worked, hoe: Hoe) -> list[worked_export.LogPoint]:
+    """The TimeLog of a run: where the hoe was (WGS84) and whether it worked, per sample with
+    a position, on the wall clock (the run's start plus the samples' time)."""
+    m = w.measured
+    if not m.t:
+        return []
+    t0, start = m.t[0], float(w.run["started_at"])
+    out: list[worked_export.LogPoint] = []
+    for k, row in enumerate(w.rows):
+        x, y, h = m.x[k], m.y[k], m.heading[k]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(h)):
+            continue
+        hx, hy = hoe.at(x, y, h)
+        lat, lon = w.field.frame.to_wgs84(hx, hy)
+        q = row.get("gps_quality")
+        hitch = m.hitch_m[k]
+        out.append(
+            worked_export.LogPoint(
+                start + (m.t[k] - t0),
+                float(lat),
+                float(lon),
+                FixQuality(q) if q in _QUALITIES else None,
+                math.isfinite(hitch) and hitch <= hoe.down_below_m,
+            )
+        )
+    return out
+
+
+_QUALITIES = frozenset(q.value for q in FixQuality)

@@ -8,6 +8,10 @@ with flat ends, inside the main field); the **worked** area is the union of the 
 inside the target; **overlap** what was swept more than once; **gaps** the unworked parts of
 the target wider than :data:`GAP_MIN_WIDTH_M` (an opening by half that width drops the slivers
 between two passes that the tracking error leaves, narrower than any weed a hoe would miss).
+A gap is what the hoe left behind it: of a run that has not yet finished (or was stopped, or is
+interrupted), only the passes it went past and the part of its last pass up to the hoe count;
+the rest of the target is *remaining*, not missed (:func:`reach`). Over several runs of a field
+the worked areas are united and a part of the target is missed where any run went past it.
 
 Pure: numbers in (positions in the field frame, metres), areas and polygons out; ``to_json``
 writes the polygons as GeoJSON in WGS84 through the field's frame.
@@ -21,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPolygon, Polygon, mapping
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon, mapping
 from shapely.geometry.base import BaseGeometry
+from shapely.ops import substring
 
 from rowpilot.geometry import FieldFrame
 from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M
@@ -50,6 +55,11 @@ class Hoe:
     y_m: float
     down_below_m: float
 
+    def at(self, x: float, y: float, heading: float) -> tuple[float, float]:
+        """The hoe's middle in the field frame with the robot middle at ``(x, y, heading)``."""
+        c, s = math.cos(heading), math.sin(heading)
+        return x + c * self.x_m - s * self.y_m, y + s * self.x_m + c * self.y_m
+
     @classmethod
     def of(cls, vehicle: VehicleParams, width_m: float) -> Hoe:
         """The platform's hoe (its place and hitch) working ``width_m``."""
@@ -66,6 +76,8 @@ class Track:
         t: time of each sample (s).
         x, y, heading: the robot middle's pose.
         hitch_m: the measured hitch height (nan if unknown: not working).
+        pass_index: the mission's pass at each sample (None: not known, every pass counts as
+            gone past).
     """
 
     t: Sequence[float]
@@ -73,6 +85,7 @@ class Track:
     y: Sequence[float]
     heading: Sequence[float]
     hitch_m: Sequence[float]
+    pass_index: Sequence[int] | None = None
 
 
 @dataclass(frozen=True)
@@ -189,13 +202,45 @@ def swept(track: Track, hoe: Hoe, max_gap_s: float = MAX_SAMPLE_GAP_S) -> list[B
         if not working:
             continue
         c, s = math.cos(h), math.sin(h)
-        hx = x + c * hoe.x_m - s * hoe.y_m
-        hy = y + s * hoe.x_m + c * hoe.y_m
+        hx, hy = hoe.at(x, y, h)
         left.append((hx - s * half, hy + c * half))
         right.append((hx + s * half, hy - c * half))
         last_t = t
     close()
     return out
+
+
+def reach(
+    pass_paths: Sequence[Sequence[tuple[float, float]]], track: Track, hoe: Hoe
+) -> list[float]:
+    """How far along each pass a run went (m; ``inf``: all of it): the passes before the one
+    it was on last all of it, that one up to the furthest the hoe came along it, those after
+    none. Without pass indices every pass counts as gone past."""
+    n = len(pass_paths)
+    if track.pass_index is None:
+        return [math.inf] * n
+    last = max((k for k in track.pass_index if 0 <= k < n), default=-1)
+    out = [math.inf if k < last else 0.0 for k in range(n)]
+    if last >= 0:
+        line = LineString(pass_paths[last])
+        far = 0.0
+        for x, y, h, k in zip(track.x, track.y, track.heading, track.pass_index, strict=True):
+            if k == last and math.isfinite(x) and math.isfinite(y) and math.isfinite(h):
+                far = max(far, float(line.project(Point(hoe.at(x, y, h)))))
+        out[last] = math.inf if far >= line.length - 1e-6 else far
+    return out
+
+
+def went_past(
+    pass_paths: Sequence[Sequence[tuple[float, float]]], main: Polygon, track: Track, hoe: Hoe
+) -> BaseGeometry:
+    """The part of the passes' strips (in the run's driving order) that a run went past."""
+    passed = [
+        pass_strip(path, hoe.width_m) if far == math.inf else _strip_to(path, far, hoe.width_m)
+        for path, far in zip(pass_paths, reach(pass_paths, track, hoe), strict=True)
+        if far > 0.0
+    ]
+    return shapely.union_all(passed).intersection(main) if passed else Polygon()
 
 
 def coverage(
@@ -206,19 +251,39 @@ def coverage(
 ) -> Coverage:
     """A run's coverage of its planned passes (their paths in driving order) in the main
     field, from the poses it drove and the hitch's height."""
+    return field_coverage(pass_paths, main, [(track, pass_paths)], hoe)
+
+
+def field_coverage(
+    pass_paths: Sequence[Sequence[tuple[float, float]]],
+    main: Polygon,
+    runs: Sequence[tuple[Track, Sequence[Sequence[tuple[float, float]]]]],
+    hoe: Hoe,
+) -> Coverage:
+    """The coverage of a field's planned passes by several runs, each its track and its own
+    passes in its driving order (what its pass indices count)."""
     targets = tuple(pass_strip(p, hoe.width_m).intersection(main) for p in pass_paths)
     target = shapely.union_all(targets) if targets else Polygon()
-    pieces = swept(track, hoe)
+    pieces = [piece for track, _ in runs for piece in swept(track, hoe)]
     union = shapely.union_all(pieces) if pieces else Polygon()
     swept_m2 = float(sum(p.area for p in pieces))
     worked = union.intersection(target)
     # What was swept twice: the pieces' areas beyond their union (a piece does not overlap
     # itself: make_valid keeps one layer of a bar that turns back over its own strip).
     overlap = max(0.0, swept_m2 - float(union.area))
-    missed = target.difference(union)
+    behind = [went_past(paths, main, track, hoe) for track, paths in runs]
+    missed = shapely.union_all(behind).intersection(target).difference(union)
     opened = missed.buffer(-GAP_MIN_WIDTH_M / 2.0).buffer(GAP_MIN_WIDTH_M / 2.0, join_style="mitre")
     gaps = tuple(g for g in _polygons(opened.intersection(missed)) if g.area > 1e-6)
     return Coverage(target, targets, worked, gaps, overlap, swept_m2)
+
+
+def _strip_to(points: Sequence[tuple[float, float]], along_m: float, width_m: float) -> Polygon:
+    """A pass's strip from its start up to ``along_m`` along it."""
+    part = substring(LineString(points), 0.0, along_m)
+    if not isinstance(part, LineString) or part.length <= 0.0:
+        return Polygon()
+    return pass_strip(list(part.coords), width_m)
 
 
 def coverage_json(
@@ -280,7 +345,10 @@ __all__ = [
     "Track",
     "coverage",
     "coverage_json",
+    "field_coverage",
     "pass_strip",
+    "reach",
     "swept",
+    "went_past",
     "width_of",
 ]

@@ -94,6 +94,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/fields/{field_id}/coverage": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Field Coverage
+         * @description What the field's runs worked together: the union of their hoe swaths against all the
+         *     field's planned passes, the worked part per pass, and the strips missed (over 5 cm wide)
+         *     where a run went past and none worked them.
+         */
+        get: operations["get_field_coverage_api_fields__field_id__coverage_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/fields/{field_id}/preview": {
         parameters: {
             query?: never;
@@ -436,6 +458,70 @@ export interface paths {
          *     10 cm) and the positions as mapped (``mapped_row_points``: a MultiPoint).
          */
         get: operations["export_rows_geojson_api_runs__run_id__export_rows_geojson_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/export.worked.geojson": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Worked Geojson
+         * @description The worked area as GeoJSON: a ``worked`` feature (a MultiPolygon, with the run, the
+         *     field, the working width and the figures) and a ``gap`` feature per strip missed.
+         */
+        get: operations["export_worked_geojson_api_runs__run_id__export_worked_geojson_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/export.worked.shp.zip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Worked Shapefile
+         * @description The worked area as an ESRI shapefile: a zip of ``run-N-worked`` and ``run-N-gaps``
+         *     (``.shp``, ``.shx``, ``.dbf``, ``.prj`` WGS84, ``.cpg``).
+         */
+        get: operations["export_worked_shapefile_api_runs__run_id__export_worked_shp_zip_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/export.isoxml.zip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Export Isoxml
+         * @description The run as an ISO 11783-10 task for farm software: the field as a partfield, the robot
+         *     as a device logging its work state (DDI 141) and working width (DDI 67), and a TimeLog of
+         *     the hoe's position and state per sample.
+         */
+        get: operations["export_isoxml_api_runs__run_id__export_isoxml_zip_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -843,7 +929,7 @@ export interface components {
             overlap_m2: number;
             /** Passes */
             passes: components["schemas"]["PassCoverage"][];
-            /** @description unworked strips of the target wider than 5 cm (properties: area_m2, width_m) */
+            /** @description unworked strips wider than 5 cm of the target the run went past (not those of passes it has not reached yet; properties: area_m2, width_m) */
             gaps: components["schemas"]["GeoJsonFeatureCollection"];
             /** Run Id */
             run_id: number;
@@ -884,7 +970,7 @@ export interface components {
             overlap_m2: number;
             /** Passes */
             passes: components["schemas"]["PassCoverage"][];
-            /** @description unworked strips of the target wider than 5 cm (properties: area_m2, width_m) */
+            /** @description unworked strips wider than 5 cm of the target the run went past (not those of passes it has not reached yet; properties: area_m2, width_m) */
             gaps: components["schemas"]["GeoJsonFeatureCollection"];
         };
         /**
@@ -1031,6 +1117,52 @@ export interface components {
              * @description its boundary, [longitude, latitude] pairs
              */
             outline: number[][];
+        };
+        /**
+         * FieldCoverage
+         * @description What the runs of a field worked together, from their GNSS-measured poses: the union of
+         *     their swaths against all the field's planned passes; a strip is missed where a run went past
+         *     it and none worked it.
+         */
+        FieldCoverage: {
+            /**
+             * Target Area M2
+             * @description the planned passes' strips in the main field
+             */
+            target_area_m2: number;
+            /**
+             * Worked Area M2
+             * @description what the hoe worked of them
+             */
+            worked_area_m2: number;
+            /**
+             * Fraction
+             * @description worked / target, 0–1
+             */
+            fraction: number;
+            /**
+             * Overlap M2
+             * @description area the hoe worked more than once
+             */
+            overlap_m2: number;
+            /** Passes */
+            passes: components["schemas"]["PassCoverage"][];
+            /** @description unworked strips wider than 5 cm of the target the run went past (not those of passes it has not reached yet; properties: area_m2, width_m) */
+            gaps: components["schemas"]["GeoJsonFeatureCollection"];
+            /** Field Id */
+            field_id: number;
+            /**
+             * Run Ids
+             * @description the runs counted, oldest first
+             */
+            run_ids: number[];
+            /**
+             * Swept Area M2
+             * @description all that the hoes swept, in the target or not
+             */
+            swept_area_m2: number;
+            /** @description the worked area (a MultiPolygon) */
+            worked: components["schemas"]["GeoJsonFeatureCollection"];
         };
         /**
          * FieldCreated
@@ -3422,6 +3554,74 @@ export interface operations {
             };
         };
     };
+    get_field_coverage_api_fields__field_id__coverage_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored field's id */
+                field_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FieldCoverage"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the stored field no longer passes the checks */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
     preview_field_api_fields__field_id__preview_post: {
         parameters: {
             query?: never;
@@ -4614,6 +4814,183 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["GeoJsonFeatureCollection"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    export_worked_geojson_api_runs__run_id__export_worked_geojson_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["GeoJsonFeatureCollection"];
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    export_worked_shapefile_api_runs__run_id__export_worked_shp_zip_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description two polygon shapefiles, the worked area and the gaps, WGS84 */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/zip": string;
+                };
+            };
+            /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description invalid request: `detail` names each invalid parameter and why */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description a worker process of the server stopped under the call: try again */
+            503: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+        };
+    };
+    export_isoxml_api_runs__run_id__export_isoxml_zip_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description a stored run's id */
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description ISO 11783-10 task data: TASKDATA/TASKDATA.XML, TLG00001.XML, TLG00001.BIN */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/zip": string;
                 };
             };
             /** @description the Host is not one this server answers to (see --allowed-host), or a bad Content-Length */

@@ -137,6 +137,21 @@ async def get_field(field_id: FieldId, system: Sys) -> Response:
     return Response(got, media_type="application/json")
 
 
+@router.get(
+    "/{field_id}/coverage",
+    response_model=schemas.FieldCoverage,
+    responses=errors(404, (409, "the stored field no longer passes the checks"), 503),
+)
+async def get_field_coverage(field_id: FieldId, system: Sys) -> Response:
+    """What the field's runs worked together: the union of their hoe swaths against all the
+    field's planned passes, the worked part per pass, and the strips missed (over 5 cm wide)
+    where a run went past and none worked them."""
+    got = await system.worker.run(reads.field_coverage, str(system.settings.db_path), field_id)
+    if got is None:
+        raise HTTPException(404, detail=f"no field {field_id}")
+    return Response(got, media_type="application/json")
+
+
 class FieldEdit(Strict):
     """A stored field edited in the console: its whole boundary, and the headland width and row
     bearing its headlands and rows are derived with."""

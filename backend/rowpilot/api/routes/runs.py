@@ -239,8 +239,19 @@ def _page(request: Request, run_id: int, got: reads.Page | None) -> Response:
 async def _export(system: Any, run_id: int, kind: str) -> bytes:
     got = await system.worker.run(reads.exported, str(system.settings.db_path), run_id, kind)
     if got is None:
-        raise HTTPException(404, detail=f"no run {run_id}")
+        gone = "" if kind in ("geojson", "rows.geojson", "csv", "mcap") else " (or its field)"
+        raise HTTPException(404, detail=f"no run {run_id}{gone}")
     return bytes(got)
+
+
+def _zip(description: str) -> dict[int | str, dict[str, Any]]:
+    return {
+        200: {
+            "description": description,
+            "content": {"application/zip": {"schema": {"type": "string", "format": "binary"}}},
+        },
+        **errors(404, 503),
+    }
 
 
 @router.get("/{run_id}/samples", response_model=list[schemas.Sample], responses=_PAGED)
@@ -312,6 +323,53 @@ async def export_rows_geojson(run_id: RunId, system: Sys) -> Response:
     10 cm) and the positions as mapped (``mapped_row_points``: a MultiPoint)."""
     body = await _export(system, run_id, "rows.geojson")
     return Response(body, media_type="application/json")
+
+
+@router.get(
+    "/{run_id}/export.worked.geojson",
+    response_model=schemas.GeoJsonFeatureCollection,
+    responses=errors(404, 503),
+)
+async def export_worked_geojson(run_id: RunId, system: Sys) -> Response:
+    """The worked area as GeoJSON: a ``worked`` feature (a MultiPolygon, with the run, the
+    field, the working width and the figures) and a ``gap`` feature per strip missed."""
+    body = await _export(system, run_id, "worked.geojson")
+    return Response(
+        body,
+        media_type="application/geo+json",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-worked.geojson"'},
+    )
+
+
+@router.get(
+    "/{run_id}/export.worked.shp.zip",
+    response_class=Response,
+    responses=_zip("two polygon shapefiles, the worked area and the gaps, WGS84"),
+)
+async def export_worked_shapefile(run_id: RunId, system: Sys) -> Response:
+    """The worked area as an ESRI shapefile: a zip of ``run-N-worked`` and ``run-N-gaps``
+    (``.shp``, ``.shx``, ``.dbf``, ``.prj`` WGS84, ``.cpg``)."""
+    return Response(
+        await _export(system, run_id, "worked.shp.zip"),
+        media_type="application/zip",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-worked.zip"'},
+    )
+
+
+@router.get(
+    "/{run_id}/export.isoxml.zip",
+    response_class=Response,
+    responses=_zip("ISO 11783-10 task data: TASKDATA/TASKDATA.XML, TLG00001.XML, TLG00001.BIN"),
+)
+async def export_isoxml(run_id: RunId, system: Sys) -> Response:
+    """The run as an ISO 11783-10 task for farm software: the field as a partfield, the robot
+    as a device logging its work state (DDI 141) and working width (DDI 67), and a TimeLog of
+    the hoe's position and state per sample."""
+    return Response(
+        await _export(system, run_id, "isoxml.zip"),
+        media_type="application/zip",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-taskdata.zip"'},
+    )
 
 
 @router.get(

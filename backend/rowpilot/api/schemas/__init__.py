@@ -22,7 +22,12 @@ from rowpilot.api.schemas.common import (
     ResponseModel,
     SurveyLabel,
 )
-from rowpilot.api.schemas.coverage import Coverage, CoverageFigures, PassCoverage
+from rowpilot.api.schemas.coverage import (
+    Coverage,
+    CoverageFigures,
+    FieldCoverage,
+    PassCoverage,
+)
 from rowpilot.api.schemas.fields import (
     FieldChoiceItem,
     FieldChoices,
@@ -87,6 +92,7 @@ __all__ = [
     "ErrorStats",
     "FieldChoiceItem",
     "FieldChoices",
+    "FieldCoverage",
     "FieldCreated",
     "FieldDetail",
     "FieldEditStart",

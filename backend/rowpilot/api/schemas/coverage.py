@@ -1,5 +1,5 @@
-"""What a run worked (``GET /api/runs/{id}/coverage``): ``runs.coverage``'s figures and
-polygons."""
+"""What a run worked (``GET /api/runs/{id}/coverage``) and what a field's runs worked together
+(``GET /api/fields/{id}/coverage``): ``runs.coverage``'s figures and polygons."""
 
 from __future__ import annotations
 
@@ -27,7 +27,8 @@ class CoverageFigures(ResponseModel):
     overlap_m2: float = Field(description="area the hoe worked more than once")
     passes: list[PassCoverage]
     gaps: GeoJsonFeatureCollection = Field(
-        description="unworked strips of the target wider than 5 cm (properties: area_m2, width_m)"
+        description="unworked strips wider than 5 cm of the target the run went past (not "
+        "those of passes it has not reached yet; properties: area_m2, width_m)"
     )
 
 
@@ -41,3 +42,14 @@ class Coverage(CoverageFigures):
     true: CoverageFigures | None = Field(
         default=None, description="the same from the simulator's true poses; null on hardware"
     )
+
+
+class FieldCoverage(CoverageFigures):
+    """What the runs of a field worked together, from their GNSS-measured poses: the union of
+    their swaths against all the field's planned passes; a strip is missed where a run went past
+    it and none worked it."""
+
+    field_id: int
+    run_ids: list[int] = Field(description="the runs counted, oldest first")
+    swept_area_m2: float = Field(description="all that the hoes swept, in the target or not")
+    worked: GeoJsonFeatureCollection = Field(description="the worked area (a MultiPolygon)")
