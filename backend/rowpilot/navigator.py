@@ -29,6 +29,7 @@ from rowpilot.behaviours.stop_outside_field import StopOutsideField
 from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
 from rowpilot.events import Event
 from rowpilot.field.model import polygon_xy
+from rowpilot.geometry.polygon import point_in_ring
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
 from rowpilot.robot import Actuation, Motion, Sensed
@@ -162,7 +163,12 @@ class Navigator:
         self.events: list[Event] = []
         self._prev_angles = (0.0, 0.0, 0.0, 0.0)
         self.paused = False
+        #: Hold the robot until the hitch is down (set when a run begins or resumes): the hoe
+        #: works from the field's edge, or from where the run stopped, not a lowering time on.
+        self.hold_for_hoe = False
         self._mapped: list[MappedRowPoint] = []
+        #: Row positions FollowRow added that lay beyond the main field, left out of the map.
+        self.mapped_beyond_field = 0
 
     def take_mapped_rows(self) -> list[MappedRowPoint]:
         """The row positions mapped since the last call (empty unless the mission maps rows)."""
@@ -218,7 +224,12 @@ class Navigator:
             new = self.follow_row.take_new_points()
             if new and self.mission_spec.map_rows and self.mission is not None:
                 k = self.mission.current
-                self._mapped.extend(MappedRowPoint(k, q) for q in new)
+                # The row map holds the crop rows of the main field: a position seen beyond its
+                # edge (the near border as the run begins before the edge) is no crop row.
+                ring = self.check_actuator.ring
+                kept = [q for q in new if not ring or point_in_ring(q.x, q.y, ring)]
+                self.mapped_beyond_field += len(new) - len(kept)
+                self._mapped.extend(MappedRowPoint(k, q) for q in kept)
         self.events.extend(sup.update(sensed.t_s, autonomous, act, rows, fitted))
         if autonomous and self.mission is not None:
             pose = sensed.pose
@@ -235,7 +246,20 @@ class Navigator:
         for b in self._behaviours:
             self.events.extend(b.take_events())
         cmd = motion.command if motion is not None else STOP
-        if self.paused and winner not in ("StopOnEmergency", "StopOutsideField"):
+        entering = self._hoe_entering(sensed, cmd) if autonomous else False
+        # Held until the hoe is down; a robot whose hoe is neither in the main field nor about
+        # to enter it (in a turn) has nothing to wait for. Without a position yet it waits.
+        if (
+            self.hold_for_hoe
+            and autonomous
+            and sensed.pose is not None
+            and (not (act or entering) or self.hitch.is_down(sensed))
+        ):
+            self.hold_for_hoe = False
+        if (self.paused or self.hold_for_hoe) and winner not in (
+            "StopOnEmergency",
+            "StopOutsideField",
+        ):
             cmd = DriveCommand(0.0, cmd.front_angle_rad, cmd.rear_angle_rad)
         # Keep each wheel near its measured angle (or the last setpoint of a silent wheel).
         prev = self._prev_angles
@@ -251,7 +275,7 @@ class Navigator:
         decided = Decided(
             setpoints,
             act_in_mid_field=act,
-            hoe_entering=self._hoe_entering(sensed, cmd) if autonomous else False,
+            hoe_entering=entering,
             headland_path_suppressed=self.follow_headland.suppressed,
             # The paper's red lamp shows the remote's emergency button; it shows every active
             # emergency source here, so people at the robot see any emergency stop.

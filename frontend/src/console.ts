@@ -38,6 +38,8 @@ export class Console {
   private routeSeq = 0;
   private routeTimer: number | null = null;
   private coverageAt = 0;
+  /** The field's run that was interrupted and may be resumed (null: none). */
+  interruptedRun: number | null = null;
   private coverageBusy = false;
 
   constructor() {
@@ -128,7 +130,35 @@ export class Console {
       ` · ${headlandText(s.headlands)}${noGoText(s.no_go_zones)} · version ${detail.version}`;
     $<HTMLInputElement>("margin").placeholder = `the field's: ${s.boundary_margin_m} m`;
     if (fit) this.fitField();
-    await Promise.all([this.preview(), this.liveRun == null && !this.replaying ? this.showFieldCoverage(id) : null]);
+    await Promise.all([
+      this.preview(),
+      this.liveRun == null && !this.replaying ? this.showFieldCoverage(id) : null,
+      this.showInterrupted(id),
+    ]);
+  }
+
+  /** The field's last run, if it was interrupted (the server stopped or was killed while it
+   * ran): what happened, and a button that takes it up where it stopped. */
+  async showInterrupted(id: number) {
+    const runs = await this.must(this.api.GET("/api/runs"));
+    const last = runs.find((r) => r.field_id === id);
+    const resumable = last && last.status === "interrupted" &&
+      (last.stats?.passes_completed ?? 0) < (last.stats?.pass_count ?? Infinity) ? last : null;
+    if (this.field?.id !== id) return;
+    this.interruptedRun = this.liveRun == null ? resumable?.id ?? null : null;
+    $("interrupted").hidden = this.interruptedRun == null;
+    if (resumable) $("interrupted-text").textContent = `Run ${resumable.id} ${resumable.outcome ?? "interrupted"}.`;
+    $("resume-interrupted").textContent = resumable ? `resume run ${resumable.id}` : "resume";
+  }
+
+  /** Take an interrupted run up where it stopped. */
+  async resumeRun(id: number) {
+    await this.must(this.api.POST("/api/runs/{run_id}/resume", { params: { path: { run_id: id } } }));
+    this.interruptedRun = null;
+    $("interrupted").hidden = true;
+    this.map.track = []; this.map.turns = []; this.series.clear();
+    $<HTMLInputElement>("follow").checked = this.map.follow = true;
+    this.say(`run ${id} resumed where it stopped`, true);
   }
 
   /** The field's worked area over all its runs, on the map and in the mission panel. */
@@ -318,6 +348,9 @@ export class Console {
     $<HTMLSelectElement>("turn").addEventListener("change", () => void this.act(() => this.preview()));
     for (const id of ["speed", "margin"]) $(id).addEventListener("input", () => this.checkRouteSoon());
     $("route-override").addEventListener("change", () => this.gateStart());
+    $("resume-interrupted").addEventListener("click", () => void this.act(async () => {
+      if (this.interruptedRun != null) await this.resumeRun(this.interruptedRun);
+    }));
     $<HTMLInputElement>("show-route").addEventListener("change", (e) => { this.map.showRoute = (e.target as HTMLInputElement).checked; this.map.changed(); });
     $<HTMLInputElement>("show-coverage").addEventListener("change", (e) => { this.map.showCoverage = (e.target as HTMLInputElement).checked; this.map.changed(); });
     $("start").addEventListener("click", () => void this.act(async () => {
@@ -415,8 +448,12 @@ export class Console {
       this.liveRun = f.run_id ?? null;
       // The run that ended: its last worked area, then (when the map is free) the field's.
       if (ended != null && !this.replaying) void this.liveCoverage(ended, true).then(() => {
-        if (this.liveRun == null && !this.replaying && this.field) void this.showFieldCoverage(this.field.id).catch(() => {});
+        if (this.liveRun == null && !this.replaying && this.field) {
+          void this.showFieldCoverage(this.field.id).catch(() => {});
+          void this.showInterrupted(this.field.id).catch(() => {});
+        }
       });
+      if (started) $("interrupted").hidden = true;
       if (started) {
         this.map.preview = null;
         this.clearRoute();

@@ -52,10 +52,18 @@ export class Replay {
       const name = (r.settings as { field_name?: string } | null)?.field_name ?? `field ${r.field_id ?? "–"}`;
       const started = new Date(r.started_at * 1000).toLocaleString();
       return `<tr><td>${r.id}</td><td>${escapeHtml(name)}<br><small>${started}</small></td><td class="status-${r.status}">${r.status}</td>` +
-        `<td><button data-open="${r.id}">open</button></td></tr>`;
+        `<td><button data-open="${r.id}">open</button>` +
+        (r.status === "interrupted" ? ` <button data-resume="${r.id}" title="take the run up where it stopped">resume</button>` : "") +
+        `</td></tr>`;
     }).join("") || `<tr><td colspan="4">no runs stored yet</td></tr>`;
     $("runs").querySelectorAll<HTMLButtonElement>("button[data-open]").forEach((b) =>
       b.addEventListener("click", () => void this.app.act(() => this.open(Number(b.dataset.open)))));
+    $("runs").querySelectorAll<HTMLButtonElement>("button[data-resume]").forEach((b) =>
+      b.addEventListener("click", () => void this.app.act(async () => {
+        if (this.run) await this.close();
+        await this.app.resumeRun(Number(b.dataset.resume));
+        this.app.setTab("mission");
+      })));
   }
 
   async open(id: number) {

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 from pathlib import Path
 
@@ -15,7 +16,6 @@ from rowpilot.api import reads
 from rowpilot.field.geojson import to_geojson
 from rowpilot.field.io import load_field
 from rowpilot.live import ControlLoop
-from rowpilot.planning.passes import plan_passes
 from rowpilot.runs.store import RunStore, RunWriter
 from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M, lowering_s
 from rowpilot.vehicle.params import VehicleParams
@@ -53,28 +53,24 @@ def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp
     assert cov["run_id"] == run_id and len(cov["passes"]) == 1
     target = cov["target_area_m2"]
     assert target == pytest.approx(cov["passes"][0]["target_area_m2"])
-    # The run begins with the hitch up: the hoe is lowered where it stands, 0.2 m into the
-    # field, and works once the hitch is down, about speed x 4 s on; the rest of the pass is
-    # worked to the far edge.
-    travel_m = speed * lowering_s(VehicleParams())
-    width = plan_passes(field).working_width_m
+    # The run begins with the hitch up, the hoe 5 cm before the field's edge: the robot stands
+    # the 4 s the hitch takes to come down, then works the pass from the edge to the far edge.
     for figs in (cov, cov["true"]):
-        gaps = [
-            g["properties"] for g in figs["gaps"]["features"] if g["properties"]["area_m2"] > 0.1
-        ]
-        assert len(gaps) == 1, gaps
-        assert gaps[0]["area_m2"] == pytest.approx((0.2 + travel_m) * width, rel=0.3)
-        assert figs["fraction"] == pytest.approx(1.0 - gaps[0]["area_m2"] / target, abs=0.01)
+        assert figs["gaps"]["features"] == [], figs["gaps"]["features"]
+        assert figs["fraction"] >= 0.995, figs["fraction"]
     assert rows[0]["hitch_m"] == pytest.approx(VehicleParams().hitch_max_m, abs=0.02)
+    below = VehicleParams().hitch_min_m + HITCH_DOWN_TOLERANCE_M
+    first_down = next(r for r in rows if r["hitch_m"] is not None and r["hitch_m"] <= below)
+    assert first_down["t"] - rows[0]["t"] == pytest.approx(lowering_s(VehicleParams()), abs=0.5)
+    assert math.hypot(first_down["x"] - rows[0]["x"], first_down["y"] - rows[0]["y"]) < 0.05
     # The field's coverage over its one run: the same worked area, against all its passes; the
-    # passes the run did not reach are not missed, so the field has the run's one gap.
+    # passes the run did not reach are not missed, so the field has no gap either.
     whole = json.loads(reads.field_coverage(str(db), field_id))
     assert whole["run_ids"] == [run_id]
     # (a little more: what the hoe swept beyond its pass's strip lies in the next pass's)
     assert cov["worked_area_m2"] <= whole["worked_area_m2"] < cov["worked_area_m2"] * 1.01
     assert whole["target_area_m2"] > 5 * target
-    big = [g for g in whole["gaps"]["features"] if g["properties"]["area_m2"] > 0.1]
-    assert len(big) == 1
+    assert whole["gaps"]["features"] == [], whole["gaps"]["features"]
     # The ISO 11783-10 TimeLog: one record per located sample, the work state from the hitch.
     data = reads.exported(str(db), run_id, "isoxml.zip")
     records = zipfile.ZipFile(io.BytesIO(data)).read("TASKDATA/TLG00001.BIN")
@@ -110,7 +106,8 @@ def test_the_coverage_route(server):
     )
     assert server.http.get("/api/fields/999/coverage").status_code == 404
     geo = server.http.get(f"/api/runs/{run_id}/export.worked.geojson")
-    assert geo.status_code == 200 and geo.headers["content-type"] == "application/geo+json"
+    assert geo.status_code == 200 and geo.headers["content-type"] == "application/json"
+    assert "run-" in geo.headers["content-disposition"]
     assert all(f["properties"]["run_id"] == run_id for f in geo.json()["features"])
     for kind, inside in (
         ("worked.shp.zip", f"run-{run_id}-worked.shp"),

@@ -76,7 +76,7 @@ def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
     try:
         _wait_up(url, proc)
         run = httpx.get(f"{url}/api/runs/{run_id}").json()
-        assert run["status"] == "aborted"
+        assert run["status"] == "interrupted"
         samples = httpx.get(f"{url}/api/runs/{run_id}/samples").json()
         assert last_t is not None
         assert samples[-1]["t"] >= last_t - 1.0  # at most the last second lost
@@ -138,3 +138,61 @@ def test_serve_refuses_an_unknown_field(tmp_path):
         res.returncode == 1
         and res.stderr.strip() == f"error: {tmp_path / 'nowhere'}: is not a field folder"
     )
+
+
+def _heartbeat_until(url: str, done, timeout_s: float):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        httpx.post(url + "/api/heartbeat", headers=AUTH)
+        got = done()
+        if got:
+            return got
+        time.sleep(0.2)
+    raise AssertionError("timed out")
+
+
+def test_kill_9_mid_pass_then_restart_and_resume_completes_the_run_without_a_gap(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    proc = _serve(db, port)
+    try:
+        _wait_up(url, proc)
+        body = {"field_id": 1, "passes": 1, "speed_mps": 1.0, "first_turn": "right"}
+        r = httpx.post(url + "/api/runs", json=body, headers=AUTH)
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        # Mid-pass: the hoe down and working, some 15 m into the 46 m pass.
+        _heartbeat_until(url, lambda: (httpx.get(url + "/api/state").json()["t"] or 0) > 20.0, 40)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    proc = _serve(db, port)
+    try:
+        _wait_up(url, proc)
+        run = httpx.get(f"{url}/api/runs/{run_id}").json()
+        assert run["status"] == "interrupted", run
+        assert run["outcome"].startswith("interrupted: the server stopped")
+        r = httpx.post(f"{url}/api/runs/{run_id}/resume", headers=AUTH)
+        assert r.status_code == 200, r.text
+        assert r.json()["status"] == "running"
+        again = httpx.post(f"{url}/api/runs/{run_id}/resume", headers=AUTH)
+        assert again.status_code == 409  # running: nothing to resume
+        _heartbeat_until(
+            url,
+            lambda: httpx.get(f"{url}/api/runs/{run_id}").json()["status"] == "completed",
+            90,
+        )
+        cov = httpx.get(f"{url}/api/runs/{run_id}/coverage").json()
+        assert cov["true"]["fraction"] >= 0.98 and cov["fraction"] >= 0.98, cov["fraction"]
+        for figs in (cov, cov["true"]):
+            assert figs["gaps"]["features"] == [], figs["gaps"]["features"]
+        events = httpx.get(f"{url}/api/runs/{run_id}/events").json()
+        assert sum(1 for e in events if (e.get("data") or {}).get("resumed")) == 1
+        done = httpx.post(f"{url}/api/runs/{run_id}/resume", headers=AUTH)
+        assert done.status_code == 409 and "only a paused or interrupted run resumes" in done.text
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)

@@ -171,3 +171,29 @@ def test_an_edited_derived_field_leaves_no_sliver_between_its_field_and_headland
         smallest = route["stretches"][route["smallest"]]
         # Beside the outer passes lie the headlands' side strips: metres of room.
         assert smallest["clearance_m"] > 1.0, route["line"]
+
+
+def test_an_edit_with_a_vertex_far_beyond_any_field_is_a_422_that_names_it(server, parcel):
+    # Found by the schema fuzzer: a zone with a vertex at 1.7e308 m made a 500 (GEOS met an
+    # infinity); within the request's bounds, a zone 150 km away reaches the derivation.
+    outline = server.http.get(f"/api/fields/{parcel}").json()["edit"]["outline"]
+    body = {
+        "outline": outline,
+        "headland_width_m": 12.0,
+        "no_go": [[[1.7e308, 1.0], [0, 1], [1, 0]]],
+    }
+    r = server.http.post(f"/api/fields/{parcel}/versions", json=body, headers=server.auth)
+    assert r.status_code == 422 and "no_go" in r.text, r.text
+    stored = len(server.http.get("/api/fields").json())
+    far = [
+        [[5.0, 5.0], [6.0, 5.0], [5.0, 6.0]],
+        [[99_000.0, 99_000.0], [99_001.0, 99_000.0], [99_000.0, 99_001.0]],
+    ]
+    r = server.http.post(
+        f"/api/fields/{parcel}/versions",
+        json={**body, "no_go": far},
+        headers=server.auth,
+    )
+    assert r.status_code == 422, r.text
+    assert "no-go zone 2" in r.json()["detail"] and "100 km or more" in r.json()["detail"]
+    assert len(server.http.get("/api/fields").json()) == stored  # nothing half-written

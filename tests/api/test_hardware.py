@@ -97,6 +97,8 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
         assert r.status_code == 201, r.text
         frames = _frames_until(server, ws, lambda f: f["transmitted"] == "FollowPath")
+        # The run begins standing until the hoe is down (4 s), then drives.
+        _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
         fixed = server.frames(ws, 5)
         # RTK fixed: the hoe 5 cm left of the path, FollowPath crabs right (Kc = −2: −0.1 rad).
         for f in fixed:

@@ -83,5 +83,5 @@ def test_a_run_stores_the_behaviour_bitmask_and_the_wheel_angles(server):
     csv = server.http.get(f"/api/runs/{run_id}/export.csv").text
     assert csv.splitlines()[0].endswith(
         "behaviours,wheel_fl_rad,wheel_fr_rad,wheel_rl_rad,wheel_rr_rad,"
-        "hitch_m,true_x,true_y,true_heading"
+        "hitch_m,true_x,true_y,true_heading,passes_done,pass_entered,turn_leg"
     )

@@ -560,11 +560,12 @@ def small_disk(tmp_path):  # type: ignore[no-untyped-def]
 
 def _fill(folder) -> Path:  # type: ignore[no-untyped-def]
     filler = folder / "filler"
-    with open(filler, "wb") as fh:
+    # Unbuffered: a write the full disk refuses leaves nothing behind for close() to flush (a
+    # buffered file raised ENOSPC again at the end of the ``with``, now and then).
+    with open(filler, "wb", buffering=0) as fh:
         try:
             while True:
                 fh.write(b"\0" * 65536)
-                fh.flush()
         except OSError:
             pass
     return Path(filler)

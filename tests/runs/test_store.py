@@ -78,6 +78,9 @@ def sample(t: float, **changes: object) -> dict[str, object]:
         "true_x": 0.5 * t + 0.003,
         "true_y": 0.012,
         "true_heading": 0.001,
+        "passes_done": 2,
+        "pass_entered": True,
+        "turn_leg": None,
     }
     base.update(changes)
     return base
@@ -96,8 +99,8 @@ def bulk_insert(db: Path, run_id: int, ts: list[float]) -> None:
 
 def test_a_fresh_file_is_migrated_and_in_wal_mode(db: Path) -> None:
     store = RunStore(db)
-    assert store.migrated == [1, 2, 3, 4]
-    assert store.schema_version() == len(MIGRATIONS) == 4
+    assert store.migrated == [1, 2, 3, 4, 5]
+    assert store.schema_version() == len(MIGRATIONS) == 5
     store.close()
 
     raw = sqlite3.connect(db)
@@ -181,12 +184,12 @@ def test_a_version_1_file_with_runs_migrates_to_the_current_version(db: Path) ->
     raw.close()
 
     store = RunStore(db)
-    assert store.migrated == [2, 3, 4] and store.schema_version() == 4
+    assert store.migrated == [2, 3, 4, 5] and store.schema_version() == 5
     raw = connect(db)
     assert [r[1] for r in raw.execute("PRAGMA table_info(samples)")] == ["run_id", *SAMPLE_COLUMNS]
     raw.close()
     (got,) = store.samples(run_id)
-    later = SAMPLE_COLUMNS[len(V1_SAMPLE_COLUMNS) :]  # v2's and v4's columns: NULL
+    later = SAMPLE_COLUMNS[len(V1_SAMPLE_COLUMNS) :]  # v2's, v4's and v5's columns: NULL
     assert got == {**sample(1.0), **dict.fromkeys(later)}
     # New samples of the old run carry the new columns.
     with RunWriter(db) as writer:
@@ -632,11 +635,11 @@ def test_a_killed_writer_loses_at_most_the_last_second(db: Path) -> None:
     )
     assert store.events(run["id"]), "events committed too"
 
-    assert store.abort_active_runs() == [run["id"]]
+    assert store.interrupt_active_runs() == [run["id"]]
     ended = store.get_run(run["id"])
     assert ended is not None
-    assert ended["status"] == "aborted"
+    assert ended["status"] == "interrupted"
     assert ended["ended_at"] == pytest.approx(1000.0 + stored[-1] - stored[0])
-    assert ended["outcome"] == "the server stopped before the run ended"
-    assert store.abort_active_runs() == []
+    assert ended["outcome"] == "interrupted: the server stopped before the run ended"
+    assert store.interrupt_active_runs() == []
     store.close()

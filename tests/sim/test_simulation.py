@@ -67,17 +67,18 @@ def test_the_example_field_is_driven_whole_turning_on_the_spot_beside_its_edges(
         # The crabs hold the heading (σ 0.3° heading noise); the turn on the spot tracks none.
         assert t["max_heading_error_rad"] < 0.05, t
     # What was weeded: the hoe lowered ahead of every pass's start works each from the field's
-    # edge; the paper's hitch left 1.2 m of each unworked. Left: the first pass's start, where
-    # the run begins with the hitch up (the hoe works 4 s later, 1.2 m on), and slivers under
-    # 5 cm between passes.
+    # edge (the paper's hitch left 1.2 m of each unworked); the run begins standing 5 cm before
+    # the first pass's edge until the hoe is down, so that one too. Left: slivers between
+    # passes where the tracking errors of two neighbours add up: a few, just over 5 cm wide,
+    # 0.05 m² together (of 404 m²).
     cov = report["coverage"]
     assert [p["index"] for p in cov["passes"]] == list(range(6))
     for figs in (cov, cov["true"]):
-        assert figs["fraction"] >= 0.985, figs["passes"]
-        first, *others = (p["fraction"] for p in figs["passes"])
-        assert 0.95 < first < 0.975 and all(f >= 0.99 for f in others), figs["passes"]
-        big = [g for g in figs["gaps"]["features"] if g["properties"]["area_m2"] > 0.1]
-        assert len(big) == 1 and 1.0 < big[0]["properties"]["width_m"] < 1.4, big
+        assert figs["fraction"] >= 0.99, figs["passes"]
+        assert all(p["fraction"] >= 0.99 for p in figs["passes"]), figs["passes"]
+        slivers = [g["properties"] for g in figs["gaps"]["features"]]
+        assert all(g["width_m"] < 0.07 for g in slivers), slivers
+        assert sum(g["area_m2"] for g in slivers) < 0.1, slivers
 
 
 def test_two_passes_and_a_turn_meet_the_acceptance_figures(roomy):

@@ -68,7 +68,10 @@ def test_map_rows_through_the_cli_reports_the_mapped_rows_and_writes_geojson(tmp
     assert v["images_added"] > 1000 and v["images"] >= v["images_with_rows"] >= v["images_added"]
     mapped = v["mapped_rows"]
     assert [p["pass"] for p in mapped["passes"]] == [1, 2]
-    assert mapped["overall"]["points"] == 2 * v["images_added"]
+    # Two row positions an image, but those beyond the main field (the near border's as the run
+    # begins before its edge): no crop row lies there.
+    assert mapped["overall"]["points"] + v["mapped_beyond_field"] == 2 * v["images_added"]
+    assert v["mapped_beyond_field"] <= 2
     # The camera chain alone (the same images mapped from the true pose): no constant offset.
     true_pose = mapped["from_true_pose"]
     assert true_pose["rms_cm"] <= 1.0 and abs(true_pose["mean_cm"]) <= 0.2

@@ -226,6 +226,12 @@ test("a run from the console: first turn drawn before the start, the robot moves
   await page.waitForFunction(() => document.getElementById("run").textContent.startsWith("run 1, pass 1"));
   await page.waitForFunction(() => document.getElementById("mode").textContent === "autonomous");
   assert.match(await page.textContent("#behaviours tbody tr.active"), /FollowPath/);
+  // It stands before the field's edge while the hoe goes down (4 s), then drives.
+  const standing = await page.evaluate(() => ({ ...window.rowpilot.app.map.robot }));
+  await page.waitForFunction(() => (window.rowpilot.app.frame.hitch?.height_m ?? 1) < 0.07, null, { timeout: 10000 });
+  const lowered = await page.evaluate(() => ({ ...window.rowpilot.app.map.robot }));
+  assert.ok(Math.hypot(lowered.x - standing.x, lowered.y - standing.y) < 0.1, "it stood while the hoe went down");
+  await page.waitForFunction(() => window.rowpilot.app.frame.speed_mps > 0.9, null, { timeout: 10000 });
   // The robot moves on the map (its drawn position, in the map's frame).
   const a = await page.evaluate(() => ({ ...window.rowpilot.app.map.robot }));
   await sleep(2500);

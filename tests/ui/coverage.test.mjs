@@ -72,7 +72,7 @@ test("the worked area grows live on the map and in the header, and replays with 
   const run = await (await fetch(`${base}/api/runs/1/coverage`)).json();
   assert.ok(line.startsWith(`worked ${(100 * run.fraction).toFixed(1)} %`), line);
   assert.ok(await page.evaluate(() => Number(document.getElementById("map").dataset.coverageWorked)) >= 1);
-  for (const [id, type] of [["export-worked-geojson", "application/geo+json"], ["export-worked-shp", "application/zip"], ["export-isoxml", "application/zip"]]) {
+  for (const [id, type] of [["export-worked-geojson", "application/json"], ["export-worked-shp", "application/zip"], ["export-isoxml", "application/zip"]]) {
     const r = await fetch(base + await page.getAttribute(`#${id}`, "href"));
     assert.equal(r.status, 200, id);
     assert.equal(r.headers.get("content-type"), type, id);

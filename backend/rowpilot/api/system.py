@@ -178,10 +178,12 @@ def build_system(settings: ServerSettings) -> System:
     token = settings.token or load_or_create_token(settings.resolved_token_path)
     settings.db_path.parent.mkdir(parents=True, exist_ok=True)
     store = RunStore(settings.db_path)
-    aborted = store.abort_active_runs()
-    if aborted:
+    interrupted = store.interrupt_active_runs()
+    if interrupted:
         log.warning(
-            "runs %s were left running by a previous server and are marked aborted", aborted
+            "runs %s were left running by a previous server and are marked interrupted "
+            "(POST /api/runs/{id}/resume carries on from their last sample)",
+            interrupted,
         )
     writer = RunWriter(settings.db_path)
     hub = TelemetryHub()

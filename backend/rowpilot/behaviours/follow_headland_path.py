@@ -100,6 +100,9 @@ class FollowHeadlandPath(Mover):
         self.generation = 0  # headland paths generated so far
         self._turned_to: int | None = None  # the pass the last generated turn leads to
         self._follower: LegFollower | None = None  # a spin turn's, leg by leg
+        # A resumed run's turn to take up: point a, the heading there, the leg, the robot's
+        # heading (``resume_turn``).
+        self._resume: tuple[tuple[float, float], float, int | None, float] | None = None
         #: The last generated turn.
         self.turn: HeadlandTurn | None = None
 
@@ -176,9 +179,43 @@ class FollowHeadlandPath(Mover):
                     "turn": line.turn,
                     "generator": turn.kind,
                     "pass": line.index,
+                    # what the turn was generated from: a run resumed in it generates it again
+                    "heading_rad": heading,
+                    "speed_mps": self.speed_mps,
                 },
             )
         )
+
+    @property
+    def leg(self) -> int | None:
+        """The leg of a turn planned in legs being driven (None: no such turn)."""
+        return None if self._follower is None else self._follower.leg
+
+    def resume_turn(
+        self,
+        t_s: float,
+        a: tuple[float, float],
+        heading: float,
+        leg: int | None,
+        robot_heading: float,
+    ) -> None:
+        """Take up the turn an interrupted run was in: generated again from where it was
+        generated (its point a and the heading there: the generator is deterministic), followed
+        from where the robot stands; a turn planned in legs at the leg it was on."""
+        # Taken up at the first step it is transmitted in (its release first forgets a turn).
+        self._resume = (a, heading, leg, robot_heading)
+
+    def _take_up(self, t_s: float) -> None:
+        mission, resume = self.mission, self._resume
+        self._resume = None
+        if mission is None or resume is None:
+            return
+        a, heading, leg, robot_heading = resume
+        d = headland.distance_to_boundary(a, heading, mission.boundary_ahead())
+        self.distance_m = d if d is not None else 0.0
+        self._generate(mission, t_s, a, heading)
+        if self._follower is not None and leg is not None:
+            self._follower.resume_at(leg, robot_heading)
 
     def leg_errors(self, x: float, y: float, heading: float) -> tuple[float, float] | None:
         """While a turn planned in legs is followed, the errors a pose has on its current leg
@@ -220,6 +257,8 @@ class FollowHeadlandPath(Mover):
         if pose is None or mission is None:
             return None
         self._track(pose.x, pose.y)
+        if self._resume is not None and not self.suppressed:
+            self._take_up(sensed.t_s)
         if self.suppressed:
             if self.path is None and mission.has_next:
                 heading = self._heading(pose.heading)

@@ -108,6 +108,21 @@ class LegFollower:
             return p.lateral_error_m, p.heading_error_rad
         return p.lateral_error_m, normalize_angle(heading - leg.heading_rad)
 
+    def resume_at(self, leg: int, heading: float) -> None:
+        """Take the turn up again at ``leg`` (an interrupted run's), the robot heading
+        ``heading``: standing first while its wheels steer for the leg; a turn on the spot
+        turns what is left of its sweep."""
+        self.leg = max(0, min(leg, len(self.turn.legs)))
+        self._steering, self._stood_s, self._projector = True, 0.0, None
+        self._spun_rad, self._last_heading, self._centre = 0.0, None, None
+        if self.done:
+            return
+        current = self.turn.legs[self.leg]
+        if current.kind == "spin":
+            sweep = abs(current.sweep_rad)
+            left = ((current.heading_rad - heading) * current.sign) % (2.0 * math.pi)
+            self._spun_rad = max(0.0, sweep - left) if left <= sweep + SPIN_DONE_RAD else 0.0
+
     @property
     def done(self) -> bool:
         """Whether the last leg has been driven (the robot then holds the last leg's line)."""

@@ -10,8 +10,11 @@ field's edge. It is raised where the paper raises it.
 
 from __future__ import annotations
 
+import math
+
 from rowpilot.behaviours.base import Actor, Decided
 from rowpilot.robot import Sensed
+from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M
 from rowpilot.vehicle.params import VehicleParams
 
 #: On/off control holds within this distance of the target.
@@ -28,6 +31,12 @@ class OperateHitch(Actor[int]):
         self._min = vehicle.hitch_min_m
         self._max = vehicle.hitch_max_m
         self.target_m = vehicle.hitch_max_m
+
+    def is_down(self, sensed: Sensed) -> bool:
+        """Whether the hoe is down (working) by the measured hitch height; a hitch that reports
+        no height counts as down (nothing to wait for)."""
+        h = sensed.hitch_height_m
+        return not math.isfinite(h) or h <= self._min + HITCH_DOWN_TOLERANCE_M
 
     def step(self, sensed: Sensed, decided: Decided) -> int:
         """On/off valve command for the measured hitch height (hold while it is unknown)."""

@@ -145,6 +145,11 @@ def dedupe_ring(ring: Ring) -> Ring:
     return Ring(tuple(pts), ring.where, tuple(wh) if ring.vertex_where else ())
 
 
+#: No ring of a field reaches this far from its frame's origin (a field is a few km across at
+#: most; beyond, the projection's arithmetic is no longer exact).
+MAX_LOCAL_M = 100_000.0
+
+
 def local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
     if len(ring.points) < 3:
         raise FieldError(
@@ -152,6 +157,12 @@ def local_polygon(ring: Ring, frame: FieldFrame, role: str) -> Polygon:
         )
     xs, ys = frame.to_local([p.lat for p in ring.points], [p.lon for p in ring.points])
     coords = list(zip(xs.tolist(), ys.tolist(), strict=True))
+    far = next((i for i, (x, y) in enumerate(coords) if not math.hypot(x, y) < MAX_LOCAL_M), None)
+    if far is not None:
+        raise FieldError(
+            ring.where_of_vertex(far),
+            f"{role} reaches {MAX_LOCAL_M / 1000:g} km or more from the field (vertex {far + 1})",
+        )
     lr = LinearRing(coords)
     if not lr.is_simple:
         raise FieldError(_crossing_where(ring, coords, lr), f"{role} ring intersects itself")

@@ -158,6 +158,7 @@ def vision_report(result: SimResult) -> dict[str, Any] | None:
         "images": len(captures),
         "images_with_rows": sum(1 for c in captures if c.detection.rows_found),
         "images_added": v.images_added,
+        "mapped_beyond_field": v.beyond_field,
         "detector_ms": _percentiles(cam.measured_ms),
         "mapped_rows": _mapped_rows(result, v),
         "row_following": _row_following(result.samples, driver, result.pass_count),

@@ -27,7 +27,7 @@ from rowpilot.geometry import Pose
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import PathProjector
 from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
-from rowpilot.planning.mission import Mission
+from rowpilot.planning.mission import START_INSIDE_M, Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.planning.turn_choice import Generator, HeadlandParams
 from rowpilot.robot import Actuation, RemoteControl
@@ -81,7 +81,8 @@ class SimConfig:
             on the hardware robot's CAN adapters (stepped with the dynamics: deterministic).
         gnss_timeout_s: a fix below RTK fixed this long stops the robot (StopOnEmergency).
         gnss_position_timeout_s: no GNSS position this long stops the robot.
-        start_inside_m: the hoe starts this far into the main field on the first pass.
+        start_inside_m: the hoe starts this far into the main field on the first pass
+            (negative: before its edge).
         max_time_s: give up after this long (default: from the plan's length).
         wheel_faults: faults per wheel module (index → faults), from the start.
         mission: ``gps`` (the default: Table 1 without the camera), ``map-rows`` or
@@ -107,7 +108,7 @@ class SimConfig:
     can: bool = False
     gnss_timeout_s: float = 5.0
     gnss_position_timeout_s: float = 1.0
-    start_inside_m: float = 0.2
+    start_inside_m: float = START_INSIDE_M
     max_time_s: float | None = None
     wheel_faults: dict[int, WheelModuleFaults] = field(default_factory=dict)
     mission: MissionKind = "gps"
@@ -145,6 +146,7 @@ class VisionRecord:
         crop: the true crop (``vision.crop.CropField``).
         camera: the row camera (its captures and the detector's measured ms).
         images_added: images FollowRow added to C.
+        beyond_field: row positions of those images beyond the main field, not mapped.
         geometry: FollowRow's image geometry (to map the images again from the true pose).
         pass_headings: the driving direction of each pass (rad).
     """
@@ -156,6 +158,7 @@ class VisionRecord:
     images_added: int
     geometry: Any
     pass_headings: list[float]
+    beyond_field: int = 0
 
 
 class Simulation:
@@ -206,6 +209,8 @@ class Simulation:
         self.platform: SimPlatform = self.robot.platform
         self.control_dt = self.robot.control_dt
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
+        # The run begins as the served one does: standing until the hoe is down.
+        self.navigator.hold_for_hoe = True
         self.remote = RemoteControl(autonomous=True)
         self.samples = Samples()
         self._true_projectors: dict[object, PathProjector] = {}
@@ -365,6 +370,7 @@ class Simulation:
                     nav.follow_row.images_added,
                     nav.follow_row.geometry,
                     [self.mission.line(k).heading_rad for k in range(self.mission.pass_count)],
+                    nav.mapped_beyond_field,
                 )
                 if self.row_camera is not None
                 else None

@@ -26,6 +26,7 @@ from rowpilot.navigator import Navigator
 from rowpilot.planning.mission import Mission
 from rowpilot.robot import RemoteControl, Robot, Sensed
 from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
+from rowpilot.runs.resume import ResumePoint
 from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.kinematics import SteeringMode
@@ -67,6 +68,7 @@ class Commands:
             kind: MissionKind = ...,
             camera: tuple[ThreadedRowCamera, Any] | None = ...,
             navigator: Navigator | None = ...,
+            at: Pose | None = ...,
         ) -> None: ...
 
         def _new_camera(self, field_: Field) -> tuple[ThreadedRowCamera, Any]: ...
@@ -277,6 +279,8 @@ class Commands:
                 raise ControlError(refusal)
             turn, count = plan.first_turn, plan.pass_count
             self._place(field_, plan, mission, camera, navigator)
+            # The hoe begins at the field's edge: the robot stands until it is down.
+            self.navigator.hold_for_hoe = True
             self.navigator.follow_path.speed_mps = speed_mps
             self.navigator.follow_headland.speed_mps = speed_mps
             self.navigator.follow_row.speed_mps = speed_mps
@@ -296,6 +300,110 @@ class Commands:
                 self.run,
                 f"run started: {mission}, {count} passes at {speed_mps:g} m/s, first turn {turn}",
                 {"status": "running", **settings},
+            )
+            return self.run
+
+    def resume_stored(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        settings: dict[str, Any],
+        point: ResumePoint,
+        gap_s: float = 1.0,
+    ) -> LiveRun:
+        """Take up an interrupted run (the server stopped or was killed while it ran) where its
+        last stored sample left it: its mission at that cursor, the simulator put back where the
+        robot was (a real robot is where it is), a turn generated again. The robot holds until
+        the hitch is down, so the hoe works on from where it stopped. Its samples go on
+        ``gap_s`` after the last stored.
+
+        Raises:
+            ControlError: a run in progress, an emergency stop, a store that cannot write, or a
+                cursor this run's mission cannot have.
+        """
+        kind: MissionKind = settings.get("mission") or "gps"
+        if kind not in MISSIONS:
+            raise ControlError(f"unknown mission {kind!r}")
+        camera = None
+        robot = self.robot
+        if MISSIONS[kind].camera and robot.simulated and not robot.has_own_camera:
+            camera = self._new_camera(field_)
+        try:
+            plan = Mission.for_run(field_, settings.get("first_turn"), settings.get("passes"))
+            try:
+                plan.resume_at(point.pass_index, point.passes_done, point.entered)
+            except ValueError as exc:
+                raise ControlError(f"run {run_id} cannot resume: {exc}") from None
+            navigator = self._navigator(field_, plan, kind)
+            return self._resume_stored(
+                run_id, field_id, field_, settings, plan, kind, point, gap_s, camera, navigator
+            )
+        except BaseException:
+            if camera is not None and camera[0] is not self.row_camera:
+                camera[0].close()
+            raise
+
+    def _resume_stored(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        settings: dict[str, Any],
+        plan: Mission,
+        kind: MissionKind,
+        point: ResumePoint,
+        gap_s: float,
+        camera: tuple[ThreadedRowCamera, Any] | None,
+        navigator: Navigator,
+    ) -> LiveRun:
+        with self.lock:
+            refusal = self.start_refusal()
+            if refusal:
+                raise ControlError(refusal)
+            # Where the run's record says the robot was (its measured pose, which lags the truth
+            # by the receiver's latency while it drives): the hoe goes on from the last point
+            # the record shows worked, working a few centimetres twice rather than missing them.
+            where = point.pose or point.true_pose
+            at = Pose(*where) if where is not None and self.robot.simulated else None
+            self._place(field_, plan, kind, camera, navigator, at=at)
+            speed = float(settings.get("speed_mps") or field_.settings.speed_mps)
+            nav = self.navigator
+            nav.follow_path.speed_mps = speed
+            nav.follow_headland.speed_mps = speed
+            nav.follow_row.speed_mps = speed
+            if point.turning and point.turn_a is not None and point.turn_heading is not None:
+                heading = where[2] if where is not None else point.turn_heading
+                nav.follow_headland.resume_turn(
+                    self.robot.now(), point.turn_a, point.turn_heading, point.turn_leg, heading
+                )
+            nav.hold_for_hoe = True
+            now = self.robot.now()
+            self.recorder.t_offset[run_id] = point.t + gap_s - now
+            self.run = LiveRun(
+                run_id, field_id, field_, plan, dict(settings), now, mission_kind=kind
+            )
+            # Autonomous once the robot has a position again (the loop's tick switches it).
+            self.run.awaiting_fix = True
+            self.remote.autonomous = False
+            self.remote.speed_mps = 0.0
+            self._heartbeat_wall = self.clock.now()
+            turning = (
+                f"in the turn after pass {point.pass_index + 1}"
+                if point.turning
+                else (f"on pass {point.pass_index + 1}")
+            )
+            self._run_event(
+                self.run,
+                f"run resumed {turning} where it stopped ({point.passes_done} of "
+                f"{plan.pass_count} passes done)",
+                {
+                    "status": "running",
+                    "resumed": True,
+                    "pass": point.pass_index,
+                    "passes_done": point.passes_done,
+                    "from_t": point.t,
+                },
             )
             return self.run
 

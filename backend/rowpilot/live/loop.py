@@ -44,6 +44,8 @@ from rowpilot.vision.detectors import make_detector, vision_available
 
 #: In manual mode a joystick command older than this is taken back to zero (a deadman).
 JOYSTICK_TIMEOUT_S = 0.5
+#: A position this young counts as a fix to go autonomous on (a resumed run).
+FIX_FRESH_S = 0.5
 
 
 class ControlLoop(Commands):
@@ -132,12 +134,13 @@ class ControlLoop(Commands):
         kind: MissionKind = "gps",
         camera: tuple[ThreadedRowCamera, Any] | None = None,
         navigator: Navigator | None = None,
+        at: Pose | None = None,
     ) -> None:
-        """The robot at the start of a field's first pass (placed there if it can be, else a
-        new one in the field's frame), a navigator for the mission (or none) of that kind (the
-        one given, built outside the lock), and the row camera for it (or none)."""
+        """The robot at the start of a field's first pass, or ``at`` (placed there if it can
+        be, else a new one in the field's frame), a navigator for the mission (or none) of that
+        kind (the one given, built outside the lock), and the row camera for it (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
-        start = plan_mission.start_pose(self.vehicle)
+        start = at or plan_mission.start_pose(self.vehicle)
         robot: Robot | None = getattr(self, "robot", None)
         # On the same field frame the robot stays (its clock runs on) and the simulator is
         # placed at the start; a field elsewhere on Earth needs a simulator in that frame, while
@@ -201,13 +204,13 @@ class ControlLoop(Commands):
         self._thread.start()
 
     def stop(self) -> None:
-        """Stop the loop thread (ending a run in progress as aborted)."""
+        """Stop the loop thread (a run in progress is interrupted: it resumes later)."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         with self.lock:
             if self.run is not None:
-                self._finish("aborted", "server stopped")
+                self._finish("interrupted", "interrupted: the server stopped")
             ending = self.recorder.ending
         if ending is not None:
             ending.join(timeout=30.0)  # the run's end is stored before the store closes
@@ -243,6 +246,7 @@ class ControlLoop(Commands):
         (``step.advance``) — the order the headless simulation runs too."""
         with self.lock:
             wall = self.clock.now()
+            self._go_autonomous_with_a_fix(wall)
             if not self.remote.autonomous and wall - self._joystick_wall > JOYSTICK_TIMEOUT_S:
                 self.remote.speed_mps = 0.0
             link_age = wall - self._heartbeat_wall if self.remote.autonomous else 0.0
@@ -268,6 +272,16 @@ class ControlLoop(Commands):
         if mapped is not None:
             self.publish({"type": "event", **mapped.to_json()})
         return frame
+
+    def _go_autonomous_with_a_fix(self, wall: float) -> None:
+        """A resumed run goes autonomous once the robot has a fresh position."""
+        run, last = self.run, self._last_sensed
+        if run is None or not run.awaiting_fix or last is None or last.pose is None:
+            return
+        if last.gnss_age_s < FIX_FRESH_S:
+            run.awaiting_fix = False
+            self.remote.autonomous = True
+            self._heartbeat_wall = wall
 
     def _mapped_rows(self, t_s: float) -> Event | None:
         """Store the row positions mapped this tick with the run, and the event that shows them

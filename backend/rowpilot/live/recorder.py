@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import replace
 from typing import Any
 
 from rowpilot.events import Event
@@ -36,6 +37,13 @@ class Recorder:
         self.writer = writer
         # The thread storing the last run's end statistics, joined before the store closes.
         self.ending: threading.Thread | None = None
+        # A run resumed on a new clock (after a restart): what is added to its times, so that
+        # its samples and events go on after those it stored before.
+        self.t_offset: dict[int, float] = {}
+
+    def _shifted(self, run_id: int, event: Event) -> Event:
+        off = self.t_offset.get(run_id, 0.0)
+        return event if off == 0.0 else replace(event, t_s=event.t_s + off)
 
     def record(
         self,
@@ -48,22 +56,27 @@ class Recorder:
     ) -> None:
         """Queue a tick's sample (from its telemetry frame) and its events with the run."""
         if self.writer is not None:
-            self.writer.add_sample(run.id, stored_sample(sensed, act, nav, run, frame))
+            sample = stored_sample(sensed, act, nav, run, frame)
+            off = self.t_offset.get(run.id, 0.0)
+            if off:
+                sample["t"] += off
+            self.writer.add_sample(run.id, sample)
             for e in events:
-                self.writer.add_event(run.id, e)
+                self.writer.add_event(run.id, self._shifted(run.id, e))
 
     def add_event(self, run_id: int, event: Event) -> None:
         """Queue an event with a run."""
         if self.writer is not None:
-            self.writer.add_event(run_id, event)
+            self.writer.add_event(run_id, self._shifted(run_id, event))
 
     def add_mapped_rows(self, run_id: int, frame: FieldFrame, points: list[MappedRowPoint]) -> None:
         """Queue the row positions mapped in a tick with a run (local and WGS84)."""
         if self.writer is not None:
+            off = self.t_offset.get(run_id, 0.0)
             for m in points:
                 geo = frame.point_to_wgs84(m.point.x, m.point.y)
                 self.writer.add_mapped_row(
-                    run_id, m.point.t_s, m.point.x, m.point.y, float(geo.lat), float(geo.lon)
+                    run_id, m.point.t_s + off, m.point.x, m.point.y, float(geo.lat), float(geo.lon)
                 )
 
     def end_run(self, run: LiveRun, status: str, outcome: str, summary: dict[str, Any]) -> None:

@@ -29,3 +29,6 @@ class LiveRun:
     mapped_points: int = 0
     pause_reason: str | None = None
     pause_cause: PauseCause | None = None
+    #: A resumed run waits in manual mode for the robot's first position (a simulator put back
+    #: where the run stopped has none yet), then goes autonomous.
+    awaiting_fix: bool = False

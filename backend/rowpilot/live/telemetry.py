@@ -165,6 +165,9 @@ def stored_sample(
         "true_x": truth.x if truth else None,
         "true_y": truth.y if truth else None,
         "true_heading": truth.heading if truth else None,
+        "passes_done": run.mission.completed,
+        "pass_entered": run.mission.entered_current,
+        "turn_leg": nav.follow_headland.leg,
     }
 
 

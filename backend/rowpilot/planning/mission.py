@@ -98,6 +98,12 @@ def headland_edges(field: Field) -> tuple[list[tuple[float, float]], ...]:
     return tuple(out)
 
 
+#: Where the hoe stands when a run begins: 5 cm before the main field's edge on the first pass.
+#: The robot holds there while the hoe goes down (it is about to enter the field), so the hoe
+#: works from the edge; standing inside, it would leave the strip behind it unworked.
+START_INSIDE_M = -0.05
+
+
 @dataclass
 class Mission:
     """Passes to drive, in order, and progress through them.
@@ -203,9 +209,9 @@ class Mission:
         start, end = (a, b) if k % 2 == 0 else (b, a)
         return PassLine(k, start, end, h, turn, False)
 
-    def start_pose(self, vehicle: VehicleParams, inside_m: float = 0.2) -> Pose:
+    def start_pose(self, vehicle: VehicleParams, inside_m: float = START_INSIDE_M) -> Pose:
         """Where the robot stands to begin: on the first pass, the hoe ``inside_m`` into the
-        main field."""
+        main field (negative: before its edge)."""
         first = self.line(0)
         ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
         ahead = inside_m - vehicle.hoe_x_m
@@ -246,6 +252,28 @@ class Mission:
         on afresh)."""
         self.entered_current = False
         self.complete_reported = False
+
+    def resume_at(self, current: int, completed: int, entered: bool) -> None:
+        """Take up the mission where an interrupted run left it (its last stored cursor): the
+        pass it was on, the passes it had completed, whether the hoe had entered the main field
+        on that pass.
+
+        Raises:
+            ValueError: a cursor this mission cannot have.
+        """
+        if not (0 <= current < self.pass_count and current <= completed <= current + 1):
+            raise ValueError(
+                f"no such place in a mission of {self.pass_count} passes: pass {current + 1}, "
+                f"{completed} completed"
+            )
+        self.current, self.completed = current, completed
+        self.entered_current = entered and completed == current
+        self.complete_reported = False
+
+    @property
+    def turning(self) -> bool:
+        """Between passes: the current pass completed, the next not begun."""
+        return self.completed > self.current
 
     def heading_along(self, k: int, pose: Pose | None) -> bool:
         """Whether a robot at ``pose`` heads along pass k (within 60°), not across or against it:

@@ -24,6 +24,7 @@ class RunStatus(StrEnum):
     COMPLETED = "completed"
     STOPPED = "stopped"
     ABORTED = "aborted"
+    INTERRUPTED = "interrupted"
 
 
 ACTIVE_STATUSES = frozenset({RunStatus.RUNNING, RunStatus.PAUSED})
@@ -58,6 +59,10 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
     "true_x",
     "true_y",
     "true_heading",
+    # v5
+    "passes_done",
+    "pass_entered",
+    "turn_leg",
 )
 """Columns of a sample, in table order (after ``run_id``); also the keys a sample dict may have.
 
@@ -65,7 +70,10 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
 bit 2i released, bit 2i + 1 suppressed, for behaviour i of ``supervisor.BEHAVIOURS``);
 ``wheel_*_rad`` are the measured wheel angles, front left, front right, rear left, rear right
 (NULL for a silent wheel module); ``hitch_m`` the hitch's measured height; ``true_*`` the
-simulator's true pose of the robot middle (NULL for a real robot)."""
+simulator's true pose of the robot middle (NULL for a real robot); ``passes_done`` and
+``pass_entered`` the mission's cursor with ``pass_index`` (passes completed; the hoe entered the
+main field on the current pass), ``turn_leg`` the leg of a turn planned in legs being driven
+(NULL otherwise), from which an interrupted run resumes."""
 
 WHEEL_ANGLE_COLUMNS: tuple[str, ...] = (
     "wheel_fl_rad",
@@ -75,7 +83,7 @@ WHEEL_ANGLE_COLUMNS: tuple[str, ...] = (
 )
 """The measured wheel angle columns, in the vehicle's wheel order (``vehicle.params.WHEELS``)."""
 
-BOOL_SAMPLE_COLUMNS = frozenset({"act_in_mid_field", "rows_in_view", "estop"})
+BOOL_SAMPLE_COLUMNS = frozenset({"act_in_mid_field", "rows_in_view", "estop", "pass_entered"})
 """Sample columns stored as 0/1 and read back as ``bool``."""
 
 EVENT_COLUMNS: tuple[str, ...] = ("t", "kind", "behaviour", "reason", "data")

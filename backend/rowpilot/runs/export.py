@@ -23,7 +23,7 @@ from rowpilot.runs.store import RunStore
 from rowpilot.vision.rowmap import fuse_row, near_wgs84
 
 _TEXT_SAMPLE_COLUMNS = frozenset({"gps_quality", "behaviour", "mode"})
-_INT_SAMPLE_COLUMNS = frozenset({"pass_index", "behaviours"})
+_INT_SAMPLE_COLUMNS = frozenset({"pass_index", "behaviours", "passes_done", "turn_leg"})
 
 CSV_COLUMNS: tuple[str, ...] = ("run_id", *SAMPLE_COLUMNS)
 """The CSV header: the columns of the ``samples`` table."""

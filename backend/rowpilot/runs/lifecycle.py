@@ -1,6 +1,9 @@
 """A run's lifecycle as one state machine: the statuses, the transitions, and why one is refused.
 
-``running`` ⇄ ``paused`` until the run ends ``completed``, ``stopped`` or ``aborted``. A pause
+``running`` ⇄ ``paused`` until the run ends ``completed``, ``stopped``, ``interrupted`` or
+``aborted``; an interrupted run (the server stopped or was killed while it ran) is taken up
+again by ``Commands.resume_stored`` (a new life of the same run, from its stored cursor:
+``runs/resume.py``). A pause
 carries its reason (the operator, an emergency stop, a store that cannot write); a reset of the
 emergency stop never resumes a run — only the operator does (IEC 60204-1, ISO 13850: a reset
 allows a restart, it does not start anything). The control loop applies these transitions one at

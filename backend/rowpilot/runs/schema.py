@@ -209,7 +209,24 @@ def _v4(conn: sqlite3.Connection) -> None:
         conn.execute(statement)
 
 
-MIGRATIONS: tuple[Migration, ...] = (_v1, _v2, _v3, _v4)
+_V5 = (
+    "ALTER TABLE samples ADD COLUMN passes_done INTEGER",
+    "ALTER TABLE samples ADD COLUMN pass_entered INTEGER",
+    "ALTER TABLE samples ADD COLUMN turn_leg INTEGER",
+)
+
+
+def _v5(conn: sqlite3.Connection) -> None:
+    """Version 5: samples get the rest of the mission's cursor — the passes completed, whether
+    the hoe has entered the main field on the current pass (``pass_index``), the leg of a turn
+    planned in legs — so that
+    an interrupted run resumes where it was, from its last stored sample (NULL in the samples of
+    older runs). Frozen."""
+    for statement in _V5:
+        conn.execute(statement)
+
+
+MIGRATIONS: tuple[Migration, ...] = (_v1, _v2, _v3, _v4, _v5)
 """The schema's history: ``MIGRATIONS[i]`` takes a database from version ``i`` to ``i + 1``.
 Append new steps; never edit a released one."""
 

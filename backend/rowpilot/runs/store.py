@@ -76,11 +76,12 @@ from rowpilot.runs.schema import (
 from rowpilot.runs.writer import RunWriter, WriterStats
 from rowpilot.runs.writer_thread import WriterHealth
 from rowpilot.runs.writes import (
-    _abort_active_runs,
     _delete_field,
     _insert_field,
     _insert_run,
+    _interrupt_active_runs,
     _next_version,
+    _reopen_run,
     _update_run,
     insert_rows,
 )
@@ -342,19 +343,30 @@ class RunStore:
         with self._write() as conn:
             _update_run(conn, run_id, status.value, outcome, text, ended_at)
 
-    def abort_active_runs(
-        self, outcome: str = "the server stopped before the run ended"
+    def reopen_run(self, run_id: int) -> None:
+        """An interrupted run running again (its end forgotten), as it resumes.
+
+        Raises:
+            NotFoundError: no such run.
+            ConflictError: the run is not interrupted.
+        """
+        with self._write() as conn:
+            _reopen_run(conn, run_id)
+
+    def interrupt_active_runs(
+        self, outcome: str = "interrupted: the server stopped before the run ended"
     ) -> list[int]:
-        """Mark runs left running or paused (by a crash) as aborted, ended at their last sample
-        (``started_at`` plus the span of the samples' ``t``).
+        """Mark runs left running or paused (by a crash, a kill, a power cut) as interrupted,
+        ended at their last sample (``started_at`` plus the span of the samples' ``t``): their
+        last sample holds the mission's cursor they resume from.
 
         Call once at start-up, before any new run starts.
 
         Returns:
-            The ids of the runs aborted.
+            The ids of the runs interrupted.
         """
         with self._write() as conn:
-            return _abort_active_runs(conn, outcome)
+            return _interrupt_active_runs(conn, outcome)
 
     def list_runs(self) -> list[dict[str, Any]]:
         """Every run, oldest first, with ``settings`` and ``stats`` decoded and ``field_name``."""

@@ -117,7 +117,25 @@ def _update_run(
         raise NotFoundError(f"no run {run_id}")
 
 
-def _abort_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
+#: A run that ended before its mission did without anyone ending it (the server stopped or was
+#: killed while it ran), and may be taken up again where it stopped. A run the operator stopped
+#: stays stopped: a pause is the operator's interruption.
+RESUMABLE = frozenset({RunStatus.INTERRUPTED})
+
+
+def _reopen_run(conn: sqlite3.Connection, run_id: int) -> None:
+    row = conn.execute("SELECT status FROM runs WHERE id = ?", (run_id,)).fetchone()
+    if row is None:
+        raise NotFoundError(f"no run {run_id}")
+    if row[0] not in RESUMABLE:
+        raise ConflictError(f"run {run_id} is {row[0]}: only a paused or interrupted run resumes")
+    conn.execute(
+        "UPDATE runs SET status = ?, outcome = NULL, ended_at = NULL WHERE id = ?",
+        (RunStatus.RUNNING.value, run_id),
+    )
+
+
+def _interrupt_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
     ids = [
         int(r[0])
         for r in conn.execute(
@@ -133,6 +151,6 @@ def _abort_active_runs(conn: sqlite3.Connection, outcome: str) -> list[int]:
             "UPDATE runs SET status = ?, outcome = COALESCE(outcome, ?), ended_at = started_at "
             "+ COALESCE((SELECT MAX(t) - MIN(t) FROM samples WHERE run_id = runs.id), 0.0) "
             "WHERE id = ?",
-            (RunStatus.ABORTED.value, outcome, run_id),
+            (RunStatus.INTERRUPTED.value, outcome, run_id),
         )
     return ids

@@ -329,7 +329,10 @@ export interface paths {
         put?: never;
         /**
          * Resume Run
-         * @description Go on after a pause.
+         * @description Go on after a pause; or take up an interrupted run (the server stopped or was killed
+         *     while it ran) where its last stored sample left it: the simulator puts the robot back
+         *     there (a real robot is where it is), and the robot holds until the hoe is down, so that
+         *     it works on from the point where it stopped.
          */
         post: operations["resume_run_api_runs__run_id__resume_post"];
         delete?: never;
@@ -2622,7 +2625,7 @@ export interface components {
          * @description The state of a run.
          * @enum {string}
          */
-        RunStatus: "running" | "paused" | "completed" | "stopped" | "aborted";
+        RunStatus: "running" | "paused" | "completed" | "stopped" | "aborted" | "interrupted";
         /**
          * Sample
          * @description One telemetry sample of a run (``rowpilot.runs.store.SAMPLE_COLUMNS``); null where the
@@ -2732,6 +2735,21 @@ export interface components {
              * @description the simulator's true heading (rad), CCW from east
              */
             true_heading: number | null;
+            /**
+             * Passes Done
+             * @description the mission's cursor: passes completed so far
+             */
+            passes_done: number | null;
+            /**
+             * Pass Entered
+             * @description the mission's cursor: the hoe has entered the main field on the current pass
+             */
+            pass_entered: boolean | null;
+            /**
+             * Turn Leg
+             * @description the leg of a turn planned in legs being driven (0-based)
+             */
+            turn_leg: number | null;
         };
         /**
          * SimPlace
@@ -4476,7 +4494,16 @@ export interface operations {
                     "application/json": components["schemas"]["Error"];
                 };
             };
-            /** @description the run is not in progress, or not in a state that allows it */
+            /** @description no such resource */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Error"];
+                };
+            };
+            /** @description the run is neither paused nor interrupted, has no work left or no cursor to resume from, another run is in progress, or an emergency stop is engaged */
             409: {
                 headers: {
                     [name: string]: unknown;

@@ -15,7 +15,7 @@ from rowpilot.api.deps import FieldId, Operator, Strict, Sys
 from rowpilot.api.errors import errors
 from rowpilot.api.reads import ChoiceNeeded, prepare_upload
 from rowpilot.field.derive import DeriveOptions
-from rowpilot.field.validate import MAX_VERTICES
+from rowpilot.field.validate import MAX_LOCAL_M, MAX_VERTICES
 from rowpilot.planning.route import turn_room
 from rowpilot.runs.store import ConflictError
 
@@ -152,11 +152,18 @@ async def get_field_coverage(field_id: FieldId, system: Sys) -> Response:
     return Response(got, media_type="application/json")
 
 
+#: A vertex in the edited field's frame (m): finite, and within the distance no field reaches.
+_Vertex = Annotated[
+    list[Annotated[float, PydField(ge=-MAX_LOCAL_M, le=MAX_LOCAL_M)]],
+    PydField(min_length=2, max_length=2),
+]
+
+
 class FieldEdit(Strict):
     """A stored field edited in the console: its whole boundary, and the headland width and row
     bearing its headlands and rows are derived with."""
 
-    outline: list[Annotated[list[float], PydField(min_length=2, max_length=2)]] = PydField(
+    outline: list[_Vertex] = PydField(
         min_length=3,
         max_length=MAX_VERTICES,
         description="the whole boundary, vertices in the edited field's frame (m), no closing "
@@ -164,12 +171,7 @@ class FieldEdit(Strict):
     )
     no_go: (
         Annotated[
-            list[
-                Annotated[
-                    list[Annotated[list[float], PydField(min_length=2, max_length=2)]],
-                    PydField(min_length=3, max_length=MAX_VERTICES),
-                ]
-            ],
+            list[Annotated[list[_Vertex], PydField(min_length=3, max_length=MAX_VERTICES)]],
             PydField(max_length=100),
         ]
         | None

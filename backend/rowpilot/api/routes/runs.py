@@ -21,7 +21,9 @@ from rowpilot.field.validate import MAX_BOUNDARY_MARGIN_M
 from rowpilot.live import ControlError
 from rowpilot.planning.mission import Mission
 from rowpilot.route_check import check_route
+from rowpilot.runs.resume import ResumeError, resume_point
 from rowpilot.runs.store import StoreError
+from rowpilot.runs.writes import RESUMABLE
 from rowpilot.supervisor import MissionKind
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -167,10 +169,66 @@ def pause_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     return _control(system, run_id, "pause")
 
 
-@router.post("/{run_id}/resume", response_model=schemas.RunControlResult, responses=_NOT_NOW)
+@router.post(
+    "/{run_id}/resume",
+    response_model=schemas.RunControlResult,
+    responses=errors(
+        401,
+        404,
+        (
+            409,
+            "the run is neither paused nor interrupted, has no work left or no cursor "
+            "to resume from, another run is in progress, or an emergency stop is engaged",
+        ),
+    ),
+)
 def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
-    """Go on after a pause."""
-    return _control(system, run_id, "resume")
+    """Go on after a pause; or take up an interrupted run (the server stopped or was killed
+    while it ran) where its last stored sample left it: the simulator puts the robot back
+    there (a real robot is where it is), and the robot holds until the hoe is down, so that
+    it works on from the point where it stopped."""
+    live = system.loop.run
+    if live is not None and live.id == run_id:
+        return _control(system, run_id, "resume")
+    run = _run(system, run_id)
+    if run["status"] not in RESUMABLE:
+        raise HTTPException(
+            409,
+            detail=f"run {run_id} is {run['status']}: only a paused or interrupted run resumes",
+        )
+    field = system.field(run["field_id"]) if run["field_id"] is not None else None
+    if field is None:
+        raise HTTPException(404, detail=f"run {run_id}'s field is gone")
+    st = run["settings"] or {}
+    field = with_margin(field, st.get("boundary_margin_m"))
+    count = Mission.for_run(field, st.get("first_turn"), st.get("passes")).pass_count
+    t_last = run["t_last"]
+    samples = system.store.samples(run_id, None if t_last is None else t_last - 30.0)
+    events = system.store.events(run_id, kinds=[EventKind.HEADLAND_PATH.value])
+    try:
+        point = resume_point(run_id, count, samples, events)
+    except ResumeError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
+    loop = system.loop
+    with loop.lock:
+        busy = loop.start_refusal()
+    if busy:
+        raise HTTPException(409, detail=busy)
+    gap_s = max(1.0, time.time() - (run["ended_at"] or time.time()))
+    try:
+        system.store.reopen_run(run_id)
+    except StoreError as exc:
+        raise HTTPException(409, detail=str(exc)) from None
+    try:
+        loop.resume_stored(run_id, run["field_id"], field, st, point, gap_s)
+    except ControlError as exc:
+        with contextlib.suppress(StoreError):  # as it was: the refusal is the answer
+            system.store.set_status(
+                run_id, run["status"], outcome=run["outcome"], ended_at=run["ended_at"]
+            )
+        raise HTTPException(409, detail=str(exc)) from None
+    log.info("run %d resumed at pass %d (%d done)", run_id, point.pass_index + 1, point.passes_done)
+    return {"id": run_id, "action": "resume", "status": "running", "reason": None, "stored": True}
 
 
 @router.get("", response_model=list[schemas.Run])
@@ -336,7 +394,7 @@ async def export_worked_geojson(run_id: RunId, system: Sys) -> Response:
     body = await _export(system, run_id, "worked.geojson")
     return Response(
         body,
-        media_type="application/geo+json",
+        media_type="application/json",
         headers={"Content-Disposition": f'attachment; filename="run-{run_id}-worked.geojson"'},
     )
 

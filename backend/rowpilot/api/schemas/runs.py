@@ -185,6 +185,16 @@ class Sample(ResponseModel):
     true_heading: float | None = Field(
         default=None, description="the simulator's true heading (rad), CCW from east"
     )
+    passes_done: int | None = Field(
+        default=None, description="the mission's cursor: passes completed so far"
+    )
+    pass_entered: bool | None = Field(
+        default=None,
+        description="the mission's cursor: the hoe has entered the main field on the current pass",
+    )
+    turn_leg: int | None = Field(
+        default=None, description="the leg of a turn planned in legs being driven (0-based)"
+    )
 
 
 class RunEvent(ResponseModel):
