@@ -11,7 +11,8 @@ WheelSpeedControl, OperateHitch and OperateLamp act. No behaviour calls another.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 from shapely.geometry import Polygon
 
@@ -30,6 +31,7 @@ from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedContr
 from rowpilot.events import Event
 from rowpilot.field.model import polygon_xy
 from rowpilot.geometry.polygon import point_in_ring
+from rowpilot.gnss_policy import GnssGate, GnssPolicy
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import grown_region
 from rowpilot.robot import Actuation, Motion, Sensed
@@ -57,6 +59,8 @@ class NavigatorParams:
         headland: FollowHeadlandPath settings.
         follow_row: FollowRow settings.
         emergency: StopOnEmergency timeouts.
+        gnss: the graded GNSS policy (``gnss_policy``): with ``hold`` StopOnEmergency does not
+            stop the robot for a degraded fix (it stands already), only for a lost position.
     """
 
     speed_mps: float = 0.3
@@ -65,6 +69,7 @@ class NavigatorParams:
     headland: HeadlandParams = field(default_factory=HeadlandParams)
     follow_row: FollowRowParams = field(default_factory=FollowRowParams)
     emergency: EmergencyParams = field(default_factory=EmergencyParams)
+    gnss: GnssPolicy = field(default_factory=GnssPolicy)
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +140,11 @@ class Navigator:
         self.follow_row = FollowRow(vehicle, camera, dt_s, p.speed_mps, p.follow_row)
         self.remote = Listen2RemoteControl()
         self.stop_outside = StopOutsideField(rings, vehicle, exclusions=_no_go(mission))
-        self.stop_emergency = StopOnEmergency(p.emergency)
+        emergency = p.emergency
+        if p.gnss.degraded == "hold":
+            emergency = replace(emergency, gnss_degraded_stop_s=None)
+        self.stop_emergency = StopOnEmergency(emergency)
+        self.gnss = GnssGate(p.gnss)
         self.hitch = OperateHitch(vehicle)
         self.lamp = OperateLamp()
         self.wheel_speed = WheelSpeedControl(vehicle, dt_s)
@@ -237,6 +246,15 @@ class Navigator:
             self.events.extend(
                 self.mission.note_progress(sensed.t_s, pose, hoe, act, prev_act and prev_auto)
             )
+        limit = self.gnss.step(sensed.t_s, sensed.gnss_quality, sensed.pose is not None)
+        self.events.extend(self.gnss.take_events())
+        # Held by the GNSS policy, the robot stands: a degraded position (a float fix scatters
+        # by decimetres) cannot tell StopOutsideField whether its contour is out, and the robot
+        # cannot leave.
+        self.stop_outside.standing_blind = autonomous and limit == 0.0
+        self.follow_path.holding = (
+            self.paused or self.hold_for_hoe or self.stop_outside.standing_blind
+        )
         outputs: dict[str, Motion | None] = {}
         for mover in self._movers:
             if mover.released:
@@ -256,11 +274,13 @@ class Navigator:
             and (not (act or entering) or self.hitch.is_down(sensed))
         ):
             self.hold_for_hoe = False
-        if (self.paused or self.hold_for_hoe) and winner not in (
-            "StopOnEmergency",
-            "StopOutsideField",
-        ):
+        stopping = winner in ("StopOnEmergency", "StopOutsideField")
+        if (self.paused or self.hold_for_hoe) and not stopping:
             cmd = DriveCommand(0.0, cmd.front_angle_rad, cmd.rear_angle_rad)
+        elif autonomous and limit is not None and abs(cmd.speed_mps) > limit and not stopping:
+            # The GNSS policy: a degraded fix holds the robot (or slows it) until RTK is back.
+            speed = math.copysign(limit, cmd.speed_mps)
+            cmd = DriveCommand(speed, cmd.front_angle_rad, cmd.rear_angle_rad)
         # Keep each wheel near its measured angle (or the last setpoint of a silent wheel).
         prev = self._prev_angles
         w = sensed.wheels
@@ -280,6 +300,7 @@ class Navigator:
             # The paper's red lamp shows the remote's emergency button; it shows every active
             # emergency source here, so people at the robot see any emergency stop.
             emergency=sensed.remote.emergency or self.stop_emergency.engaged,
+            gnss_working=self.gnss.working,
         )
         steer = self.wheel_angle.step(sensed, decided)
         drive = self.wheel_speed.step(sensed, decided)

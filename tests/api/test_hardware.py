@@ -94,7 +94,9 @@ def _receiver_server(tmp_path) -> Iterator[tuple[Server, Receiver]]:  # type: ig
 def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot(tmp_path):
     with _receiver_server(tmp_path) as (server, rx), Heartbeat(server), server.ws() as ws:
         _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
-        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        # The paper's policy for a degraded fix (drive on, the errors zeroed); the default holds.
+        body = {"field_id": 1, "gnss_degraded": "drive"}
+        r = server.http.post("/api/runs", json=body, headers=server.auth)
         assert r.status_code == 201, r.text
         frames = _frames_until(server, ws, lambda f: f["transmitted"] == "FollowPath")
         # The run begins standing until the hoe is down (4 s), then drives.
@@ -132,7 +134,7 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         rx.quality = FixQuality.RTK_FIXED
         _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed")
         assert server.http.post("/api/estop/reset", headers=server.auth).json()["sources"] == []
-        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        r = server.http.post("/api/runs", json=body, headers=server.auth)
         assert r.status_code == 201, r.text
         _frames_until(server, ws, lambda f: f["transmitted"] == "FollowPath")
         rx.quality = FixQuality.RTK_FLOAT

@@ -229,3 +229,16 @@ def test_every_behaviour_steps_on_the_tick_and_what_the_deliberate_layer_gave_it
         kinds[b.name] = kind.__name__
     assert kinds["OperateHitch"] == kinds["WheelAngleControl"] == "Actor"
     assert kinds["CheckActuatorInMidField"] == "Perceiver" and kinds["FollowPath"] == "Mover"
+
+
+def test_the_gps_lamp_follows_the_gnss_policy_not_every_flicker():
+    from rowpilot.behaviours.base import Decided
+    from rowpilot.behaviours.operate_lamp import OperateLamp
+
+    lamp = OperateLamp()
+    waiting = Decided(None, False, False, False, gnss_working=False)  # type: ignore[arg-type]
+    working = Decided(None, False, False, False, gnss_working=True)  # type: ignore[arg-type]
+    # RTK fixed again, but not yet for the policy's time: the lamp stays off.
+    assert lamp.step(sensed(None), waiting)["gps_accurate"] is False
+    assert lamp.step(sensed(None), working)["gps_accurate"] is True
+    assert lamp.step(sensed(None, quality=FixQuality.RTK_FLOAT), working)["gps_accurate"] is False

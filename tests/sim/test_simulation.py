@@ -11,6 +11,7 @@ import shapely
 from rowpilot.field import build_field
 from rowpilot.field.io import load_field
 from rowpilot.field.synthetic import FieldLayout, make_field
+from rowpilot.gnss_policy import GnssPolicy
 from rowpilot.headless.report import build_report
 from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.planning.mission import Mission
@@ -178,10 +179,12 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example, ro
     assert "gnss" in result.emergency and not result.mission_complete
     stop_t = next(e.t_s for e in result.events if e.kind.value == "emergency")
     assert 60.9 < stop_t <= 61.1  # 1 s after the last position (epoch 59.9 s)
-    # Three seconds of RTK float: errors set to zero, the run goes on and completes (on a
+    # Three seconds of RTK float with the paper's policy (drive on, tests/sim/test_gnss_policy.py
+    # has Rowpilot's default, hold): errors set to zero, the run goes on and completes (on a
     # pass with room beside it: see the next test for the edge pass of the example field).
+    drive = GnssPolicy("drive")
     gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
-    sim = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1))
+    sim = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive))
     result = sim.run()
     assert result.mission_complete and result.emergency == {}
     s = result.samples
@@ -192,17 +195,21 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example, ro
     assert max(abs(s.lateral_error[i]) for i in during) > 0.05
     # Longer than 5 s on float: stopped.
     gnss = default_gnss(dropouts=(Dropout(60.0, 70.0, FixQuality.RTK_FLOAT),))
-    result = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1)).run()
+    result = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive)).run()
     assert "gnss" in result.emergency
 
 
 def test_a_float_fix_on_the_edge_pass_is_stopped_by_stop_outside_field(example):
     # On the example field's first pass the robot's side is 0.13-0.15 m over the edge, 0.15 m
     # inside the 0.3 m margin: a float fix scattering by 15 cm puts the measured contour beyond
-    # it, and StopOutsideField, working on the measured pose, stops the robot while it is still
-    # inside (safe, though the robot had not left; a graded GNSS policy is issue 15's).
+    # it, and StopOutsideField, working on the measured pose, stops the robot driving on as the
+    # paper did while it is still inside (safe, though the robot had not left). Rowpilot's
+    # default holds the robot instead, and the run goes on once RTK is back.
     gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
-    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1))
+    held = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1)).run()
+    assert held.mission_complete and not held.stopped_outside_field and held.emergency == {}
+    drive = GnssPolicy("drive")
+    sim = Simulation(example, SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive))
     result = sim.run()
     assert result.stopped_outside_field and not result.mission_complete
     stop = next(e for e in result.events if e.kind.value == "stop_outside_field")

@@ -113,6 +113,8 @@ class Decided:
         emergency: an emergency stop is active (the red lamp).
         hoe_entering: the hoe, lined up with the next pass, reaches the main field within the
             hitch's lowering time (``planning.mission.Mission.entry_ahead``): lower it now.
+        gnss_working: the GNSS policy's state (``gnss_policy.GnssGate``): RTK fixed, and held
+            long enough since the last degraded reading.
     """
 
     setpoints: WheelSetpoints
@@ -120,6 +122,7 @@ class Decided:
     headland_path_suppressed: bool
     emergency: bool
     hoe_entering: bool = False
+    gnss_working: bool = True
 
 
 class Actor(Behaviour, Generic[Command]):

@@ -69,6 +69,9 @@ class FollowPath(Mover):
         # The last projection; kept while suppressed: the mission reads how far along its pass
         # the hoe was when it left the main field.
         self.projection: Projection | None = None
+        #: The robot is held standing (a pause, the hoe going down, the GNSS policy): the
+        #: integrals wait, rather than wind up on an error the standing robot cannot remove.
+        self.holding = False
 
     def _restart(self) -> None:
         self._pass = None
@@ -92,4 +95,5 @@ class FollowPath(Mover):
         x, y = sensed.pose.transform(*self._hoe)
         proj = self._projector.project(x, y, sensed.pose.heading)
         self.projection = proj
-        return track(proj, sensed.gnss_quality, self._lat, self._head, self._dt, self.speed_mps)
+        dt = 0.0 if self.holding else self._dt
+        return track(proj, sensed.gnss_quality, self._lat, self._head, dt, self.speed_mps)

@@ -1,7 +1,8 @@
 """OperateLamp (paper §3.6): the five lamps of the signal tower (``vehicle/lamps.py``) show whether
 FollowHeadlandPath is suppressed, whether the remote's emergency button is pressed (here: whether
 any emergency stop is active, the remote's button among them), whether the GPS has an accurate
-(RTK fixed) position, and whether the robot is in manual or autonomous mode.
+(RTK fixed) position (here: held so for as long as the GNSS policy asks before going back to
+work), and whether the robot is in manual or autonomous mode.
 """
 
 from __future__ import annotations
@@ -22,7 +23,9 @@ class OperateLamp(Actor[dict[str, bool]]):
         return {
             "headland_path_suppressed": decided.headland_path_suppressed,
             "emergency": decided.emergency,
-            "gps_accurate": sensed.gnss_quality is FixQuality.RTK_FIXED,
+            # RTK fixed, and (the GNSS policy's hysteresis) for long enough: a flickering fix
+            # switches the lamp off once and on once, not at every flicker.
+            "gps_accurate": sensed.gnss_quality is FixQuality.RTK_FIXED and decided.gnss_working,
             "manual": not autonomous,
             "autonomous": autonomous,
         }

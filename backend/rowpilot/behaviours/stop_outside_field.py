@@ -49,6 +49,9 @@ class StopOutsideField(Mover):
         self._body = BodyFromWheels(vehicle)
         self.lookahead_s = lookahead_s
         self.engaged = False
+        #: The GNSS policy holds the robot on a degraded fix: no contour is judged meanwhile (a
+        #: float position scatters by decimetres; the robot stands and cannot leave).
+        self.standing_blind = False
         # Every contour point lies within this radius of the robot middle.
         self._radius = max(math.hypot(x, y) for x, y in self._contour)
         self._top_speed = vehicle.max_wheel_speed_mps
@@ -101,7 +104,7 @@ class StopOutsideField(Mover):
 
     def step(self, sensed: Sensed) -> Motion:
         """Check the contour; engaged means the robot must stop."""
-        if not self.engaged and sensed.pose is not None and self.rings:
+        if not self.engaged and sensed.pose is not None and self.rings and not self.standing_blind:
             if self._clear(sensed):
                 return _IDLE
             out = self._outside(sensed.pose.transform_all(self._contour))

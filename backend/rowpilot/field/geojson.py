@@ -22,6 +22,7 @@ from rowpilot.field.choice import Boundary, FieldFile, Supplies, zone_with_holes
 from rowpilot.field.errors import FieldError, Where
 from rowpilot.field.model import (
     SETTING_KEYS,
+    TEXT_SETTING_KEYS,
     Derivation,
     DirectionSource,
     FieldDefinition,
@@ -78,9 +79,11 @@ def _settings(props: dict[str, Any], where: Where) -> FieldSettings:
     for key in SETTING_KEYS:
         if key in props and props[key] is not None:
             v = props[key]
-            if key == "first_turn":
+            if key == "first_turn" and not isinstance(v, str):
+                raise FieldError(where, f"first_turn must be 'left' or 'right', not {_show(v)}")
+            if key in TEXT_SETTING_KEYS:
                 if not isinstance(v, str):
-                    raise FieldError(where, f"first_turn must be 'left' or 'right', not {_show(v)}")
+                    raise FieldError(where, f"{key} must be a word, not {_show(v)}")
             else:
                 if isinstance(v, bool) or not isinstance(v, int | float):
                     raise FieldError(where, f"{key} must be a number, not {_show(v)}")

@@ -19,7 +19,18 @@ from rowpilot.geometry import FieldFrame, GeoPoint, polyline
 TurnDirection = Literal["left", "right"]
 TURN_DIRECTIONS: tuple[TurnDirection, ...] = ("left", "right")
 #: The settings every field format carries (the folder's field.toml adds ``name``).
-SETTING_KEYS = ("row_spacing_m", "working_width_m", "speed_mps", "first_turn", "boundary_margin_m")
+SETTING_KEYS = (
+    "row_spacing_m",
+    "working_width_m",
+    "speed_mps",
+    "first_turn",
+    "boundary_margin_m",
+    "gnss_degraded",
+    "gnss_slow_mps",
+    "gnss_fixed_s",
+)
+#: The settings that are words, not numbers.
+TEXT_SETTING_KEYS = frozenset({"first_turn", "gnss_degraded"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +47,10 @@ class FieldSettings:
         boundary_margin_m: how far the robot may reach beyond the field and its headlands where
             there is no fence or ditch (the paper's remedy, §5: "enlarge slightly the field
             area polygon"): StopOutsideField works on the polygons grown by it; ``None``: 0.
+        gnss_degraded, gnss_slow_mps, gnss_fixed_s: the graded GNSS policy
+            (``rowpilot.gnss_policy``): with a fix below RTK fixed ``hold``, ``slow`` (at
+            ``gnss_slow_mps``) or ``drive``; back to work once RTK fixed for ``gnss_fixed_s``;
+            ``None``: the policy's defaults (hold; 0.1 m/s; 3 s).
     """
 
     row_spacing_m: float = 0.5
@@ -43,6 +58,9 @@ class FieldSettings:
     speed_mps: float = 0.3
     first_turn: TurnDirection | None = None
     boundary_margin_m: float | None = None
+    gnss_degraded: str | None = None
+    gnss_slow_mps: float | None = None
+    gnss_fixed_s: float | None = None
 
     @property
     def margin_m(self) -> float:

@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import FieldDefinition, FieldSettings, Ring, Row
+from rowpilot.field.model import SETTING_KEYS, FieldDefinition, FieldSettings, Ring, Row
 from rowpilot.field.validate import check_lat_lon, check_settings
 from rowpilot.geometry import GeoPoint
 
@@ -38,6 +38,9 @@ _SETTING_TYPES = {
     "speed_mps": float,
     "first_turn": str,
     "boundary_margin_m": float,
+    "gnss_degraded": str,
+    "gnss_slow_mps": float,
+    "gnss_fixed_s": float,
 }
 
 
@@ -131,7 +134,7 @@ def parse_settings(text: str, display: str) -> tuple[str | None, FieldSettings]:
         values[key] = value
     name = values.pop("name", None)
     settings = FieldSettings(**values)  # type: ignore[arg-type]
-    for key in ("row_spacing_m", "working_width_m", "speed_mps", "first_turn", "boundary_margin_m"):
+    for key in SETTING_KEYS:
         if key in values:
             check_settings(
                 FieldSettings(**{key: values[key]}),  # type: ignore[arg-type]
@@ -206,5 +209,10 @@ def folder_files(defn: FieldDefinition) -> dict[str, str]:
         toml.append(f'first_turn = "{s.first_turn}"\n')
     if s.boundary_margin_m is not None:
         toml.append(f"boundary_margin_m = {s.boundary_margin_m!r}\n")
+    if s.gnss_degraded is not None:
+        toml.append(f'gnss_degraded = "{s.gnss_degraded}"\n')
+    for key in ("gnss_slow_mps", "gnss_fixed_s"):
+        if getattr(s, key) is not None:
+            toml.append(f"{key} = {getattr(s, key)!r}\n")
     files[SETTINGS_FILE] = "".join(toml)
     return files

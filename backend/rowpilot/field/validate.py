@@ -28,6 +28,7 @@ from rowpilot.field.model import (
     Row,
 )
 from rowpilot.geometry import FieldFrame, GeoPoint, polyline
+from rowpilot.gnss_policy import check_policy
 
 #: A headland must share an edge with the main field within this distance (surveying tolerance).
 SHARED_EDGE_TOLERANCE_M = 0.5
@@ -118,6 +119,9 @@ def check_settings(settings: FieldSettings, where: Where) -> None:
                 where,
                 f"boundary_margin_m must be from 0 to {MAX_BOUNDARY_MARGIN_M:g} m, got {margin}",
             )
+    problem = check_policy(settings.gnss_degraded, settings.gnss_slow_mps, settings.gnss_fixed_s)
+    if problem is not None:
+        raise FieldError(where, problem)
     if settings.first_turn is not None and settings.first_turn not in TURN_DIRECTIONS:
         raise FieldError(
             where, f"first_turn must be 'left' or 'right', not {settings.first_turn!r}"

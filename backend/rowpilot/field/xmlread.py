@@ -10,7 +10,7 @@ from defusedxml import DefusedXmlException
 from defusedxml.ElementTree import DefusedXMLParser
 
 from rowpilot.field.errors import FieldError, Where
-from rowpilot.field.model import SETTING_KEYS, FieldSettings
+from rowpilot.field.model import SETTING_KEYS, TEXT_SETTING_KEYS, FieldSettings
 from rowpilot.field.validate import check_settings
 
 #: A decimal number as XML text holds it (no 'nan', 'inf' or hex).
@@ -47,7 +47,7 @@ def settings_from_text(values: dict[str, str], where: Where) -> FieldSettings:
         value = values.get(key, "").strip()
         if not value:
             continue
-        if key == "first_turn":
+        if key in TEXT_SETTING_KEYS:
             found[key] = value
         elif NUMBER.fullmatch(value):
             found[key] = float(value)

@@ -26,6 +26,7 @@ from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import PathProjector
+from rowpilot.gnss_policy import GnssPolicy, policy_from
 from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import START_INSIDE_M, Mission
 from rowpilot.planning.passes import plan_passes
@@ -81,6 +82,7 @@ class SimConfig:
             on the hardware robot's CAN adapters (stepped with the dynamics: deterministic).
         gnss_timeout_s: a fix below RTK fixed this long stops the robot (StopOnEmergency).
         gnss_position_timeout_s: no GNSS position this long stops the robot.
+        gnss_policy: the graded GNSS policy (None: the field's settings').
         start_inside_m: the hoe starts this far into the main field on the first pass
             (negative: before its edge).
         max_time_s: give up after this long (default: from the plan's length).
@@ -108,6 +110,7 @@ class SimConfig:
     can: bool = False
     gnss_timeout_s: float = 5.0
     gnss_position_timeout_s: float = 1.0
+    gnss_policy: GnssPolicy | None = None
     start_inside_m: float = START_INSIDE_M
     max_time_s: float | None = None
     wheel_faults: dict[int, WheelModuleFaults] = field(default_factory=dict)
@@ -186,6 +189,12 @@ class Simulation:
                 link_timeout_s=None,
                 gnss_timeout_s=c.gnss_position_timeout_s,
                 gnss_degraded_stop_s=c.gnss_timeout_s,
+            ),
+            gnss=c.gnss_policy
+            or policy_from(
+                field_.settings.gnss_degraded,
+                field_.settings.gnss_slow_mps,
+                field_.settings.gnss_fixed_s,
             ),
         )
         self.crop: Any = None

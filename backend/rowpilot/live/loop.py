@@ -18,6 +18,7 @@ from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event
 from rowpilot.field.model import Field
 from rowpilot.geometry import Pose
+from rowpilot.gnss_policy import policy_from
 from rowpilot.live import telemetry
 from rowpilot.live.commands import Commands, ControlError
 from rowpilot.live.frame import TelemetryFrame
@@ -122,8 +123,12 @@ class ControlLoop(Commands):
     def _navigator(self, field_: Field, mission: Mission | None, kind: MissionKind) -> Navigator:
         """A navigator for a mission (or none) of a kind on a field. Slow on a large field (its
         rings): a run's is built outside the loop's lock."""
+        s = field_.settings
         params = NavigatorParams(
-            speed_mps=field_.settings.speed_mps, mission=kind, emergency=self.emergency
+            speed_mps=s.speed_mps,
+            mission=kind,
+            emergency=self.emergency,
+            gnss=policy_from(s.gnss_degraded, s.gnss_slow_mps, s.gnss_fixed_s),
         )
         return Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
 

@@ -359,6 +359,15 @@ def with_margin(field: Field, margin_m: float | None) -> Field:
     )
 
 
+def with_gnss(field: Field, degraded: str | None) -> Field:
+    """The field with a GNSS policy other than its own for a degraded fix (None: its own)."""
+    if degraded is None:
+        return field
+    return dataclasses.replace(
+        field, definition=field.definition.with_settings(gnss_degraded=degraded)
+    )
+
+
 @router.get(
     "/{field_id}/route",
     responses=errors(

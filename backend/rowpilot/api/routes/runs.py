@@ -14,10 +14,11 @@ from pydantic import Field as PydField
 from rowpilot.api import reads, schemas
 from rowpilot.api.deps import MAX_ID, Operator, RunId, Strict, Sys
 from rowpilot.api.errors import errors
-from rowpilot.api.routes.planning import MIN_SPEED_MPS, with_margin
+from rowpilot.api.routes.planning import MIN_SPEED_MPS, with_gnss, with_margin
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import TurnDirection
 from rowpilot.field.validate import MAX_BOUNDARY_MARGIN_M
+from rowpilot.gnss_policy import DegradedMode, policy_from
 from rowpilot.live import ControlError
 from rowpilot.planning.mission import Mission
 from rowpilot.route_check import check_route
@@ -49,6 +50,13 @@ class NewRun(Strict):
         le=MAX_BOUNDARY_MARGIN_M,
         description="how far the robot may reach beyond the field and headlands where no fence "
         "or ditch bounds them (the paper's remedy, §5); default: the field's (else 0)",
+    )
+    gnss_degraded: DegradedMode | None = PydField(
+        default=None,
+        description="what the robot does while the fix is below RTK fixed: hold (stand until "
+        "RTK has been fixed for the field's gnss_fixed_s), slow (on at gnss_slow_mps, the errors "
+        "zeroed), drive (the paper's: on at the set speed, the errors zeroed); default: the "
+        "field's (else hold)",
     )
     allow_misfit: bool = PydField(
         default=False,
@@ -89,7 +97,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     field = system.field(body.field_id)
     if field is None:
         raise HTTPException(404, detail=f"no field {body.field_id}")
-    field = with_margin(field, body.boundary_margin_m)
+    field = with_gnss(with_margin(field, body.boundary_margin_m), body.gnss_degraded)
     speed = body.speed_mps if body.speed_mps is not None else field.settings.speed_mps
     turn = body.first_turn or field.first_turn
     mission: MissionKind = body.mission or "gps"
@@ -110,6 +118,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "field_name": field.name,
         "mission": mission,
         "boundary_margin_m": field.settings.margin_m,
+        "gnss_degraded": policy_from(field.settings.gnss_degraded, None, None).degraded,
         "allow_misfit": body.allow_misfit,
         "route_misfit": misfit,
     }
@@ -200,7 +209,7 @@ def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     if field is None:
         raise HTTPException(404, detail=f"run {run_id}'s field is gone")
     st = run["settings"] or {}
-    field = with_margin(field, st.get("boundary_margin_m"))
+    field = with_gnss(with_margin(field, st.get("boundary_margin_m")), st.get("gnss_degraded"))
     count = Mission.for_run(field, st.get("first_turn"), st.get("passes")).pass_count
     t_last = run["t_last"]
     samples = system.store.samples(run_id, None if t_last is None else t_last - 30.0)

@@ -52,6 +52,11 @@ class RunSettings(ResponseModel):
         description="how far the robot could reach beyond the field and headlands (runs stored "
         "before margins existed: 0)",
     )
+    gnss_degraded: Literal["hold", "slow", "drive"] = Field(
+        default="drive",
+        description="what the robot did with a fix below RTK fixed (runs stored before the "
+        "graded GNSS policy: drive, the paper's)",
+    )
     allow_misfit: bool = Field(
         default=False,
         description="whether the operator started it over a route that does not fit (runs "
