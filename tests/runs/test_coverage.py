@@ -176,3 +176,24 @@ def test_a_run_driving_the_passes_the_other_way_counts_by_its_own_order():
     c = field_coverage(PASSES, MAIN, [(run, reversed_order)], HOE)
     assert c.gaps == ()
     assert c.pass_fractions() == [0.0, pytest.approx(30.0 / 50.0, abs=0.002)]
+
+
+def _blind(track: Track, x0: float, x1: float) -> Track:
+    """The track with no position while the hoe was between x0 and x1 (a fix lost for a
+    moment), the hitch still reported down."""
+    nan = math.nan
+    rows = list(zip(track.t, track.x, track.y, track.heading, track.hitch_m, strict=True))
+    kept = [
+        (t, nan, nan, nan, hm) if x0 < x - 1.4 < x1 else (t, x, y, h, hm) for t, x, y, h, hm in rows
+    ]
+    return Track(*(list(c) for c in zip(*kept, strict=True)))
+
+
+def test_a_fix_lost_for_half_a_metre_with_the_hoe_down_is_bridged():
+    c = coverage(PASSES[:1], MAIN, _blind(_drive(0.75, -1, 51), 20.0, 20.5), HOE)
+    assert c.gaps == () and c.fraction == pytest.approx(1.0, abs=1e-6)
+
+
+def test_a_fix_lost_for_three_metres_is_not_assumed_worked():
+    (gap,) = coverage(PASSES[:1], MAIN, _blind(_drive(0.75, -1, 51), 20.0, 23.0), HOE).gaps
+    assert gap.bounds == pytest.approx((20.0, 0.0, 23.0, 1.5), abs=0.06)

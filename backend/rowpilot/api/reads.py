@@ -307,7 +307,8 @@ def _worked(
         lat, lon = column("lat"), column("lon")
         xs, ys = field.frame.to_local(lat, lon)
         x, y = xs.tolist(), ys.tolist()
-    measured = Track(t, x, y, column("heading"), hitch, passes)
+    fixed = [r.get("gps_quality") in (None, "rtk_fixed") for r in rows]
+    measured = Track(t, x, y, column("heading"), hitch, passes, fixed)
     true_x = column("true_x")
     truth = None
     if any(math.isfinite(v) for v in true_x):

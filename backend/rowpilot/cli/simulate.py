@@ -21,6 +21,8 @@ from rowpilot.cli.status import EXIT_ERROR
 from rowpilot.cli.vision import _camera
 from rowpilot.field import build_field
 from rowpilot.field.choice import FieldChoiceError
+from rowpilot.gnss_policy import policy_from
+from rowpilot.headless.interrupts import parse_interrupt
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -50,6 +52,13 @@ def _simulate(args: argparse.Namespace) -> int:
         return EXIT_ERROR
     if _bad_speed(args):
         return EXIT_ERROR
+    try:
+        interrupts = tuple(parse_interrupt(text) for text in args.interrupt)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    s = field.settings
+    policy = policy_from(args.gnss_degraded or s.gnss_degraded, s.gnss_slow_mps, s.gnss_fixed_s)
     if not args.camera_rate > 0.0:
         print("error: --camera-rate must be positive", file=sys.stderr)
         return EXIT_ERROR
@@ -70,6 +79,8 @@ def _simulate(args: argparse.Namespace) -> int:
         can=args.can,
         gnss_timeout_s=args.gnss_timeout_s,
         gnss_position_timeout_s=args.gnss_position_timeout_s,
+        gnss_policy=policy,
+        interrupts=interrupts,
     )
     if not (args.gnss_timeout_s > 0.0 and args.gnss_position_timeout_s > 0.0):
         print("error: the GNSS timeouts must be positive", file=sys.stderr)
@@ -158,6 +169,19 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         action="store_true",
         help="drive a route that does not fit the robot (the route check, as field check "
         "prints it) all the same, with a warning; StopOutsideField still stops it",
+    )
+    p.add_argument(
+        "--interrupt",
+        action="append",
+        default=[],
+        metavar="T:KIND",
+        help="interrupt the run at simulated time T and resume as the operator would; KIND: "
+        "estop, rtk-float, rtk-loss, link, crash (repeatable)",
+    )
+    p.add_argument(
+        "--gnss-degraded",
+        choices=("hold", "slow", "drive"),
+        help="what the robot does with a fix below RTK fixed (default: the field's, else hold)",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--report", help="write the figures as JSON to this file")

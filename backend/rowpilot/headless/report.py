@@ -222,6 +222,7 @@ def build_report(result: SimResult) -> dict[str, Any]:
         "real_time_factor": result.sim_time_s / result.wall_time_s if result.wall_time_s else None,
         **({"vision": vision} if (vision := vision_report(result)) is not None else {}),
         **({"coverage": result.coverage} if result.coverage else {}),
+        "interruptions": result.interruptions,
     }
 
 
@@ -274,6 +275,18 @@ def report_lines(r: dict[str, Any]) -> list[str]:
         f"simulated time: {r['sim_time_s']:.1f} s, wall time: {r['wall_time_s']:.2f} s "
         f"({_f(r['real_time_factor'], '.0f')}x real time)",
     ]
+    for i in r.get("interruptions", []):
+        back = i.get("resumed_t_s")
+        join = i.get("join_m")
+        lines.append(
+            f"interrupted ({i['kind']}) at t={i['t_s']:.1f} s, "
+            + (f"resumed at t={back:.1f} s" if back is not None else "not resumed")
+            + (
+                f", the hoe worked on {100.0 * join:.1f} cm from where it stopped"
+                if join is not None
+                else ""
+            )
+        )
     if "coverage" in r:
         lines += ["", *coverage_lines(r["coverage"])]
     if "vision" in r:

@@ -13,6 +13,7 @@ geometric stand-in); the truth of the hoe against the true rows is recorded with
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -27,16 +28,18 @@ from rowpilot.geometry import Pose
 from rowpilot.geometry.angles import normalize_angle
 from rowpilot.geometry.projection import PathProjector
 from rowpilot.gnss_policy import GnssPolicy, policy_from
+from rowpilot.headless.interrupts import DOWN_S, UNFLUSHED_S, Interrupt
 from rowpilot.navigator import MappedRowPoint, Navigator, NavigatorParams
 from rowpilot.planning.mission import START_INSIDE_M, Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.planning.turn_choice import Generator, HeadlandParams
-from rowpilot.robot import Actuation, RemoteControl
+from rowpilot.robot import Actuation, RemoteControl, Sensed
 from rowpilot.runs.coverage import Hoe, Track, coverage_json
 from rowpilot.runs.stats import Samples
 from rowpilot.sensors.camera import CameraParams
+from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssSimParams
-from rowpilot.sensors.gnss_sim import default_gnss
+from rowpilot.sensors.gnss_sim import Dropout, default_gnss
 from rowpilot.sensors.imu import ImuParams
 from rowpilot.sensors.row_camera import (
     RowCamera,
@@ -83,6 +86,8 @@ class SimConfig:
         gnss_timeout_s: a fix below RTK fixed this long stops the robot (StopOnEmergency).
         gnss_position_timeout_s: no GNSS position this long stops the robot.
         gnss_policy: the graded GNSS policy (None: the field's settings').
+        interrupts: interruptions and the operator's resumption after each
+            (``headless/interrupts.py``).
         start_inside_m: the hoe starts this far into the main field on the first pass
             (negative: before its edge).
         max_time_s: give up after this long (default: from the plan's length).
@@ -118,6 +123,7 @@ class SimConfig:
     vision: Vision = "real"
     row_camera: RowCameraParams = field(default_factory=RowCameraParams)
     crop_seed: int | None = None
+    interrupts: tuple[Interrupt, ...] = ()
 
 
 @dataclass
@@ -138,6 +144,10 @@ class SimResult:
     mapped_rows: list[MappedRowPoint] = field(default_factory=list)
     vision: VisionRecord | None = None
     coverage: dict[str, object] = field(default_factory=dict)
+    #: Each interruption: ``kind``, ``t_s``, ``resumed_t_s``, ``join_m`` (how far the hoe's first
+    #: worked point after the resumption lies from its last before, by the simulator's truth;
+    #: None: no work on one side).
+    interruptions: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -162,6 +172,15 @@ class VisionRecord:
     geometry: Any
     pass_headings: list[float]
     beyond_field: int = 0
+
+
+def _with_outages(gnss: GnssSimParams, interrupts: tuple[Interrupt, ...]) -> GnssSimParams:
+    """The receiver with the fix outages the interruptions script."""
+    quality = {"rtk-float": FixQuality.RTK_FLOAT, "rtk-loss": FixQuality.NONE}
+    extra = tuple(
+        Dropout(i.t_s, i.t_s + DOWN_S, quality[i.kind]) for i in interrupts if i.kind in quality
+    )
+    return dataclasses.replace(gnss, dropouts=(*gnss.dropouts, *extra)) if extra else gnss
 
 
 class Simulation:
@@ -217,11 +236,17 @@ class Simulation:
         self.robot: SimRobot | ProtocolSimRobot = self._robot(start, terrain)
         self.platform: SimPlatform = self.robot.platform
         self.control_dt = self.robot.control_dt
+        self._nav_params = nav_params
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
         # The run begins as the served one does: standing until the hoe is down.
         self.navigator.hold_for_hoe = True
         self.remote = RemoteControl(autonomous=True)
         self.samples = Samples()
+        self._pending = sorted(c.interrupts, key=lambda i: i.t_s)
+        self._active: list[tuple[Interrupt, dict[str, Any]]] = []
+        self.interruptions: list[dict[str, Any]] = []
+        self._last_sensed: Sensed | None = None
+        self._await_fix = False
         self._true_projectors: dict[object, PathProjector] = {}
         self.mapped_rows: list[MappedRowPoint] = []
 
@@ -235,7 +260,7 @@ class Simulation:
             roll_compensation=c.roll_compensation,
         )
         world = SimWorld(
-            gnss=c.gnss,
+            gnss=_with_outages(c.gnss, c.interrupts),
             seed=c.seed,
             dynamics_dt_s=c.dynamics_dt_s,
             terrain=terrain,
@@ -300,6 +325,7 @@ class Simulation:
         its sample recorded; :meth:`run` then moves the world one period on (``step.advance``),
         as the served robot's loop does."""
         done = step.control_step(self.robot, self.navigator, self.remote)
+        self._last_sensed = done.sensed
         act = done.actuation
         step.record(
             self.samples,
@@ -314,6 +340,108 @@ class Simulation:
             self.mapped_rows.extend(self.navigator.take_mapped_rows())
         return act
 
+    # --- interruptions (headless/interrupts.py) -------------------------------------------
+
+    def _interrupt(self, now: float) -> None:
+        """Begin the interruptions due, end those over (the operator resets and resumes), and
+        put a restarted navigation system into autonomous mode once it has a position."""
+        nav = self.navigator
+        if self._await_fix:
+            last = self._last_sensed
+            if last is not None and last.pose is not None and last.gnss_age_s < 0.5:
+                self._await_fix = False
+                self.remote.autonomous = True
+        while self._pending and self._pending[0].t_s <= now + 1e-9:
+            it = self._pending.pop(0)
+            record: dict[str, Any] = {"kind": it.kind, "t_s": now}
+            self.interruptions.append(record)
+            if it.kind == "estop":
+                nav.stop_emergency.engage(now, "console", "interrupted: emergency stop")
+            elif it.kind == "link":
+                nav.stop_emergency.engage(now, "link", "interrupted: operator link lost")
+            elif it.kind == "crash":
+                self._lose_unflushed(now)
+            self._active.append((it, record))
+        for it, record in list(self._active):
+            if now < it.t_s + DOWN_S - 1e-9:
+                continue
+            if it.kind == "crash":
+                self._restart(now)
+            nav = self.navigator
+            if nav.stop_emergency.engaged and self._last_sensed is not None:
+                # The operator resets the stop once its cause is gone (trying again each tick
+                # until it is: a fix back only just now), and resumes.
+                if nav.stop_emergency.reset(self._last_sensed):
+                    continue
+                nav.hold_for_hoe = True
+            self._active.remove((it, record))
+            record["resumed_t_s"] = now
+
+    @property
+    def down(self) -> bool:
+        """The process is dead (a ``crash`` interruption): no control step runs."""
+        return any(it.kind == "crash" for it, _ in self._active)
+
+    def _lose_unflushed(self, now: float) -> None:
+        """The process dies: the samples the writer had not committed are lost; the robot's
+        controllers stop it (the valves neutral) while no control step runs."""
+        s, keep_t = self.samples, now - UNFLUSHED_S
+        n = sum(1 for t in s.t if t <= keep_t)
+        for name in s.__dataclass_fields__:
+            column = getattr(s, name)
+            if isinstance(column, list) and len(column) == len(s.t) and name != "t":
+                del column[n:]
+        del s.t[n:]
+        self.robot.neutral()
+
+    def _restart(self, now: float) -> None:
+        """A new navigation system takes the run up from the last stored sample's cursor and
+        pose, the simulator putting the robot back there (``runs.resume``, as served)."""
+        s, m = self.samples, self.mission
+        cursor = (m.current, m.completed, m.entered_current)
+        old = self.navigator
+        turn = next(
+            (
+                e.data
+                for e in reversed(old.events)
+                if e.kind is EventKind.HEADLAND_PATH and e.data.get("pass") == m.current
+            ),
+            None,
+        )
+        self.mission = Mission.create(self.field, m.plan, m.first_turn, m.pass_count)
+        self.mission.resume_at(*cursor)
+        nav = Navigator(self.mission, self.vehicle, self.camera, self.control_dt, self._nav_params)
+        nav.events = old.events  # the run's record so far (the store's)
+        nav.follow_path.speed_mps = old.follow_path.speed_mps
+        if self.mission.turning and turn is not None:
+            a = turn["points"]["a"]
+            nav.follow_headland.resume_turn(
+                now, (float(a[0]), float(a[1])), float(turn["heading_rad"]), None, s.est_heading[-1]
+            )
+        nav.hold_for_hoe = True
+        self.navigator = nav
+        if s.t and math.isfinite(s.est_x[-1]):
+            self.robot.place(Pose(s.est_x[-1], s.est_y[-1], s.est_heading[-1]))
+        self.remote.autonomous = False
+        self._await_fix = True
+
+    def _joins(self) -> list[dict[str, Any]]:
+        """The interruptions with the join of the worked strip across each."""
+        s, hoe = self.samples, Hoe.of(self.vehicle, self.mission.plan.working_width_m)
+        worked = [
+            (t, hoe.at(x, y, h))
+            for t, x, y, h, hitch in zip(s.t, s.x, s.y, s.heading, s.hitch_height, strict=True)
+            if math.isfinite(hitch) and hitch <= hoe.down_below_m
+        ]
+        out = []
+        for r in self.interruptions:
+            resumed = r.get("resumed_t_s", math.inf)
+            before = [p for t, p in worked if t <= resumed]
+            after = [p for t, p in worked if t > resumed]
+            join = math.dist(before[-1], after[0]) if before and after else None
+            out.append({**r, "join_m": join})
+        return out
+
     def coverage(self) -> dict[str, object]:
         """What the hoe worked of the passes driven (``runs.coverage``), from the GNSS-measured
         poses (what a real robot records), with the figures from the true ones (what was
@@ -325,7 +453,14 @@ class Simulation:
             self.field.main,
             self.field.frame,
             Hoe.of(self.vehicle, m.plan.working_width_m),
-            Track(s.t, s.est_x, s.est_y, s.est_heading, s.hitch_height),
+            Track(
+                s.t,
+                s.est_x,
+                s.est_y,
+                s.est_heading,
+                s.hitch_height,
+                fixed=[q == "rtk_fixed" for q in s.gnss_quality],
+            ),
             Track(s.t, s.x, s.y, s.heading, s.hitch_height),
         )
 
@@ -345,11 +480,17 @@ class Simulation:
         still_s = 0.0
         try:
             while self.robot.now() < limit:
+                self._interrupt(self.robot.now())
+                if self.down:
+                    self.robot.neutral()
+                    step.advance(self.robot)
+                    continue
                 self.tick()
                 step.advance(self.robot)
+                nav = self.navigator  # a crash makes a new one
                 stopped = (
                     nav.stop_outside.engaged or nav.stop_emergency.engaged or self.mission.done
-                )
+                ) and not self._active  # an interruption is waited out
                 still_s = still_s + self.control_dt if (stopped and self.speed_mps < 1e-3) else 0.0
                 if still_s >= 1.0:
                     break
@@ -370,6 +511,7 @@ class Simulation:
             wall_time_s=time.perf_counter() - wall0,
             headland_paths=[e.data for e in events if e.kind is EventKind.HEADLAND_PATH],
             mapped_rows=list(self.mapped_rows),
+            interruptions=self._joins(),
             vision=(
                 VisionRecord(
                     c.mission,

@@ -35,9 +35,13 @@ from rowpilot.vehicle.params import VehicleParams
 
 #: Unworked strips of the target narrower than this are not gaps.
 GAP_MIN_WIDTH_M = 0.05
-#: A break of more than this between two samples ends a swept polygon (a lost fix, a pause of
-#: the recorder): nothing is assumed worked across it.
+#: A break of more than this between two samples ends a swept polygon (a pause of the recorder,
+#: a kill): nothing is assumed worked across it.
 MAX_SAMPLE_GAP_S = 1.0
+#: Samples without a position but with the hoe down (a fix lost for a moment) are bridged, the
+#: hoe worked on the straight between the positions either side, if these lie at most this far
+#: apart; farther, nothing is assumed worked across.
+BRIDGE_MAX_M = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +82,8 @@ class Track:
         hitch_m: the measured hitch height (nan if unknown: not working).
         pass_index: the mission's pass at each sample (None: not known, every pass counts as
             gone past).
+        fixed: whether each sample's position was RTK fixed (None: all were); one that was not
+            (a float fix scatters by decimetres) counts as no position, the hoe down bridged.
     """
 
     t: Sequence[float]
@@ -86,6 +92,7 @@ class Track:
     heading: Sequence[float]
     hitch_m: Sequence[float]
     pass_index: Sequence[int] | None = None
+    fixed: Sequence[bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -179,6 +186,8 @@ def swept(track: Track, hoe: Hoe, max_gap_s: float = MAX_SAMPLE_GAP_S) -> list[B
     right: list[tuple[float, float]] = []
     half = hoe.width_m / 2.0
     last_t = -math.inf
+    last_hoe = (math.nan, math.nan)
+    blind = False  # samples with the hoe down and no position since the last located one
 
     def close() -> None:
         if len(left) >= 2:
@@ -187,25 +196,28 @@ def swept(track: Track, hoe: Hoe, max_gap_s: float = MAX_SAMPLE_GAP_S) -> list[B
         left.clear()
         right.clear()
 
-    for t, x, y, h, hitch in zip(
-        track.t, track.x, track.y, track.heading, track.hitch_m, strict=True
+    fixed = track.fixed if track.fixed is not None else [True] * len(track.t)
+    for t, x, y, h, hitch, good in zip(
+        track.t, track.x, track.y, track.heading, track.hitch_m, fixed, strict=True
     ):
-        working = (
-            math.isfinite(x)
-            and math.isfinite(y)
-            and math.isfinite(h)
-            and math.isfinite(hitch)
-            and hitch <= hoe.down_below_m
-        )
-        if not working or t - last_t > max_gap_s:
+        down = math.isfinite(hitch) and hitch <= hoe.down_below_m
+        if t - last_t > max_gap_s or not down:
             close()
-        if not working:
+            blind = False
+        last_t = t
+        if not down:
             continue
-        c, s = math.cos(h), math.sin(h)
+        if not (good and math.isfinite(x) and math.isfinite(y) and math.isfinite(h)):
+            blind = True
+            continue
         hx, hy = hoe.at(x, y, h)
+        if blind and math.dist(last_hoe, (hx, hy)) > BRIDGE_MAX_M:
+            close()
+        blind = False
+        c, s = math.cos(h), math.sin(h)
         left.append((hx - s * half, hy + c * half))
         right.append((hx + s * half, hy - c * half))
-        last_t = t
+        last_hoe = (hx, hy)
     close()
     return out
 
