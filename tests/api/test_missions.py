@@ -115,7 +115,20 @@ def test_a_map_rows_run_through_the_api(server):
         event = seen[-1]
         assert event["behaviour"] == "FollowRow" and len(event["data"]["points"]) >= 2
         assert all(len(p) == 2 for p in event["data"]["points"])
-        time.sleep(1.0)
+        # Mapping on until a few more positions are in (the robot stands at the start while
+        # the hoe goes down: images then come slowly).
+        mapped = [len(event["data"]["points"])]
+        _frames_until(
+            server,
+            ws,
+            lambda m: (
+                m["type"] == "event"
+                and m["kind"] == "mapped_rows"
+                and mapped.append(len(m["data"]["points"])) is None
+                and sum(mapped) >= 6
+            ),
+            20.0,
+        )
         assert server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth).status_code == 200
     run = server.http.get(f"/api/runs/{run_id}").json()
     assert run["settings"]["mission"] == "map-rows"

@@ -1818,6 +1818,11 @@ export interface components {
              */
             boundary_margin_m?: number | null;
             /**
+             * Gnss Degraded
+             * @description what the robot does while the fix is below RTK fixed: hold (stand until RTK has been fixed for the field's gnss_fixed_s), slow (on at gnss_slow_mps, the errors zeroed), drive (the paper's: on at the set speed, the errors zeroed); default: the field's (else hold)
+             */
+            gnss_degraded?: ("hold" | "slow" | "drive") | null;
+            /**
              * Allow Misfit
              * @description start even though the route does not fit the robot (GET /api/fields/{field_id}/route): the operator's explicit override, stored with the run and logged as its first event; StopOutsideField still stops the robot where it leaves the field
              * @default false
@@ -2575,6 +2580,13 @@ export interface components {
              * @default 0
              */
             boundary_margin_m: number;
+            /**
+             * Gnss Degraded
+             * @description what the robot did with a fix below RTK fixed (runs stored before the graded GNSS policy: drive, the paper's)
+             * @default drive
+             * @enum {string}
+             */
+            gnss_degraded: "hold" | "slow" | "drive";
             /**
              * Allow Misfit
              * @description whether the operator started it over a route that does not fit (runs stored before the route check: false)
