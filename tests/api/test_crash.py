@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -175,6 +176,10 @@ def test_kill_9_mid_pass_then_restart_and_resume_completes_the_run_without_a_gap
         run = httpx.get(f"{url}/api/runs/{run_id}").json()
         assert run["status"] == "interrupted", run
         assert run["outcome"].startswith("interrupted: the server stopped")
+        # The simulator's robot stands where the run's record left it, not at the field's start.
+        last = httpx.get(f"{url}/api/runs/{run_id}/samples").json()[-1]
+        pose = _heartbeat_until(url, lambda: httpx.get(url + "/api/state").json()["pose"], 10)
+        assert math.hypot(pose["x"] - last["x"], pose["y"] - last["y"]) < 0.1, (pose, last)
         r = httpx.post(f"{url}/api/runs/{run_id}/resume", headers=AUTH)
         assert r.status_code == 200, r.text
         assert r.json()["status"] == "running"

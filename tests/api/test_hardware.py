@@ -5,6 +5,7 @@ and the embedded simulator reading its own NMEA back over TCP."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import socket
@@ -247,3 +248,34 @@ def test_serve_prints_the_simulated_receivers_url_and_refuses_a_bus_without_a_re
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_a_fix_flickering_over_tcp_holds_the_run_with_one_event_pair(tmp_path):
+    """Rowpilot's default GNSS policy through the real NMEA path: a fix flickering between float
+    and fixed at 1 Hz holds the robot, gives one event when it starts and one when RTK has been
+    fixed for 3 s, and switches the GPS lamp off once and on once."""
+    with _receiver_server(tmp_path) as (server, rx), Heartbeat(server), server.ws() as ws:
+        _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
+        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        frames = _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
+        frames = frames[-1:]  # working: RTK fixed, the lamp on
+        assert frames[0]["lamps"]["gps_accurate"] is True
+        for _ in range(8):
+            for quality in (FixQuality.RTK_FLOAT, FixQuality.RTK_FIXED):
+                rx.quality = quality
+                deadline = time.monotonic() + 0.5
+                while time.monotonic() < deadline:
+                    frames += server.frames(ws, 1)
+        held = [f for f in frames if f["t"] > frames[0]["t"] + 1.0]
+        assert held and all(f["speed_setpoint_mps"] == 0.0 for f in held)
+        assert not any(f["estop"] for f in frames)  # a hold, not a stop
+        frames += _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=6.0)
+        lamp = [f["lamps"]["gps_accurate"] for f in frames]
+        changes = sum(1 for a, b in itertools.pairwise(lamp) if a != b)
+        assert changes == 2 and lamp[-1] is True, lamp
+        server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
+        events = server.http.get(f"/api/runs/{run_id}/events").json()
+    policy = [e["data"]["gnss"] for e in events if (e.get("data") or {}).get("gnss")]
+    assert policy == ["degraded", "working"]

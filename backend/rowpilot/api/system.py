@@ -25,6 +25,7 @@ from rowpilot.field import Field, build_field
 from rowpilot.field.geojson import parse_geojson, to_geojson
 from rowpilot.field.io import read_definition
 from rowpilot.field.model import FieldDefinition
+from rowpilot.geometry import Pose
 from rowpilot.live import ControlLoop
 from rowpilot.runs.store import ConflictError, RunStore, RunWriter
 from rowpilot.sensors.camera import CameraParams
@@ -244,7 +245,27 @@ def build_system(settings: ServerSettings) -> System:
         robot_description=description,
     )
     system.fields[field_id] = built
+    if interrupted and loop.robot.simulated:
+        _put_back(system, interrupted[-1])
     return system
+
+
+def _put_back(system: System, run_id: int) -> None:
+    """The simulator's robot back where the last interrupted run left it (its last measured
+    pose), when the run drove the field the robot stands on: after a restart it stands where
+    it was, as a real robot would (a real one is where it is)."""
+    run = system.store.get_run(run_id)
+    if run is None or run["field_id"] is None or run["t_last"] is None:
+        return
+    field = system.field(run["field_id"])
+    if field is None or field.frame != system.loop.robot.frame:
+        return
+    rows = system.store.samples(run_id, run["t_last"] - 30.0)
+    last = next(
+        (r for r in reversed(rows) if r["x"] is not None and r["heading"] is not None), None
+    )
+    if last is not None:
+        system.loop.place_robot(Pose(float(last["x"]), float(last["y"]), float(last["heading"])))
 
 
 __all__ = ["System", "build_system"]
