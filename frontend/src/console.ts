@@ -166,6 +166,9 @@ export class Console {
     const c = await this.must(this.api.GET("/api/fields/{field_id}/coverage", { params: { path: { field_id: id } } }));
     if (this.field?.id !== id || this.liveRun != null || this.replaying) return;
     this.showCoverage(c);
+    const left = c.passes.filter((p) => p.fraction < 0.98).length;
+    $("finish").hidden = !c.run_ids.length || !left;
+    $("finish").textContent = `finish this field (${left} pass${left === 1 ? "" : "es"} left)`;
     $("field-coverage").textContent = c.run_ids.length
       ? `field worked ${percent(c.fraction)} over ${c.run_ids.length} run${c.run_ids.length === 1 ? "" : "s"}` +
         ` · ${c.gaps.features.length} missed strip${c.gaps.features.length === 1 ? "" : "s"} over 5 cm`
@@ -353,25 +356,8 @@ export class Console {
     }));
     $<HTMLInputElement>("show-route").addEventListener("change", (e) => { this.map.showRoute = (e.target as HTMLInputElement).checked; this.map.changed(); });
     $<HTMLInputElement>("show-coverage").addEventListener("change", (e) => { this.map.showCoverage = (e.target as HTMLInputElement).checked; this.map.changed(); });
-    $("start").addEventListener("click", () => void this.act(async () => {
-      const overridden = $<HTMLInputElement>("route-override").checked;
-      const call = this.api.POST("/api/runs", { body: {
-        field_id: Number($<HTMLSelectElement>("field").value),
-        mission: $<HTMLSelectElement>("mission").value as "gps" | "map-rows" | "follow-rows",
-        ...this.runSettings(),
-        allow_misfit: overridden,
-      } });
-      let r;
-      try { r = await this.must(call); } catch (e) {
-        // The server checked a route the panel had not (yet): show the one it refused.
-        if ((e as ApiError).status === 422 && /route does not fit/.test((e as Error).message)) void this.checkRoute();
-        throw e;
-      }
-      this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
-      this.showCoverage(null);
-      $<HTMLInputElement>("follow").checked = this.map.follow = true;
-      this.say(`run ${r.id} started`, true);
-    }));
+    $("finish").addEventListener("click", () => void this.act(() => this.startRun(true)));
+    $("start").addEventListener("click", () => void this.act(() => this.startRun(false)));
     for (const action of ["pause", "resume", "stop"] as const) {
       $(action).addEventListener("click", () => void this.act(async () => {
         const id = this.frame?.run_id;
@@ -380,6 +366,28 @@ export class Console {
         await this.must(this.api.POST(path, { params: { path: { run_id: id } } }));
       }));
     }
+  }
+
+  /** Start a run with the mission panel's settings (``finish``: only the passes left). */
+  private async startRun(finish: boolean) {
+    const overridden = $<HTMLInputElement>("route-override").checked;
+    const call = this.api.POST("/api/runs", { body: {
+      field_id: Number($<HTMLSelectElement>("field").value),
+      mission: $<HTMLSelectElement>("mission").value as "gps" | "map-rows" | "follow-rows",
+      ...this.runSettings(),
+      allow_misfit: overridden,
+      finish,
+    } });
+    let r;
+    try { r = await this.must(call); } catch (e) {
+      // The server checked a route the panel had not (yet): show the one it refused.
+      if ((e as ApiError).status === 422 && /route does not fit/.test((e as Error).message)) void this.checkRoute();
+      throw e;
+    }
+    this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
+    this.showCoverage(null);
+    $<HTMLInputElement>("follow").checked = this.map.follow = true;
+    this.say(finish ? `run ${r.id} started: finishing the field` : `run ${r.id} started`, true);
   }
 
   private wireTabs() {
@@ -453,7 +461,7 @@ export class Console {
           void this.showInterrupted(this.field.id).catch(() => {});
         }
       });
-      if (started) $("interrupted").hidden = true;
+      if (started) $("interrupted").hidden = $("finish").hidden = true;
       if (started) {
         this.map.preview = null;
         this.clearRoute();

@@ -71,6 +71,9 @@ def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp
     assert cov["worked_area_m2"] <= whole["worked_area_m2"] < cov["worked_area_m2"] * 1.01
     assert whole["target_area_m2"] > 5 * target
     assert whole["gaps"]["features"] == [], whole["gaps"]["features"]
+    # "Finish this field": the passes left are the other five; a run finishing it begins at
+    # the second pass, the simulator's robot put at its start.
+    assert reads.passes_left(str(db), field_id, None) == (1, 5)
     # The ISO 11783-10 TimeLog: one record per located sample, the work state from the hitch.
     data = reads.exported(str(db), run_id, "isoxml.zip")
     records = zipfile.ZipFile(io.BytesIO(data)).read("TASKDATA/TLG00001.BIN")
@@ -96,6 +99,15 @@ def test_the_coverage_route(server):
     assert body["run_id"] == run_id and body["target_area_m2"] > 50.0
     assert 0.0 <= body["fraction"] < 0.2  # stopped at once: next to nothing worked
     assert body["gaps"]["type"] == "FeatureCollection" and body["passes"][0]["index"] == 0
+    # Finishing the field (next to nothing worked): from its first pass.
+    r = server.http.post(
+        "/api/runs", json={"field_id": fid, "finish": True, "passes": 2}, headers=server.auth
+    )
+    assert r.status_code == 201, r.text
+    finish = r.json()["id"]
+    server.http.post(f"/api/runs/{finish}/stop", headers=server.auth)
+    st = server.http.get(f"/api/runs/{finish}").json()["settings"]
+    assert st["first_pass"] == 1 and st["passes"] == 2
     # Stopped at once: nothing gone past, nothing missed.
     assert body["gaps"]["features"] == []
     field = server.http.get(f"/api/fields/{fid}/coverage")

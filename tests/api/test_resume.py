@@ -142,3 +142,24 @@ def test_a_run_without_work_left_or_without_a_cursor_is_refused_by_name():
     turning = [{"t": 9.0, "pass_index": 0, "passes_done": 1, "pass_entered": False}]
     with pytest.raises(ResumeError, match="stopped in the turn after pass 1"):
         resume_point(4, 2, turning, [])
+
+
+def test_a_run_finishing_a_field_begins_at_the_pass_asked_with_the_robot_at_its_start(tmp_path):
+    field = load_field(EXAMPLE)
+    db = tmp_path / "runs.sqlite"
+    store, writer = RunStore(db), RunWriter(db)
+    field_id = store.add_field(field.definition.name, to_geojson(field.definition))
+    run_id = store.create_run(field_id, SETTINGS, 1.78e9)
+    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    try:
+        run = loop.start_run(run_id, field_id, field, "right", SPEED, 6, first_pass=2)
+        assert (run.mission.current, run.mission.completed) == (2, 2)
+        start = run.mission.start_pose(VehicleParams(), k=2)
+        pose = loop.robot.truth()
+        assert math.hypot(pose.x - start.x, pose.y - start.y) < 1e-6
+        _drive(loop, lambda: loop.robot.speed_mps > 0.5)
+        assert loop.run is not None and loop.run.mission.current == 2
+    finally:
+        loop.stop()
+        writer.close()
+        store.close()

@@ -62,6 +62,9 @@ test("the worked area grows live on the map and in the header, and replays with 
   assert.deepEqual(field.run_ids, [1]);
   assert.ok(field.fraction > 0.02 && field.fraction < 0.2, `field fraction ${field.fraction}`);
   await shot("coverage-field");
+  // "Finish this field": the six passes are left (the first not worked to 98 %).
+  await page.waitForSelector("#finish:not([hidden])");
+  assert.equal(await page.textContent("#finish"), "finish this field (6 passes left)");
 
   await page.click("nav.tabs button[data-tab=replay]");
   await page.waitForSelector("#runs button[data-open='1']");

@@ -340,6 +340,27 @@ def _run_coverage_json(db: str, run_id: int) -> dict[str, Any] | None:
     return {"run_id": run_id, **out}
 
 
+#: A pass worked at least this much is done: a run that finishes a field leaves it out.
+PASS_DONE = 0.98
+
+
+def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int] | None:
+    """The first and the last pass (0-based, in the order a run with ``first_turn`` drives
+    them) that the field's runs have not worked yet (under :data:`PASS_DONE` of its strip);
+    None: every pass is worked, or no such field."""
+    store = _store(db)
+    row = store.get_field(field_id)
+    if row is None:
+        return None
+    field = _built(db, field_id, row)
+    runs = [r for r in store.list_runs() if r["field_id"] == field_id]
+    worked = [w for r in runs if (w := _worked(store, db, r, field)) is not None]
+    paths = _mission_paths(field, {"first_turn": first_turn})
+    cov = runs_coverage(paths, field.main, [(w.measured, w.paths) for w in worked], _hoe(field))
+    left = [k for k, f in enumerate(cov.pass_fractions()) if f < PASS_DONE]
+    return (left[0], left[-1]) if left else None
+
+
 def field_coverage(db: str, field_id: int) -> bytes | None:
     """What the runs of a field worked of all its planned passes together (the union of their
     swaths; a strip is missed where a run went past it and none worked it); None: no such

@@ -30,6 +30,7 @@ from rowpilot.runs.resume import ResumePoint
 from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.kinematics import SteeringMode
+from rowpilot.vehicle.params import VehicleParams
 
 
 class ControlError(RuntimeError):
@@ -43,6 +44,7 @@ class Commands:
         # ControlLoop's state and set-up, which the commands work on.
         lock: threading.RLock
         clock: Clock
+        vehicle: VehicleParams
         remote: RemoteControl
         robot: Robot
         navigator: Navigator
@@ -240,9 +242,11 @@ class Commands:
         speed_mps: float,
         passes: int | None = None,
         mission: MissionKind = "gps",
+        first_pass: int = 0,
     ) -> LiveRun:
-        """Put the robot at the first pass of a field and start driving it autonomously on a
-        mission (``gps``, ``map-rows`` or ``follow-rows``)."""
+        """Put the robot at the first pass of a field (or pass ``first_pass``: a run that
+        finishes a field begins at the first pass not worked) and start driving it autonomously
+        on a mission (``gps``, ``map-rows`` or ``follow-rows``)."""
         if mission not in MISSIONS:
             raise ControlError(f"unknown mission {mission!r}")
         camera = None
@@ -253,6 +257,8 @@ class Commands:
             # The plan and the navigator (seconds on a large field) outside the lock: the loop
             # ticks and the e-stop engages meanwhile.
             plan = Mission.for_run(field_, first_turn, passes)
+            if first_pass:
+                plan.resume_at(first_pass, first_pass, False)
             navigator = self._navigator(field_, plan, mission)
             return self._start_run(
                 run_id, field_id, field_, plan, speed_mps, mission, camera, navigator
@@ -278,7 +284,8 @@ class Commands:
             if refusal:
                 raise ControlError(refusal)
             turn, count = plan.first_turn, plan.pass_count
-            self._place(field_, plan, mission, camera, navigator)
+            at = plan.start_pose(self.vehicle, k=plan.current) if plan.current else None
+            self._place(field_, plan, mission, camera, navigator, at=at)
             # The hoe begins at the field's edge: the robot stands until it is down.
             self.navigator.hold_for_hoe = True
             self.navigator.follow_path.speed_mps = speed_mps
@@ -293,7 +300,9 @@ class Commands:
             self.run = LiveRun(
                 run_id, field_id, field_, plan, settings, self.robot.now(), mission_kind=mission
             )
-            self.remote.autonomous = True
+            # Autonomous once the robot has a position where it was put (the loop's tick).
+            self.run.awaiting_fix = True
+            self.remote.autonomous = False
             self.remote.speed_mps = 0.0
             self._heartbeat_wall = self.clock.now()
             self._run_event(

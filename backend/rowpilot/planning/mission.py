@@ -209,10 +209,12 @@ class Mission:
         start, end = (a, b) if k % 2 == 0 else (b, a)
         return PassLine(k, start, end, h, turn, False)
 
-    def start_pose(self, vehicle: VehicleParams, inside_m: float = START_INSIDE_M) -> Pose:
-        """Where the robot stands to begin: on the first pass, the hoe ``inside_m`` into the
-        main field (negative: before its edge)."""
-        first = self.line(0)
+    def start_pose(
+        self, vehicle: VehicleParams, inside_m: float = START_INSIDE_M, k: int = 0
+    ) -> Pose:
+        """Where the robot stands to begin: on pass ``k`` (the first), the hoe ``inside_m`` into
+        the main field (negative: before its edge)."""
+        first = self.line(k)
         ux, uy = math.cos(first.heading_rad), math.sin(first.heading_rad)
         ahead = inside_m - vehicle.hoe_x_m
         return Pose(first.start[0] + ahead * ux, first.start[1] + ahead * uy, first.heading_rad)

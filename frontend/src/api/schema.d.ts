@@ -1823,6 +1823,12 @@ export interface components {
              */
             gnss_degraded?: ("hold" | "slow" | "drive") | null;
             /**
+             * Finish
+             * @description finish the field: begin at the first pass its runs have not worked (under 98 % of its strip, GET /api/fields/{field_id}/coverage) and end after the last; the passes between are driven again; 409 when every pass is worked
+             * @default false
+             */
+            finish: boolean;
+            /**
              * Allow Misfit
              * @description start even though the route does not fit the robot (GET /api/fields/{field_id}/route): the operator's explicit override, stored with the run and logged as its first event; StopOutsideField still stops the robot where it leaves the field
              * @default false
@@ -2562,6 +2568,12 @@ export interface components {
              * @description passes to drive; null for every pass of the plan
              */
             passes: number | null;
+            /**
+             * First Pass
+             * @description the pass it began at (1-based; a run finishing a field: later)
+             * @default 1
+             */
+            first_pass: number;
             /**
              * Field Name
              * @description the field's name when the run started

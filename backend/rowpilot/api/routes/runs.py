@@ -58,6 +58,12 @@ class NewRun(Strict):
         "zeroed), drive (the paper's: on at the set speed, the errors zeroed); default: the "
         "field's (else hold)",
     )
+    finish: bool = PydField(
+        default=False,
+        description="finish the field: begin at the first pass its runs have not worked (under "
+        "98 % of its strip, GET /api/fields/{field_id}/coverage) and end after the last; the "
+        "passes between are driven again; 409 when every pass is worked",
+    )
     allow_misfit: bool = PydField(
         default=False,
         description="start even though the route does not fit the robot (GET "
@@ -106,15 +112,25 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         busy = loop.start_refusal()
     if busy:
         raise HTTPException(409, detail=busy)
+    passes, first_pass = body.passes, 0
+    if body.finish:
+        left = reads.passes_left(str(system.settings.db_path), body.field_id, turn)
+        if left is None:
+            raise HTTPException(409, detail=f"field {body.field_id} is worked whole: no pass left")
+        first_pass, last = left
+        passes = last + 1 if passes is None else min(passes, last + 1)
+        if first_pass >= passes:
+            raise HTTPException(409, detail=f"no pass left within the first {passes}")
     # The route as the served robot drives it: FollowHeadlandPath's default generator (auto).
-    fit = check_route(Mission.for_run(field, turn, body.passes), loop.vehicle, "auto", speed)
+    fit = check_route(Mission.for_run(field, turn, passes), loop.vehicle, "auto", speed)
     misfit = None if fit.fits else fit.shortfall()
     if misfit is not None and not body.allow_misfit:
         raise HTTPException(422, detail=f"route does not fit: {misfit}")
     settings = {
         "first_turn": turn,
         "speed_mps": speed,
-        "passes": body.passes,
+        "passes": passes,
+        "first_pass": first_pass + 1,
         "field_name": field.name,
         "mission": mission,
         "boundary_margin_m": field.settings.margin_m,
@@ -130,7 +146,9 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
     if system.viewer is not None:
         system.viewer.set_field(field)
     try:
-        started = loop.start_run(run_id, body.field_id, field, turn, speed, body.passes, mission)
+        started = loop.start_run(
+            run_id, body.field_id, field, turn, speed, passes, mission, first_pass
+        )
     except ControlError as exc:
         with contextlib.suppress(StoreError):  # the refusal is the answer; the row may stay
             system.store.set_status(run_id, "aborted", outcome=str(exc), ended_at=time.time())

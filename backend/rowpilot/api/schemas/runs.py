@@ -43,6 +43,9 @@ class RunSettings(ResponseModel):
     first_turn: TurnDirection
     speed_mps: float
     passes: int | None = Field(description="passes to drive; null for every pass of the plan")
+    first_pass: int = Field(
+        default=1, description="the pass it began at (1-based; a run finishing a field: later)"
+    )
     field_name: str = Field(description="the field's name when the run started")
     mission: MissionKind = Field(
         default="gps", description="the mission (runs stored before missions existed: gps)"
