@@ -72,8 +72,8 @@ test("a run killed with the server resumes with one click where it stopped", asy
   await sleep(4000);
   await shot("resume-working");
   await page.waitForFunction(() => document.getElementById("run").textContent === "no run", null, { timeout: 90000 });
-  const run = await (await fetch(`${base}/api/runs/${id}`)).json();
-  assert.equal(run.status, "completed");
+  // The run's end reaches the store behind its last samples (the one writer): wait for it.
+  await page.waitForFunction(async (id) => (await (await fetch(`/api/runs/${id}`)).json()).status === "completed", id, { timeout: 10000 });
   const cov = await (await fetch(`${base}/api/runs/${id}/coverage`)).json();
   assert.ok(cov.fraction >= 0.98, `worked ${cov.fraction}`);
   assert.deepEqual(cov.gaps.features, [], "no strip missed over 5 cm");
