@@ -29,6 +29,7 @@ from rowpilot.planning.mission import Mission
 from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
 from rowpilot.runs import export, worked_export
+from rowpilot.runs.coverage import Coverage as RunsCoverage
 from rowpilot.runs.coverage import Hoe, Track, coverage_json
 from rowpilot.runs.coverage import field_coverage as runs_coverage
 from rowpilot.runs.store import RunStore
@@ -340,14 +341,11 @@ def _run_coverage_json(db: str, run_id: int) -> dict[str, Any] | None:
     return {"run_id": run_id, **out}
 
 
-#: A pass worked at least this much is done: a run that finishes a field leaves it out.
-PASS_DONE = 0.98
-
-
-def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int] | None:
-    """The first and the last pass (0-based, in the order a run with ``first_turn`` drives
-    them) that the field's runs have not worked yet (under :data:`PASS_DONE` of its strip);
-    None: every pass is worked, or no such field."""
+def _field_worked(
+    db: str, field_id: int, first_turn: str | None
+) -> tuple[Field, RunsCoverage, list[_Worked]] | None:
+    """A field, what its runs worked together of its passes (in the order a run with
+    ``first_turn`` drives them), and the runs; None: no such field."""
     store = _store(db)
     row = store.get_field(field_id)
     if row is None:
@@ -357,6 +355,21 @@ def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, in
     worked = [w for r in runs if (w := _worked(store, db, r, field)) is not None]
     paths = _mission_paths(field, {"first_turn": first_turn})
     cov = runs_coverage(paths, field.main, [(w.measured, w.paths) for w in worked], _hoe(field))
+    return field, cov, worked
+
+
+#: A pass worked at least this much is done: a run that finishes a field leaves it out.
+PASS_DONE = 0.98
+
+
+def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int] | None:
+    """The first and the last pass (0-based, in the order a run with ``first_turn`` drives
+    them) that the field's runs have not worked yet (under :data:`PASS_DONE` of its strip);
+    None: every pass is worked, or no such field."""
+    got = _field_worked(db, field_id, first_turn)
+    if got is None:
+        return None
+    cov = got[1]
     left = [k for k, f in enumerate(cov.pass_fractions()) if f < PASS_DONE]
     return (left[0], left[-1]) if left else None
 
@@ -365,17 +378,10 @@ def field_coverage(db: str, field_id: int) -> bytes | None:
     """What the runs of a field worked of all its planned passes together (the union of their
     swaths; a strip is missed where a run went past it and none worked it); None: no such
     field."""
-    store = _store(db)
-    row = store.get_field(field_id)
-    if row is None:
+    got = _field_worked(db, field_id, None)
+    if got is None:
         return None
-    field = _built(db, field_id, row)
-    runs = [r for r in store.list_runs() if r["field_id"] == field_id]
-    worked = [w for r in runs if (w := _worked(store, db, r, field)) is not None]
-    hoe = _hoe(field)
-    cov = runs_coverage(
-        _mission_paths(field, {}), field.main, [(w.measured, w.paths) for w in worked], hoe
-    )
+    field, cov, worked = got
     body = {
         "field_id": field_id,
         "run_ids": [w.run["id"] for w in worked],

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -247,13 +248,7 @@ class Commands:
         """Put the robot at the first pass of a field (or pass ``first_pass``: a run that
         finishes a field begins at the first pass not worked) and start driving it autonomously
         on a mission (``gps``, ``map-rows`` or ``follow-rows``)."""
-        if mission not in MISSIONS:
-            raise ControlError(f"unknown mission {mission!r}")
-        camera = None
-        robot = self.robot
-        if MISSIONS[mission].camera and robot.simulated and not robot.has_own_camera:
-            camera = self._new_camera(field_)  # outside the lock: the loop runs on meanwhile
-        try:
+        with self._run_camera(field_, mission) as camera:
             # The plan and the navigator (seconds on a large field) outside the lock: the loop
             # ticks and the e-stop engages meanwhile.
             plan = Mission.for_run(field_, first_turn, passes)
@@ -263,6 +258,21 @@ class Commands:
             return self._start_run(
                 run_id, field_id, field_, plan, speed_mps, mission, camera, navigator
             )
+
+    @contextmanager
+    def _run_camera(
+        self, field_: Field, kind: MissionKind
+    ) -> Iterator[tuple[ThreadedRowCamera, Any] | None]:
+        """The row camera a run's mission needs (a simulated one, built outside the lock: the
+        loop runs on meanwhile), closed again if the run does not start."""
+        if kind not in MISSIONS:
+            raise ControlError(f"unknown mission {kind!r}")
+        camera = None
+        robot = self.robot
+        if MISSIONS[kind].camera and robot.simulated and not robot.has_own_camera:
+            camera = self._new_camera(field_)
+        try:
+            yield camera
         except BaseException:
             if camera is not None and camera[0] is not self.row_camera:
                 camera[0].close()
@@ -332,13 +342,7 @@ class Commands:
                 cursor this run's mission cannot have.
         """
         kind: MissionKind = settings.get("mission") or "gps"
-        if kind not in MISSIONS:
-            raise ControlError(f"unknown mission {kind!r}")
-        camera = None
-        robot = self.robot
-        if MISSIONS[kind].camera and robot.simulated and not robot.has_own_camera:
-            camera = self._new_camera(field_)
-        try:
+        with self._run_camera(field_, kind) as camera:
             plan = Mission.for_run(field_, settings.get("first_turn"), settings.get("passes"))
             try:
                 plan.resume_at(point.pass_index, point.passes_done, point.entered)
@@ -348,10 +352,6 @@ class Commands:
             return self._resume_stored(
                 run_id, field_id, field_, settings, plan, kind, point, gap_s, camera, navigator
             )
-        except BaseException:
-            if camera is not None and camera[0] is not self.row_camera:
-                camera[0].close()
-            raise
 
     def _resume_stored(
         self,
