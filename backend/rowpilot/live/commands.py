@@ -290,37 +290,58 @@ class Commands:
         navigator: Navigator,
     ) -> LiveRun:
         with self.lock:
-            refusal = self.start_refusal()
-            if refusal:
-                raise ControlError(refusal)
             turn, count = plan.first_turn, plan.pass_count
-            at = plan.start_pose(self.vehicle, k=plan.current) if plan.current else None
-            self._place(field_, plan, mission, camera, navigator, at=at)
-            # The hoe begins at the field's edge: the robot stands until it is down.
-            self.navigator.hold_for_hoe = True
-            self.navigator.follow_path.speed_mps = speed_mps
-            self.navigator.follow_headland.speed_mps = speed_mps
-            self.navigator.follow_row.speed_mps = speed_mps
             settings = {
                 "first_turn": turn,
                 "speed_mps": speed_mps,
                 "passes": count,
                 "mission": mission,
             }
-            self.run = LiveRun(
-                run_id, field_id, field_, plan, settings, self.robot.now(), mission_kind=mission
+            at = plan.start_pose(self.vehicle, k=plan.current) if plan.current else None
+            self._begin(
+                run_id, field_id, field_, plan, mission, camera, navigator, at, speed_mps, settings
             )
-            # Autonomous once the robot has a position where it was put (the loop's tick).
-            self.run.awaiting_fix = True
-            self.remote.autonomous = False
-            self.remote.speed_mps = 0.0
-            self._heartbeat_wall = self.clock.now()
+            assert self.run is not None
             self._run_event(
                 self.run,
                 f"run started: {mission}, {count} passes at {speed_mps:g} m/s, first turn {turn}",
                 {"status": "running", **settings},
             )
             return self.run
+
+    def _begin(
+        self,
+        run_id: int,
+        field_id: int,
+        field_: Field,
+        plan: Mission,
+        kind: MissionKind,
+        camera: tuple[ThreadedRowCamera, Any] | None,
+        navigator: Navigator,
+        at: Pose | None,
+        speed_mps: float,
+        settings: dict[str, Any],
+    ) -> None:
+        """A run begins (or a stored one goes on), under the lock: unless refused, the robot
+        placed (at its mission's start, or ``at``), the navigator at the run's speed and holding
+        until the hoe is down, and the run going autonomous once the robot has a position
+        where it was put (the loop's tick switches it)."""
+        refusal = self.start_refusal()
+        if refusal:
+            raise ControlError(refusal)
+        self._place(field_, plan, kind, camera, navigator, at=at)
+        nav = self.navigator
+        nav.hold_for_hoe = True
+        nav.follow_path.speed_mps = speed_mps
+        nav.follow_headland.speed_mps = speed_mps
+        nav.follow_row.speed_mps = speed_mps
+        self.run = LiveRun(
+            run_id, field_id, field_, plan, settings, self.robot.now(), mission_kind=kind
+        )
+        self.run.awaiting_fix = True
+        self.remote.autonomous = False
+        self.remote.speed_mps = 0.0
+        self._heartbeat_wall = self.clock.now()
 
     def resume_stored(
         self,
@@ -367,36 +388,22 @@ class Commands:
         navigator: Navigator,
     ) -> LiveRun:
         with self.lock:
-            refusal = self.start_refusal()
-            if refusal:
-                raise ControlError(refusal)
             # Where the run's record says the robot was (its measured pose, which lags the truth
             # by the receiver's latency while it drives): the hoe goes on from the last point
             # the record shows worked, working a few centimetres twice rather than missing them.
             where = point.pose or point.true_pose
             at = Pose(*where) if where is not None and self.robot.simulated else None
-            self._place(field_, plan, kind, camera, navigator, at=at)
             speed = float(settings.get("speed_mps") or field_.settings.speed_mps)
-            nav = self.navigator
-            nav.follow_path.speed_mps = speed
-            nav.follow_headland.speed_mps = speed
-            nav.follow_row.speed_mps = speed
+            self._begin(
+                run_id, field_id, field_, plan, kind, camera, navigator, at, speed, dict(settings)
+            )
+            assert self.run is not None
             if point.turning and point.turn_a is not None and point.turn_heading is not None:
                 heading = where[2] if where is not None else point.turn_heading
-                nav.follow_headland.resume_turn(
+                self.navigator.follow_headland.resume_turn(
                     self.robot.now(), point.turn_a, point.turn_heading, point.turn_leg, heading
                 )
-            nav.hold_for_hoe = True
-            now = self.robot.now()
-            self.recorder.t_offset[run_id] = point.t + gap_s - now
-            self.run = LiveRun(
-                run_id, field_id, field_, plan, dict(settings), now, mission_kind=kind
-            )
-            # Autonomous once the robot has a position again (the loop's tick switches it).
-            self.run.awaiting_fix = True
-            self.remote.autonomous = False
-            self.remote.speed_mps = 0.0
-            self._heartbeat_wall = self.clock.now()
+            self.recorder.t_offset[run_id] = point.t + gap_s - self.run.started_t
             turning = (
                 f"in the turn after pass {point.pass_index + 1}"
                 if point.turning
