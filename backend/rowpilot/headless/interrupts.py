@@ -13,8 +13,8 @@ At simulated time T, one of:
   operator resets and resumes once the fix is back.
 * ``crash``: the process dies: the samples the writer had not committed (the last
   :data:`UNFLUSHED_S`) are lost, the navigation system with all it knew; a new one takes the run
-  up from the last stored sample's cursor and pose (``runs.resume``, as the served robot does),
-  the simulator putting the robot back there.
+  up where the mission stood, the simulator putting the robot back at the last stored sample's
+  measured pose (as the served resume does; see ``Simulation._restart`` for where it differs).
 
 The report gives each interruption, when work went on, and the join: how far the hoe's first
 worked point after it lies from its last before (by the simulator's truth).

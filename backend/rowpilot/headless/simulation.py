@@ -395,8 +395,11 @@ class Simulation:
         self.robot.neutral()
 
     def _restart(self, now: float) -> None:
-        """A new navigation system takes the run up from the last stored sample's cursor and
-        pose, the simulator putting the robot back there (``runs.resume``, as served)."""
+        """A new navigation system takes the run up, the simulator putting the robot back at the
+        last stored sample's measured pose. Unlike the served resume (``runs.resume``), the
+        mission's cursor is the one the dead process held (the headless samples carry no
+        cursor: the same unless a pass began in the lost half second), and a turn planned in
+        legs starts again at its first leg."""
         s, m = self.samples, self.mission
         cursor = (m.current, m.completed, m.entered_current)
         old = self.navigator
