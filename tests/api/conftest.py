@@ -56,6 +56,17 @@ class Server:
                 out.append(msg)
         return out
 
+    def frames_until(self, ws, pred, timeout: float = 6.0) -> list[dict]:  # type: ignore[no-untyped-def]
+        """Telemetry frames up to and with the first one for which ``pred`` holds."""
+        out: list[dict] = []
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            (f,) = self.frames(ws, 1, timeout=deadline - time.monotonic())
+            out.append(f)
+            if pred(f):
+                return out
+        raise AssertionError(f"no such frame in {timeout} s; last: {out[-1] if out else None}")
+
 
 class Heartbeat:
     """A console's heartbeat, 5 times a second, in the background."""

@@ -66,17 +66,6 @@ class Receiver:
         self._thread.join()
 
 
-def _frames_until(server: Server, ws, pred, timeout: float = 6.0) -> list[dict]:  # type: ignore[no-untyped-def]
-    out: list[dict] = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        (f,) = server.frames(ws, 1, timeout=deadline - time.monotonic())
-        out.append(f)
-        if pred(f):
-            return out
-    raise AssertionError(f"no such frame in {timeout} s; last: {out[-1] if out else None}")
-
-
 @contextmanager
 def _receiver_server(tmp_path) -> Iterator[tuple[Server, Receiver]]:  # type: ignore[no-untyped-def]
     with (
@@ -94,21 +83,21 @@ def _receiver_server(tmp_path) -> Iterator[tuple[Server, Receiver]]:  # type: ig
 
 def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot(tmp_path):
     with _receiver_server(tmp_path) as (server, rx), Heartbeat(server), server.ws() as ws:
-        _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
+        server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
         # The paper's policy for a degraded fix (drive on, the errors zeroed); the default holds.
         body = {"field_id": 1, "gnss_degraded": "drive"}
         r = server.http.post("/api/runs", json=body, headers=server.auth)
         assert r.status_code == 201, r.text
-        frames = _frames_until(server, ws, lambda f: f["transmitted"] == "FollowPath")
+        frames = server.frames_until(ws, lambda f: f["transmitted"] == "FollowPath")
         # The run begins standing until the hoe is down (4 s), then drives.
-        _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
+        server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
         fixed = server.frames(ws, 5)
         # RTK fixed: the hoe 5 cm left of the path, FollowPath crabs right (Kc = −2: −0.1 rad).
         for f in fixed:
             assert abs(f["lateral_error_m"] - 0.05) < 0.002
             assert all(-0.12 < w["angle_setpoint_rad"] < -0.08 for w in f["wheels"])
         rx.quality = FixQuality.RTK_FLOAT
-        frames = _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_float")
+        frames = server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_float")
         float_frames = server.frames(ws, 6)
         # RTK float: the errors are measured (and reported) but zeroed for control (§3.3).
         for f in float_frames:
@@ -117,10 +106,10 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
             assert all(abs(w["angle_setpoint_rad"]) < 0.01 for w in f["wheels"])
             assert f["speed_setpoint_mps"] > 0.2
         rx.quality = FixQuality.NONE
-        frames = _frames_until(server, ws, lambda f: f["gps_quality"] == "none")
+        frames = server.frames_until(ws, lambda f: f["gps_quality"] == "none")
         t_last_fix = max(f["t"] for f in float_frames + frames if f["pose"] is not None)
         assert frames[-1]["pose"] is None
-        frames = _frames_until(server, ws, lambda f: "gnss" in f["emergency_sources"])
+        frames = server.frames_until(ws, lambda f: "gnss" in f["emergency_sources"])
         stop = frames[-1]
         # No position for 1 s: from the last tick with a position (the fix's time of
         # validity lies a little before it) to the tick that stops.
@@ -133,15 +122,15 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         run_id = r.json()["id"]
         server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
         rx.quality = FixQuality.RTK_FIXED
-        _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed")
+        server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_fixed")
         assert server.http.post("/api/estop/reset", headers=server.auth).json()["sources"] == []
         r = server.http.post("/api/runs", json=body, headers=server.auth)
         assert r.status_code == 201, r.text
-        _frames_until(server, ws, lambda f: f["transmitted"] == "FollowPath")
+        server.frames_until(ws, lambda f: f["transmitted"] == "FollowPath")
         rx.quality = FixQuality.RTK_FLOAT
-        frames = _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_float")
+        frames = server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_float")
         t_float = frames[-1]["t"]
-        frames = _frames_until(server, ws, lambda f: "gnss" in f["emergency_sources"])
+        frames = server.frames_until(ws, lambda f: "gnss" in f["emergency_sources"])
         assert 2.4 <= frames[-1]["t"] - t_float <= 2.7
         # The reason says how long the fix was degraded when it stopped (a tick late under load).
         assert re.search(
@@ -155,20 +144,20 @@ def test_a_silent_wheel_module_on_the_bus_stops_the_robot_within_300_ms(tmp_path
         assert isinstance(robot, ProtocolSimRobot)  # the default: the simulator on the bus
         r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
         assert r.status_code == 201, r.text
-        _frames_until(server, ws, lambda f: f["speed_mps"] > 0.28)
+        server.frames_until(ws, lambda f: f["speed_mps"] > 0.28)
         with server.system.loop.lock:  # between two ticks
             robot.nodes.wheels[1].silent = True
             t_fault = robot.now()
-        zero = _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] == 0.0)[-1]
-        still = _frames_until(server, ws, lambda f: f["speed_mps"] < 0.01)[-1]
+        zero = server.frames_until(ws, lambda f: f["speed_setpoint_mps"] == 0.0)[-1]
+        still = server.frames_until(ws, lambda f: f["speed_mps"] < 0.01)[-1]
         assert "wheel module 1 silent" in zero["emergency_sources"]["can"]
         assert all(w["speed_setpoint_mps"] == 0.0 for w in zero["wheels"])
         assert zero["wheels"][1]["speed_mps"] is None  # nothing heard from it
         assert zero["t"] - t_fault <= 0.3 + 1e-9, zero["t"] - t_fault
         assert still["t"] - t_fault <= 1.0, still["t"] - t_fault
         # The modules' pulse-period speed reads 0 once no edge has come for 0.5 s.
-        quiet = _frames_until(
-            server, ws, lambda f: all(not w["speed_mps"] for w in f["wheels"]), timeout=3.0
+        quiet = server.frames_until(
+            ws, lambda f: all(not w["speed_mps"] for w in f["wheels"]), timeout=3.0
         )[-1]
         assert quiet["t"] - t_fault <= 2.0, quiet["t"] - t_fault
         assert quiet["estop"] and quiet["emergency_sources"].keys() == {"can"}
@@ -192,7 +181,7 @@ def test_the_simulator_reads_its_own_nmea_back_over_tcp(tmp_path):
         with Heartbeat(server), server.ws() as ws:
             r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
             assert r.status_code == 201, r.text
-            frames = _frames_until(server, ws, lambda f: f["speed_mps"] > 0.28)
+            frames = server.frames_until(ws, lambda f: f["speed_mps"] > 0.28)
             frames = server.frames(ws, 10)
         for f in frames:
             p, t = f["pose"], f["true_pose"]
@@ -255,11 +244,11 @@ def test_a_fix_flickering_over_tcp_holds_the_run_with_one_event_pair(tmp_path):
     and fixed at 1 Hz holds the robot, gives one event when it starts and one when RTK has been
     fixed for 3 s, and switches the GPS lamp off once and on once."""
     with _receiver_server(tmp_path) as (server, rx), Heartbeat(server), server.ws() as ws:
-        _frames_until(server, ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
+        server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_fixed" and f["pose"])
         r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
-        frames = _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
+        frames = server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
         frames = frames[-1:]  # working: RTK fixed, the lamp on
         assert frames[0]["lamps"]["gps_accurate"] is True
         for _ in range(8):
@@ -271,7 +260,7 @@ def test_a_fix_flickering_over_tcp_holds_the_run_with_one_event_pair(tmp_path):
         held = [f for f in frames if f["t"] > frames[0]["t"] + 1.0]
         assert held and all(f["speed_setpoint_mps"] == 0.0 for f in held)
         assert not any(f["estop"] for f in frames)  # a hold, not a stop
-        frames += _frames_until(server, ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=6.0)
+        frames += server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=6.0)
         lamp = [f["lamps"]["gps_accurate"] for f in frames]
         changes = sum(1 for a, b in itertools.pairwise(lamp) if a != b)
         assert changes == 2 and lamp[-1] is True, lamp

@@ -166,8 +166,12 @@ def test_run_telemetry_estop_reset_and_replay(server):
         )
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
-        frames = [f for f in server.frames(ws, 40) if f["run_id"] == run_id][-20:]
-        assert len(frames) >= 15
+        # The run starts with the hoe up and holds until it is down (about 4 s in the simulator).
+        held = server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.0, timeout=10.0)
+        held = [f for f in held[:-1] if f["run_id"] == run_id]
+        assert held and all(f["speed_setpoint_mps"] == 0.0 for f in held)
+        assert held[0]["hitch"]["height_m"] > 0.4 and held[-1]["hitch"]["height_m"] < 0.1
+        frames = server.frames(ws, 20)
         last = frames[-1]
         for key in (
             "t",
