@@ -197,3 +197,29 @@ def test_a_fix_lost_for_half_a_metre_with_the_hoe_down_is_bridged():
 def test_a_fix_lost_for_three_metres_is_not_assumed_worked():
     (gap,) = coverage(PASSES[:1], MAIN, _blind(_drive(0.75, -1, 51), 20.0, 23.0), HOE).gaps
     assert gap.bounds == pytest.approx((20.0, 0.0, 23.0, 1.5), abs=0.06)
+
+
+def test_a_robot_backing_up_with_the_hoe_down_loses_none_of_the_strip_it_worked():
+    # Forward to x = 30, back to x = 27 (the hoe down), forward again to the end: one polygon
+    # turning back over its own strip would cancel the 3 m it covers twice.
+    track = _join(
+        _drive(0.75, -1, 30), _drive(0.75, 30, 27, t0=70.0), _drive(0.75, 27, 51, t0=80.0)
+    )
+    # Backwards the robot keeps its heading along the pass (it is not turned round).
+    back = slice(len(_drive(0.75, -1, 30).t), len(track.t) - len(_drive(0.75, 27, 51).t))
+    track.heading[back] = [0.0] * (back.stop - back.start)
+    for i in range(back.start, back.stop):
+        track.x[i] = track.x[i] + 2 * 1.4  # the middle ahead of the hoe, heading along x
+    c = coverage(PASSES[:1], MAIN, track, HOE)
+    assert len(swept(track, HOE)) >= 2, "the backward sweep begins a new polygon"
+    assert c.gaps == () and c.fraction == pytest.approx(1.0, abs=1e-6)
+    # 27–30 worked twice forwards; the bar dragged backwards is not counted as work.
+    assert c.overlap_m2 == pytest.approx(3.0 * 1.5, abs=0.1)
+
+
+def test_a_robot_put_elsewhere_with_the_hoe_down_is_not_assumed_to_work_between():
+    # Driven to x = 20, put down at x = 30 (a simulator placed, a robot carried): the 10 m
+    # between were not worked.
+    track = _join(_drive(0.75, -1, 20), _drive(0.75, 30, 51, t0=42.1))
+    (gap,) = coverage(PASSES[:1], MAIN, track, HOE).gaps
+    assert gap.bounds == pytest.approx((20.0, 0.0, 30.0, 1.5), abs=0.06)

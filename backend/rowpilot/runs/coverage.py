@@ -42,6 +42,13 @@ MAX_SAMPLE_GAP_S = 1.0
 #: hoe worked on the straight between the positions either side, if these lie at most this far
 #: apart; farther, nothing is assumed worked across.
 BRIDGE_MAX_M = 1.0
+#: A swept polygon is one forward sweep of the bar: the hoe going back along its heading by more
+#: than this (a robot backing up, or put elsewhere with the hoe down) begins a new one. One
+#: polygon turning back over itself would cancel the strip it covers twice.
+BACK_TOLERANCE_M = 0.02
+#: Two located samples this far apart (within ``MAX_SAMPLE_GAP_S``) tell of a robot put
+#: elsewhere, not driven: nothing is assumed worked across.
+JUMP_MAX_M = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,10 +218,12 @@ def swept(track: Track, hoe: Hoe, max_gap_s: float = MAX_SAMPLE_GAP_S) -> list[B
             blind = True
             continue
         hx, hy = hoe.at(x, y, h)
-        if blind and math.dist(last_hoe, (hx, hy)) > BRIDGE_MAX_M:
+        c, s = math.cos(h), math.sin(h)
+        step = math.dist(last_hoe, (hx, hy)) if left else 0.0
+        back = (hx - last_hoe[0]) * c + (hy - last_hoe[1]) * s < -BACK_TOLERANCE_M
+        if left and (back or step > (BRIDGE_MAX_M if blind else JUMP_MAX_M)):
             close()
         blind = False
-        c, s = math.cos(h), math.sin(h)
         left.append((hx - s * half, hy + c * half))
         right.append((hx + s * half, hy - c * half))
         last_hoe = (hx, hy)
