@@ -130,3 +130,12 @@ def test_the_coverage_route(server):
         assert inside in zipfile.ZipFile(io.BytesIO(r.content)).namelist()
         missing = server.http.get(f"/api/runs/999/export.{kind}")
         assert missing.status_code == 404 and "no run 999" in missing.json()["detail"]
+
+
+def test_finishing_a_field_drives_its_first_unworked_stretch_and_no_worked_pass_again():
+    worked, half, none = 1.0, 0.6, 0.0
+    assert reads.first_unworked([worked, none, worked, worked, half, none]) == (1, 1)
+    assert reads.first_unworked([worked, worked, worked, worked, half, none]) == (4, 5)
+    assert reads.first_unworked([none, none, worked]) == (0, 1)
+    assert reads.first_unworked([worked, 0.985, worked]) is None  # 98 % counts as worked
+    assert reads.first_unworked([]) is None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -363,15 +364,24 @@ PASS_DONE = 0.98
 
 
 def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int] | None:
-    """The first and the last pass (0-based, in the order a run with ``first_turn`` drives
-    them) that the field's runs have not worked yet (under :data:`PASS_DONE` of its strip);
-    None: every pass is worked, or no such field."""
+    """The first stretch of passes (0-based, first and last, in the order a run with
+    ``first_turn`` drives them) that the field's runs have not worked yet (each under
+    :data:`PASS_DONE` of its strip); None: every pass is worked, or no such field."""
     got = _field_worked(db, field_id, first_turn)
-    if got is None:
+    return None if got is None else first_unworked(got[1].pass_fractions())
+
+
+def first_unworked(fractions: Sequence[float]) -> tuple[int, int] | None:
+    """The first stretch of consecutive passes worked under :data:`PASS_DONE`: a run finishing
+    a field drives only those (the passes after it that are worked are not driven again; the
+    next stretch is the next run's)."""
+    left = [k for k, f in enumerate(fractions) if f < PASS_DONE]
+    if not left:
         return None
-    cov = got[1]
-    left = [k for k, f in enumerate(cov.pass_fractions()) if f < PASS_DONE]
-    return (left[0], left[-1]) if left else None
+    last = left[0]
+    while last + 1 < len(fractions) and fractions[last + 1] < PASS_DONE:
+        last += 1
+    return left[0], last
 
 
 def field_coverage(db: str, field_id: int) -> bytes | None:
