@@ -252,8 +252,16 @@ class Navigator:
         # by decimetres) cannot tell StopOutsideField whether its contour is out, and the robot
         # cannot leave.
         self.stop_outside.standing_blind = autonomous and limit == 0.0
+        # Driving to where a resumed run's work stopped, the hoe stays up (the robot waits
+        # while it rises: a hoe in the soil is not dragged along, nor backwards) and the hold
+        # for the hoe waits: it holds once the hoe is back there.
+        joining = self.follow_path.join_at_m is not None
+        raising = joining and not self.hitch.is_up(sensed)
         self.follow_path.holding = (
-            self.paused or self.hold_for_hoe or self.stop_outside.standing_blind
+            self.paused
+            or (self.hold_for_hoe and not joining)
+            or raising
+            or self.stop_outside.standing_blind
         )
         outputs: dict[str, Motion | None] = {}
         for mover in self._movers:
@@ -267,15 +275,17 @@ class Navigator:
         entering = self._hoe_entering(sensed, cmd) if autonomous else False
         # Held until the hoe is down; a robot whose hoe is neither in the main field nor about
         # to enter it (in a turn) has nothing to wait for. Without a position yet it waits.
+        joining = self.follow_path.join_at_m is not None  # (FollowPath may have got there)
         if (
             self.hold_for_hoe
+            and not joining
             and autonomous
             and sensed.pose is not None
             and (not (act or entering) or self.hitch.is_down(sensed))
         ):
             self.hold_for_hoe = False
         stopping = winner in ("StopOnEmergency", "StopOutsideField")
-        if (self.paused or self.hold_for_hoe) and not stopping:
+        if (self.paused or (self.hold_for_hoe and not joining) or raising) and not stopping:
             cmd = DriveCommand(0.0, cmd.front_angle_rad, cmd.rear_angle_rad)
         elif autonomous and limit is not None and abs(cmd.speed_mps) > limit and not stopping:
             # The GNSS policy: a degraded fix holds the robot (or slows it) until RTK is back.
@@ -301,6 +311,7 @@ class Navigator:
             # emergency source here, so people at the robot see any emergency stop.
             emergency=sensed.remote.emergency or self.stop_emergency.engaged,
             gnss_working=self.gnss.working,
+            hoe_held_up=joining,
         )
         steer = self.wheel_angle.step(sensed, decided)
         drive = self.wheel_speed.step(sensed, decided)

@@ -12,6 +12,8 @@ const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as 
 const ROUTE_CHECK_DELAY_MS = 300;
 /** How often a run's worked area is fetched while it runs (ms). */
 const COVERAGE_EVERY_MS = 3000;
+/** The ended runs the server takes up again where their work stopped (`runs.writes.RESUMABLE`). */
+export const RESUMABLE: ReadonlySet<string> = new Set(["interrupted", "stopped"]);
 export type Tab = "mission" | "survey" | "import" | "replay";
 
 export class Console {
@@ -138,11 +140,12 @@ export class Console {
   }
 
   /** The field's last run, if it was interrupted (the server stopped or was killed while it
-   * ran): what happened, and a button that takes it up where it stopped. */
+   * ran) or stopped with work left: what happened, and a button that takes it up where its
+   * work stopped. */
   async showInterrupted(id: number) {
     const runs = await this.must(this.api.GET("/api/runs"));
     const last = runs.find((r) => r.field_id === id);
-    const resumable = last && last.status === "interrupted" &&
+    const resumable = last && RESUMABLE.has(last.status) &&
       (last.stats?.passes_completed ?? 0) < (last.stats?.pass_count ?? Infinity) ? last : null;
     if (this.field?.id !== id) return;
     this.interruptedRun = this.liveRun == null ? resumable?.id ?? null : null;

@@ -5,7 +5,7 @@
 // A run of any length opens at once: the whole run comes as OVERVIEW samples decimated on the
 // server, and the few seconds around the cursor at full rate once the cursor rests.
 import type { Console } from "./console";
-import { escapeHtml, fieldShape, percent, runPassShapes, turnShape } from "./console";
+import { escapeHtml, fieldShape, percent, RESUMABLE, runPassShapes, turnShape } from "./console";
 import { errorText, renderBehaviours, type BehaviourStates } from "./live";
 import type { TrackPoint, TurnShape, XY } from "./map";
 import { ErrorPlots } from "./plots";
@@ -53,7 +53,8 @@ export class Replay {
       const started = new Date(r.started_at * 1000).toLocaleString();
       return `<tr><td>${r.id}</td><td>${escapeHtml(name)}<br><small>${started}</small></td><td class="status-${r.status}">${r.status}</td>` +
         `<td><button data-open="${r.id}">open</button>` +
-        (r.status === "interrupted" ? ` <button data-resume="${r.id}" title="take the run up where it stopped">resume</button>` : "") +
+        (RESUMABLE.has(r.status) && (r.stats?.passes_completed ?? 0) < (r.stats?.pass_count ?? Infinity)
+          ? ` <button data-resume="${r.id}" title="take the run up where its work stopped">resume</button>` : "") +
         `</td></tr>`;
     }).join("") || `<tr><td colspan="4">no runs stored yet</td></tr>`;
     $("runs").querySelectorAll<HTMLButtonElement>("button[data-open]").forEach((b) =>

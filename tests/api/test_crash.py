@@ -197,7 +197,10 @@ def test_kill_9_mid_pass_then_restart_and_resume_completes_the_run_without_a_gap
         events = httpx.get(f"{url}/api/runs/{run_id}/events").json()
         assert sum(1 for e in events if (e.get("data") or {}).get("resumed")) == 1
         done = httpx.post(f"{url}/api/runs/{run_id}/resume", headers=AUTH)
-        assert done.status_code == 409 and "only a paused or interrupted run resumes" in done.text
+        assert (
+            done.status_code == 409
+            and "only a paused, stopped or interrupted run resumes" in done.text
+        )
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -3,7 +3,8 @@ the live loop drives the example field on the embedded simulator into a real SQL
 loop is dropped mid-pass and mid-turn as a killed server's would be (no end stored, the store
 marks the run interrupted at the next start); a new loop on a new simulator takes the run up
 from its last stored sample and drives it to its end; the coverage made from the samples of
-both has no gap over 5 cm at the join."""
+both has no gap over 5 cm at the join. A stopped run taken up with the robot elsewhere on its
+pass drives (or backs up) there with the hoe raised first; off its pass it is refused."""
 
 from __future__ import annotations
 
@@ -17,14 +18,17 @@ from rowpilot.api import reads
 from rowpilot.events import EventKind
 from rowpilot.field.geojson import to_geojson
 from rowpilot.field.io import load_field
-from rowpilot.live import ControlLoop
+from rowpilot.geometry import Pose
+from rowpilot.geometry.polyline import Track
+from rowpilot.live import ControlError, ControlLoop
 from rowpilot.planning.mission import Mission
 from rowpilot.runs.coverage import Hoe
-from rowpilot.runs.resume import ResumeError, resume_point
+from rowpilot.runs.resume import ResumeError, ResumePoint, plan_join, resume_point
 from rowpilot.runs.store import RunStore, RunWriter
 from rowpilot.vehicle.hitch import HITCH_DOWN_TOLERANCE_M
 from rowpilot.vehicle.params import VehicleParams
 
+from .conftest import Heartbeat, running_server
 from .test_missions import _simulator
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "fields" / "wageningen-2008"
@@ -64,6 +68,9 @@ def _interrupt_and_resume(tmp_path, interrupted_when):
         run_id, count, store.samples(run_id), store.events(run_id, kinds=["headland_path"])
     )
     second = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    # As the server's start does (api.system._put_back): the simulator where the record says.
+    assert point.pose is not None
+    second.place_robot(Pose(*point.pose))
     try:
         store.reopen_run(run_id)
         second.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
@@ -163,3 +170,186 @@ def test_a_run_finishing_a_field_begins_at_the_pass_asked_with_the_robot_at_its_
         loop.stop()
         writer.close()
         store.close()
+
+
+def _stopped_run(tmp_path, seconds: float = 30.0):
+    """A 2-pass run on the example field stopped by the operator ``seconds`` in (mid-pass);
+    the loop still holds the simulator. Returns the store, writer, loop, ids and resume point."""
+    field = load_field(EXAMPLE)
+    db = tmp_path / "runs.sqlite"
+    store, writer = RunStore(db), RunWriter(db)
+    field_id = store.add_field(field.definition.name, to_geojson(field.definition))
+    run_id = store.create_run(field_id, SETTINGS, 1.78e9)
+    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    loop.start_run(run_id, field_id, field, "right", SPEED, 2)
+    _drive(loop, lambda: loop.robot.now() > seconds)
+    loop.stop_run()
+    writer.flush(10.0)
+    assert store.get_run(run_id)["status"] == "stopped"
+    count = Mission.for_run(field, "right", 2).pass_count
+    point = resume_point(
+        run_id, count, store.samples(run_id), store.events(run_id, kinds=["headland_path"])
+    )
+    return db, store, writer, loop, field, field_id, run_id, point
+
+
+@pytest.mark.parametrize("moved_m", [0.8, -3.0])
+def test_a_stopped_run_drives_back_to_where_its_work_stopped_with_the_hoe_up(tmp_path, moved_m):
+    """The operator moved the robot along its pass (ahead: it backs up; behind: it drives on),
+    the hoe raised, until the hoe is where the work stopped; there the hoe goes down."""
+    db, store, writer, loop, field, field_id, run_id, point = _stopped_run(tmp_path)
+    assert point.pose is not None and point.entered and not point.turning
+    x, y, h = point.pose
+    loop.place_robot(Pose(x + moved_m * math.cos(h), y + moved_m * math.sin(h), h))
+    t_cut = store.get_run(run_id)["t_last"]
+    try:
+        store.reopen_run(run_id)
+        loop.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
+        _drive(loop, lambda: loop.run is None, max_ticks=3000)
+        writer.flush(10.0)
+    finally:
+        loop.stop()
+        writer.close()
+    assert store.get_run(run_id)["status"] == "completed"
+    rows = store.samples(run_id)
+    events = store.events(run_id)
+    store.close()
+    after = [r for r in rows if r["t"] > t_cut]
+    join = next(e for e in events if (e["data"] or {}).get("joined"))
+    driving = [r for r in after if r["t"] < join["t"] and abs(r["speed_setpoint_mps"] or 0.0) > 0.0]
+    assert driving, "it drove to where the work stopped"
+    # Backwards when ahead, forwards when behind; the hoe raised before it moves, and up all
+    # the way.
+    assert all((r["speed_setpoint_mps"] < 0.0) == (moved_m > 0.0) for r in driving)
+    up = VehicleParams().hitch_max_m - HITCH_DOWN_TOLERANCE_M
+    assert all(r["hitch_m"] >= up for r in driving), min(r["hitch_m"] for r in driving)
+    assert abs(join["data"]["ahead_m"]) <= 0.02
+    worked = _worked_hoe(rows)
+    before = [p for t, p in worked if t <= t_cut][-1]
+    again = next(p for t, p in worked if t > join["t"])
+    gap = math.dist(before, again)
+    assert gap < 0.10, f"the hoe went down {gap * 100:.1f} cm from where it stopped"
+    cov = json.loads(reads.run_coverage(str(db), run_id))
+    for figs in (cov, cov["true"]):
+        assert figs["gaps"]["features"] == [], [g["properties"] for g in figs["gaps"]["features"]]
+        assert figs["fraction"] >= 0.98
+
+
+@pytest.mark.parametrize(
+    ("side_m", "along_m", "words"),
+    [
+        (1.0, 0.0, r"not on it: the hoe is (0\.9\d|1\.0\d) m from its line"),
+        (
+            0.0,
+            8.0,
+            r"(7\.9|8\.[01])\d m ahead of where the work stopped \(it backs up at most 5 m\)",
+        ),
+    ],
+)
+def test_a_robot_that_cannot_join_its_work_from_where_it_is_is_refused(
+    tmp_path, side_m, along_m, words
+):
+    _, store, writer, loop, field, field_id, run_id, point = _stopped_run(tmp_path, 20.0)
+    assert point.pose is not None
+    x, y, h = point.pose
+    c, s = math.cos(h), math.sin(h)
+    loop.place_robot(Pose(x + along_m * c - side_m * s, y + along_m * s + side_m * c, h))
+    try:
+        for _ in range(3):  # a fresh position there
+            loop.tick()
+        with pytest.raises(ControlError, match=f"run {run_id} stopped on pass 1, and .*{words}"):
+            loop.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
+        assert loop.run is None and not loop.remote.autonomous
+    finally:
+        loop.stop()
+        writer.close()
+        store.close()
+
+
+def _point(**kw) -> ResumePoint:
+    base = dict(
+        t=10.0,
+        pass_index=2,
+        passes_done=2,
+        entered=True,
+        turn_leg=None,
+        pose=(0.0, 5.0, math.pi / 2),
+        true_pose=None,
+        hitch_m=0.06,
+    )
+    return ResumePoint(**{**base, **kw})  # type: ignore[arg-type]
+
+
+class _Line(Track):
+    """Pass 3 along +y at x = 0, from y = 0 to 40."""
+
+    start, end = (0.0, 0.0), (0.0, 40.0)
+
+    @property
+    def points(self):  # type: ignore[no-untyped-def]
+        return (self.start, self.end)
+
+
+HOE_XY = (-1.4, 0.0)  # behind the middle; the hoe at y = 3.6 where the work stopped
+
+
+def test_the_join_is_planned_from_where_the_robot_stands():
+    line = _Line()
+    here = plan_join(_point(), line, HOE_XY, (0.0, 5.01, math.pi / 2), 7)
+    assert here.to_m is None and here.ahead_m == pytest.approx(0.01)
+    ahead = plan_join(_point(), line, HOE_XY, (0.05, 7.0, math.pi / 2), 7)
+    assert ahead.to_m == pytest.approx(3.6) and ahead.ahead_m == pytest.approx(2.0)
+    behind = plan_join(_point(), line, HOE_XY, (0.0, -2.0, math.pi / 2), 7)
+    assert behind.to_m == pytest.approx(3.6) and behind.ahead_m == pytest.approx(-7.0)
+    # Not begun on this pass: from behind its start the robot simply drives on.
+    fresh = plan_join(_point(entered=False), line, HOE_XY, (0.0, -2.0, math.pi / 2), 7)
+    assert fresh.to_m is None
+    with pytest.raises(ResumeError, match="stopped before pass 3's start, and the robot is"):
+        plan_join(
+            _point(entered=False, pose=(0.0, 1.0, math.pi / 2)),
+            line,
+            HOE_XY,
+            (0.0, 6.0, math.pi / 2),
+            7,
+        )
+    with pytest.raises(ResumeError, match="20° off its direction"):
+        plan_join(_point(), line, HOE_XY, (0.0, 5.0, math.radians(110.0)), 7)
+
+
+def test_a_turn_resumes_only_near_where_it_stopped():
+    turning = _point(passes_done=3)
+    assert plan_join(turning, _Line(), HOE_XY, (0.3, 5.2, math.pi / 2), 7).to_m is None
+    with pytest.raises(ResumeError, match=r"turn after pass 3, and the robot is 1\.00 m from"):
+        plan_join(turning, _Line(), HOE_XY, (1.0, 5.0, math.pi / 2), 7)
+
+
+def test_over_http_a_stopped_run_resumes_and_a_robot_off_its_pass_is_refused(tmp_path):
+    with running_server(tmp_path) as server, Heartbeat(server), server.ws() as ws:
+        r = server.http.post(
+            "/api/runs",
+            json={"field_id": 1, "first_turn": "right", "speed_mps": 1.0},
+            headers=server.auth,
+        )
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.0, timeout=10.0)
+        server.frames(ws, 20)  # 2 s into the pass
+        r = server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
+        assert r.status_code == 200 and r.json()["status"] == "stopped"
+        loop = server.system.loop
+        stood = server.frames_until(ws, lambda f: f["speed_mps"] < 0.01)[-1]["pose"]
+        x, y, h = stood["x"], stood["y"], stood["heading"]
+        loop.place_robot(Pose(x - 1.5 * math.sin(h), y + 1.5 * math.cos(h), h))  # a bed over
+        server.frames_until(ws, lambda f: f["pose"] is not None and f["pose"]["x"] < x - 0.5)
+        r = server.http.post(f"/api/runs/{run_id}/resume", headers=server.auth)
+        assert r.status_code == 409, r.text
+        assert f"run {run_id} stopped on pass 1, and the robot is not on it" in r.json()["detail"]
+        assert server.http.get(f"/api/runs/{run_id}").json()["status"] == "stopped"
+        # Put back where it stood, it resumes: the hoe down, the robot driving the pass.
+        loop.place_robot(Pose(x, y, h))
+        r = server.http.post(f"/api/runs/{run_id}/resume", headers=server.auth)
+        assert r.status_code == 200 and r.json()["status"] == "running", r.text
+        going = server.frames_until(
+            ws, lambda f: f["speed_setpoint_mps"] > 0.5 and f["run_id"] == run_id, timeout=20.0
+        )[-1]
+        assert going["hitch"]["height_m"] < 0.08 and going["run_status"] == "running"

@@ -68,8 +68,12 @@ def test_a_run_stores_the_behaviour_bitmask_and_the_wheel_angles(server):
         time.sleep(1.5)
         server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
     samples = server.http.get(f"/api/runs/{run_id}/samples").json()
-    assert len(samples) >= 5
-    for s in samples:
+    # Put at the first pass, the robot waits in manual mode for its first position there (the
+    # readings from where it stood before tell of that place), a few ticks at most.
+    waiting = next(i for i, s in enumerate(samples) if s["mode"] == "autonomous")
+    assert waiting <= 3 and all(s["mode"] == "manual" for s in samples[:waiting])
+    assert len(samples) - waiting >= 5
+    for s in samples[waiting:]:
         state = decode_state(s["behaviours"])
         assert state["FollowPath"] == {"released": True, "suppressed": False}
         assert state["FollowHeadlandPath"]["suppressed"] is True

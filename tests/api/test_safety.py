@@ -451,9 +451,11 @@ ACTIONS = st.sampled_from(["pause", "resume", "stop", "estop", "reset"])
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 def test_lifecycle_transitions_fired_in_parallel_leave_one_consistent_run(server, actions):
-    """Pause, resume, stop, e-stop and reset fired at once from as many clients: at most one
-    stop wins; the store's status, once written, is the loop's; an e-stop always leaves the run
-    paused (never running); the field can be deleted once the run is over."""
+    """Pause, resume, stop, e-stop and reset fired at once from as many clients: the loop
+    applies them one at a time, so a stop wins once for each life of the run (a resume takes
+    a stopped run up again); the store's status, once written, is the loop's; an e-stop
+    without a reset leaves the run paused (never running); the field can be deleted once the
+    run is over."""
     _reset(server)
     run_id = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth).json()["id"]
     barrier = threading.Barrier(len(actions))
@@ -475,18 +477,22 @@ def test_lifecycle_transitions_fired_in_parallel_leave_one_consistent_run(server
         t.join()
     assert all(code in (200, 409) for _, code in answers), answers
     stops = [a for a, c in answers if a == "stop" and c == 200]
-    assert len(stops) == (1 if "stop" in actions else 0), answers
+    resumes = [a for a, c in answers if a == "resume" and c == 200]
+    if "stop" in actions:  # the first stop finds the run going; later ones a resumed one
+        assert 1 <= len(stops) <= 1 + len(resumes), answers
+    else:
+        assert stops == []
     loop = server.system.loop
     server.system.writer.flush()
     stored = server.http.get(f"/api/runs/{run_id}").json()
-    if stops:
-        assert loop.run is None
+    if loop.run is None:
+        assert stops, answers  # only a stop ends it
         assert stored["status"] == "stopped" and stored["outcome"] == "stopped by the operator"
     else:
-        assert loop.run is not None and loop.run.id == run_id
+        assert loop.run.id == run_id
         assert stored["status"] == loop.run.status, (stored["status"], loop.run.status, answers)
         assert stored["outcome"] is None
-        if "estop" in actions:
+        if "estop" in actions and "reset" not in actions:
             assert loop.run.status == "paused" and loop.run.pause_reason
         r = server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
         assert r.status_code == 200

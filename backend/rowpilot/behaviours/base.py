@@ -115,6 +115,8 @@ class Decided:
             hitch's lowering time (``planning.mission.Mission.entry_ahead``): lower it now.
         gnss_working: the GNSS policy's state (``gnss_policy.GnssGate``): RTK fixed, and held
             long enough since the last degraded reading.
+        hoe_held_up: keep the hoe raised whatever the hoe's place (FollowPath backing up to
+            where a resumed run's work stopped).
     """
 
     setpoints: WheelSetpoints
@@ -123,6 +125,7 @@ class Decided:
     emergency: bool
     hoe_entering: bool = False
     gnss_working: bool = True
+    hoe_held_up: bool = False
 
 
 class Actor(Behaviour, Generic[Command]):

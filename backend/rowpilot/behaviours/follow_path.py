@@ -5,6 +5,13 @@ two PI controllers (Kc = −2, Ki = 0.5) turn them into virtual-wheel setpoints:
 controller's output is the parallel (crab) part of the steering and the heading controller's the
 opposite (turning) part, δf = u_lat + u_head, δr = u_lat − u_head. While the GPS quality is
 poor the errors are set to zero (§3.3).
+
+Resuming a run away from where its work stopped on the pass (``runs.resume.plan_join``),
+FollowPath first drives the robot along the pass, the hoe raised (``Decided.hoe_held_up``),
+until the hoe is back at that point: on from behind it, slowing down near it; backwards, slowly,
+from a little ahead of it, with the same controllers and the speed and both steering parts
+negated (a four-wheel-steered robot driven backwards moves sideways and turns the other way for
+the same wheel angles).
 """
 
 from __future__ import annotations
@@ -15,9 +22,11 @@ from dataclasses import dataclass
 from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
+from rowpilot.events import Event, EventKind
 from rowpilot.geometry.projection import PathProjector, Projection
 from rowpilot.planning.mission import Mission
 from rowpilot.robot import Motion, Sensed
+from rowpilot.vehicle.kinematics import DriveCommand
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -41,6 +50,12 @@ class FollowPathParams:
     max_turn_rad: float = math.radians(45.0)
     integrate_lateral_within_m: float = 0.04
     integrate_heading_within_rad: float = 0.04
+
+
+#: Backing up to where the work stopped this slow, and driving on to it no slower ...
+JOIN_SPEED_MPS = 0.1
+#: ... until the hoe is within this of that point.
+JOIN_WITHIN_M = 0.01
 
 
 class FollowPath(Mover):
@@ -72,6 +87,8 @@ class FollowPath(Mover):
         #: The robot is held standing (a pause, the hoe going down, the GNSS policy): the
         #: integrals wait, rather than wind up on an error the standing robot cannot remove.
         self.holding = False
+        #: Drive along the pass, the hoe raised, until the hoe is this far along it (None: work).
+        self.join_at_m: float | None = None
 
     def _restart(self) -> None:
         self._pass = None
@@ -96,4 +113,27 @@ class FollowPath(Mover):
         proj = self._projector.project(x, y, sensed.pose.heading)
         self.projection = proj
         dt = 0.0 if self.holding else self._dt
+        if self.join_at_m is not None:
+            ahead = self.mission.line(k).along_m(x, y) - self.join_at_m
+            if ahead > JOIN_WITHIN_M:
+                m = track(proj, sensed.gnss_quality, self._lat, self._head, dt, JOIN_SPEED_MPS)
+                c = m.command
+                back = DriveCommand(-c.speed_mps, -c.front_angle_rad, -c.rear_angle_rad)
+                return Motion(back, m.lateral_error_m, m.heading_error_rad)
+            if ahead < -JOIN_WITHIN_M:
+                v = min(self.speed_mps, max(JOIN_SPEED_MPS, -ahead))  # a second to go, or less
+                return track(proj, sensed.gnss_quality, self._lat, self._head, dt, v)
+            self.events.append(
+                Event(
+                    sensed.t_s,
+                    EventKind.PERCEPTION,
+                    f"back where the work stopped on pass {k + 1} "
+                    f"(the hoe {ahead * 100:+.1f} cm from it): lowering the hoe",
+                    self.name,
+                    {"joined": True, "pass": k, "ahead_m": ahead},
+                )
+            )
+            self.join_at_m = None
+            self._lat.reset()
+            self._head.reset()
         return track(proj, sensed.gnss_quality, self._lat, self._head, dt, self.speed_mps)

@@ -38,9 +38,15 @@ class OperateHitch(Actor[int]):
         h = sensed.hitch_height_m
         return not math.isfinite(h) or h <= self._min + HITCH_DOWN_TOLERANCE_M
 
+    def is_up(self, sensed: Sensed) -> bool:
+        """Whether the hoe is raised, by the measured hitch height; a hitch that reports no
+        height counts as up (nothing to wait for)."""
+        h = sensed.hitch_height_m
+        return not math.isfinite(h) or h >= self._max - HITCH_DOWN_TOLERANCE_M
+
     def step(self, sensed: Sensed, decided: Decided) -> int:
         """On/off valve command for the measured hitch height (hold while it is unknown)."""
-        down = decided.act_in_mid_field or decided.hoe_entering
+        down = (decided.act_in_mid_field or decided.hoe_entering) and not decided.hoe_held_up
         self.target_m = self._min if down else self._max
         height_m = sensed.hitch_height_m
         if height_m < self.target_m - HITCH_DEADBAND_M:

@@ -22,12 +22,12 @@ from rowpilot.field.model import Field, TurnDirection
 from rowpilot.geometry import Pose
 from rowpilot.live import telemetry
 from rowpilot.live.recorder import Recorder
-from rowpilot.live.run import LiveRun
+from rowpilot.live.run import FIX_FRESH_S, LiveRun, join_plan
 from rowpilot.navigator import Navigator
 from rowpilot.planning.mission import Mission
 from rowpilot.robot import RemoteControl, Robot, Sensed
 from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
-from rowpilot.runs.resume import ResumePoint
+from rowpilot.runs.resume import ResumeError, ResumePoint
 from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.kinematics import SteeringMode
@@ -72,6 +72,7 @@ class Commands:
             camera: tuple[ThreadedRowCamera, Any] | None = ...,
             navigator: Navigator | None = ...,
             at: Pose | None = ...,
+            stay: bool = ...,
         ) -> None: ...
 
         def _new_camera(self, field_: Field) -> tuple[ThreadedRowCamera, Any]: ...
@@ -321,15 +322,16 @@ class Commands:
         at: Pose | None,
         speed_mps: float,
         settings: dict[str, Any],
+        stay: bool = False,
     ) -> None:
         """A run begins (or a stored one goes on), under the lock: unless refused, the robot
-        placed (at its mission's start, or ``at``), the navigator at the run's speed and holding
-        until the hoe is down, and the run going autonomous once the robot has a position
-        where it was put (the loop's tick switches it)."""
+        placed (at its mission's start, or ``at``; ``stay``: where it is), the navigator at the
+        run's speed and holding until the hoe is down, and the run going autonomous once the
+        robot has a position where it was put (the loop's tick switches it)."""
         refusal = self.start_refusal()
         if refusal:
             raise ControlError(refusal)
-        self._place(field_, plan, kind, camera, navigator, at=at)
+        self._place(field_, plan, kind, camera, navigator, at=at, stay=stay)
         nav = self.navigator
         nav.hold_for_hoe = True
         nav.follow_path.speed_mps = speed_mps
@@ -393,11 +395,29 @@ class Commands:
             # the record shows worked, working a few centimetres twice rather than missing them.
             where = point.pose or point.true_pose
             at = Pose(*where) if where is not None and self.robot.simulated else None
+            last = self._last_sensed
+            if last is not None and last.pose is not None and last.gnss_age_s < FIX_FRESH_S:
+                hoe = (self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+                try:  # the robot where it is now: refused at once if it cannot join from there
+                    join_plan(run_id, point, plan, last.pose, hoe)
+                except ResumeError as exc:
+                    raise ControlError(str(exc)) from None
             speed = float(settings.get("speed_mps") or field_.settings.speed_mps)
             self._begin(
-                run_id, field_id, field_, plan, kind, camera, navigator, at, speed, dict(settings)
+                run_id,
+                field_id,
+                field_,
+                plan,
+                kind,
+                camera,
+                navigator,
+                at,
+                speed,
+                dict(settings),
+                stay=True,
             )
             assert self.run is not None
+            self.run.resume_from = point
             if point.turning and point.turn_a is not None and point.turn_heading is not None:
                 heading = where[2] if where is not None else point.turn_heading
                 self.navigator.follow_headland.resume_turn(
@@ -499,8 +519,10 @@ class Commands:
             if self.remote.autonomous:
                 raise ControlError("the robot is in autonomous mode: stop the run first")
             self.robot.place(pose)
-            # A joystick command from before must not drive it off from its new place.
+            # A joystick command from before must not drive it off from its new place, and
+            # what was sensed before tells of where it was.
             self.remote.speed_mps = 0.0
+            self._last_sensed = None
 
     def _current(self, run_id: int | None = None) -> LiveRun:
         run = self.run

@@ -23,11 +23,12 @@ from rowpilot.live import telemetry
 from rowpilot.live.commands import Commands, ControlError
 from rowpilot.live.frame import TelemetryFrame
 from rowpilot.live.recorder import Recorder
-from rowpilot.live.run import LiveRun
+from rowpilot.live.run import FIX_FRESH_S, LiveRun
 from rowpilot.navigator import Navigator, NavigatorParams
 from rowpilot.planning.mission import Mission
 from rowpilot.planning.passes import plan_passes
 from rowpilot.robot import Actuation, RemoteControl, Robot, RobotFactory, Sensed
+from rowpilot.runs.resume import ResumeError
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssReading
@@ -45,8 +46,6 @@ from rowpilot.vision.detectors import make_detector, vision_available
 
 #: In manual mode a joystick command older than this is taken back to zero (a deadman).
 JOYSTICK_TIMEOUT_S = 0.5
-#: A position this young counts as a fix to go autonomous on (a resumed run).
-FIX_FRESH_S = 0.5
 
 
 class ControlLoop(Commands):
@@ -140,10 +139,12 @@ class ControlLoop(Commands):
         camera: tuple[ThreadedRowCamera, Any] | None = None,
         navigator: Navigator | None = None,
         at: Pose | None = None,
+        stay: bool = False,
     ) -> None:
         """The robot at the start of a field's first pass, or ``at`` (placed there if it can
-        be, else a new one in the field's frame), a navigator for the mission (or none) of that
-        kind (the one given, built outside the lock), and the row camera for it (or none)."""
+        be, else a new one in the field's frame; ``stay``: a robot in the field's frame stays
+        where it is), a navigator for the mission (or none) of that kind (the one given, built
+        outside the lock), and the row camera for it (or none)."""
         plan_mission = mission or Mission.create(field_, plan_passes(field_))
         start = at or plan_mission.start_pose(self.vehicle)
         robot: Robot | None = getattr(self, "robot", None)
@@ -155,9 +156,12 @@ class ControlLoop(Commands):
                 robot.close()  # its buses and ports first: the new one may take the same
             self.robot: Robot = self.robot_factory(field_.frame, start)
         else:
-            if robot.frame != field_.frame:
+            moved = robot.frame != field_.frame
+            if moved:
                 robot.frame = field_.frame
-            robot.place(start)
+            if moved or not stay:
+                robot.place(start)
+                self._last_sensed = None  # of where it was
         self.control_dt = self.robot.control_dt
         old = getattr(self, "navigator", None)
         self.navigator = navigator or self._navigator(field_, mission, kind)
@@ -285,6 +289,23 @@ class ControlLoop(Commands):
             return
         if last.gnss_age_s < FIX_FRESH_S:
             run.awaiting_fix = False
+            if run.resume_from is not None:
+                v = self.vehicle
+                try:
+                    join = run.join(last.pose, (v.hoe_x_m, v.hoe_y_m))
+                except ResumeError as exc:
+                    self._finish("interrupted", f"not resumed: {exc}")
+                    return
+                run.resume_from = None
+                if join.to_m is not None:
+                    self.navigator.follow_path.join_at_m = join.to_m
+                    where = "ahead of" if join.ahead_m > 0.0 else "behind"
+                    self._run_event(
+                        run,
+                        f"the hoe is {abs(join.ahead_m):.2f} m {where} where the work stopped: "
+                        "driving there along the pass, the hoe raised",
+                        {"join_ahead_m": join.ahead_m},
+                    )
             self.remote.autonomous = True
             self._heartbeat_wall = wall
 

@@ -9,6 +9,13 @@ run stopped between passes resumes in its turn: the headland path is generated a
 point a and the heading there, which its ``headland_path`` event holds (the generator is
 deterministic), and a turn planned in legs goes on at the leg it was on.
 
+The robot goes on from where it *is* (:func:`plan_join`): the simulator is put back where the
+record says it was when the server restarts, but a real robot, or one driven away since, may
+stand elsewhere. On its pass behind the point where the work stopped it drives on along the pass
+with the hoe raised, a little ahead of it it backs up, until the hoe is there again; there the
+hoe goes down and the work goes on. Anywhere else the resume is refused, with where the robot
+should be.
+
 Pure: rows in, a :class:`ResumePoint` out, or a :class:`ResumeError` that says why not.
 """
 
@@ -20,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rowpilot.events import EventKind
+from rowpilot.geometry import normalize_angle, polyline
 
 
 class ResumeError(ValueError):
@@ -138,4 +146,95 @@ def resume_point(
     )
 
 
-__all__ = ["ResumeError", "ResumePoint", "resume_point"]
+#: On its pass, the robot may resume within this of the pass's line (the hoe) ...
+JOIN_LATERAL_M = 0.25
+#: ... heading within this of the pass's direction ...
+JOIN_HEADING_RAD = math.radians(15.0)
+#: ... and at most this far ahead of where the work stopped (it backs up that far).
+JOIN_BACK_MAX_M = 5.0
+#: Ahead of the point by no more than this, the hoe is there (it lowers and works on).
+JOIN_AT_M = 0.02
+#: In a turn, the robot resumes within this of where it stopped.
+JOIN_TURN_M = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class JoinPlan:
+    """How the robot gets back to where the work stopped.
+
+    Attributes:
+        to_m: drive along the pass, the hoe raised, until the hoe is this far along it (where the
+            work stopped; None: the hoe is there, or the work had not begun on this pass).
+        ahead_m: how far the hoe is ahead of where the work stopped (negative: behind it); 0 in
+            a turn.
+    """
+
+    to_m: float | None
+    ahead_m: float
+
+
+def plan_join(
+    point: ResumePoint,
+    line: polyline.Track,
+    hoe: tuple[float, float],
+    now: tuple[float, float, float],
+    run_id: int,
+) -> JoinPlan:
+    """How the robot, at pose ``now`` (its middle, field frame), gets back to where run
+    ``run_id`` stopped, on pass ``line`` (the mission's current pass), the hoe at ``hoe`` in the
+    robot's frame.
+
+    Raises:
+        ResumeError: the robot is not on its pass behind or a little ahead of that point (or,
+            in a turn, not near where it stopped), with where it should be.
+    """
+    x, y, heading = now
+    where = point.pose or point.true_pose
+    if point.turning or where is None:
+        if where is None:
+            return JoinPlan(None, 0.0)
+        off = math.dist((x, y), where[:2])
+        turn = abs(normalize_angle(heading - where[2]))
+        if off > JOIN_TURN_M or turn > JOIN_HEADING_RAD:
+            raise ResumeError(
+                f"run {run_id} stopped in the turn after pass {point.pass_index + 1}, and the "
+                f"robot is {off:.2f} m from where it stopped and {math.degrees(turn):.0f}° off "
+                f"its heading there: drive it back within {JOIN_TURN_M:g} m of that point"
+            )
+        return JoinPlan(None, 0.0)
+
+    def hoe_of(p: tuple[float, float, float]) -> tuple[float, float]:
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return p[0] + c * hoe[0] - s * hoe[1], p[1] + s * hoe[0] + c * hoe[1]
+
+    hx, hy = hoe_of(now)
+    jx, jy = hoe_of(where)
+    k = point.pass_index + 1
+    lateral = abs(polyline.side_offset(list(line.points), hx, hy))
+    turn = abs(normalize_angle(heading - line.heading_at(hx, hy)))
+    join_m = line.along_m(jx, jy) if point.entered else min(line.along_m(jx, jy), 0.0)
+    ahead = line.along_m(hx, hy) - join_m
+    if lateral > JOIN_LATERAL_M or turn > JOIN_HEADING_RAD:
+        raise ResumeError(
+            f"run {run_id} stopped on pass {k}, and the robot is not on it: the hoe is "
+            f"{lateral:.2f} m from its line and the robot {math.degrees(turn):.0f}° off its "
+            f"direction (at most {JOIN_LATERAL_M:g} m and {math.degrees(JOIN_HEADING_RAD):.0f}°)"
+            f": drive it onto pass {k}, behind where the work stopped"
+        )
+    if abs(ahead) <= JOIN_AT_M or (ahead < 0.0 and not point.entered):
+        return JoinPlan(None, ahead)
+    if not point.entered:
+        raise ResumeError(
+            f"run {run_id} stopped before pass {k}'s start, and the robot is {ahead:.2f} m past "
+            f"it: drive it back before the start"
+        )
+    if ahead > JOIN_BACK_MAX_M:
+        raise ResumeError(
+            f"run {run_id} stopped on pass {k}, and the robot is {ahead:.2f} m ahead of where "
+            f"the work stopped (it backs up at most {JOIN_BACK_MAX_M:g} m): drive it back "
+            "behind that point"
+        )
+    return JoinPlan(join_m, ahead)
+
+
+__all__ = ["JoinPlan", "ResumeError", "ResumePoint", "plan_join", "resume_point"]

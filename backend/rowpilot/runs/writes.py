@@ -117,10 +117,10 @@ def _update_run(
         raise NotFoundError(f"no run {run_id}")
 
 
-#: A run that ended before its mission did without anyone ending it (the server stopped or was
-#: killed while it ran), and may be taken up again where it stopped. A run the operator stopped
-#: stays stopped: a pause is the operator's interruption.
-RESUMABLE = frozenset({RunStatus.INTERRUPTED})
+#: A run that ended before its mission did, and may be taken up again where its work stopped:
+#: interrupted (the server stopped or was killed while it ran) or stopped (by the operator, or by
+#: StopOutsideField). A completed run has no work left; an aborted one never began.
+RESUMABLE = frozenset({RunStatus.INTERRUPTED, RunStatus.STOPPED})
 
 
 def _reopen_run(conn: sqlite3.Connection, run_id: int) -> None:
@@ -128,7 +128,9 @@ def _reopen_run(conn: sqlite3.Connection, run_id: int) -> None:
     if row is None:
         raise NotFoundError(f"no run {run_id}")
     if row[0] not in RESUMABLE:
-        raise ConflictError(f"run {run_id} is {row[0]}: only a paused or interrupted run resumes")
+        raise ConflictError(
+            f"run {run_id} is {row[0]}: only a paused, stopped or interrupted run resumes"
+        )
     conn.execute(
         "UPDATE runs SET status = ?, outcome = NULL, ended_at = NULL WHERE id = ?",
         (RunStatus.RUNNING.value, run_id),

@@ -329,10 +329,13 @@ export interface paths {
         put?: never;
         /**
          * Resume Run
-         * @description Go on after a pause; or take up an interrupted run (the server stopped or was killed
-         *     while it ran) where its last stored sample left it: the simulator puts the robot back
-         *     there (a real robot is where it is), and the robot holds until the hoe is down, so that
-         *     it works on from the point where it stopped.
+         * @description Go on after a pause; or take up a stopped or interrupted run (the server stopped or was
+         *     killed while it ran) where its last stored sample left it. The robot goes on from where it
+         *     is: on its pass behind that point it drives on, a little ahead of it (up to 5 m) it backs
+         *     up with the hoe raised until the hoe is there, and it holds until the hoe is down, so that
+         *     it works on from the point where it stopped; anywhere else the resume is refused (409),
+         *     saying where the robot should be. After a server restart the simulator is put back where
+         *     the record says it was (a real robot is where it is).
          */
         post: operations["resume_run_api_runs__run_id__resume_post"];
         delete?: never;
@@ -1824,7 +1827,7 @@ export interface components {
             gnss_degraded?: ("hold" | "slow" | "drive") | null;
             /**
              * Finish
-             * @description finish the field: begin at the first pass its runs have not worked (under 98 % of its strip, GET /api/fields/{field_id}/coverage) and end after the last; the passes between are driven again; 409 when every pass is worked
+             * @description finish the field: work the first stretch of passes its runs have not worked (each under 98 % of its strip, GET /api/fields/{field_id}/coverage), from its first pass to its last; worked passes are not driven again (a later stretch is the next finishing run's); 409 when every pass is worked
              * @default false
              */
             finish: boolean;
@@ -4527,7 +4530,7 @@ export interface operations {
                     "application/json": components["schemas"]["Error"];
                 };
             };
-            /** @description the run is neither paused nor interrupted, has no work left or no cursor to resume from, another run is in progress, or an emergency stop is engaged */
+            /** @description the run is neither paused, stopped nor interrupted, has no work left or no cursor to resume from, the robot is not where it can join the work, another run is in progress, or an emergency stop is engaged */
             409: {
                 headers: {
                     [name: string]: unknown;

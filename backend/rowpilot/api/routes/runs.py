@@ -60,9 +60,10 @@ class NewRun(Strict):
     )
     finish: bool = PydField(
         default=False,
-        description="finish the field: begin at the first pass its runs have not worked (under "
-        "98 % of its strip, GET /api/fields/{field_id}/coverage) and end after the last; the "
-        "passes between are driven again; 409 when every pass is worked",
+        description="finish the field: work the first stretch of passes its runs have not "
+        "worked (each under 98 % of its strip, GET /api/fields/{field_id}/coverage), from its "
+        "first pass to its last; worked passes are not driven again (a later stretch is the "
+        "next finishing run's); 409 when every pass is worked",
     )
     allow_misfit: bool = PydField(
         default=False,
@@ -204,16 +205,20 @@ def pause_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
         404,
         (
             409,
-            "the run is neither paused nor interrupted, has no work left or no cursor "
-            "to resume from, another run is in progress, or an emergency stop is engaged",
+            "the run is neither paused, stopped nor interrupted, has no work left or no cursor "
+            "to resume from, the robot is not where it can join the work, another run is in "
+            "progress, or an emergency stop is engaged",
         ),
     ),
 )
 def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
-    """Go on after a pause; or take up an interrupted run (the server stopped or was killed
-    while it ran) where its last stored sample left it: the simulator puts the robot back
-    there (a real robot is where it is), and the robot holds until the hoe is down, so that
-    it works on from the point where it stopped."""
+    """Go on after a pause; or take up a stopped or interrupted run (the server stopped or was
+    killed while it ran) where its last stored sample left it. The robot goes on from where it
+    is: on its pass behind that point it drives on, a little ahead of it (up to 5 m) it backs
+    up with the hoe raised until the hoe is there, and it holds until the hoe is down, so that
+    it works on from the point where it stopped; anywhere else the resume is refused (409),
+    saying where the robot should be. After a server restart the simulator is put back where
+    the record says it was (a real robot is where it is)."""
     live = system.loop.run
     if live is not None and live.id == run_id:
         return _control(system, run_id, "resume")
@@ -221,7 +226,10 @@ def resume_run(run_id: RunId, system: Sys, _: Operator) -> dict[str, Any]:
     if run["status"] not in RESUMABLE:
         raise HTTPException(
             409,
-            detail=f"run {run_id} is {run['status']}: only a paused or interrupted run resumes",
+            detail=(
+                f"run {run_id} is {run['status']}: "
+                "only a paused, stopped or interrupted run resumes"
+            ),
         )
     field = system.field(run["field_id"]) if run["field_id"] is not None else None
     if field is None:
