@@ -193,7 +193,7 @@ def _stopped_run(tmp_path, seconds: float = 30.0):
     return db, store, writer, loop, field, field_id, run_id, point
 
 
-@pytest.mark.parametrize("moved_m", [0.8, -3.0])
+@pytest.mark.parametrize("moved_m", [0.8, -3.0, -10.0])
 def test_a_stopped_run_drives_back_to_where_its_work_stopped_with_the_hoe_up(tmp_path, moved_m):
     """The operator moved the robot along its pass (ahead: it backs up; behind: it drives on),
     the hoe raised, until the hoe is where the work stopped; there the hoe goes down."""
@@ -298,9 +298,12 @@ def test_the_join_is_planned_from_where_the_robot_stands():
     here = plan_join(_point(), line, HOE_XY, (0.0, 5.01, math.pi / 2), 7)
     assert here.to_m is None and here.ahead_m == pytest.approx(0.01)
     ahead = plan_join(_point(), line, HOE_XY, (0.05, 7.0, math.pi / 2), 7)
-    assert ahead.to_m == pytest.approx(3.6) and ahead.ahead_m == pytest.approx(2.0)
+    # (the hoe down 2 cm behind where the work stopped: 2 cm worked twice)
+    assert ahead.to_m == pytest.approx(3.58) and ahead.ahead_m == pytest.approx(2.0)
     behind = plan_join(_point(), line, HOE_XY, (0.0, -2.0, math.pi / 2), 7)
-    assert behind.to_m == pytest.approx(3.6) and behind.ahead_m == pytest.approx(-7.0)
+    assert behind.to_m == pytest.approx(3.58) and behind.ahead_m == pytest.approx(-7.0)
+    near = plan_join(_point(), line, HOE_XY, (0.0, 4.97, math.pi / 2), 7)
+    assert near.to_m is None and near.ahead_m == pytest.approx(-0.03)
     # Not begun on this pass: from behind its start the robot simply drives on.
     fresh = plan_join(_point(entered=False), line, HOE_XY, (0.0, -2.0, math.pi / 2), 7)
     assert fresh.to_m is None

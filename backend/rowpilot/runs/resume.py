@@ -12,8 +12,9 @@ deterministic), and a turn planned in legs goes on at the leg it was on.
 The robot goes on from where it *is* (:func:`plan_join`): the simulator is put back where the
 record says it was when the server restarts, but a real robot, or one driven away since, may
 stand elsewhere. On its pass behind the point where the work stopped it drives on along the pass
-with the hoe raised, a little ahead of it it backs up, until the hoe is there again; there the
-hoe goes down and the work goes on. Anywhere else the resume is refused, with where the robot
+with the hoe raised, a little ahead of it it backs up, until the hoe is there again (2 cm
+behind it: a strip worked twice rather than a sliver missed); there the hoe goes down and the
+work goes on. Anywhere else the resume is refused, with where the robot
 should be.
 
 Pure: rows in, a :class:`ResumePoint` out, or a :class:`ResumeError` that says why not.
@@ -154,6 +155,10 @@ JOIN_HEADING_RAD = math.radians(15.0)
 JOIN_BACK_MAX_M = 5.0
 #: Ahead of the point by no more than this, the hoe is there (it lowers and works on).
 JOIN_AT_M = 0.02
+#: Driven back, the hoe goes down this far behind where the work stopped: it works a strip
+#: twice rather than leave a sliver between where the record says the work stopped and where
+#: the noisy fix says the hoe went down again.
+JOIN_OVERLAP_M = 0.02
 #: In a turn, the robot resumes within this of where it stopped.
 JOIN_TURN_M = 0.5
 
@@ -164,7 +169,8 @@ class JoinPlan:
 
     Attributes:
         to_m: drive along the pass, the hoe raised, until the hoe is this far along it (where the
-            work stopped; None: the hoe is there, or the work had not begun on this pass).
+            work stopped, less :data:`JOIN_OVERLAP_M`; None: the hoe is there, or the work had
+            not begun on this pass).
         ahead_m: how far the hoe is ahead of where the work stopped (negative: behind it); 0 in
             a turn.
     """
@@ -221,7 +227,7 @@ def plan_join(
             f"direction (at most {JOIN_LATERAL_M:g} m and {math.degrees(JOIN_HEADING_RAD):.0f}°)"
             f": drive it onto pass {k}, behind where the work stopped"
         )
-    if abs(ahead) <= JOIN_AT_M or (ahead < 0.0 and not point.entered):
+    if -JOIN_OVERLAP_M - JOIN_AT_M <= ahead <= JOIN_AT_M or (ahead < 0.0 and not point.entered):
         return JoinPlan(None, ahead)
     if not point.entered:
         raise ResumeError(
@@ -234,7 +240,7 @@ def plan_join(
             f"the work stopped (it backs up at most {JOIN_BACK_MAX_M:g} m): drive it back "
             "behind that point"
         )
-    return JoinPlan(join_m, ahead)
+    return JoinPlan(join_m - JOIN_OVERLAP_M, ahead)
 
 
 __all__ = ["JoinPlan", "ResumeError", "ResumePoint", "plan_join", "resume_point"]
