@@ -274,6 +274,10 @@ test("a run from the console: first turn drawn before the start, the robot moves
   assert.ok(await page.evaluate(() => document.getElementById("run-state").hidden));
   await page.click("#stop");
   await page.waitForFunction(() => document.getElementById("run").textContent === "no run");
+  // A run stopped with passes left may be taken up where its work stopped.
+  await page.waitForSelector("#interrupted:not([hidden])");
+  assert.match(await page.textContent("#interrupted-text"), /^Run 1 stopped by the operator\.$/);
+  assert.equal(await page.textContent("#resume-interrupted"), "resume run 1");
 });
 
 test("a stored run replays with the scrubber, its statistics and exports; the 3D view follows", async () => {
