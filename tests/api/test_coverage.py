@@ -73,7 +73,7 @@ def test_a_pass_driven_live_is_worked_from_where_it_starts_to_the_field_edge(tmp
     assert whole["gaps"]["features"] == [], whole["gaps"]["features"]
     # "Finish this field": the passes left are the other five; a run finishing it begins at
     # the second pass, the simulator's robot put at its start.
-    assert reads.passes_left(str(db), field_id, None) == (1, 5)
+    assert reads.passes_left(str(db), field_id, None) == (1, 5, 0.0)
     # The ISO 11783-10 TimeLog: one record per located sample, the work state from the hitch.
     data = reads.exported(str(db), run_id, "isoxml.zip")
     records = zipfile.ZipFile(io.BytesIO(data)).read("TASKDATA/TLG00001.BIN")

@@ -356,3 +356,35 @@ def test_over_http_a_stopped_run_resumes_and_a_robot_off_its_pass_is_refused(tmp
             ws, lambda f: f["speed_setpoint_mps"] > 0.5 and f["run_id"] == run_id, timeout=20.0
         )[-1]
         assert going["hitch"]["height_m"] < 0.08 and going["run_status"] == "running"
+
+
+def test_finishing_a_field_takes_its_first_pass_up_where_its_work_ends(tmp_path):
+    """A run stopped mid-pass and never resumed; a run finishing the field drives that pass
+    from its start with the hoe raised to where the work ends, lowers it there and works the
+    rest: the two runs together leave no gap and work the strip they share twice only by
+    centimetres."""
+    db, store, writer, loop, field, field_id, run_id, _ = _stopped_run(tmp_path)
+    first, last, from_m = reads.passes_left(str(db), field_id, "right")
+    assert (first, last) == (0, 5) and 10.0 < from_m < 30.0, from_m  # 6 passes in the field
+    finish = store.create_run(field_id, {**SETTINGS, "first_pass": 1}, 1.78e9 + 100)
+    try:
+        loop.start_run(finish, field_id, field, "right", SPEED, 2, first_pass=0, from_m=from_m)
+        _drive(loop, lambda: loop.run is None, max_ticks=4000)
+        writer.flush(10.0)
+    finally:
+        loop.stop()
+        writer.close()
+    assert store.get_run(finish)["status"] == "completed"
+    before, after = store.samples(run_id), store.samples(finish)
+    events = store.events(finish)
+    store.close()
+    join = next(e for e in events if (e["data"] or {}).get("joined"))
+    up = VehicleParams().hitch_max_m - HITCH_DOWN_TOLERANCE_M
+    driving = [r for r in after if r["t"] < join["t"] and (r["speed_setpoint_mps"] or 0.0) > 0]
+    assert driving and all(r["hitch_m"] >= up for r in driving), "the hoe up to the join"
+    last_worked = _worked_hoe(before)[-1][1]
+    again = next(p for t, p in _worked_hoe(after) if t > join["t"])
+    assert math.dist(last_worked, again) < 0.10, math.dist(last_worked, again)
+    whole = json.loads(reads.field_coverage(str(db), field_id))
+    assert whole["gaps"]["features"] == [], [g["properties"] for g in whole["gaps"]["features"]]
+    assert [p["fraction"] >= 0.98 for p in whole["passes"][:2]] == [True, True]

@@ -19,6 +19,7 @@ from rowpilot.runs.coverage import (
     reach,
     swept,
     width_of,
+    worked_from_start_m,
 )
 
 HOE = Hoe(width_m=1.5, x_m=-1.4, y_m=0.0, down_below_m=0.07)
@@ -223,3 +224,16 @@ def test_a_robot_put_elsewhere_with_the_hoe_down_is_not_assumed_to_work_between(
     track = _join(_drive(0.75, -1, 20), _drive(0.75, 30, 51, t0=42.1))
     (gap,) = coverage(PASSES[:1], MAIN, track, HOE).gaps
     assert gap.bounds == pytest.approx((20.0, 0.0, 30.0, 1.5), abs=0.06)
+
+
+def test_how_far_a_pass_is_worked_from_its_start():
+    # Worked from x = -1 to 20, then not: 20 m of the first pass (to a cross-section, 0.1 m).
+    c = coverage(PASSES[:1], MAIN, _drive(0.75, -1, 20), HOE)
+    (target,) = c.pass_targets
+    far = worked_from_start_m(PASSES[0], target, c.worked, HOE.width_m)
+    assert far == pytest.approx(20.0, abs=0.11)
+    whole = coverage(PASSES[:1], MAIN, _drive(0.75, -1, 51), HOE)
+    assert worked_from_start_m(PASSES[0], target, whole.worked, HOE.width_m) == 50.0
+    # Driven 40 cm beside its line, under 90 % of each cross-section is worked: nothing counts.
+    off = coverage(PASSES[:1], MAIN, _drive(1.15, -1, 51), HOE)
+    assert worked_from_start_m(PASSES[0], target, off.worked, HOE.width_m) == 0.0

@@ -31,7 +31,7 @@ from rowpilot.planning.route import turn_room
 from rowpilot.planning.summary import summarize
 from rowpilot.runs import export, worked_export
 from rowpilot.runs.coverage import Coverage as RunsCoverage
-from rowpilot.runs.coverage import Hoe, Track, coverage_json
+from rowpilot.runs.coverage import Hoe, Track, coverage_json, worked_from_start_m
 from rowpilot.runs.coverage import field_coverage as runs_coverage
 from rowpilot.runs.store import RunStore
 from rowpilot.sensors.fix import FixQuality
@@ -363,12 +363,27 @@ def _field_worked(
 PASS_DONE = 0.98
 
 
-def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int] | None:
+#: A pass worked from its start at least this far is taken up from there by a finishing run
+#: (the robot driven along it with the hoe raised); less, it is worked again from its start.
+TAKE_UP_FROM_M = 1.0
+
+
+def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, int, float] | None:
     """The first stretch of passes (0-based, first and last, in the order a run with
     ``first_turn`` drives them) that the field's runs have not worked yet (each under
-    :data:`PASS_DONE` of its strip); None: every pass is worked, or no such field."""
+    :data:`PASS_DONE` of its strip), and how far the first of them is worked from its start
+    (0 under :data:`TAKE_UP_FROM_M`); None: every pass is worked, or no such field."""
     got = _field_worked(db, field_id, first_turn)
-    return None if got is None else first_unworked(got[1].pass_fractions())
+    if got is None:
+        return None
+    field, cov, _ = got
+    stretch = first_unworked(cov.pass_fractions())
+    if stretch is None:
+        return None
+    k, last = stretch
+    path = _mission_paths(field, {"first_turn": first_turn})[k]
+    far = worked_from_start_m(path, cov.pass_targets[k], cov.worked, _hoe(field).width_m)
+    return k, last, far if far >= TAKE_UP_FROM_M else 0.0
 
 
 def first_unworked(fractions: Sequence[float]) -> tuple[int, int] | None:

@@ -27,7 +27,7 @@ from rowpilot.navigator import Navigator
 from rowpilot.planning.mission import Mission
 from rowpilot.robot import RemoteControl, Robot, Sensed
 from rowpilot.runs.lifecycle import PauseCause, RunAction, TransitionError, next_status
-from rowpilot.runs.resume import ResumeError, ResumePoint
+from rowpilot.runs.resume import ResumeError, ResumePoint, point_on_pass
 from rowpilot.sensors.row_camera import RowCameraSource, ThreadedRowCamera, Vision
 from rowpilot.supervisor import MISSIONS, MissionKind
 from rowpilot.vehicle.kinematics import SteeringMode
@@ -245,19 +245,24 @@ class Commands:
         passes: int | None = None,
         mission: MissionKind = "gps",
         first_pass: int = 0,
+        from_m: float = 0.0,
     ) -> LiveRun:
         """Put the robot at the first pass of a field (or pass ``first_pass``: a run that
-        finishes a field begins at the first pass not worked) and start driving it autonomously
-        on a mission (``gps``, ``map-rows`` or ``follow-rows``)."""
+        finishes a field begins at the first pass not worked, and takes it up ``from_m`` along
+        it where it is worked that far from its start) and start driving it autonomously on a
+        mission (``gps``, ``map-rows`` or ``follow-rows``)."""
         with self._run_camera(field_, mission) as camera:
             # The plan and the navigator (seconds on a large field) outside the lock: the loop
             # ticks and the e-stop engages meanwhile.
             plan = Mission.for_run(field_, first_turn, passes)
-            if first_pass:
-                plan.resume_at(first_pass, first_pass, False)
+            if first_pass or from_m:
+                plan.resume_at(first_pass, first_pass, from_m > 0.0)
             navigator = self._navigator(field_, plan, mission)
+            # Driven along the pass, the hoe raised, to where its work from its start ends.
+            hoe = (self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
+            join = point_on_pass(first_pass, plan.line(first_pass), hoe, from_m) if from_m else None
             return self._start_run(
-                run_id, field_id, field_, plan, speed_mps, mission, camera, navigator
+                run_id, field_id, field_, plan, speed_mps, mission, camera, navigator, join
             )
 
     @contextmanager
@@ -289,6 +294,7 @@ class Commands:
         mission: MissionKind,
         camera: tuple[ThreadedRowCamera, Any] | None,
         navigator: Navigator,
+        join: ResumePoint | None,
     ) -> LiveRun:
         with self.lock:
             turn, count = plan.first_turn, plan.pass_count
@@ -303,6 +309,7 @@ class Commands:
                 run_id, field_id, field_, plan, mission, camera, navigator, at, speed_mps, settings
             )
             assert self.run is not None
+            self.run.resume_from = join
             self._run_event(
                 self.run,
                 f"run started: {mission}, {count} passes at {speed_mps:g} m/s, first turn {turn}",

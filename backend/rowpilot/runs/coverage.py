@@ -299,6 +299,49 @@ def field_coverage(
     return Coverage(target, targets, worked, gaps, overlap, swept_m2)
 
 
+#: Along a pass, a cross-section of its strip counts as worked when this share of it is.
+WORKED_SHARE = 0.9
+
+
+def worked_from_start_m(
+    path: Sequence[tuple[float, float]],
+    target: BaseGeometry,
+    worked: BaseGeometry,
+    width_m: float,
+    step_m: float = 0.1,
+) -> float:
+    """How far from its start a pass (its path, its strip ``target``) is worked without a
+    break, by cross-sections of the strip every ``step_m``, then to a centimetre between the
+    last worked and the first that is not (less than :data:`WORKED_SHARE` of it worked): 0,
+    its start is not worked; its length, all of it."""
+    line = LineString(path)
+    length = float(line.length)
+
+    def worked_at(station: float) -> bool:
+        p = line.interpolate(station)
+        q = line.interpolate(max(0.0, station - 0.01))
+        r = line.interpolate(min(length, station + 0.01))
+        hx, hy = r.x - q.x, r.y - q.y
+        norm = math.hypot(hx, hy) or 1.0
+        nx, ny = -hy / norm * width_m / 2.0, hx / norm * width_m / 2.0
+        cross = LineString([(p.x - nx, p.y - ny), (p.x + nx, p.y + ny)]).intersection(target)
+        return cross.length <= 1e-6 or cross.intersection(worked).length >= (
+            WORKED_SHARE * cross.length
+        )
+
+    s = 0.0
+    while s < length:
+        station = min(s + step_m, length)
+        if not worked_at(station):
+            lo, hi = s, station  # worked at lo (or the start), not at hi
+            while hi - lo > 0.01:
+                mid = (lo + hi) / 2.0
+                lo, hi = (mid, hi) if worked_at(mid) else (lo, mid)
+            return lo if s > 0.0 or worked_at(0.0) else 0.0
+        s = station
+    return length
+
+
 def _strip_to(points: Sequence[tuple[float, float]], along_m: float, width_m: float) -> Polygon:
     """A pass's strip from its start up to ``along_m`` along it."""
     part = substring(LineString(points), 0.0, along_m)

@@ -243,4 +243,30 @@ def plan_join(
     return JoinPlan(join_m - JOIN_OVERLAP_M, ahead)
 
 
-__all__ = ["JoinPlan", "ResumeError", "ResumePoint", "plan_join", "resume_point"]
+def point_on_pass(
+    k: int, line: polyline.Track, hoe: tuple[float, float], along_m: float
+) -> ResumePoint:
+    """Where the work on pass ``k`` (``line``) stopped when it is worked from its start to
+    ``along_m`` (a field's runs together): the robot's pose with the hoe there, heading along
+    the pass, as a cursor that :func:`plan_join` takes the robot back to."""
+    pts = list(line.points)
+    x, y = polyline.point_at(pts, along_m) if line.curved else _along(line, along_m)
+    h = line.heading_at(x, y)
+    c, s = math.cos(h), math.sin(h)
+    pose = (x - (c * hoe[0] - s * hoe[1]), y - (s * hoe[0] + c * hoe[1]), h)
+    return ResumePoint(0.0, k, k, True, None, pose, None, None)
+
+
+def _along(line: polyline.Track, along_m: float) -> tuple[float, float]:
+    h = line.heading_rad
+    return line.start[0] + along_m * math.cos(h), line.start[1] + along_m * math.sin(h)
+
+
+__all__ = [
+    "JoinPlan",
+    "ResumeError",
+    "ResumePoint",
+    "plan_join",
+    "point_on_pass",
+    "resume_point",
+]

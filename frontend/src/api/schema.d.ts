@@ -1827,7 +1827,7 @@ export interface components {
             gnss_degraded?: ("hold" | "slow" | "drive") | null;
             /**
              * Finish
-             * @description finish the field: work the first stretch of passes its runs have not worked (each under 98 % of its strip, GET /api/fields/{field_id}/coverage), from its first pass to its last; worked passes are not driven again (a later stretch is the next finishing run's); 409 when every pass is worked
+             * @description finish the field: work the first stretch of passes its runs have not worked (each under 98 % of its strip, GET /api/fields/{field_id}/coverage), from its first pass to its last, the first taken up where its work from its start ends (the robot driven there along it with the hoe raised); worked passes are not driven again (a later stretch is the next finishing run's); 409 when every pass is worked
              * @default false
              */
             finish: boolean;

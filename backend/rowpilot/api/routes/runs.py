@@ -62,8 +62,9 @@ class NewRun(Strict):
         default=False,
         description="finish the field: work the first stretch of passes its runs have not "
         "worked (each under 98 % of its strip, GET /api/fields/{field_id}/coverage), from its "
-        "first pass to its last; worked passes are not driven again (a later stretch is the "
-        "next finishing run's); 409 when every pass is worked",
+        "first pass to its last, the first taken up where its work from its start ends (the "
+        "robot driven there along it with the hoe raised); worked passes are not driven again "
+        "(a later stretch is the next finishing run's); 409 when every pass is worked",
     )
     allow_misfit: bool = PydField(
         default=False,
@@ -113,12 +114,12 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         busy = loop.start_refusal()
     if busy:
         raise HTTPException(409, detail=busy)
-    passes, first_pass = body.passes, 0
+    passes, first_pass, from_m = body.passes, 0, 0.0
     if body.finish:
         left = reads.passes_left(str(system.settings.db_path), body.field_id, turn)
         if left is None:
             raise HTTPException(409, detail=f"field {body.field_id} is worked whole: no pass left")
-        first_pass, last = left
+        first_pass, last, from_m = left
         passes = last + 1 if passes is None else min(passes, last + 1)
         if first_pass >= passes:
             raise HTTPException(409, detail=f"no pass left within the first {passes}")
@@ -132,6 +133,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         "speed_mps": speed,
         "passes": passes,
         "first_pass": first_pass + 1,
+        "first_pass_from_m": round(from_m, 3),
         "field_name": field.name,
         "mission": mission,
         "boundary_margin_m": field.settings.margin_m,
@@ -148,7 +150,7 @@ def start_run(body: NewRun, system: Sys, _: Operator) -> dict[str, Any]:
         system.viewer.set_field(field)
     try:
         started = loop.start_run(
-            run_id, body.field_id, field, turn, speed, passes, mission, first_pass
+            run_id, body.field_id, field, turn, speed, passes, mission, first_pass, from_m
         )
     except ControlError as exc:
         with contextlib.suppress(StoreError):  # the refusal is the answer; the row may stay
