@@ -58,6 +58,7 @@ class Commands:
         _heartbeat_wall: float
         _joystick_wall: float
         _last_sensed: Sensed | None
+        _sensed_here: bool
         _outbox: list[Event]
 
         def _navigator(
@@ -402,7 +403,7 @@ class Commands:
             # the record shows worked, working a few centimetres twice rather than missing them.
             where = point.pose or point.true_pose
             at = Pose(*where) if where is not None and self.robot.simulated else None
-            last = self._last_sensed
+            last = self._last_sensed if self._sensed_here else None
             if last is not None and last.pose is not None and last.gnss_age_s < FIX_FRESH_S:
                 hoe = (self.vehicle.hoe_x_m, self.vehicle.hoe_y_m)
                 try:  # the robot where it is now: refused at once if it cannot join from there
@@ -527,9 +528,9 @@ class Commands:
                 raise ControlError("the robot is in autonomous mode: stop the run first")
             self.robot.place(pose)
             # A joystick command from before must not drive it off from its new place, and
-            # what was sensed before tells of where it was.
+            # the position sensed before tells of where it was.
             self.remote.speed_mps = 0.0
-            self._last_sensed = None
+            self._sensed_here = False
 
     def _current(self, run_id: int | None = None) -> LiveRun:
         run = self.run

@@ -98,6 +98,9 @@ class ControlLoop(Commands):
         self._reading_cond = threading.Condition(self.lock)
         self._field = field_
         self._last_sensed: Sensed | None = None
+        #: The last sensed is of where the robot is: sensed since it was last placed (a
+        #: resumed run plans its way back from it, a run goes autonomous on it).
+        self._sensed_here = False
         # Events stored already, to publish with the next frame (the run's lifecycle).
         self._outbox: list[Event] = []
         # The simulated row camera: the real pipeline when it is installed (default).
@@ -161,7 +164,7 @@ class ControlLoop(Commands):
                 robot.frame = field_.frame
             if moved or not stay:
                 robot.place(start)
-                self._last_sensed = None  # of where it was
+                self._sensed_here = False  # what was sensed is of where it was
         self.control_dt = self.robot.control_dt
         old = getattr(self, "navigator", None)
         self.navigator = navigator or self._navigator(field_, mission, kind)
@@ -262,6 +265,7 @@ class ControlLoop(Commands):
             done = step.control_step(self.robot, self.navigator, self.remote, link_age)
             sensed, act = done.sensed, done.actuation
             self._last_sensed = sensed
+            self._sensed_here = True
             reading = self.robot.last_reading
             if reading is not None and (not self._readings or self._readings[-1] is not reading):
                 self._readings.append(reading)
@@ -287,7 +291,7 @@ class ControlLoop(Commands):
         run, last = self.run, self._last_sensed
         if run is None or not run.awaiting_fix or last is None or last.pose is None:
             return
-        if last.gnss_age_s < FIX_FRESH_S:
+        if self._sensed_here and last.gnss_age_s < FIX_FRESH_S:
             run.awaiting_fix = False
             if run.resume_from is not None:
                 v = self.vehicle

@@ -2578,6 +2578,12 @@ export interface components {
              */
             first_pass: number;
             /**
+             * First Pass From M
+             * @description a run finishing a field: how far along its first pass it took the work up (the field's runs had worked it that far from its start; 0: from the start)
+             * @default 0
+             */
+            first_pass_from_m: number;
+            /**
              * Field Name
              * @description the field's name when the run started
              */

@@ -46,6 +46,11 @@ class RunSettings(ResponseModel):
     first_pass: int = Field(
         default=1, description="the pass it began at (1-based; a run finishing a field: later)"
     )
+    first_pass_from_m: float = Field(
+        default=0.0,
+        description="a run finishing a field: how far along its first pass it took the work up "
+        "(the field's runs had worked it that far from its start; 0: from the start)",
+    )
     field_name: str = Field(description="the field's name when the run started")
     mission: MissionKind = Field(
         default="gps", description="the mission (runs stored before missions existed: gps)"
