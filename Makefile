@@ -60,6 +60,7 @@ bench: install console
 	$(BIN)/python bench/bench_turns.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_vision.py
+	$(BIN)/python bench/bench_vision_cases.py
 	$(BIN)/python bench/bench_server.py
 	$(BIN)/python bench/bench_estop_under_load.py
 	node bench/bench_replay.mjs

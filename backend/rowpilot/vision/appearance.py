@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -28,9 +28,16 @@ def _periodic_noise(rng: np.random.Generator, n: int, scale_px: float) -> np.nda
     return out / max(float(out.std()), 1e-12)
 
 
+#: The soil's mean colour (BGR): a brown clay loam.
+SOIL_BGR = (68.0, 92.0, 122.0)
+
+
 @functools.lru_cache(maxsize=4)
-def soil_tile(seed: int, res_m: float) -> tuple[np.ndarray, int]:
-    """A periodic soil texture (BGR, period n px at ``res_m``) stored 2n × 2n (read only)."""
+def soil_tile(
+    seed: int, res_m: float, base_bgr: tuple[float, float, float] = SOIL_BGR
+) -> tuple[np.ndarray, int]:
+    """A periodic soil texture (BGR, period n px at ``res_m``, mean colour ``base_bgr``) stored
+    2n × 2n (read only)."""
     rng = np.random.default_rng([seed, 0x5011])
     n = 1024
     moisture = _periodic_noise(rng, n, 0.25 / res_m)
@@ -39,7 +46,7 @@ def soil_tile(seed: int, res_m: float) -> tuple[np.ndarray, int]:
     light = 1.0 + 0.12 * moisture + 0.10 * clods + 0.07 * grain
     # clod tops catch the light, hollows between them are dark
     light += 0.08 * np.clip(clods - 1.2, 0.0, None) - 0.10 * np.clip(-clods - 1.3, 0.0, None)
-    base = np.array([68.0, 92.0, 122.0])  # brown, BGR
+    base = np.array(base_bgr)
     tint = 0.04 * moisture[..., None] * np.array([1.0, 0.0, -1.0])
     img = base[None, None, :] * (light[..., None] + tint)
     # a few pale stones
@@ -130,3 +137,15 @@ def leaf_layouts(rng: np.random.Generator, crop: CropField) -> LeafLayouts:
             dist[i, :k] = 0.55
             color[i, :k] = np.array([78, 122, 78]) * rng.uniform(0.85, 1.1)
     return LeafLayouts(angle, dist, length, width, np.clip(color, 0, 255).astype(np.uint8))
+
+
+def faded(
+    layouts: LeafLayouts, soil_bgr: tuple[float, float, float], contrast: float
+) -> LeafLayouts:
+    """The leaves' colours moved towards the soil's: ``contrast`` 1 keeps them, 0 makes them
+    soil (seedlings that barely stand out: pale, small, dusty or in low sun)."""
+    if contrast >= 1.0:
+        return layouts
+    soil = np.array(soil_bgr)
+    color = soil + contrast * (layouts.color.astype(float) - soil)
+    return replace(layouts, color=np.clip(color, 0, 255).astype(np.uint8))

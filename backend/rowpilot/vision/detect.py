@@ -9,14 +9,18 @@ The method, in the ground plane:
 2. Vegetation: normalised excess green (2G − R − B)/(R + G + B + k), which shadows and uneven
    light leave almost unchanged, thresholded with Otsu over the visible cells. Bare soil, where
    Otsu would split noise, is refused by a floor on the threshold, a contrast test between the
-   two classes and a minimum vegetation fraction.
+   two classes and a minimum vegetation fraction; where the fixed floor leaves too little
+   vegetation or contrast, a lower floor and contrast measured against this image's soil (its
+   median excess green and the spread about it, the soil being most of the ground), so that
+   seedlings that barely stand out from their soil are still seen.
 3. A comb of parallel rows ``row_spacing_m`` apart: for each candidate heading (coarse, then
    fine) the vegetation's perpendicular coordinates are folded modulo the row spacing within
    the three-row window; the heading and phase with the most vegetation in one band win (a
    Hough transform specialised to a known spacing).
-4. Least squares on the three rows nearest the centre line: vegetation within ``band_m`` of a
-   row, a shared heading and one intercept per row, refitted with a shrinking band so weeds
-   between the rows do not pull it.
+4. Least squares on the three rows nearest the centre line: vegetation within a band of a row,
+   a shared heading and one intercept per row, refitted with a shrinking band so weeds between
+   the rows do not pull it. The band is ``band_m`` or, for a canopy wider than that, half the
+   width of the comb's peak (up to a third of the row spacing).
 
 Conventions (vehicle frame x forward, y left): ``offset_m`` is εδ_img, the distance along the
 image border nearest the robot from the camera's centre line (y = camera.y_m) to the nearest
@@ -70,10 +74,18 @@ class DetectorParams:
         cell_across_m, cell_along_m: bird's-eye cell size across and along the rows.
         smooth_px: box filter on the bird's-eye image against sensor noise (1: none).
         exg_offset: k in the normalised excess green (keeps dark pixels from amplifying noise).
-        exg_floor: lowest accepted vegetation threshold (bare soil stays below it).
-        min_contrast: least difference between the two classes' mean excess green.
+        exg_floor: lowest vegetation threshold, and ...
+        min_contrast: ... least difference between the two classes' mean excess green, where
+            the image's vegetation stands out that much (bare soil stays below them);
+        low_exg_floor: where it does not (too little vegetation, too little contrast), the
+            lowest threshold the image's own soil allows: its median plus ``soil_sigmas`` of its
+            spreads (1.4826 × the median absolute deviation of the image's excess green), not
+            below this, not above ``exg_floor``; ...
+        low_min_contrast: ... and the contrast at least ``contrast_sigmas`` spreads, not below
+            this, not above ``min_contrast``.
         min_vegetation_fraction: least share of the visible ground that is vegetation.
-        band_m: half width of a row's band in the least-squares fit.
+        band_m: half width of a row's band in the least-squares fit (at least; wider for a
+            wide canopy).
         min_coverage: share of a row's visible length that must hold vegetation for the row
             to count as seen.
         min_confidence: below it no rows are reported.
@@ -89,6 +101,10 @@ class DetectorParams:
     exg_offset: float = 60.0
     exg_floor: float = 0.15
     min_contrast: float = 0.15
+    low_exg_floor: float = 0.04
+    low_min_contrast: float = 0.05
+    soil_sigmas: float = 4.0
+    contrast_sigmas: float = 6.0
     min_vegetation_fraction: float = 0.004
     band_m: float = ROW_BAND_M
     min_coverage: float = 0.4
@@ -103,12 +119,18 @@ class RowFit:
         vegetation_fraction: share of the visible ground classed as vegetation.
         threshold: the excess-green threshold used (Otsu's, or the floor).
         contrast: difference of the two classes' mean excess green.
+        soil_sigma: the soil's spread of excess green (1.4826 × its median absolute deviation;
+            NaN when the fixed floor sufficed and it was not needed).
+        band_m: the row band's half width used (``band_m``, or wider for a wide canopy).
         heading_rad: the fitted εθ_img (NaN before the fit).
         laterals_m: the three rows' lateral positions at the near border (m, positive left),
             right to left.
         coverage: per row, the share of its visible length holding vegetation.
         share: vegetation within the rows' bands over that within the three-row window.
         peakedness: vegetation in the bands over that in the bands and their flanks.
+        modulation: the folded profile across the rows (the three-row window, 1 cm bins,
+            smoothed ±2 cm): (most − least) / (most + least); 1 where the ground between the
+            rows is bare, 0 for vegetation spread evenly.
         confidence: the detection's confidence.
         rows_found, offset_m: the answer (offset NaN unless found).
         reason: why no rows were reported ("" when found).
@@ -117,26 +139,35 @@ class RowFit:
     vegetation_fraction: float
     threshold: float
     contrast: float
+    soil_sigma: float = 0.0
+    band_m: float = ROW_BAND_M
     heading_rad: float = math.nan
     laterals_m: tuple[float, ...] = ()
     coverage: tuple[float, ...] = ()
     share: float = 0.0
     peakedness: float = 0.0
+    modulation: float = 0.0
     confidence: float = 0.0
     rows_found: bool = False
     offset_m: float = math.nan
     reason: str = ""
 
 
+#: A canopy's width is read from the comb only where the ground between the rows is bare: its
+#: profile's floor under this share of its peak.
+_TROUGH_SHARE = 0.1
 #: Rows of the comb fitted around the centre line (the nearest row and one each side).
 _ROWS = (-1, 0, 1)
 #: Vegetation cells the coarse comb search uses at most (more are thinned evenly).
 _COARSE_POINTS = 2000
 #: Confidence: share, peakedness and coverage each count 0 below the first figure and 1 above
 #: the second (from their distributions on rendered crops and on weeds-only ground: docs/vision.md)
-_SHARE_RAMP = (0.45, 0.70)
+_SHARE_RAMP = (0.65, 0.85)
 _PEAK_RAMP = (0.60, 0.85)
 _COVER_RAMP = (0.35, 0.65)
+#: Among big weeds: a lower share counts when the two best rows run unbroken (their coverage).
+_WEEDY_SHARE_RAMP = (0.30, 0.45)
+_UNBROKEN_RAMP = (0.85, 1.0)
 
 
 def _ramp(x: float, lo: float, hi: float) -> float:
@@ -201,8 +232,14 @@ class RowDetector:
             borderMode=cv2.BORDER_CONSTANT,
         )
 
-    def vegetation(self, image_bgr: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """The bird's-eye vegetation mask, the threshold used and the class contrast."""
+    def vegetation(self, image_bgr: np.ndarray) -> tuple[np.ndarray, float, float, float, float]:
+        """The bird's-eye vegetation mask, the threshold used, the class contrast, the contrast
+        that threshold needs and the soil's spread of excess green.
+
+        The fixed floor first (``exg_floor``, ``min_contrast``): where the vegetation stands
+        out that much, fainter green (weeds' blurred edges, noise) stays out of the mask. Only
+        where it leaves too little vegetation or too little contrast (seedlings that barely
+        stand out from their soil) the image's own soil sets a lower floor."""
         p = self.params
         bev: np.ndarray = self.birds_eye(image_bgr).astype(np.float32)
         if p.smooth_px > 1:
@@ -211,14 +248,28 @@ class RowDetector:
         den = cv2.transform(bev, self._exg_mats[1])
         exg = num / (den + np.float32(p.exg_offset))
         vals = exg[self._valid]
-        thr = _otsu(vals, -0.5, 1.5)
-        thr = max(thr, p.exg_floor)
-        above = vals > thr
-        n_above = int(above.sum())
-        if n_above == 0 or n_above == vals.size:
-            return np.zeros_like(self._valid), thr, 0.0
-        contrast = float(vals[above].mean() - vals[~above].mean())
-        return (exg > thr) & self._valid, thr, contrast
+        otsu = _otsu(vals, -0.5, 1.5)
+
+        def split(floor: float) -> tuple[float, float, float]:
+            thr = max(otsu, floor)
+            above = vals > thr
+            n = int(above.sum())
+            if n == 0 or n == vals.size:
+                return thr, 0.0, 0.0
+            return thr, float(vals[above].mean() - vals[~above].mean()), n / vals.size
+
+        thr, contrast, fraction = split(p.exg_floor)
+        needed, sigma = p.min_contrast, math.nan
+        if contrast < needed or fraction < p.min_vegetation_fraction:
+            # the soil: most of the ground, its median and spread (robust to the plants)
+            soil = float(np.median(vals))
+            sigma = 1.4826 * float(np.median(np.abs(vals - soil)))
+            low = min(max(p.low_exg_floor, soil + p.soil_sigmas * sigma), p.exg_floor)
+            needed = min(max(p.low_min_contrast, p.contrast_sigmas * sigma), p.min_contrast)
+            thr, contrast, fraction = split(low)
+        if fraction == 0.0:
+            return np.zeros_like(self._valid), thr, 0.0, needed, sigma
+        return (exg > thr) & self._valid, thr, contrast, needed, sigma
 
     def __call__(self, image_bgr: np.ndarray) -> RowDetection:
         """Detect the rows in one BGR image of this camera."""
@@ -238,21 +289,26 @@ class RowDetector:
                 f"{image_bgr.shape} of {image_bgr.dtype}"
             )
         p = self.params
-        veg, thr, contrast = self.vegetation(image_bgr)
+        veg, thr, contrast, needed, sigma = self.vegetation(image_bgr)
         rr, cc = np.nonzero(veg)
         fraction = rr.size / max(self._n_valid, 1)
-        fit = RowFit(vegetation_fraction=fraction, threshold=thr, contrast=contrast)
-        if contrast < p.min_contrast:
+        fit = RowFit(fraction, thr, contrast, sigma)
+        if contrast < needed:
             return replace(fit, reason="no green against the soil (bare soil)")
         if fraction < p.min_vegetation_fraction:
             return replace(fit, reason="too little vegetation")
         a = self._a[rr]
         b = self._b[cc]
-        theta, rho0 = self._comb(a, b)
-        return self._refine(fit, a, b, theta, rho0)
+        theta, rho0, width = self._comb(a, b)
+        # A wide canopy widens the band: to half the comb's peak, as far as the vegetation's
+        # share of the ground can fill it (scattered weeds cannot), up to a third of the spacing.
+        d = p.row_spacing_m
+        band = min(max(p.band_m, min(0.5 * width, fraction * d)), d / 3.0)
+        return self._refine(replace(fit, band_m=band), a, b, theta, rho0)
 
-    def _comb(self, a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-        """Heading and perpendicular position of the nearest row from the folded comb."""
+    def _comb(self, a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+        """Heading and perpendicular position of the nearest row from the folded comb, and
+        the width of the comb's peak (the canopy's, at half its height above the floor)."""
         p = self.params
         d = p.row_spacing_m
         step = 0.02
@@ -260,9 +316,9 @@ class RowDetector:
         coarse = np.arange(-p.max_heading_rad, p.max_heading_rad + 1e-9, step)
         # the coarse search needs no more than a couple of thousand cells: thin evenly
         thin = max(a.size // _COARSE_POINTS, 1)
-        th, phase = _comb_search(a[::thin], b[::thin], coarse, d, window)
-        th, phase = _comb_search(a, b, th + np.linspace(-step, step, 9), d, window)
-        return th, phase - d * round(phase / d)
+        th, phase, _ = _comb_search(a[::thin], b[::thin], coarse, d, window)
+        th, phase, width = _comb_search(a, b, th + np.linspace(-step, step, 9), d, window)
+        return th, phase - d * round(phase / d), width
 
     def _refine(
         self, fit: RowFit, a: np.ndarray, b: np.ndarray, theta: float, rho0: float
@@ -277,8 +333,8 @@ class RowDetector:
         sel = np.zeros(a.shape, dtype=bool)
         j = np.zeros(a.shape, dtype=np.int64)
         resid = np.zeros(a.shape)
-        band = p.band_m
-        for band in (p.band_m, p.band_m, 0.8 * p.band_m, 0.8 * p.band_m):
+        band = fit.band_m
+        for band in (fit.band_m, fit.band_m, 0.8 * fit.band_m, 0.8 * fit.band_m):
             c, s = math.cos(theta), math.sin(theta)
             rho = b * c - a * s
             # each point's row from the per-row intercepts where known, else from the comb
@@ -314,10 +370,18 @@ class RowDetector:
         c = math.cos(theta)
         in_window = np.abs((b * c - a * math.sin(theta)) - rho0) < 1.5 * d
         share = inner / max(float(in_window.sum()), 1.0)
+        folded = _profile(b * c - a * math.sin(theta) - rho0, d, 1.5 * d)
+        modulation = float((folded.max() - folded.min()) / max(folded.max() + folded.min(), 1.0))
         seen = coverage >= p.min_coverage
         n_seen = int(seen.sum())
         best_two = float(np.mean(np.sort(coverage)[-2:]))
-        conf = _ramp(share, *_SHARE_RAMP) * _ramp(peak, *_PEAK_RAMP) * _ramp(best_two, *_COVER_RAMP)
+        # Rows hold most of the vegetation near them; among big weeds they hold less of it,
+        # but run unbroken the whole length of the image, which scattered weeds do not.
+        in_rows = max(
+            _ramp(share, *_SHARE_RAMP),
+            _ramp(share, *_WEEDY_SHARE_RAMP) * _ramp(best_two, *_UNBROKEN_RAMP),
+        )
+        conf = in_rows * _ramp(peak, *_PEAK_RAMP) * _ramp(best_two, *_COVER_RAMP)
         lateral = np.where(seen & ~np.isnan(intercepts), intercepts, (rho0 + js * d) / c)
         fit = replace(
             fit,
@@ -326,6 +390,7 @@ class RowDetector:
             coverage=tuple(float(x) for x in coverage),
             share=share,
             peakedness=peak,
+            modulation=modulation,
             confidence=conf,
         )
         if n_seen < 2:
@@ -379,11 +444,25 @@ def _otsu(vals: np.ndarray, lo: float, hi: float, nbins: int = 256) -> float:
     return float(centres[int(np.argmax(sigma_b))] + 0.5 * width)
 
 
+def _profile(rho: np.ndarray, spacing: float, window: float) -> np.ndarray:
+    """Vegetation across the rows folded modulo the spacing (1 cm bins at 0.5 m, within
+    ``window`` of the nearest row), smoothed by a circular ±2-bin box."""
+    nb = 50
+    inside = np.abs(rho) < window
+    k = (np.floor((rho[inside] / spacing) * nb).astype(np.int64)) % nb
+    hist = np.bincount(k, minlength=nb).astype(float)
+    smooth = hist.copy()
+    for sh in (-2, -1, 1, 2):
+        smooth += np.roll(hist, sh)
+    return smooth
+
+
 def _comb_search(
     a: np.ndarray, b: np.ndarray, thetas: np.ndarray, spacing: float, window: float
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
     """The heading and row phase (perpendicular coordinate modulo the spacing) with the most
-    vegetation in one band, over candidate headings."""
+    vegetation in one band, over candidate headings; and the width of that peak at half its
+    height above the folded profile's floor."""
     nb = 50  # 1 cm bins at 0.5 m spacing
     n_t = len(thetas)
     c = np.cos(thetas).astype(np.float32)[:, None]
@@ -408,7 +487,20 @@ def _comb_search(
     den = y0 - 2.0 * y1 + y2
     frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
     phase = ((m + 0.5 + frac) * spacing / nb) % spacing
-    return float(thetas[i]), float(phase)
+    # the peak's width: the bins around it above a quarter of its height over the profile's
+    # floor (a plant's disc folds to a half ellipse, its leaves denser near its centre), less
+    # the 4 bins the ±2-bin box added
+    floor = float(np.percentile(row, 10))
+    half = floor + 0.25 * (float(row[m]) - floor)
+    left = right = 0
+    while left + right < nb - 1 and row[(m - left - 1) % nb] >= half:
+        left += 1
+    while left + right < nb - 1 and row[(m + right + 1) % nb] >= half:
+        right += 1
+    width = max(left + right + 1 - 4, 1) * spacing / nb
+    if floor > _TROUGH_SHARE * float(row[m]):
+        width = 0.0  # no bare ground between the rows: no canopy width to be had from it
+    return float(thetas[i]), float(phase), float(width)
 
 
 def detect_rows(

@@ -25,7 +25,14 @@ import numpy as np
 from rowpilot.geometry import Pose
 from rowpilot.sensors.camera import CameraParams
 from rowpilot.vehicle.params import VehicleParams
-from rowpilot.vision.appearance import cloud_tile, leaf_layouts, noise_bank, soil_tile
+from rowpilot.vision.appearance import (
+    SOIL_BGR,
+    cloud_tile,
+    faded,
+    leaf_layouts,
+    noise_bank,
+    soil_tile,
+)
 from rowpilot.vision.crop import CROP, CropField
 from rowpilot.vision.views import pose_for_view, poses_along_first_pass, row_truth
 
@@ -61,6 +68,9 @@ class RenderParams:
             shadow (ground clearance 0.5 m, §2.1).
         cloud_cover: share of the ground under cloud shadow (0: none).
         wind_mps: drift of the cloud shadows (east, north).
+        soil_bgr: the soil's mean colour (BGR; brown by default).
+        plant_contrast: how far the plants' colours stand out from the soil's (1: their own
+            greens; 0: soil-coloured).
     """
 
     ortho_res_m: float = 0.005
@@ -75,6 +85,8 @@ class RenderParams:
     robot_clearance_m: float = 0.5
     cloud_cover: float = 0.3
     wind_mps: tuple[float, float] = (1.5, 0.5)
+    soil_bgr: tuple[float, float, float] = SOIL_BGR
+    plant_contrast: float = 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,7 +145,7 @@ class CameraRenderer:
         uu, vv = np.meshgrid((cu - camera.cx_px) / w, (cv - camera.cy_px) / h)
         self._cuv = (uu, vv)
         self._vignette = 1.0 - p.vignetting * (uu**2 + vv**2) / 0.5
-        self._soil, self._soil_period = soil_tile(seed, res)
+        self._soil, self._soil_period = soil_tile(seed, res, tuple(p.soil_bgr))
         self._clouds = cloud_tile(seed)
         self._sun_az = (
             p.sun_azimuth_rad
@@ -146,7 +158,7 @@ class CameraRenderer:
             else float(rng.uniform(25.0, 50.0))
         )
         self._noise = noise_bank(seed, (h, w), p.noise_sigma)
-        self._leaves = leaf_layouts(rng, crop)
+        self._leaves = faded(leaf_layouts(rng, crop), p.soil_bgr, p.plant_contrast)
 
     # -- public -------------------------------------------------------------------------------
 
