@@ -68,7 +68,7 @@ def test_readable_lines_and_bad_files(rendered, tmp_path):
     text = tmp_path / "notes.png"
     text.write_text("not an image")
     small = tmp_path / "small.png"
-    cv2.imwrite(str(small), np.zeros((48, 64, 3), dtype=np.uint8))
+    cv2.imwrite(str(small), np.zeros((64, 64, 3), dtype=np.uint8))  # square: another camera
     res = run(
         "vision", "detect", str(good), str(missing), str(jpeg), str(text), str(bare), str(small)
     )
@@ -81,7 +81,8 @@ def test_readable_lines_and_bad_files(rendered, tmp_path):
     assert res.stderr.splitlines() == [
         f"error: {missing}: No such file or directory",
         f"error: {text}: not an image file OpenCV can read",
-        f"error: {small}: the image is 64×48 px, the camera's are 659×494 (see --camera)",
+        f"error: {small}: the image is 64×64 px, the camera's are 659×494, of another aspect: "
+        "not the same view resized (see --camera)",
     ]
     res = run("vision", "detect", str(bare), "--json")
     rec = json.loads(res.stdout)
@@ -100,3 +101,20 @@ def test_camera_file(rendered, tmp_path):
     assert res.stderr.strip().splitlines() == [
         f"error: {cam}:2: unknown key 'lens' (known: width_px, height_px, fx_px, fy_px, cx_px, cy_px, height_m, tilt_deg, x_m, y_m)"
     ]
+
+
+def test_an_image_of_another_size_is_the_same_camera_resized(rendered, tmp_path):
+    """A 1.5× image and a half-size one of the same view: the intrinsics scaled, the same rows
+    (within the resampling's millimetres)."""
+    frame = rendered / "frame_0002.png"
+    image = cv2.imread(str(frame))
+    big, half = tmp_path / "big.png", tmp_path / "half.png"
+    cv2.imwrite(str(big), cv2.resize(image, (988, 741), interpolation=cv2.INTER_CUBIC))
+    cv2.imwrite(str(half), cv2.resize(image, (330, 247), interpolation=cv2.INTER_AREA))
+    res = run("vision", "detect", str(frame), str(big), str(half), "--json")
+    assert res.returncode == 0, res.stderr
+    recs = [json.loads(line) for line in res.stdout.splitlines()]
+    assert all(r["rows_found"] for r in recs)
+    for r in recs[1:]:
+        assert abs(r["offset_m"] - recs[0]["offset_m"]) < 0.01, recs
+        assert abs(r["heading_rad"] - recs[0]["heading_rad"]) < 0.01, recs

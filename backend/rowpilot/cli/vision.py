@@ -37,7 +37,9 @@ def _vision_detect(args: argparse.Namespace) -> int:
     from rowpilot.vision.detect import DetectorParams, RowDetector
 
     camera = _camera(args)
-    detector = RowDetector(camera, DetectorParams(row_spacing_m=args.row_spacing))
+    params = DetectorParams(row_spacing_m=args.row_spacing)
+    # one detector per image size: another size is the same camera resized (intrinsics scaled)
+    detectors = {(camera.width_px, camera.height_px): RowDetector(camera, params)}
     status = 0
     for name in args.images:
         try:
@@ -51,14 +53,14 @@ def _vision_detect(args: argparse.Namespace) -> int:
             status = EXIT_ERROR
             continue
         h, w = image.shape[:2]
-        if (w, h) != (camera.width_px, camera.height_px):
-            print(
-                f"error: {name}: the image is {w}×{h} px, the camera's are "
-                f"{camera.width_px}×{camera.height_px} (see --camera)",
-                file=sys.stderr,
-            )
-            status = EXIT_ERROR
-            continue
+        detector = detectors.get((w, h))
+        if detector is None:
+            try:
+                detector = detectors[(w, h)] = RowDetector(camera.scaled_to(w, h), params)
+            except ValueError as exc:
+                print(f"error: {name}: {exc}", file=sys.stderr)
+                status = EXIT_ERROR
+                continue
         det = detector(image)
         if args.json:
             found = det.rows_found

@@ -8,7 +8,7 @@ Vehicle frame: x forward, y left, z up, origin at the robot middle on the ground
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +33,33 @@ class CameraParams:
     tilt_deg: float = 37.0
     x_m: float = 1.20
     y_m: float = 0.0
+
+    def scaled_to(self, width_px: int, height_px: int) -> CameraParams:
+        """The same camera for images of another size (a resized or binned image of the same
+        view): the intrinsics scaled.
+
+        Raises:
+            ValueError: the size's aspect differs from this camera's by more than 1 % (a
+                cropped image, or another camera), naming both sizes.
+        """
+        if (width_px, height_px) == (self.width_px, self.height_px):
+            return self
+        fx, fy = width_px / self.width_px, height_px / self.height_px
+        if width_px <= 0 or height_px <= 0 or abs(fx / fy - 1.0) > 0.01:
+            raise ValueError(
+                f"the image is {width_px}×{height_px} px, the camera's are "
+                f"{self.width_px}×{self.height_px}, of another aspect: not the same view "
+                "resized (see --camera)"
+            )
+        return replace(
+            self,
+            width_px=width_px,
+            height_px=height_px,
+            fx_px=self.fx_px * fx,
+            fy_px=self.fy_px * fy,
+            cx_px=(self.cx_px + 0.5) * fx - 0.5,
+            cy_px=(self.cy_px + 0.5) * fy - 0.5,
+        )
 
     def ray(self, u_px: float, v_px: float) -> tuple[float, float, float]:
         """Direction of the ray through a pixel, in the vehicle frame (not normalised)."""

@@ -49,15 +49,7 @@ class Case:
 
 def _scaled(camera: CameraParams, factor: float) -> CameraParams:
     """The same camera with an image ``factor`` times larger (the intrinsics scaled)."""
-    return replace(
-        camera,
-        width_px=round(camera.width_px * factor),
-        height_px=round(camera.height_px * factor),
-        fx_px=camera.fx_px * factor,
-        fy_px=camera.fy_px * factor,
-        cx_px=camera.cx_px * factor,
-        cy_px=camera.cy_px * factor,
-    )
+    return camera.scaled_to(round(camera.width_px * factor), round(camera.height_px * factor))
 
 
 def cases() -> tuple[Case, ...]:
