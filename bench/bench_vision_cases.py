@@ -34,14 +34,14 @@ def main() -> None:
         fixed = DetectorParams(low_exg_floor=0.15, low_min_contrast=0.15)
         settings.append(("fixed 0.15", fixed))
     print(f"{args.count} images per case, crop seeds 0–2, one core")
-    print(f"{'case':28s} {'detector':10s} found correct wrong missed  median err  ms p50")
+    print(f"{'case':34s} {'detector':10s} found correct wrong missed  median err  ms p50")
     t0 = time.perf_counter()
     for case in cases():
         for label, params in settings:
             j = run_case(field, case, args.count, seeds=(0, 1, 2), detector=params)
             err = f"{j.offset_median_m * 100:5.2f} cm" if j.correct else "    —   "
             print(
-                f"{case.name:28s} {label:10s} {j.found:5d} {j.correct:7d} {j.wrong:5d} "
+                f"{case.name:34s} {label:10s} {j.found:5d} {j.correct:7d} {j.wrong:5d} "
                 f"{j.missed:6d}  {err}  {j.ms_p50:6.2f}"
             )
     print(f"({time.perf_counter() - t0:.0f} s)")

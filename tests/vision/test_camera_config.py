@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from rowpilot.field import FieldError
@@ -32,7 +34,7 @@ def test_absent_keys_take_the_defaults_and_ints_are_numbers(tmp_path):
     [
         (
             "width_px = 659\nzoom = 2\n",
-            ":2: unknown key 'zoom' (known: width_px, height_px, fx_px, fy_px, cx_px, cy_px, height_m, tilt_deg, x_m, y_m)",
+            ":2: unknown key 'zoom' (known: width_px, height_px, fx_px, fy_px, cx_px, cy_px, height_m, tilt_deg, x_m, y_m, roll_deg)",
         ),
         ("\n\nwidth_px = 659.0\n", ":3: width_px must be an integer, not 659.0"),
         ('fx_px = "380"\n', ":1: fx_px must be a number, not '380'"),
@@ -48,6 +50,7 @@ def test_absent_keys_take_the_defaults_and_ints_are_numbers(tmp_path):
             ":1: the image's top border sees the horizon: tilt_deg 60.0 + 33.0° above the optical axis must stay below 89°",
         ),
         ("x_m = 12\n", ":1: x_m must be within 10 m of the robot middle, not 12.0"),
+        ("roll_deg = 25\n", ":1: roll_deg must be within ±20°, not 25.0"),
         ("tilt_deg = \n", ":1: invalid TOML: Invalid value (at line 1, column 12)"),
     ],
 )
@@ -67,3 +70,24 @@ def test_missing_and_binary_files(tmp_path):
     bad.write_bytes(b"\xff\xfe tilt")
     with pytest.raises(CameraConfigError, match="not UTF-8"):
         load_camera(bad)
+
+
+@pytest.mark.parametrize("roll", [-4.0, 0.0, 3.0])
+def test_a_rolled_camera_sees_the_ground_it_rays_to(roll):
+    """ground_to_pixel inverts pixel_to_ground with a roll, and a roll to the right (right side
+    down) sees the ground to the right nearer: its right near corner moves towards the robot."""
+    from dataclasses import replace
+
+    from rowpilot.sensors.camera import CameraParams
+
+    cam = replace(CameraParams(), roll_deg=roll)
+    for u, v in ((10.0, 480.0), (329.0, 246.5), (650.0, 20.0)):
+        g = cam.pixel_to_ground(u, v)
+        assert g is not None
+        back = cam.ground_to_pixel(*g)
+        assert back is not None and back == pytest.approx((u, v), abs=1e-6)
+    level = CameraParams().footprint()
+    near_right, near_left = cam.footprint()[0], cam.footprint()[3]
+    if roll > 0:
+        assert math.hypot(*near_right) < math.hypot(*level[0])
+        assert math.hypot(*near_left) > math.hypot(*level[3])

@@ -27,6 +27,7 @@ AT_LEAST = {
     "sparse rows": 18,
     "big weeds": 19,
     "another image size (1.5×)": 20,
+    "camera rolled 3°, in camera.toml": 20,
 }
 
 
@@ -72,3 +73,27 @@ def test_faded_plants_move_towards_the_soil_colour(field):
     leaf = layouts.color[0, 2].astype(float)
     assert half.color[0, 2] == pytest.approx((leaf + np.array(soil)) / 2, abs=1.0)
     assert faded(layouts, soil, 0.0).color[0, 2] == pytest.approx(soil, abs=0.5)
+
+
+def test_an_unknown_roll_shifts_every_offset_by_the_height_times_the_roll(field):
+    """A camera rolled 3° that the detector takes for level: each row found, each offset off by
+    the same 4–6 cm (0.9 m × tan 3° ≈ 4.7 cm, more towards the far border), the heading not:
+    a roll must be known (camera.toml's ``roll_deg``) or estimated, not left to the detector."""
+    import numpy as np
+
+    from rowpilot.vision.evaluate import evaluate
+
+    case = CASES["camera rolled 3°, not known"]
+    samples = evaluate(
+        field,
+        case.camera,
+        20,
+        (0, 1),
+        crop_params=case.crop,
+        render_params=case.render,
+        detector_camera=case.believed,
+    )
+    assert all(s.detection.rows_found for s in samples)
+    offsets = np.array([s.offset_error_m for s in samples])
+    assert offsets.min() > 0.04 and offsets.max() < 0.06, offsets
+    assert np.abs([s.heading_error_rad for s in samples]).max() < 0.01

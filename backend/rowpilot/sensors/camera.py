@@ -21,6 +21,8 @@ class CameraParams:
         height_m: lens height above the ground (0.9 m).
         tilt_deg: optical axis from the vertical, looking forward (37°).
         x_m, y_m: the camera's position in the vehicle frame.
+        roll_deg: the camera rolled about the vehicle's forward axis, positive with its right
+            side down (a robot leaning on uneven soil; 0 on flat ground).
     """
 
     width_px: int = 659
@@ -33,6 +35,7 @@ class CameraParams:
     tilt_deg: float = 37.0
     x_m: float = 1.20
     y_m: float = 0.0
+    roll_deg: float = 0.0
 
     def scaled_to(self, width_px: int, height_px: int) -> CameraParams:
         """The same camera for images of another size (a resized or binned image of the same
@@ -67,11 +70,11 @@ class CameraParams:
         dx = (u_px - self.cx_px) / self.fx_px
         dy = (v_px - self.cy_px) / self.fy_px
         # optical axis (sin t, 0, -cos t); image right (0, -1, 0); image down (-cos t, 0, -sin t)
-        return (
-            math.sin(t) - dy * math.cos(t),
-            -dx,
-            -math.cos(t) - dy * math.sin(t),
-        )
+        rx, ry, rz = math.sin(t) - dy * math.cos(t), -dx, -math.cos(t) - dy * math.sin(t)
+        if not self.roll_deg:
+            return (rx, ry, rz)
+        r = math.radians(self.roll_deg)  # about x: right side down turns y (left) up
+        return (rx, ry * math.cos(r) - rz * math.sin(r), ry * math.sin(r) + rz * math.cos(r))
 
     def pixel_to_ground(self, u_px: float, v_px: float) -> tuple[float, float] | None:
         """Where a pixel's ray meets flat ground, in the vehicle frame; None above the horizon."""
@@ -85,6 +88,9 @@ class CameraParams:
         """The pixel that sees a ground point (vehicle frame); None if behind the camera."""
         t = math.radians(self.tilt_deg)
         px, py, pz = x_m - self.x_m, y_m - self.y_m, -self.height_m
+        if self.roll_deg:
+            r = math.radians(self.roll_deg)
+            py, pz = py * math.cos(r) + pz * math.sin(r), -py * math.sin(r) + pz * math.cos(r)
         zc = px * math.sin(t) - pz * math.cos(t)
         if zc <= 1e-9:
             return None
@@ -107,10 +113,10 @@ class CameraParams:
 
     def image_borders(self) -> tuple[float, float]:
         """x (vehicle frame) of the image's near and far borders on the ground: the bottom and
-        the top pixel rows (an untilted-in-roll pinhole sees each pixel row as a line across
-        x)."""
+        the top pixel rows (an unrolled pinhole sees each pixel row as a line across x; rolled,
+        the nearest x its whole bottom row reaches and the farthest its top row does)."""
         fp = self.footprint()
-        return fp[0][0], fp[1][0]
+        return max(fp[0][0], fp[3][0]), min(fp[1][0], fp[2][0])
 
     def footprint_within(self, half_width_m: float) -> tuple[tuple[float, float], ...]:
         """The footprint cut to the strip ``half_width_m`` each side of the camera's centre line

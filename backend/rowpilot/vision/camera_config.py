@@ -13,6 +13,7 @@ defaults)::
     tilt_deg = 37.0       # optical axis from the vertical, looking forward
     x_m = 1.20            # position in the vehicle frame (x forward, y left, robot middle)
     y_m = 0.0
+    roll_deg = 0.0        # rolled about the forward axis, right side down (uneven mounting)
 
 Errors name the file, the line and the key, as the field files' do (``FieldError``'s form).
 """
@@ -109,6 +110,8 @@ def _check(cam: CameraParams, where_of: Callable[[str], Where]) -> None:
             f"{half_fov:.1f}° above the optical axis must stay below "
             f"{90.0 - HORIZON_MARGIN_DEG:.0f}°",
         )
+    if not -20.0 <= cam.roll_deg <= 20.0:
+        fail("roll_deg", f"roll_deg must be within ±20°, not {cam.roll_deg!r}")
     for key in ("x_m", "y_m"):
         if abs(getattr(cam, key)) > 10.0:
             fail(key, f"{key} must be within 10 m of the robot middle, not {getattr(cam, key)!r}")

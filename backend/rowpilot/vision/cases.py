@@ -36,8 +36,9 @@ class Case:
         name: what it is.
         crop: the crop's settings.
         render: the images' look.
-        camera: the camera (size and intrinsics).
+        camera: the camera that takes the images (size, intrinsics, mounting).
         has_rows: whether the images show crop rows (False: any row reported is wrong).
+        believed: the camera the detector is told of, if not that one (a wrong camera.toml).
     """
 
     name: str
@@ -45,6 +46,7 @@ class Case:
     render: RenderParams = field(default_factory=RenderParams)
     camera: CameraParams = field(default_factory=CameraParams)
     has_rows: bool = True
+    believed: CameraParams | None = None
 
 
 def _scaled(camera: CameraParams, factor: float) -> CameraParams:
@@ -73,6 +75,12 @@ def cases() -> tuple[Case, ...]:
             has_rows=False,
         ),
         Case("another image size (1.5×)", camera=_scaled(CameraParams(), 1.5)),
+        Case("camera rolled 3°, in camera.toml", camera=replace(CameraParams(), roll_deg=3.0)),
+        Case(
+            "camera rolled 3°, not known",
+            camera=replace(CameraParams(), roll_deg=3.0),
+            believed=CameraParams(),
+        ),
     )
 
 
@@ -139,6 +147,7 @@ def run_case(
         crop_params=case.crop,
         render_params=case.render,
         detector_params=detector,
+        detector_camera=case.believed,
     )
     return judge(case, samples)
 

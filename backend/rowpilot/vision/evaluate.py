@@ -98,9 +98,11 @@ def evaluate(
     crop_params: CropParams | None = None,
     render_params: RenderParams | None = None,
     detector_params: DetectorParams | None = None,
+    detector_camera: CameraParams | None = None,
 ) -> list[Sample]:
-    """Render ``count`` images spread over crops of several seeds and detect the rows."""
-    detector = RowDetector(camera, detector_params)
+    """Render ``count`` images spread over crops of several seeds and detect the rows (with
+    ``detector_camera``, the camera the detector believes in, if not the one that took them)."""
+    detector = RowDetector(detector_camera or camera, detector_params)
     samples: list[Sample] = []
     per_seed = [count // len(seeds) + (i < count % len(seeds)) for i in range(len(seeds))]
     for seed, n in zip(seeds, per_seed, strict=True):

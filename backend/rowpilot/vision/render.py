@@ -312,6 +312,9 @@ def _pixel_ground(
     rx = math.sin(t) - dy * math.cos(t)
     ry = -dx
     rz = -math.cos(t) - dy * math.sin(t)
+    if camera.roll_deg:  # as CameraParams.ray
+        r = math.radians(camera.roll_deg)
+        ry, rz = ry * math.cos(r) - rz * math.sin(r), ry * math.sin(r) + rz * math.cos(r)
     if np.any(rz >= -1e-9):
         raise ValueError("the camera sees the horizon: its footprint is unbounded")
     scale = camera.height_m / -rz
