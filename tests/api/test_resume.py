@@ -45,18 +45,25 @@ def _drive(loop: ControlLoop, until, max_ticks: int = 4000) -> None:
     raise AssertionError("the condition never came")
 
 
-def _interrupt_and_resume(tmp_path, interrupted_when):
-    """Drive a 2-pass run until ``interrupted_when(loop)``, drop the loop as a kill would, mark
-    the run interrupted as the next server start does, resume it on a new loop and drive it to
-    its end. Returns the store's path, the run, and the samples' time at the interruption."""
+def _run_until(tmp_path, until):  # type: ignore[no-untyped-def]
+    """A 2-pass run of the example field on the live loop into a new store, driven until
+    ``until(loop)``: the field, the store's path, store, writer, ids and the loop."""
     field = load_field(EXAMPLE)
     db = tmp_path / "runs.sqlite"
     store, writer = RunStore(db), RunWriter(db)
     field_id = store.add_field(field.definition.name, to_geojson(field.definition))
     run_id = store.create_run(field_id, SETTINGS, 1.78e9)
-    first = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
-    first.start_run(run_id, field_id, field, "right", SPEED, 2)
-    _drive(first, lambda: interrupted_when(first))
+    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    loop.start_run(run_id, field_id, field, "right", SPEED, 2)
+    _drive(loop, lambda: until(loop))
+    return field, db, store, writer, field_id, run_id, loop
+
+
+def _interrupt_and_resume(tmp_path, interrupted_when):
+    """Drive a 2-pass run until ``interrupted_when(loop)``, drop the loop as a kill would, mark
+    the run interrupted as the next server start does, resume it on a new loop and drive it to
+    its end. Returns the store's path, the run, and the samples' time at the interruption."""
+    field, db, store, writer, field_id, run_id, first = _run_until(tmp_path, interrupted_when)
     writer.flush(10.0)
     first.robot.close()  # killed: nothing more is stored, the run's end neither
     assert store.get_run(run_id)["status"] == "running"
@@ -71,17 +78,23 @@ def _interrupt_and_resume(tmp_path, interrupted_when):
     # As the server's start does (api.system._put_back): the simulator where the record says.
     assert point.pose is not None
     second.place_robot(Pose(*point.pose))
-    try:
-        store.reopen_run(run_id)
-        second.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
-        _drive(second, lambda: second.run is None, max_ticks=3000)
-        writer.flush(10.0)
-    finally:
-        second.stop()
-        writer.close()
-    assert store.get_run(run_id)["status"] == "completed"
+    _resume_to_the_end(store, writer, second, field, field_id, run_id, point)
     store.close()
     return db, run_id, t_cut, point
+
+
+def _resume_to_the_end(store, writer, loop, field, field_id, run_id, point) -> None:  # type: ignore[no-untyped-def]
+    """Take a stored run up on ``loop`` and drive it to its end (completed), the loop and the
+    writer closed after."""
+    try:
+        store.reopen_run(run_id)
+        loop.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
+        _drive(loop, lambda: loop.run is None, max_ticks=3000)
+        writer.flush(10.0)
+    finally:
+        loop.stop()
+        writer.close()
+    assert store.get_run(run_id)["status"] == "completed"
 
 
 def _worked_hoe(rows):
@@ -175,14 +188,9 @@ def test_a_run_finishing_a_field_begins_at_the_pass_asked_with_the_robot_at_its_
 def _stopped_run(tmp_path, seconds: float = 30.0):
     """A 2-pass run on the example field stopped by the operator ``seconds`` in (mid-pass);
     the loop still holds the simulator. Returns the store, writer, loop, ids and resume point."""
-    field = load_field(EXAMPLE)
-    db = tmp_path / "runs.sqlite"
-    store, writer = RunStore(db), RunWriter(db)
-    field_id = store.add_field(field.definition.name, to_geojson(field.definition))
-    run_id = store.create_run(field_id, SETTINGS, 1.78e9)
-    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
-    loop.start_run(run_id, field_id, field, "right", SPEED, 2)
-    _drive(loop, lambda: loop.robot.now() > seconds)
+    field, db, store, writer, field_id, run_id, loop = _run_until(
+        tmp_path, lambda lp: lp.robot.now() > seconds
+    )
     loop.stop_run()
     writer.flush(10.0)
     assert store.get_run(run_id)["status"] == "stopped"
@@ -202,15 +210,7 @@ def test_a_stopped_run_drives_back_to_where_its_work_stopped_with_the_hoe_up(tmp
     x, y, h = point.pose
     loop.place_robot(Pose(x + moved_m * math.cos(h), y + moved_m * math.sin(h), h))
     t_cut = store.get_run(run_id)["t_last"]
-    try:
-        store.reopen_run(run_id)
-        loop.resume_stored(run_id, field_id, field, SETTINGS, point, 1.0)
-        _drive(loop, lambda: loop.run is None, max_ticks=3000)
-        writer.flush(10.0)
-    finally:
-        loop.stop()
-        writer.close()
-    assert store.get_run(run_id)["status"] == "completed"
+    _resume_to_the_end(store, writer, loop, field, field_id, run_id, point)
     rows = store.samples(run_id)
     events = store.events(run_id)
     store.close()

@@ -144,13 +144,19 @@ def _read_time_log(header: bytes, records: bytes) -> list[dict]:
     return out
 
 
-def test_the_task_data_carries_the_field_the_device_and_a_time_log_of_position_and_state():
-    field, _, _ = _coverage_json()
+def log_points() -> list[LogPoint]:
+    """Six RTK-fixed points 0.1 s apart from 2026-05-14 09:30 UTC, the hoe down from the fourth,
+    then one float point with the hoe up."""
     t0 = dt.datetime(2026, 5, 14, 9, 30, 0, tzinfo=dt.UTC).timestamp()
-    points = [
+    return [
         LogPoint(t0 + 0.1 * i, 51.98 + 1e-6 * i, 5.66 - 2e-6 * i, FixQuality.RTK_FIXED, i >= 3)
         for i in range(6)
     ] + [LogPoint(t0 + 0.6, 51.98, 5.66, FixQuality.RTK_FLOAT, False)]
+
+
+def test_the_task_data_carries_the_field_the_device_and_a_time_log_of_position_and_state():
+    field, _, _ = _coverage_json()
+    points = log_points()
     data = task_data_zip(to_isoxml(field.definition), "run 7: example", points, 1.5)
     z = zipfile.ZipFile(io.BytesIO(data))
     assert sorted(z.namelist()) == [

@@ -9,7 +9,6 @@ schema-true importer accepts; a vendor's own quirks are not covered."""
 
 from __future__ import annotations
 
-import datetime as dt
 import io
 import warnings
 import zipfile
@@ -26,14 +25,12 @@ from xsdata.formats.dataclass.parsers.config import ParserConfig
 
 from rowpilot.field.isoxml import to_isoxml
 from rowpilot.runs.worked_export import (
-    LogPoint,
     task_data_zip,
     worked_geojson,
     worked_shapefile_zip,
 )
-from rowpilot.sensors.fix import FixQuality
 
-from .test_worked_export import _coverage_json, _local
+from .test_worked_export import _coverage_json, _local, log_points
 
 STRICT = XmlParser(ParserConfig(fail_on_unknown_properties=True, fail_on_unknown_attributes=True))
 
@@ -80,11 +77,7 @@ def test_gdal_reads_the_geojson_as_the_same_worked_area(tmp_path: Path):
 
 def test_the_task_data_parses_strictly_against_the_iso_11783_10_v4_schema():
     field, _, _ = _coverage_json()
-    t0 = dt.datetime(2026, 5, 14, 9, 30, 0, tzinfo=dt.UTC).timestamp()
-    points = [
-        LogPoint(t0 + 0.1 * i, 51.98 + 1e-6 * i, 5.66 - 2e-6 * i, FixQuality.RTK_FIXED, i >= 3)
-        for i in range(6)
-    ]
+    points = log_points()[:6]  # the RTK-fixed ones
     z = zipfile.ZipFile(
         io.BytesIO(task_data_zip(to_isoxml(field.definition), "run 7", points, 1.5))
     )
