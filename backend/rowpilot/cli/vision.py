@@ -85,6 +85,62 @@ def _vision_detect(args: argparse.Namespace) -> int:
     return status
 
 
+def _vision_calibrate(args: argparse.Namespace) -> int:
+    from rowpilot.vision.calibrate import CalibrationError, calibrate
+    from rowpilot.vision.camera_config import camera_toml
+
+    images = []
+    for name in args.images:
+        try:
+            image = _read_image(name)
+        except OSError as exc:
+            print(f"error: {name}: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_ERROR
+        if image is None:
+            print(f"error: {name}: not an image file OpenCV can read", file=sys.stderr)
+            return EXIT_ERROR
+        images.append(image)
+    try:
+        cal = calibrate(images, _camera(args), args.row_spacing)
+    except (CalibrationError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    cam = cal.camera
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "tilt_deg": cam.tilt_deg,
+                    "roll_deg": cam.roll_deg,
+                    "height_m": cam.height_m,
+                    "width_px": cam.width_px,
+                    "height_px": cam.height_px,
+                    "images": cal.images,
+                    "used": cal.used,
+                    "spacing_m": round(cal.spacing_m, 5),
+                    "asymmetry_m": round(cal.asymmetry_m, 5),
+                    "sharpness": round(cal.sharpness, 4),
+                }
+            )
+        )
+    else:
+        print(
+            f"tilt {cam.tilt_deg:.2f}°, roll {cam.roll_deg:+.2f}°, height {cam.height_m:.3f} m "
+            f"(from {cal.used} of {cal.images} images, {cam.width_px}×{cam.height_px} px: rows "
+            f"{cal.spacing_m:.4f} m apart, left − right {cal.asymmetry_m * 1000:+.1f} mm, "
+            f"sharpness {cal.sharpness:.2f})"
+        )
+    if args.out:
+        note = (
+            f"estimated by rowpilot vision calibrate from {cal.used} images, "
+            f"row spacing {args.row_spacing:g} m"
+        )
+        Path(args.out).write_text(camera_toml(cam, note), encoding="utf-8")
+        if not args.json:
+            print(f"wrote {args.out}")
+    return 0
+
+
 def _vision_render(args: argparse.Namespace) -> int:
     import csv
 
@@ -130,7 +186,7 @@ def _vision_render(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """The ``vision`` group: ``vision detect`` and ``vision render``."""
+    """The ``vision`` group: ``vision detect``, ``vision calibrate`` and ``vision render``."""
     vision = sub.add_parser("vision", help="crop row detection in camera images").add_subparsers(
         dest="vision_command", required=True
     )
@@ -142,6 +198,17 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     )
     p.add_argument("--json", action="store_true", help="print one JSON object per image")
     p.set_defaults(func=_vision_detect)
+    p = vision.add_parser(
+        "calibrate", help="estimate the camera's tilt, roll and height from images of rows"
+    )
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="images of crop rows, one camera")
+    p.add_argument("--camera", help="the camera as believed (default: the paper's camera)")
+    p.add_argument(
+        "--row-spacing", type=float, default=0.5, help="distance between rows in m (default 0.5)"
+    )
+    p.add_argument("--out", help="write the estimated camera.toml here")
+    p.add_argument("--json", action="store_true", help="print the estimate as one JSON object")
+    p.set_defaults(func=_vision_calibrate)
     p = vision.add_parser("render", help="render camera images along a field's first pass")
     p.add_argument("field", help="a field folder or file, or the name of one under fields/")
     p.add_argument("--out", required=True, help="folder for the PNG images and truth.csv")

@@ -127,3 +127,12 @@ def load_camera(path: Path | str) -> CameraParams:
     except UnicodeDecodeError as exc:
         raise CameraConfigError(Where(str(path)), f"not UTF-8 text ({exc.reason})") from None
     return parse_camera(text, str(path))
+
+
+def camera_toml(cam: CameraParams, comment: str = "") -> str:
+    """A camera.toml holding every key of ``cam`` (``load_camera`` reads it back as ``cam``)."""
+    lines = [f"# {line}" for line in comment.splitlines()] if comment else []
+    for f in fields(CameraParams):
+        value = getattr(cam, f.name)
+        lines.append(f"{f.name} = {int(value) if f.type in (int, 'int') else float(value)!r}")
+    return "\n".join(lines) + "\n"

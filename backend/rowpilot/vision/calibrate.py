@@ -1,0 +1,184 @@
+"""The row camera's mounting estimated from its images of crop rows and the known row spacing
+(issue 16): tilt, roll and height, the intrinsics taken as given (scaled to the images' size).
+
+Each image is looked at through the camera as believed, in the detector's bird's-eye view of
+the ground: the three rows nearest the centre line, each with its own intercept at the near
+border (``RowFit.laterals_m``). With the right mounting the rows are sharp, straight and
+parallel, ``row_spacing_m`` apart on both sides. Each error of the mounting shows in one way:
+
+* height: the ground scales with it, so the rows' mean spacing is the row spacing times the
+  believed height over the true one — the height follows from it in one step;
+* roll (about the robot's forward axis): the ground tilts across the image, the rows on the
+  lower side coming nearer: the spacing on the left differs from that on the right, about
+  0.8 cm per degree of roll error at 0.5 m spacing; the roll follows by the secant method;
+* tilt: the rows converge or fan out in the bird's-eye view, and the comb's bands hold less of
+  them: the tilt is the one where the rows are sharpest (share × peakedness over the images,
+  the height and roll refitted at each), by golden-section search.
+
+Needs images with rows found (a few, from several places along the rows: ten is plenty);
+deterministic; a few hundred detector runs, about a second on one core.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from rowpilot.sensors.camera import CameraParams
+from rowpilot.vision.detect import DetectorParams, RowDetector
+
+#: The tilt is searched this far each side of the believed one (degrees) ...
+TILT_SPAN_DEG = 8.0
+#: ... to this precision.
+TILT_TOL_DEG = 0.05
+#: Refits of height and roll at each tilt tried, at most ...
+_REFITS = 8
+#: ... until the spacing's asymmetry is within this.
+_ASYM_TOL_M = 0.0005
+
+
+class CalibrationError(ValueError):
+    """The images cannot calibrate the camera, with the reason."""
+
+
+@dataclass(frozen=True, slots=True)
+class Calibration:
+    """The estimated mounting and how well the images agree with it.
+
+    Attributes:
+        camera: the camera with the estimated ``tilt_deg``, ``roll_deg`` and ``height_m``.
+        images, used: images given, and those with three rows found at the estimate.
+        spacing_m: the rows' median spacing at the estimate (the row spacing, if it fits).
+        asymmetry_m: the median difference of the left and the right spacing (0 if it fits;
+            positive when the believed roll is too far to the right side down).
+        sharpness: share × peakedness of the rows, mean over the images used (1: ideal).
+    """
+
+    camera: CameraParams
+    images: int
+    used: int
+    spacing_m: float
+    asymmetry_m: float
+    sharpness: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Look:
+    used: int
+    spacing_m: float
+    asymmetry_m: float
+    sharpness: float
+
+
+def _look(images: Sequence[np.ndarray], camera: CameraParams, spacing: float) -> _Look:
+    """The rows of the images as the camera sees them: how many have three rows, their median
+    spacing and asymmetry, and their mean sharpness."""
+    detector = RowDetector(camera, DetectorParams(row_spacing_m=spacing, min_confidence=0.0))
+    spacings, asym, sharp = [], [], []
+    for image in images:
+        fit = detector.fit(image)
+        sharp.append(fit.share * fit.peakedness)
+        lat = fit.laterals_m
+        if len(lat) == 3 and all(math.isfinite(x) for x in lat) and fit.share > 0.0:
+            # laterals right to left (positive left): the right spacing, then the left
+            right, left = lat[1] - lat[0], lat[2] - lat[1]
+            spacings.append(0.5 * (right + left))
+            asym.append(left - right)
+    if not spacings:
+        return _Look(0, math.nan, math.nan, float(np.mean(sharp)) if sharp else 0.0)
+    return _Look(
+        len(spacings),
+        float(np.median(spacings)),
+        float(np.median(asym)),
+        float(np.mean(sharp)),
+    )
+
+
+def _fit_height_and_roll(
+    images: Sequence[np.ndarray], camera: CameraParams, spacing: float
+) -> tuple[CameraParams, _Look]:
+    """Height from the mean spacing, roll from the spacing's asymmetry (secant), at this tilt."""
+    look = _look(images, camera, spacing)
+    prev: tuple[float, float] | None = None
+    for _ in range(_REFITS):
+        if look.used == 0:
+            break
+        height = camera.height_m * spacing / look.spacing_m
+        camera = replace(camera, height_m=min(max(height, 0.2), 5.0))
+        look = _look(images, camera, spacing)
+        if look.used == 0:
+            break
+        roll, asym = camera.roll_deg, look.asymmetry_m
+        if abs(asym) < _ASYM_TOL_M and abs(look.spacing_m - spacing) < 0.001:
+            break
+        if prev is None or abs(asym - prev[1]) < 1e-6:
+            step = -asym / 0.008  # about 0.8 cm of asymmetry per degree at 0.5 m spacing
+        else:
+            step = -asym * (roll - prev[0]) / (asym - prev[1])
+        prev = (roll, asym)
+        camera = replace(camera, roll_deg=max(-15.0, min(15.0, roll + max(-5.0, min(5.0, step)))))
+        look = _look(images, camera, spacing)
+    return camera, look
+
+
+def calibrate(
+    images: Sequence[np.ndarray], camera: CameraParams, row_spacing_m: float = 0.5
+) -> Calibration:
+    """The camera's tilt, roll and height from its images of rows ``row_spacing_m`` apart,
+    starting from ``camera`` as believed (its intrinsics and position kept).
+
+    Raises:
+        CalibrationError: no images, images of different sizes, or rows in too few of them.
+    """
+    if not images:
+        raise CalibrationError("no images")
+    h, w = images[0].shape[:2]
+    if any(im.shape[:2] != (h, w) for im in images):
+        raise CalibrationError("the images are not all of one size")
+    start = camera.scaled_to(w, h)
+
+    def at(tilt: float) -> tuple[CameraParams, _Look]:
+        return _fit_height_and_roll(images, replace(start, tilt_deg=tilt), row_spacing_m)
+
+    def sharpness(tilt: float) -> float:
+        return at(tilt)[1].sharpness
+
+    lo = max(start.tilt_deg - TILT_SPAN_DEG, 1.0)
+    hi = min(start.tilt_deg + TILT_SPAN_DEG, 75.0)
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = sharpness(a), sharpness(b)
+    while hi - lo > TILT_TOL_DEG:
+        if fa >= fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = sharpness(a)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = sharpness(b)
+    best, look = at(round(0.5 * (lo + hi), 2))
+    if look.used < max(2, len(images) // 2):
+        raise CalibrationError(
+            f"rows found in {look.used} of {len(images)} images: too few to calibrate from "
+            "(images of crop rows, the camera looking along them, from several places)"
+        )
+    return Calibration(
+        replace(
+            best,
+            tilt_deg=round(best.tilt_deg, 2),
+            roll_deg=round(best.roll_deg, 2),
+            height_m=round(best.height_m, 4),
+        ),
+        len(images),
+        look.used,
+        look.spacing_m,
+        look.asymmetry_m,
+        look.sharpness,
+    )
+
+
+__all__ = ["Calibration", "CalibrationError", "calibrate"]
