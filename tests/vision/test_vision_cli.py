@@ -99,7 +99,7 @@ def test_camera_file(rendered, tmp_path):
     res = run("vision", "detect", frame, "--camera", str(cam))
     assert res.returncode == 1 and res.stdout == ""
     assert res.stderr.strip().splitlines() == [
-        f"error: {cam}:2: unknown key 'lens' (known: width_px, height_px, fx_px, fy_px, cx_px, cy_px, height_m, tilt_deg, x_m, y_m)"
+        f"error: {cam}:2: unknown key 'lens' (known: width_px, height_px, fx_px, fy_px, cx_px, cy_px, height_m, tilt_deg, x_m, y_m, roll_deg)"
     ]
 
 
