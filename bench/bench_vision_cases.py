@@ -14,9 +14,10 @@ import time
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from rowpilot.field.io import load_field
-from rowpilot.vision.cases import cases, run_case
+from rowpilot.vision.cases import case_samples, cases, is_correct, judge
 from rowpilot.vision.detect import DetectorParams
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "fields" / "wageningen-2008"
@@ -36,15 +37,37 @@ def main() -> None:
     print(f"{args.count} images per case, crop seeds 0–2, one core")
     print(f"{'case':34s} {'detector':10s} found correct wrong missed  median err  ms p50")
     t0 = time.perf_counter()
+    pooled = []  # (confidence, |offset error|, correct) of the detector of now, geometry known
     for case in cases():
         for label, params in settings:
-            j = run_case(field, case, args.count, seeds=(0, 1, 2), detector=params)
+            samples = case_samples(field, case, args.count, (0, 1, 2), params)
+            j = judge(case, samples)
+            if params is None and case.believed is None:
+                pooled += [
+                    (s.detection.confidence, abs(s.offset_error_m), case.has_rows and is_correct(s))
+                    for s in samples
+                    if s.detection.rows_found
+                ]
             err = f"{j.offset_median_m * 100:5.2f} cm" if j.correct else "    —   "
             print(
                 f"{case.name:34s} {label:10s} {j.found:5d} {j.correct:7d} {j.wrong:5d} "
                 f"{j.missed:6d}  {err}  {j.ms_p50:6.2f}"
             )
     print(f"({time.perf_counter() - t0:.0f} s)")
+    # What the confidence means: the rows reported, by confidence, over every case whose camera
+    # the detector knows (a wrong camera.toml is the calibration's to fix, not the detector's).
+    print("\nconfidence   found  wrong  |offset error| p50   p95")
+    for lo, hi in ((0.3, 0.5), (0.5, 0.7), (0.7, 0.9), (0.9, 1.01)):
+        sel = [(e, ok) for c, e, ok in pooled if lo <= c < hi]
+        if not sel:
+            print(f"{lo:.1f}–{min(hi, 1.0):.1f}     {0:5d}")
+            continue
+        errs = np.array([e for e, _ in sel])
+        wrong = sum(not ok for _, ok in sel)
+        print(
+            f"{lo:.1f}–{min(hi, 1.0):.1f}     {len(sel):5d}  {wrong:5d}   "
+            f"{np.median(errs) * 100:5.2f} cm  {np.percentile(errs, 95) * 100:5.2f} cm"
+        )
 
 
 if __name__ == "__main__":

@@ -131,15 +131,15 @@ def judge(case: Case, samples: Sequence[Sample]) -> Judged:
     )
 
 
-def run_case(
+def case_samples(
     fld: Field,
     case: Case,
     count: int,
     seeds: Sequence[int] = (0, 1),
     detector: DetectorParams | None = None,
-) -> Judged:
-    """Render ``count`` images of a case and judge what the detector makes of them."""
-    samples = evaluate(
+) -> list[Sample]:
+    """Render ``count`` images of a case and detect the rows in them."""
+    return evaluate(
         fld,
         case.camera,
         count,
@@ -149,7 +149,17 @@ def run_case(
         detector_params=detector,
         detector_camera=case.believed,
     )
-    return judge(case, samples)
+
+
+def run_case(
+    fld: Field,
+    case: Case,
+    count: int,
+    seeds: Sequence[int] = (0, 1),
+    detector: DetectorParams | None = None,
+) -> Judged:
+    """Render ``count`` images of a case and judge what the detector makes of them."""
+    return judge(case, case_samples(fld, case, count, seeds, detector))
 
 
 __all__ = [
@@ -157,6 +167,7 @@ __all__ = [
     "CORRECT_OFFSET_M",
     "Case",
     "Judged",
+    "case_samples",
     "cases",
     "is_correct",
     "judge",
