@@ -128,9 +128,6 @@ class RowFit:
         coverage: per row, the share of its visible length holding vegetation.
         share: vegetation within the rows' bands over that within the three-row window.
         peakedness: vegetation in the bands over that in the bands and their flanks.
-        modulation: the folded profile across the rows (the three-row window, 1 cm bins,
-            smoothed ±2 cm): (most − least) / (most + least); 1 where the ground between the
-            rows is bare, 0 for vegetation spread evenly.
         confidence: the detection's confidence.
         rows_found, offset_m: the answer (offset NaN unless found).
         reason: why no rows were reported ("" when found).
@@ -146,7 +143,6 @@ class RowFit:
     coverage: tuple[float, ...] = ()
     share: float = 0.0
     peakedness: float = 0.0
-    modulation: float = 0.0
     confidence: float = 0.0
     rows_found: bool = False
     offset_m: float = math.nan
@@ -370,8 +366,6 @@ class RowDetector:
         c = math.cos(theta)
         in_window = np.abs((b * c - a * math.sin(theta)) - rho0) < 1.5 * d
         share = inner / max(float(in_window.sum()), 1.0)
-        folded = _profile(b * c - a * math.sin(theta) - rho0, d, 1.5 * d)
-        modulation = float((folded.max() - folded.min()) / max(folded.max() + folded.min(), 1.0))
         seen = coverage >= p.min_coverage
         n_seen = int(seen.sum())
         best_two = float(np.mean(np.sort(coverage)[-2:]))
@@ -390,7 +384,6 @@ class RowDetector:
             coverage=tuple(float(x) for x in coverage),
             share=share,
             peakedness=peak,
-            modulation=modulation,
             confidence=conf,
         )
         if n_seen < 2:
@@ -442,19 +435,6 @@ def _otsu(vals: np.ndarray, lo: float, hi: float, nbins: int = 256) -> float:
         sigma_b = (mu_t * omega - mu) ** 2 / (omega * (1.0 - omega))
     sigma_b[~np.isfinite(sigma_b)] = -1.0
     return float(centres[int(np.argmax(sigma_b))] + 0.5 * width)
-
-
-def _profile(rho: np.ndarray, spacing: float, window: float) -> np.ndarray:
-    """Vegetation across the rows folded modulo the spacing (1 cm bins at 0.5 m, within
-    ``window`` of the nearest row), smoothed by a circular ±2-bin box."""
-    nb = 50
-    inside = np.abs(rho) < window
-    k = (np.floor((rho[inside] / spacing) * nb).astype(np.int64)) % nb
-    hist = np.bincount(k, minlength=nb).astype(float)
-    smooth = hist.copy()
-    for sh in (-2, -1, 1, 2):
-        smooth += np.roll(hist, sh)
-    return smooth
 
 
 def _comb_search(
