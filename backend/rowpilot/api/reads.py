@@ -344,9 +344,9 @@ def _run_coverage_json(db: str, run_id: int) -> dict[str, Any] | None:
 
 def _field_worked(
     db: str, field_id: int, first_turn: str | None
-) -> tuple[Field, RunsCoverage, list[_Worked]] | None:
+) -> tuple[Field, RunsCoverage, list[_Worked], list[list[tuple[float, float]]]] | None:
     """A field, what its runs worked together of its passes (in the order a run with
-    ``first_turn`` drives them), and the runs; None: no such field."""
+    ``first_turn`` drives them), the runs, and those passes' paths; None: no such field."""
     store = _store(db)
     row = store.get_field(field_id)
     if row is None:
@@ -356,7 +356,7 @@ def _field_worked(
     worked = [w for r in runs if (w := _worked(store, db, r, field)) is not None]
     paths = _mission_paths(field, {"first_turn": first_turn})
     cov = runs_coverage(paths, field.main, [(w.measured, w.paths) for w in worked], _hoe(field))
-    return field, cov, worked
+    return field, cov, worked, paths
 
 
 #: A pass worked at least this much is done: a run that finishes a field leaves it out.
@@ -376,13 +376,12 @@ def passes_left(db: str, field_id: int, first_turn: str | None) -> tuple[int, in
     got = _field_worked(db, field_id, first_turn)
     if got is None:
         return None
-    field, cov, _ = got
+    field, cov, _, paths = got
     stretch = first_unworked(cov.pass_fractions())
     if stretch is None:
         return None
     k, last = stretch
-    path = _mission_paths(field, {"first_turn": first_turn})[k]
-    far = worked_from_start_m(path, cov.pass_targets[k], cov.worked, _hoe(field).width_m)
+    far = worked_from_start_m(paths[k], cov.pass_targets[k], cov.worked, _hoe(field).width_m)
     return k, last, far if far >= TAKE_UP_FROM_M else 0.0
 
 
@@ -406,7 +405,7 @@ def field_coverage(db: str, field_id: int) -> bytes | None:
     got = _field_worked(db, field_id, None)
     if got is None:
         return None
-    field, cov, worked = got
+    field, cov, worked, _ = got
     body = {
         "field_id": field_id,
         "run_ids": [w.run["id"] for w in worked],
