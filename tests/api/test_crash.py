@@ -8,6 +8,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -53,13 +55,32 @@ def _wait_up(url: str, proc: subprocess.Popen[bytes]) -> None:
     raise RuntimeError("server did not come up")
 
 
+@contextmanager
+def _served(db: Path, port: int) -> Iterator[subprocess.Popen[bytes]]:
+    """``rowpilot serve`` on ``db`` and ``port``, up; stopped on leaving unless killed already."""
+    proc = _serve(db, port)
+    try:
+        _wait_up(f"http://127.0.0.1:{port}", proc)
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def _kill_9(proc: subprocess.Popen[bytes]) -> None:
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+
+
 def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
     db = tmp_path / "runs.sqlite"
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    proc = _serve(db, port)
-    try:
-        _wait_up(url, proc)
+    with _served(db, port) as proc:
         run_id = httpx.post(url + "/api/runs", json={"field_id": 1}, headers=AUTH).json()["id"]
         last_t = None
         t_end = time.monotonic() + 3.0
@@ -67,15 +88,9 @@ def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
             httpx.post(url + "/api/heartbeat", headers=AUTH)
             last_t = httpx.get(url + "/api/state").json()["t"]
             time.sleep(0.15)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        _kill_9(proc)
     # The token file was not needed (--token), and the store survived the kill.
-    proc = _serve(db, port)
-    try:
-        _wait_up(url, proc)
+    with _served(db, port):
         run = httpx.get(f"{url}/api/runs/{run_id}").json()
         assert run["status"] == "interrupted"
         samples = httpx.get(f"{url}/api/runs/{run_id}/samples").json()
@@ -84,9 +99,6 @@ def test_kill_9_mid_run_loses_at_most_the_last_second(tmp_path):
         ts = [s["t"] for s in samples]
         assert ts == sorted(ts) and len(ts) >= 10 * (ts[-1] - ts[0])  # every tick, in order
         assert httpx.get(f"{url}/api/runs/{run_id}/export.csv").status_code == 200
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
 
 
 def test_serve_refuses_a_taken_port_with_one_error_line(tmp_path):
@@ -156,23 +168,15 @@ def test_kill_9_mid_pass_then_restart_and_resume_completes_the_run_without_a_gap
     db = tmp_path / "runs.sqlite"
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    proc = _serve(db, port)
-    try:
-        _wait_up(url, proc)
+    with _served(db, port) as proc:
         body = {"field_id": 1, "passes": 1, "speed_mps": 1.0, "first_turn": "right"}
         r = httpx.post(url + "/api/runs", json=body, headers=AUTH)
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
         # Mid-pass: the hoe down and working, some 15 m into the 46 m pass.
         _heartbeat_until(url, lambda: (httpx.get(url + "/api/state").json()["t"] or 0) > 20.0, 40)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    proc = _serve(db, port)
-    try:
-        _wait_up(url, proc)
+        _kill_9(proc)
+    with _served(db, port):
         run = httpx.get(f"{url}/api/runs/{run_id}").json()
         assert run["status"] == "interrupted", run
         assert run["outcome"].startswith("interrupted: the server stopped")
@@ -201,6 +205,3 @@ def test_kill_9_mid_pass_then_restart_and_resume_completes_the_run_without_a_gap
             done.status_code == 409
             and "only a paused, stopped or interrupted run resumes" in done.text
         )
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)

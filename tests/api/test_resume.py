@@ -45,15 +45,22 @@ def _drive(loop: ControlLoop, until, max_ticks: int = 4000) -> None:
     raise AssertionError("the condition never came")
 
 
-def _run_until(tmp_path, until):  # type: ignore[no-untyped-def]
-    """A 2-pass run of the example field on the live loop into a new store, driven until
-    ``until(loop)``: the field, the store's path, store, writer, ids and the loop."""
+def _new_loop(tmp_path):  # type: ignore[no-untyped-def]
+    """The example field in a new store with one run row, and a live loop on the simulator:
+    the field, the store's path, store, writer, ids and the loop."""
     field = load_field(EXAMPLE)
     db = tmp_path / "runs.sqlite"
     store, writer = RunStore(db), RunWriter(db)
     field_id = store.add_field(field.definition.name, to_geojson(field.definition))
     run_id = store.create_run(field_id, SETTINGS, 1.78e9)
     loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    return field, db, store, writer, field_id, run_id, loop
+
+
+def _run_until(tmp_path, until):  # type: ignore[no-untyped-def]
+    """A 2-pass run of the example field on the live loop into a new store, driven until
+    ``until(loop)``: as :func:`_new_loop`."""
+    field, db, store, writer, field_id, run_id, loop = _new_loop(tmp_path)
     loop.start_run(run_id, field_id, field, "right", SPEED, 2)
     _drive(loop, lambda: until(loop))
     return field, db, store, writer, field_id, run_id, loop
@@ -165,12 +172,7 @@ def test_a_run_without_work_left_or_without_a_cursor_is_refused_by_name():
 
 
 def test_a_run_finishing_a_field_begins_at_the_pass_asked_with_the_robot_at_its_start(tmp_path):
-    field = load_field(EXAMPLE)
-    db = tmp_path / "runs.sqlite"
-    store, writer = RunStore(db), RunWriter(db)
-    field_id = store.add_field(field.definition.name, to_geojson(field.definition))
-    run_id = store.create_run(field_id, SETTINGS, 1.78e9)
-    loop = ControlLoop(field, robot_factory=_simulator, store=store, writer=writer)
+    field, _, store, writer, field_id, run_id, loop = _new_loop(tmp_path)
     try:
         run = loop.start_run(run_id, field_id, field, "right", SPEED, 6, first_pass=2)
         assert (run.mission.current, run.mission.completed) == (2, 2)
