@@ -88,3 +88,39 @@ def test_images_without_rows_or_of_two_sizes_are_refused(tmp_path: Path):
 def test_the_written_camera_toml_reads_back_as_the_camera():
     cam = replace(CameraParams(), tilt_deg=39.87, roll_deg=-1.25, height_m=0.9731)
     assert parse_camera(camera_toml(cam, "a note"), "camera.toml") == cam
+
+
+#: A camera whose lens is unknown: a shorter focal length than the paper's (a wider view),
+#: tilted 3° more and rolled 2°, at the height measured with a tape.
+WIDE = replace(CameraParams(), fx_px=330.0, fy_px=330.0, tilt_deg=40.0, roll_deg=2.0)
+
+
+def test_with_the_height_measured_the_focal_length_is_estimated(tmp_path: Path):
+    shots = _shots(WIDE)
+    names = []
+    for i, (image, _) in enumerate(shots):
+        names.append(str(tmp_path / f"wide_{i}.png"))
+        cv2.imwrite(names[-1], image)
+    out = tmp_path / "camera.toml"
+    res = run("vision", "calibrate", *names, "--height", "0.9", "--out", str(out), "--json")
+    assert res.returncode == 0, res.stderr
+    est = json.loads(res.stdout)
+    assert est["focal_estimated"] is True and est["height_m"] == 0.9
+    assert est["fx_px"] == pytest.approx(330.0, rel=0.015) and est["fy_px"] == est["fx_px"]
+    assert est["tilt_deg"] == pytest.approx(40.0, abs=0.5)
+    assert est["roll_deg"] == pytest.approx(2.0, abs=0.5)
+    cam = load_camera(out)
+    assert cam.fx_px == est["fx_px"] and "height 0.9 m measured" in out.read_text()
+    believed, calibrated = RowDetector(CameraParams()), RowDetector(cam)
+    before = [abs(believed(im).offset_m - truth[0]) for im, truth in shots]
+    after = [abs(calibrated(im).offset_m - truth[0]) for im, truth in shots]
+    assert np.nanmedian(before) > 0.03, before
+    assert max(after) < 0.015, after
+
+
+def test_a_height_out_of_reason_is_refused(tmp_path: Path):
+    path = tmp_path / "shot.png"
+    cv2.imwrite(str(path), _shots(CameraParams(), count=1)[0][0])
+    res = run("vision", "calibrate", str(path), "--height", "0.05")
+    assert res.returncode == 1 and res.stdout == ""
+    assert res.stderr.startswith("error: --height 0.05: the lens height must be 0.2–5 m")

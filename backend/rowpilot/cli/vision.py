@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -101,7 +102,12 @@ def _vision_calibrate(args: argparse.Namespace) -> int:
             return EXIT_ERROR
         images.append(image)
     try:
-        cal = calibrate(images, _camera(args), args.row_spacing)
+        believed = _camera(args)
+        if args.height is not None:
+            if not 0.2 <= args.height <= 5.0:
+                raise ValueError(f"--height {args.height:g}: the lens height must be 0.2–5 m")
+            believed = replace(believed, height_m=args.height)
+        cal = calibrate(images, believed, args.row_spacing, focal_unknown=args.height is not None)
     except (CalibrationError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_ERROR
@@ -113,6 +119,9 @@ def _vision_calibrate(args: argparse.Namespace) -> int:
                     "tilt_deg": cam.tilt_deg,
                     "roll_deg": cam.roll_deg,
                     "height_m": cam.height_m,
+                    "fx_px": cam.fx_px,
+                    "fy_px": cam.fy_px,
+                    "focal_estimated": args.height is not None,
                     "width_px": cam.width_px,
                     "height_px": cam.height_px,
                     "images": cal.images,
@@ -124,16 +133,19 @@ def _vision_calibrate(args: argparse.Namespace) -> int:
             )
         )
     else:
+        focal = f", focal {cam.fx_px:.1f} px" if args.height is not None else ""
         print(
-            f"tilt {cam.tilt_deg:.2f}°, roll {cam.roll_deg:+.2f}°, height {cam.height_m:.3f} m "
-            f"(from {cal.used} of {cal.images} images, {cam.width_px}×{cam.height_px} px: rows "
-            f"{cal.spacing_m:.4f} m apart, left − right {cal.asymmetry_m * 1000:+.1f} mm, "
+            f"tilt {cam.tilt_deg:.2f}°, roll {cam.roll_deg:+.2f}°, height {cam.height_m:.3f} m"
+            f"{focal} (from {cal.used} of {cal.images} images, "
+            f"{cam.width_px}×{cam.height_px} px: rows {cal.spacing_m:.4f} m apart, "
+            f"left − right {cal.asymmetry_m * 1000:+.1f} mm, "
             f"sharpness {cal.sharpness:.2f})"
         )
     if args.out:
         note = (
             f"estimated by rowpilot vision calibrate from {cal.used} images, "
             f"row spacing {args.row_spacing:g} m"
+            + (f", height {args.height:g} m measured" if args.height is not None else "")
         )
         Path(args.out).write_text(camera_toml(cam, note), encoding="utf-8")
         if not args.json:
@@ -199,12 +211,20 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p.add_argument("--json", action="store_true", help="print one JSON object per image")
     p.set_defaults(func=_vision_detect)
     p = vision.add_parser(
-        "calibrate", help="estimate the camera's tilt, roll and height from images of rows"
+        "calibrate",
+        help="estimate the camera's tilt, roll and height (or focal length) from images of rows",
     )
     p.add_argument("images", nargs="+", metavar="IMAGE", help="images of crop rows, one camera")
     p.add_argument("--camera", help="the camera as believed (default: the paper's camera)")
     p.add_argument(
         "--row-spacing", type=float, default=0.5, help="distance between rows in m (default 0.5)"
+    )
+    p.add_argument(
+        "--height",
+        type=float,
+        metavar="M",
+        help="the lens height above the ground, measured: the focal length is then estimated "
+        "instead of the height (rows fix only their ratio)",
     )
     p.add_argument("--out", help="write the estimated camera.toml here")
     p.add_argument("--json", action="store_true", help="print the estimate as one JSON object")

@@ -22,7 +22,7 @@ deterministic; a few hundred detector runs, about a second on one core.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -34,6 +34,11 @@ from rowpilot.vision.detect import DetectorParams, RowDetector
 TILT_SPAN_DEG = 8.0
 #: ... to this precision.
 TILT_TOL_DEG = 0.05
+#: With the focal length unknown, it is searched from the believed one divided by this to
+#: the believed one times this ...
+FOCAL_SPAN = 1.5
+#: ... to this relative precision.
+FOCAL_TOL = 0.002
 #: Refits of height and roll at each tilt tried, at most ...
 _REFITS = 8
 #: ... until the spacing's asymmetry is within this.
@@ -76,7 +81,10 @@ class _Look:
 def _look(images: Sequence[np.ndarray], camera: CameraParams, spacing: float) -> _Look:
     """The rows of the images as the camera sees them: how many have three rows, their median
     spacing and asymmetry, and their mean sharpness."""
-    detector = RowDetector(camera, DetectorParams(row_spacing_m=spacing, min_confidence=0.0))
+    try:
+        detector = RowDetector(camera, DetectorParams(row_spacing_m=spacing, min_confidence=0.0))
+    except ValueError:  # a mounting tried that sees the horizon: no ground view to judge
+        return _Look(0, math.nan, math.nan, 0.0)
     spacings, asym, sharp = [], [], []
     for image in images:
         fit = detector.fit(image)
@@ -97,6 +105,16 @@ def _look(images: Sequence[np.ndarray], camera: CameraParams, spacing: float) ->
     )
 
 
+def _roll_step(camera: CameraParams, look: _Look, prev: tuple[float, float] | None) -> float:
+    """The roll's next step from the spacing's asymmetry (secant once two are known)."""
+    roll, asym = camera.roll_deg, look.asymmetry_m
+    if prev is None or abs(asym - prev[1]) < 1e-6:
+        step = -asym / 0.008  # about 0.8 cm of asymmetry per degree at 0.5 m spacing
+    else:
+        step = -asym * (roll - prev[0]) / (asym - prev[1])
+    return max(-15.0, min(15.0, roll + max(-5.0, min(5.0, step))))
+
+
 def _fit_height_and_roll(
     images: Sequence[np.ndarray], camera: CameraParams, spacing: float
 ) -> tuple[CameraParams, _Look]:
@@ -111,24 +129,82 @@ def _fit_height_and_roll(
         look = _look(images, camera, spacing)
         if look.used == 0:
             break
-        roll, asym = camera.roll_deg, look.asymmetry_m
-        if abs(asym) < _ASYM_TOL_M and abs(look.spacing_m - spacing) < 0.001:
+        if abs(look.asymmetry_m) < _ASYM_TOL_M and abs(look.spacing_m - spacing) < 0.001:
             break
-        if prev is None or abs(asym - prev[1]) < 1e-6:
-            step = -asym / 0.008  # about 0.8 cm of asymmetry per degree at 0.5 m spacing
-        else:
-            step = -asym * (roll - prev[0]) / (asym - prev[1])
-        prev = (roll, asym)
-        camera = replace(camera, roll_deg=max(-15.0, min(15.0, roll + max(-5.0, min(5.0, step)))))
+        roll = _roll_step(camera, look, prev)
+        prev = (camera.roll_deg, look.asymmetry_m)
+        camera = replace(camera, roll_deg=roll)
         look = _look(images, camera, spacing)
     return camera, look
 
 
+def _fit_tilt_and_roll(
+    images: Sequence[np.ndarray], camera: CameraParams, spacing: float
+) -> tuple[CameraParams, _Look]:
+    """With the height known: the tilt from the mean spacing (the rows' spacing at the near
+    border grows with the believed tilt, about 2 % per degree about 37°; secant), roll from
+    the asymmetry, at this focal length."""
+    look = _look(images, camera, spacing)
+    prev_tilt: tuple[float, float] | None = None
+    prev_roll: tuple[float, float] | None = None
+    for _ in range(2 * _REFITS):
+        if look.used == 0:
+            break
+        tilt, miss = camera.tilt_deg, look.spacing_m - spacing
+        if prev_tilt is None or abs(miss - prev_tilt[1]) < 1e-7:
+            step = -miss / (0.021 * spacing)
+        else:
+            step = -miss * (tilt - prev_tilt[0]) / (miss - prev_tilt[1])
+        prev_tilt = (tilt, miss)
+        camera = replace(camera, tilt_deg=min(max(tilt + max(-5.0, min(5.0, step)), 1.0), 75.0))
+        look = _look(images, camera, spacing)
+        if look.used == 0:
+            break
+        if abs(look.asymmetry_m) < _ASYM_TOL_M and abs(look.spacing_m - spacing) < 0.001:
+            break
+        roll = _roll_step(camera, look, prev_roll)
+        prev_roll = (camera.roll_deg, look.asymmetry_m)
+        camera = replace(camera, roll_deg=roll)
+        look = _look(images, camera, spacing)
+    return camera, look
+
+
+def _sharpest(f: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
+    """Golden-section search for the argument in [lo, hi] where ``f`` is largest."""
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = f(a), f(b)
+    while hi - lo > tol:
+        if fa >= fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = f(a)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = f(b)
+    return 0.5 * (lo + hi)
+
+
+def _with_focal(camera: CameraParams, scale: float) -> CameraParams:
+    return replace(camera, fx_px=camera.fx_px * scale, fy_px=camera.fy_px * scale)
+
+
 def calibrate(
-    images: Sequence[np.ndarray], camera: CameraParams, row_spacing_m: float = 0.5
+    images: Sequence[np.ndarray],
+    camera: CameraParams,
+    row_spacing_m: float = 0.5,
+    *,
+    focal_unknown: bool = False,
 ) -> Calibration:
     """The camera's tilt, roll and height from its images of rows ``row_spacing_m`` apart,
     starting from ``camera`` as believed (its intrinsics and position kept).
+
+    With ``focal_unknown`` the camera's height is taken as measured and its focal length (fx
+    and fy in proportion, the principal point kept) is estimated with the tilt and roll: rows
+    on the ground fix the focal length times the tilt's cotangent (where the rows meet, the
+    vanishing point) and the tilt's sine over the height (how fast they spread), so of focal
+    length and height one must be known.
 
     Raises:
         CalibrationError: no images, images of different sizes, or rows in too few of them.
@@ -139,28 +215,22 @@ def calibrate(
     if any(im.shape[:2] != (h, w) for im in images):
         raise CalibrationError("the images are not all of one size")
     start = camera.scaled_to(w, h)
+    fit: Callable[[float], tuple[CameraParams, _Look]]
+    if focal_unknown:
 
-    def at(tilt: float) -> tuple[CameraParams, _Look]:
-        return _fit_height_and_roll(images, replace(start, tilt_deg=tilt), row_spacing_m)
+        def fit(scale: float) -> tuple[CameraParams, _Look]:
+            return _fit_tilt_and_roll(images, _with_focal(start, scale), row_spacing_m)
 
-    def sharpness(tilt: float) -> float:
-        return at(tilt)[1].sharpness
+        lo, hi, tol, digits = 1.0 / FOCAL_SPAN, FOCAL_SPAN, FOCAL_TOL, 4
+    else:
 
-    lo = max(start.tilt_deg - TILT_SPAN_DEG, 1.0)
-    hi = min(start.tilt_deg + TILT_SPAN_DEG, 75.0)
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-    fa, fb = sharpness(a), sharpness(b)
-    while hi - lo > TILT_TOL_DEG:
-        if fa >= fb:
-            hi, b, fb = b, a, fa
-            a = hi - g * (hi - lo)
-            fa = sharpness(a)
-        else:
-            lo, a, fa = a, b, fb
-            b = lo + g * (hi - lo)
-            fb = sharpness(b)
-    best, look = at(round(0.5 * (lo + hi), 2))
+        def fit(tilt: float) -> tuple[CameraParams, _Look]:
+            return _fit_height_and_roll(images, replace(start, tilt_deg=tilt), row_spacing_m)
+
+        lo = max(start.tilt_deg - TILT_SPAN_DEG, 1.0)
+        hi = min(start.tilt_deg + TILT_SPAN_DEG, 75.0)
+        tol, digits = TILT_TOL_DEG, 2
+    best, look = fit(round(_sharpest(lambda v: fit(v)[1].sharpness, lo, hi, tol), digits))
     if look.used < max(2, len(images) // 2):
         raise CalibrationError(
             f"rows found in {look.used} of {len(images)} images: too few to calibrate from "
@@ -172,6 +242,8 @@ def calibrate(
             tilt_deg=round(best.tilt_deg, 2),
             roll_deg=round(best.roll_deg, 2),
             height_m=round(best.height_m, 4),
+            fx_px=round(best.fx_px, 1) if focal_unknown else best.fx_px,
+            fy_px=round(best.fy_px, 1) if focal_unknown else best.fy_px,
         ),
         len(images),
         look.used,
