@@ -155,6 +155,13 @@ def test_a_follow_rows_run_hands_the_passes_to_follow_row(server):
         last = seen[-1]
         assert last["vision"]["row_fitted"] and last["vision"]["line"] is not None
         assert last["behaviours"]["FollowPath"]["suppressed"] is True
+        # The real detector's mounting is refined online and shown: the simulated camera is
+        # mounted as its camera.toml says, so what it looks through stays the paper's camera.
+        mounting = last["vision"]["mounting"]
+        assert mounting["tilt_deg"] == pytest.approx(37.0, abs=0.5), mounting
+        assert mounting["roll_deg"] == pytest.approx(0.0, abs=0.5), mounting
+        assert mounting["height_m"] == pytest.approx(0.9, abs=0.015), mounting
+        assert mounting["failed"] == 0 and mounting["adopted"] <= mounting["estimates"]
         server.http.post(f"/api/runs/{run_id}/stop", headers=server.auth)
     assert server.http.get(f"/api/runs/{run_id}").json()["settings"]["mission"] == "follow-rows"
 

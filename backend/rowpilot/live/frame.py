@@ -82,6 +82,28 @@ class RowLine(ResponseModel):
     heading: float = Field(description="the line's direction (rad), counter-clockwise from east")
 
 
+class MountingEstimate(ResponseModel):
+    """The row camera's mounting as the last calibration from the images estimated it."""
+
+    tilt_deg: float = Field(description="optical axis from the vertical")
+    roll_deg: float = Field(description="roll about the forward axis, positive right side down")
+    height_m: float = Field(description="lens height above the ground")
+    images: int = Field(description="images with three rows found at the estimate")
+    spacing_m: float | None = Field(description="the rows' median spacing at the estimate")
+
+
+class CameraMounting(ResponseModel):
+    """The row camera's mounting, refined online from the images (``vision/mounting.py``)."""
+
+    tilt_deg: float = Field(description="the tilt the detector looks through now")
+    roll_deg: float = Field(description="the roll the detector looks through now")
+    height_m: float = Field(description="the height the detector looks through now")
+    estimate: MountingEstimate | None = Field(description="the last estimate; null before one")
+    estimates: int = Field(description="calibrations made in this run's camera")
+    adopted: int = Field(description="estimates taken (two in a row agreeing)")
+    failed: int = Field(description="calibrations that found too few rows")
+
+
 class VisionTelemetry(ResponseModel):
     """The row camera and FollowRow (missions with the camera)."""
 
@@ -96,6 +118,11 @@ class VisionTelemetry(ResponseModel):
     )
     row_heading_error_rad: float | None = Field(
         description="εθ, the hoe's heading error to m (positive left); null without m"
+    )
+    mounting: CameraMounting | None = Field(
+        default=None,
+        description="the camera's mounting refined from the images; null for a detector that "
+        "renders no images (the geometric stand-in) or a robot's own camera",
     )
 
 

@@ -10,7 +10,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 from datetime import UTC, datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
@@ -43,6 +43,9 @@ from rowpilot.supervisor import MissionKind
 from rowpilot.survey.survey import SurveyPoint, average_samples
 from rowpilot.vehicle.params import VehicleParams
 from rowpilot.vision.detectors import make_detector, vision_available
+
+if TYPE_CHECKING:
+    from rowpilot.vision.mounting import OnlineMounting
 
 #: In manual mode a joystick command older than this is taken back to zero (a deadman).
 JOYSTICK_TIMEOUT_S = 0.5
@@ -108,6 +111,8 @@ class ControlLoop(Commands):
         self.row_camera_params = row_camera or RowCameraParams()
         self.row_camera: RowCameraSource | None = None
         self.crop: Any = None
+        #: The camera mounting's online refinement (the embedded simulator's real detector).
+        self.mounting: OnlineMounting | None = None
         self._place(field_, None)
 
     @property
@@ -175,17 +180,25 @@ class ControlLoop(Commands):
         self._set_camera(camera)
 
     def _new_camera(self, field_: Field) -> tuple[ThreadedRowCamera, Any]:
-        """A row camera on a field's simulated crop, and the crop. Slow (the renderer's
+        """A row camera on a field's simulated crop, and the crop with the camera mounting's
+        online refinement (for the real detector). Slow (the renderer's
         textures take most of a second): built outside the loop's lock."""
-        # Imported here: only the camera missions need the crop.
+        # Imported here: only the camera missions need the crop (and OpenCV).
         from rowpilot.vision.crop import CropField, CropParams
+        from rowpilot.vision.mounting import OnlineMounting
 
         crop = CropField.for_field(
             field_, CropParams(row_spacing_m=field_.settings.row_spacing_m), self.seed
         )
         p = self.row_camera_params
-        detector = make_detector(self.vision, self.camera, crop, p, self.seed)
-        return ThreadedRowCamera(detector, p, camera_rng(self.seed)), crop
+        # The real detector's mounting is refined from its images on a thread of its own.
+        mounting = (
+            OnlineMounting(self.camera, field_.settings.row_spacing_m, threaded=True)
+            if self.vision == "real"
+            else None
+        )
+        detector = make_detector(self.vision, self.camera, crop, p, self.seed, mounting)
+        return ThreadedRowCamera(detector, p, camera_rng(self.seed)), (crop, mounting)
 
     def _set_camera(self, camera: tuple[ThreadedRowCamera, Any] | None) -> None:
         """Give the embedded simulator a row camera (or take it away); a hardware robot brings
@@ -195,13 +208,14 @@ class ControlLoop(Commands):
             old.close()
         self.row_camera = None
         self.crop = None
+        self.mounting = None
         robot = self.robot
         if not robot.simulated or robot.has_own_camera:
             if camera is not None:
                 camera[0].close()
             return
         if camera is not None:
-            self.row_camera, self.crop = camera
+            self.row_camera, (self.crop, self.mounting) = camera
         robot.row_camera = self.row_camera
 
     def _take_events(self) -> list[Event]:
@@ -336,6 +350,7 @@ class ControlLoop(Commands):
             self.run,
             autonomous=self.remote.autonomous,
             store=self.recorder.health(),
+            mounting=self.mounting.state() if self.mounting is not None else None,
         )
 
     def _record(self, done: step.Step, frame: TelemetryFrame, events: list[Event]) -> None:

@@ -11,6 +11,7 @@ from typing import Any, Literal, cast
 from rowpilot.events import Event, EventKind
 from rowpilot.live.frame import (
     BehaviourState,
+    CameraMounting,
     Hitch,
     Lamps,
     Perception,
@@ -42,6 +43,7 @@ def telemetry_frame(
     *,
     autonomous: bool,
     store: dict[str, Any],
+    mounting: dict[str, Any] | None = None,
 ) -> TelemetryFrame:
     """The telemetry frame of a tick, as the one model that defines it (``live/frame.py``).
 
@@ -53,6 +55,7 @@ def telemetry_frame(
         run: the run in progress, or None.
         autonomous: whether the robot is in autonomous mode.
         store: the run store's health (``{"ok": ..., "reason": ...}``).
+        mounting: the camera mounting's online estimate (``OnlineMounting.state``), if any.
     """
     pose = sensed.pose
     pose_model: TelemetryPose | None = None
@@ -77,6 +80,7 @@ def telemetry_frame(
             line=RowLine(x=line.x, y=line.y, heading=line.heading_rad) if line else None,
             row_lateral_error_m=line.lateral_error_m if line else None,
             row_heading_error_rad=line.heading_error_rad if line else None,
+            mounting=CameraMounting.model_validate(mounting) if mounting else None,
         )
     return TelemetryFrame(
         type="telemetry",

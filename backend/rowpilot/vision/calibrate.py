@@ -196,6 +196,7 @@ def calibrate(
     row_spacing_m: float = 0.5,
     *,
     focal_unknown: bool = False,
+    tilt_span_deg: float = TILT_SPAN_DEG,
 ) -> Calibration:
     """The camera's tilt, roll and height from its images of rows ``row_spacing_m`` apart,
     starting from ``camera`` as believed (its intrinsics and position kept).
@@ -204,7 +205,8 @@ def calibrate(
     and fy in proportion, the principal point kept) is estimated with the tilt and roll: rows
     on the ground fix the focal length times the tilt's cotangent (where the rows meet, the
     vanishing point) and the tilt's sine over the height (how fast they spread), so of focal
-    length and height one must be known.
+    length and height one must be known. ``tilt_span_deg``: how far either side of the believed
+    tilt it is searched (with the focal length known).
 
     Raises:
         CalibrationError: no images, images of different sizes, or rows in too few of them.
@@ -227,8 +229,8 @@ def calibrate(
         def fit(tilt: float) -> tuple[CameraParams, _Look]:
             return _fit_height_and_roll(images, replace(start, tilt_deg=tilt), row_spacing_m)
 
-        lo = max(start.tilt_deg - TILT_SPAN_DEG, 1.0)
-        hi = min(start.tilt_deg + TILT_SPAN_DEG, 75.0)
+        lo = max(start.tilt_deg - tilt_span_deg, 1.0)
+        hi = min(start.tilt_deg + tilt_span_deg, 75.0)
         tol, digits = TILT_TOL_DEG, 2
     best, look = fit(round(_sharpest(lambda v: fit(v)[1].sharpness, lo, hi, tol), digits))
     if look.used < max(2, len(images) // 2):

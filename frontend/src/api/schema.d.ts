@@ -892,6 +892,44 @@ export interface components {
             row_bearing_deg?: number | null;
         };
         /**
+         * CameraMounting
+         * @description The row camera's mounting, refined online from the images (``vision/mounting.py``).
+         */
+        CameraMounting: {
+            /**
+             * Tilt Deg
+             * @description the tilt the detector looks through now
+             */
+            tilt_deg: number;
+            /**
+             * Roll Deg
+             * @description the roll the detector looks through now
+             */
+            roll_deg: number;
+            /**
+             * Height M
+             * @description the height the detector looks through now
+             */
+            height_m: number;
+            /** @description the last estimate; null before one */
+            estimate: components["schemas"]["MountingEstimate"] | null;
+            /**
+             * Estimates
+             * @description calibrations made in this run's camera
+             */
+            estimates: number;
+            /**
+             * Adopted
+             * @description estimates taken (two in a row agreeing)
+             */
+            adopted: number;
+            /**
+             * Failed
+             * @description calibrations that found too few rows
+             */
+            failed: number;
+        };
+        /**
          * Capture
          * @description How to capture a point.
          */
@@ -1796,6 +1834,37 @@ export interface components {
              * @description blue: autonomous mode
              */
             autonomous: boolean;
+        };
+        /**
+         * MountingEstimate
+         * @description The row camera's mounting as the last calibration from the images estimated it.
+         */
+        MountingEstimate: {
+            /**
+             * Tilt Deg
+             * @description optical axis from the vertical
+             */
+            tilt_deg: number;
+            /**
+             * Roll Deg
+             * @description roll about the forward axis, positive right side down
+             */
+            roll_deg: number;
+            /**
+             * Height M
+             * @description lens height above the ground
+             */
+            height_m: number;
+            /**
+             * Images
+             * @description images with three rows found at the estimate
+             */
+            images: number;
+            /**
+             * Spacing M
+             * @description the rows' median spacing at the estimate
+             */
+            spacing_m: number | null;
         };
         /**
          * NewRun
@@ -3276,6 +3345,8 @@ export interface components {
              * @description εθ, the hoe's heading error to m (positive left); null without m
              */
             row_heading_error_rad: number | null;
+            /** @description the camera's mounting refined from the images; null for a detector that renders no images (the geometric stand-in) or a robot's own camera */
+            mounting: components["schemas"]["CameraMounting"] | null;
         };
         /**
          * WheelTelemetry
