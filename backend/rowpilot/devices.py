@@ -35,6 +35,7 @@ from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.robot import Actuation, RemoteControl, Sensed, perceive
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
 from rowpilot.sensors.imu import AttitudeSource
+from rowpilot.sensors.odometry import WheelOdometry
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import BodyFromWheels
@@ -138,6 +139,7 @@ class DeviceRobot:
         self.row_camera = row_camera
         self.has_own_camera = row_camera is not None
         self.localisation = GnssPose(frame, vehicle, imu, roll_compensation=roll_compensation)
+        self.odometry = WheelOdometry(vehicle)
         self.last_reading: GnssReading | None = None
         self.command_errors = 0
         self._body = BodyFromWheels(vehicle)
@@ -155,6 +157,7 @@ class DeviceRobot:
     def frame(self, frame: FieldFrame) -> None:
         self.localisation.frame = frame
         self.localisation.pose = None
+        self.odometry.clear()
 
     def now(self) -> float:
         """The navigation clock."""
@@ -208,6 +211,7 @@ class DeviceRobot:
             link_age_s,
             console_estop,
             self.hitch_height_m,
+            self.odometry,
         )
         self.last_reading = self.localisation.last_reading
         heard = [w for w in wheels if w is not None]

@@ -137,7 +137,9 @@ class Navigator:
         self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
         self.follow_headland = FollowHeadlandPath(mission, vehicle, dt_s, p.speed_mps, p.headland)
         self.mission_spec: MissionSpec = MISSIONS[p.mission]
-        self.follow_row = FollowRow(vehicle, camera, dt_s, p.speed_mps, p.follow_row)
+        self.follow_row = FollowRow(
+            vehicle, camera, dt_s, p.speed_mps, p.follow_row, self.mission_spec.row_frame
+        )
         self.remote = Listen2RemoteControl()
         self.stop_outside = StopOutsideField(rings, vehicle, exclusions=_no_go(mission))
         emergency = p.emergency

@@ -15,6 +15,7 @@ from typing import Protocol
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.gnss import GnssPose, GnssReading, GnssSource
+from rowpilot.sensors.odometry import WheelOdometry
 from rowpilot.sensors.row_camera import RowCameraSource, RowImage
 from rowpilot.vehicle.hydraulics import WheelMeasurement
 from rowpilot.vehicle.kinematics import DriveCommand, SteeringMode, WheelSetpoints
@@ -55,6 +56,8 @@ class Sensed:
         row_images: the row camera's images processed since the last tick, oldest first (each
             with its row detection, capture time and processing time; empty without a camera).
         hitch_height_m: the hitch's measured height (nan if unknown).
+        odometry: the robot middle's pose by the wheels' odometry, its biases corrected, in
+            the odometry's own frame (``sensors/odometry.py``; None before a fix or without).
     """
 
     t_s: float
@@ -69,6 +72,7 @@ class Sensed:
     console_estop: bool = False
     row_images: tuple[RowImage, ...] = ()
     hitch_height_m: float = math.nan
+    odometry: Pose | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,12 +191,19 @@ def perceive(
     link_age_s: float = 0.0,
     console_estop: bool = False,
     hitch_height_m: float = math.nan,
+    odometry: WheelOdometry | None = None,
 ) -> Sensed:
     """One tick's :class:`Sensed` from a robot's devices, as every robot builds it (``sense``):
     the GNSS readings arrived by ``t_s`` taken into the roll-compensated pose, the wheel
     modules' measurements as the robot read them, the camera's images processed since the
-    last tick, the hitch's height."""
+    last tick, the hitch's height; the wheels' odometry moved on and corrected by the fixes."""
     localisation.update(gnss, t_s)
+    odo: Pose | None = None
+    if odometry is not None:
+        if localisation.pose is None:
+            odometry.clear()
+        else:
+            odo = odometry.step(t_s, wheels, localisation.new_fixes)
     return Sensed(
         t_s=t_s,
         pose=localisation.pose,
@@ -205,4 +216,5 @@ def perceive(
         console_estop=console_estop,
         row_images=camera.poll(t_s) if camera is not None else (),
         hitch_height_m=hitch_height_m,
+        odometry=odo,
     )

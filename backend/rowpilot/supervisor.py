@@ -137,12 +137,16 @@ class MissionSpec:
         table: its release/suppression table.
         camera: the row camera runs and FollowRow perceives rows (builds C, fits m).
         map_rows: the row positions FollowRow adds to C are kept with the run (mapped rows).
+        row_frame: where FollowRow places C and the hoe: ``field`` by the GNSS (the paper's
+            mapping), ``robot`` by the wheels' odometry (following the row the camera sees,
+            the GNSS's scatter kept from the hoe).
     """
 
     name: MissionKind
     table: tuple[Rule, ...]
     camera: bool
     map_rows: bool
+    row_frame: Literal["field", "robot"] = "field"
 
     @property
     def uses_row_fitted(self) -> bool:
@@ -152,11 +156,15 @@ class MissionSpec:
 
 #: The missions, next to Table 1. ``gps`` is the navigation core's mission: Table 1 without a
 #: camera (FollowRow is released and suppressed but sees no images). ``map-rows`` is the paper's
-#: mission of §3.2/§4.3, GPS path following while mapping crop rows: Table 1 with the camera.
+#: mission of §3.2/§4.3, GPS path following while mapping crop rows: Table 1 with the camera,
+#: FollowRow mapping by the GNSS. ``follow-rows`` hands the passes to FollowRow, which places the
+#: rows and the hoe by the wheels' odometry.
 MISSIONS: dict[str, MissionSpec] = {
     "gps": MissionSpec("gps", TABLE_1, camera=False, map_rows=False),
     "map-rows": MissionSpec("map-rows", TABLE_1, camera=True, map_rows=True),
-    "follow-rows": MissionSpec("follow-rows", TABLE_FOLLOW_ROWS, camera=True, map_rows=True),
+    "follow-rows": MissionSpec(
+        "follow-rows", TABLE_FOLLOW_ROWS, camera=True, map_rows=True, row_frame="robot"
+    ),
 }
 
 BEHAVIOURS: tuple[str, ...] = tuple(dict.fromkeys(r.behaviour for r in TABLE_1))

@@ -143,13 +143,15 @@ def test_follow_rows_keeps_the_hoe_on_the_true_rows(example, seed):
 
 def test_follow_rows_without_gnss_errors_has_no_offset(example):
     """The geometry of c1/c2 and the camera-to-hoe transform: with exact GNSS, attitude and
-    detection the hoe runs on the true (wandering) row, no constant offset (the paper's 25 cm)."""
+    detection the hoe, placed by the GNSS as the paper placed it, runs on the true (wandering)
+    row, no constant offset (the paper's 25 cm)."""
     from rowpilot.sensors.imu import ImuParams
     from rowpilot.sensors.row_camera import RowCameraParams
 
     config = SimConfig(
         passes=2,
         mission="follow-rows",
+        row_frame="field",
         vision="geometric",
         gnss=default_gnss(sigma_rtk_fixed_m=0.0, heading_sigma_deg=0.0),
         imu=ImuParams(roll_sigma_deg=0, pitch_sigma_deg=0, roll_bias_deg=0, pitch_bias_deg=0),
@@ -159,6 +161,44 @@ def test_follow_rows_without_gnss_errors_has_no_offset(example):
     lat = r["vision"]["row_following"]["overall"]["lateral_error_cm"]
     assert lat["std"] <= 0.3 and abs(lat["mean"]) <= 0.05, lat
     assert r["vision"]["mapped_rows"]["overall"]["max_cm"] < 1e-3
+
+
+def _row_following(example, **config) -> dict:
+    r = build_report(Simulation(example, SimConfig(mission="follow-rows", **config)).run())
+    assert not r["stopped_outside_field"] and not r["emergency"], r
+    return r["vision"]["row_following"]["overall"]["lateral_error_cm"]
+
+
+# Issue 16 §3: the rows and the hoe placed by the wheels' odometry, the GNSS only tying the
+# odometry's biases down, keep the GNSS's scatter from the hoe; by the GNSS (the paper's
+# mapping) it reaches the hoe as it is. Three passes, the first of them while the odometry's
+# biases are still being learnt (its mean then 0.3–0.8 cm off; the whole field's within 0.3 cm
+# with the real detector on five seeds, docs/navigation.md).
+@pytest.mark.parametrize("seed", [1, 3])
+def test_in_the_robots_frame_the_gnss_scatter_does_not_reach_the_hoe(example, seed):
+    robot = _row_following(example, seed=seed, passes=3, vision="geometric")
+    field = _row_following(example, seed=seed, passes=3, vision="geometric", row_frame="field")
+    assert robot["std"] <= 1.0 and abs(robot["mean"]) <= 0.4, robot
+    assert field["std"] >= 1.5, field
+    assert robot["std"] < 0.5 * field["std"], (robot, field)
+
+
+def test_in_the_robots_frame_float_level_gnss_reaches_the_hoe_much_less(example):
+    """GNSS scattering 10 cm (a float solution), the field's margin widened for it (a receiver
+    that poor needs it to keep StopOutsideField quiet): in the robot's frame the hoe keeps to
+    the row about three times better than placed by the GNSS — not yet the 1.5 cm issue 16 asks
+    (the hoe enters each pass where the GNSS put it, and the biases are learnt slowly)."""
+    from rowpilot.field import build_field
+    from rowpilot.field.io import read_definition
+
+    roomy = build_field(read_definition(EXAMPLE).with_settings(boundary_margin_m=0.6))
+    poor = default_gnss(sigma_rtk_fixed_m=0.1)
+    robot = _row_following(roomy, seed=1, passes=3, vision="geometric", gnss=poor)
+    field = _row_following(
+        roomy, seed=1, passes=3, vision="geometric", gnss=poor, row_frame="field"
+    )
+    assert robot["std"] <= 3.5 and field["std"] >= 6.0, (robot, field)
+    assert robot["std"] < 0.5 * field["std"], (robot, field)
 
 
 def test_follow_rows_with_the_real_detector(example):

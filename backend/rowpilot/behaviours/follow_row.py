@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 
@@ -49,6 +51,13 @@ from rowpilot.sensors.fix import FixQuality
 from rowpilot.sensors.row_camera import RowImage
 from rowpilot.vehicle.params import VehicleParams
 
+#: Where FollowRow places its row positions and its hoe (``FollowRowParams.frame``).
+RowFrame = Literal["field", "robot"]
+
+#: In the robot's frame, the odometry moving this far in one tick has begun a new frame
+#: (``sensors/odometry.py`` resets it on a fix it cannot believe): C no longer fits it.
+_ODOMETRY_JUMP_M = 0.5
+
 
 @dataclass(frozen=True, slots=True)
 class FollowRowParams:
@@ -62,6 +71,9 @@ class FollowRowParams:
         min_span_m: the least spread of C_reg along the heading for a line m (assumption: a
             line through a short cluster would turn with every centimetre of scatter).
         pose_log_s: how much of the hoe's pose history is kept for ξ(t − Δt).
+        frame: where C and the hoe are placed: ``field`` by the GNSS (the paper's), ``robot``
+            by the wheels' odometry (``Sensed.odometry``), so the GNSS's scatter does not reach
+            the hoe; None: as the mission says (``supervisor.MissionSpec.row_frame``).
         control: the controller settings, FollowPath's (§3.5: "used in the same way for
             control as in the method described in Section 3.3").
     """
@@ -71,6 +83,7 @@ class FollowRowParams:
     min_points: int = 6
     min_span_m: float = 1.0
     pose_log_s: float = 10.0
+    frame: RowFrame | None = None
     control: FollowPathParams = field(default_factory=FollowPathParams)
 
 
@@ -209,10 +222,13 @@ class FollowRow(Mover):
         dt_s: float = 0.1,
         speed_mps: float = 0.3,
         params: FollowRowParams | None = None,
+        frame: RowFrame = "field",
     ) -> None:
         super().__init__()
         v = vehicle or VehicleParams()
         self.params = p = params or FollowRowParams()
+        #: Where C and the hoe are placed (``FollowRowParams.frame``, else the mission's).
+        self.frame: RowFrame = p.frame or frame
         self.geometry = ImageGeometry.of(
             camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m), v
         )
@@ -299,7 +315,29 @@ class FollowRow(Mover):
         x, y = pose.transform(*self._hoe)
         return Pose(x, y, pose.heading)
 
+    def _placing(self, sensed: Sensed) -> Pose | None:
+        """The robot's pose C and the hoe are placed by: the GNSS's, or the odometry's."""
+        return sensed.odometry if self.frame == "robot" else sensed.pose
+
+    def _to_field(self, sensed: Sensed) -> Callable[[float, float], tuple[float, float]]:
+        """Points of the placing frame in the field frame (the odometry's tied to the field by
+        the GNSS pose now: for the map and the console, never for steering)."""
+        odo, gnss = sensed.odometry, sensed.pose
+        if self.frame != "robot" or odo is None or gnss is None:
+            return lambda x, y: (x, y)
+        dh = gnss.heading - odo.heading
+        c, s = math.cos(dh), math.sin(dh)
+
+        def to_field(x: float, y: float) -> tuple[float, float]:
+            dx, dy = x - odo.x, y - odo.y
+            return (gnss.x + c * dx - s * dy, gnss.y + s * dx + c * dy)
+
+        return to_field
+
     def _log_pose(self, sensed: Sensed) -> None:
+        if self.frame == "robot":
+            self._log_odometry(sensed)
+            return
         if sensed.pose is None or not math.isfinite(sensed.gnss_age_s):
             return
         t = sensed.t_s - sensed.gnss_age_s  # the reading's time of validity
@@ -311,7 +349,27 @@ class FollowRow(Mover):
         while len(self._log) > 2 and self._log[1].t_s < t - self.params.pose_log_s:
             self._log.popleft()
 
-    def _add(self, image: RowImage, xi: Pose) -> None:
+    def _log_odometry(self, sensed: Sensed) -> None:
+        """The hoe's odometry pose, at the tick (the wheels are read with it); a new odometry
+        frame empties C and the log."""
+        odo = sensed.odometry
+        if odo is None:
+            return
+        hoe = self._hoe_pose(odo)
+        if self._log:
+            last = self._log[-1]
+            if sensed.t_s <= last.t_s + 1e-9:
+                return
+            if math.hypot(hoe.x - last.x, hoe.y - last.y) > _ODOMETRY_JUMP_M:
+                self.clear()
+                self._log.clear()
+        self._log.append(_LoggedPose(sensed.t_s, hoe.x, hoe.y, hoe.heading, True))
+        while len(self._log) > 2 and self._log[1].t_s < sensed.t_s - self.params.pose_log_s:
+            self._log.popleft()
+
+    def _add(
+        self, image: RowImage, xi: Pose, to_field: Callable[[float, float], tuple[float, float]]
+    ) -> None:
         c1, c2 = self.geometry.row_points(xi, image.offset_m, image.heading_rad)
         if self._n + 2 > len(self._xy):
             grown = np.empty((2 * len(self._xy), 2))
@@ -321,13 +379,19 @@ class FollowRow(Mover):
         for (x, y), front in ((c1, True), (c2, False)):
             self._xy[self._n] = (x, y)
             self._n += 1
-            point = RowPoint(t, x, y, front, image.seq)
+            point = RowPoint(t, *to_field(x, y), front, image.seq)
             self._points.append(point)
             self._new_points.append(point)
         self._last_added = xi
         self.images_added += 1
 
-    def _process(self, image: RowImage, rows_in_view: bool, gps_good: bool) -> None:
+    def _process(
+        self,
+        image: RowImage,
+        rows_in_view: bool,
+        gps_good: bool,
+        to_field: Callable[[float, float], tuple[float, float]],
+    ) -> None:
         if not (rows_in_view and gps_good and image.rows_found):
             return
         if image.capture_t_s < self._accept_from_s:
@@ -340,7 +404,7 @@ class FollowRow(Mover):
         last = self._last_added
         if last is not None and math.hypot(xi.x - last.x, xi.y - last.y) <= self.params.min_move_m:
             return  # not moving
-        self._add(image, xi)
+        self._add(image, xi, to_field)
 
     def _fit(self, xi: Pose) -> RowLine | None:
         p = self.params
@@ -384,15 +448,26 @@ class FollowRow(Mover):
         self._log_pose(sensed)
         self._pending.extend(sensed.row_images)
         self.images_seen += len(sensed.row_images)
-        gps_good = sensed.gnss_quality is FixQuality.RTK_FIXED and sensed.pose is not None
+        placing = self._placing(sensed)
+        if self.frame == "robot":
+            good = placing is not None  # the rows are seen from the robot: no GNSS needed
+        else:
+            good = sensed.gnss_quality is FixQuality.RTK_FIXED and sensed.pose is not None
+        to_field = self._to_field(sensed)
         latest = self._log[-1].t_s if self._log else -math.inf
         while self._pending and self._pending[0].capture_t_s <= latest + 1e-9:
-            self._process(self._pending.popleft(), rows_in_view, gps_good)
+            self._process(self._pending.popleft(), rows_in_view, good, to_field)
         # An image taken after the latest GNSS reading waits for the next one (ξ is
         # interpolated, never extrapolated); one that cannot be placed within a second goes.
         while self._pending and self._pending[0].capture_t_s < sensed.t_s - 1.0:
             self._pending.popleft()
-        self.line = self._fit(self._hoe_pose(sensed.pose)) if sensed.pose is not None else None
+        line = self._fit(self._hoe_pose(placing)) if placing is not None else None
+        if line is not None and self.frame == "robot" and sensed.pose is not None:
+            assert placing is not None
+            x, y = to_field(line.x, line.y)
+            turn = sensed.pose.heading - placing.heading
+            line = replace(line, x=x, y=y, heading_rad=normalize_angle(line.heading_rad + turn))
+        self.line = line
         return self.line is not None
 
     # --- action ----------------------------------------------------------------------------------
@@ -400,7 +475,7 @@ class FollowRow(Mover):
     def step(self, sensed: Sensed) -> Motion | None:
         """The setpoints from the hoe's errors to m; none without m or while suppressed."""
         line = self.line
-        if self.suppressed or line is None or sensed.pose is None:
+        if self.suppressed or line is None or self._placing(sensed) is None:
             return None
         proj = Projection(
             line.lateral_error_m, line.heading_error_rad, 0, 0.0, False, line.heading_rad

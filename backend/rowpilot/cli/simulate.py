@@ -65,6 +65,7 @@ def _simulate(args: argparse.Namespace) -> int:
     config = SimConfig(
         mission=args.mission,
         vision=args.vision,
+        row_frame=args.row_frame,
         row_camera=RowCameraParams(rate_hz=args.camera_rate),
         seed=args.seed,
         speed_mps=args.speed if args.speed is not None else field.settings.speed_mps,
@@ -113,7 +114,12 @@ def _simulate(args: argparse.Namespace) -> int:
     print(
         f"field: {field.name}, speed {config.speed_mps:.2f} m/s, seed {config.seed}, "
         f"{args.generator} headland paths"
-        + (f", mission {args.mission} ({args.vision} vision)" if args.mission != "gps" else "")
+        + (
+            f", mission {args.mission} ({args.vision} vision, rows placed in the "
+            f"{sim.navigator.follow_row.frame} frame)"
+            if args.mission != "gps"
+            else ""
+        )
         + (f", {args.slope_deg:g}° side slope" if args.slope_deg else "")
         + (", no roll compensation" if args.no_roll_compensation else "")
         + (", GNSS through NMEA" if args.gnss_nmea else "")
@@ -249,6 +255,13 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         choices=("real", "geometric"),
         default="real",
         help="with the camera: render and detect (default), or the geometric stand-in (fast)",
+    )
+    p.add_argument(
+        "--row-frame",
+        choices=("field", "robot"),
+        help="where FollowRow places the rows and the hoe: field (by the GNSS, the paper's "
+        "mapping) or robot (by the wheels' odometry); default: robot for follow-rows, field "
+        "for map-rows",
     )
     p.add_argument(
         "--camera-rate", type=float, default=5.0, help="row camera images per second (default 5)"

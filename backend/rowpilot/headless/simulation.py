@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
+from rowpilot.behaviours.follow_row import FollowRowParams, RowFrame
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
 from rowpilot.compose import RobotChoice, SimWorld, simulated_robot
 from rowpilot.events import Event, EventKind
@@ -97,6 +98,9 @@ class SimConfig:
         vision: with the camera, ``real`` (render and detect) or ``geometric`` (truth + noise).
         row_camera: the simulated row camera.
         crop_seed: seeds the true crop (default: ``seed``).
+        row_frame: where FollowRow places the rows and the hoe (``field`` by the GNSS,
+            ``robot`` by the wheels' odometry; default: the mission's, ``robot`` for
+            follow-rows).
     """
 
     seed: int = 0
@@ -123,6 +127,7 @@ class SimConfig:
     vision: Vision = "real"
     row_camera: RowCameraParams = field(default_factory=RowCameraParams)
     crop_seed: int | None = None
+    row_frame: RowFrame | None = None
     interrupts: tuple[Interrupt, ...] = ()
 
 
@@ -204,6 +209,7 @@ class Simulation:
             speed_mps=c.speed_mps,
             mission=c.mission,
             headland=HeadlandParams(generator=c.generator),
+            follow_row=FollowRowParams(frame=c.row_frame),
             emergency=EmergencyParams(
                 link_timeout_s=None,
                 gnss_timeout_s=c.gnss_position_timeout_s,

@@ -45,6 +45,7 @@ from rowpilot.sensors.gnss_reading import (
 )
 from rowpilot.sensors.gnss_sim import Dropout, GnssSim, GnssSimParams
 from rowpilot.sensors.imu import AttitudeSource
+from rowpilot.sensors.odometry import Fix
 from rowpilot.vehicle.params import VehicleParams
 
 
@@ -139,9 +140,12 @@ class GnssPose:
         self.compensated = 0
         self.uncompensated = 0
         self._epoch_types: dict[type, bool] = {}
+        #: The fixes (poses with their time and quality) the last :meth:`update` took.
+        self.new_fixes: list[Fix] = []
 
     def update(self, source: GnssSource, now_s: float) -> list[GnssReading]:
         """Take the readings that have arrived by ``now_s``; returns them."""
+        self.new_fixes = []
         kind = type(source)
         epochs = self._epoch_types.get(kind)
         if epochs is None:  # a runtime protocol check costs microseconds: once per type
@@ -163,6 +167,7 @@ class GnssPose:
         est = pose_from_reading(r, self.frame, self.vehicle, roll, pitch)
         if est is not None:
             self.pose = est
+            self.new_fixes.append(Fix(r.t_s, est, r.quality))
             self.last_fix_t_s = r.t_s
             self.roll_rad, self.pitch_rad = roll, pitch
         elif not r.has_position:
