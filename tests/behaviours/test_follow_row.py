@@ -294,3 +294,70 @@ def test_new_positions_are_handed_over_once_for_mapping():
     first = b.take_new_points()
     assert len(first) == 4 and b.take_new_points() == []
     assert [(p.x, p.y) for p in first] == b.C
+
+
+# --- in the robot's frame (issue 16 §3) -----------------------------------------------------------
+
+
+def _robot_frame() -> FollowRow:
+    b = FollowRow(VEHICLE, CAMERA, DT, 0.3, frame="robot")
+    b.set_state(True, True)
+    return b
+
+
+def _follow_by_odometry(
+    b: FollowRow, metres: float, *, crab: float = 0.0, gnss_scatter: float = 0.0, rows=None
+) -> None:
+    """Along x with the hoe 5 cm left of a row at y = 0, heading 0.02 rad left of it; the
+    odometry crabbing ``crab`` per metre (it puts the robot further left the further it goes),
+    the GNSS pose scattered ±``gnss_scatter`` from one tick to the next."""
+    steps = round(metres / 0.03)
+    for k in range(steps):
+        t = k * DT
+        middle = _middle_for_hoe(0.03 * k, 0.05, 0.02)
+        odo = Pose(middle.x, middle.y + crab * 0.03 * k, middle.heading)
+        gnss = Pose(middle.x, middle.y + gnss_scatter * (-1) ** k, middle.heading)
+        images = ()
+        if k:
+            off, head = _row_y0_detection(_middle_for_hoe(0.03 * (k - 1), 0.05, 0.02))
+            images = (_image(k, t, DT, off, head),)
+        sensed = _sensed(gnss, t, images)
+        sensed.odometry = odo
+        b.perceive(sensed, True if rows is None else rows(k))
+
+
+def test_in_the_robots_frame_the_gnss_pose_does_not_reach_the_line():
+    b = _robot_frame()
+    _follow_by_odometry(b, 6.0, gnss_scatter=0.05)
+    line = b.line
+    assert line is not None and b.seen_twice > 50
+    # Exactly the errors of the GNSS-placed FollowRow on exact GNSS, with 5 cm of scatter.
+    assert line.lateral_error_m == pytest.approx(0.05, abs=1e-9)
+    assert line.heading_error_rad == pytest.approx(0.02, abs=1e-9)
+    assert b.crab_rad == pytest.approx(0.0, abs=1e-9)
+
+
+def test_in_the_robots_frame_the_odometrys_crab_is_found_by_the_rows_seen_twice():
+    crab = math.radians(0.3)
+    early = _robot_frame()
+    _follow_by_odometry(early, 1.2, crab=crab)  # too soon for a far border to come back
+    assert early.seen_twice == 0 and early.crab_rad == 0.0
+    b = _robot_frame()
+    _follow_by_odometry(b, 12.0, crab=crab)
+    assert b.crab_rad == pytest.approx(crab, rel=0.1)
+    line = b.line
+    assert line is not None
+    # Uncorrected, the positions mapped ~3.4 m ahead come to the hoe crab · 3.4 m = 1.8 cm off;
+    # with the crab taken out the hoe's error is the true 5 cm within 2 mm.
+    assert line.lateral_error_m == pytest.approx(0.05, abs=0.002)
+
+
+def test_in_the_robots_frame_a_flicker_of_rows_in_view_keeps_c():
+    b = _robot_frame()
+    # Out of view for 5 ticks (15 cm) at 3 m: the GNSS's scatter at the edge, not a new pass.
+    _follow_by_odometry(b, 4.0, rows=lambda k: not 100 <= k < 105)
+    assert b.line is not None and len(b.C) > 200
+    b = _robot_frame()
+    # Out of view for 40 ticks (1.2 m): rows again are another stretch, C starts again.
+    _follow_by_odometry(b, 4.0, rows=lambda k: not 60 <= k < 100)
+    assert len(b.C) < 2 * (133 - 100)

@@ -165,29 +165,28 @@ def test_follow_rows_without_gnss_errors_has_no_offset(example):
 
 def _row_following(example, **config) -> dict:
     r = build_report(Simulation(example, SimConfig(mission="follow-rows", **config)).run())
-    assert not r["stopped_outside_field"] and not r["emergency"], r
+    assert not r["stopped_outside_field"], r["stop_outside_field_events"]
+    assert not r["emergency"], r["emergency"]
     return r["vision"]["row_following"]["overall"]["lateral_error_cm"]
 
 
 # Issue 16 §3: the rows and the hoe placed by the wheels' odometry, the GNSS only tying the
 # odometry's biases down, keep the GNSS's scatter from the hoe; by the GNSS (the paper's
 # mapping) it reaches the hoe as it is. Three passes, the first of them while the odometry's
-# biases are still being learnt (its mean then 0.3–0.8 cm off; the whole field's within 0.3 cm
-# with the real detector on five seeds, docs/navigation.md).
+# biases are still being learnt (docs/navigation.md has the whole field's figures).
 @pytest.mark.parametrize("seed", [1, 3])
 def test_in_the_robots_frame_the_gnss_scatter_does_not_reach_the_hoe(example, seed):
     robot = _row_following(example, seed=seed, passes=3, vision="geometric")
     field = _row_following(example, seed=seed, passes=3, vision="geometric", row_frame="field")
-    assert robot["std"] <= 1.0 and abs(robot["mean"]) <= 0.4, robot
+    assert robot["std"] <= 1.0 and abs(robot["mean"]) <= 0.3, robot
     assert field["std"] >= 1.5, field
     assert robot["std"] < 0.5 * field["std"], (robot, field)
 
 
 def test_in_the_robots_frame_float_level_gnss_reaches_the_hoe_much_less(example):
-    """GNSS scattering 10 cm (a float solution), the field's margin widened for it (a receiver
+    """GNSS scattering 10 cm (a float solution's), the field's margin widened for it (a receiver
     that poor needs it to keep StopOutsideField quiet): in the robot's frame the hoe keeps to
-    the row about three times better than placed by the GNSS — not yet the 1.5 cm issue 16 asks
-    (the hoe enters each pass where the GNSS put it, and the biases are learnt slowly)."""
+    the row within about 1.5 cm (1.47 cm here, three passes), placed by the GNSS 8 cm."""
     from rowpilot.field import build_field
     from rowpilot.field.io import read_definition
 
@@ -197,8 +196,9 @@ def test_in_the_robots_frame_float_level_gnss_reaches_the_hoe_much_less(example)
     field = _row_following(
         roomy, seed=1, passes=3, vision="geometric", gnss=poor, row_frame="field"
     )
-    assert robot["std"] <= 3.5 and field["std"] >= 6.0, (robot, field)
-    assert robot["std"] < 0.5 * field["std"], (robot, field)
+    assert robot["std"] <= 2.0 and abs(robot["mean"]) <= 0.5, robot
+    assert field["std"] >= 6.0, field
+    assert robot["std"] < 0.3 * field["std"], (robot, field)
 
 
 def test_follow_rows_with_the_real_detector(example):

@@ -46,6 +46,13 @@ class Fix:
     quality: FixQuality
 
 
+#: The biases are learnt once this many fixes have measured the receiver's scatter.
+_SCATTER_FIRST = 30
+
+_EYE5 = np.eye(5)
+_DIAG = np.diag_indices(5)
+
+
 def _sigmas() -> dict[FixQuality, float]:
     return {
         FixQuality.RTK_FIXED: 0.015,
@@ -110,6 +117,16 @@ class WheelOdometry:
         self._x = np.zeros(5)
         self._p = np.diag([0.0, 0.0, 0.0, p.crab_prior_rad**2, p.curvature_prior_per_m**2])
         self._started = False
+        self._f = np.eye(5)
+        self._q_per_m = np.array(
+            [
+                p.slip_sigma_m_per_sqrt_m**2,
+                p.slip_sigma_m_per_sqrt_m**2,
+                p.heading_sigma_rad_per_sqrt_m**2,
+                p.crab_walk_rad_per_sqrt_m**2,
+                p.curvature_walk_per_sqrt_m**2,
+            ]
+        )
         self._t: float | None = None
         self._v = (0.0, 0.0, 0.0)  # the last body velocity, corrected (vx, vy, yaw rate)
         self._straight = False
@@ -117,6 +134,7 @@ class WheelOdometry:
         # explains: the receiver's scatter as measured.
         self._scatter_pos = 0.0
         self._scatter_head = 0.0
+        self._scatter_n = 0
         #: Fixes taken, and those that reset the pose.
         self.fixes = 0
         self.resets = 0
@@ -203,22 +221,14 @@ class WheelOdometry:
         x[0] += (c * vx - s * vy) * dt
         x[1] += (s * vx + c * vy) * dt
         x[2] = normalize_angle(float(x[2]) + w * dt)
-        f = np.eye(5)
+        f = self._f
         f[0, 2] = (-s * vx - c * vy) * dt
         f[1, 2] = (c * vx - s * vy) * dt
         f[0, 3] = s * vx * dt
         f[1, 3] = -c * vx * dt
         f[2, 4] = -vx * dt
-        q = np.diag(
-            [
-                p.slip_sigma_m_per_sqrt_m**2 * ds,
-                p.slip_sigma_m_per_sqrt_m**2 * ds,
-                p.heading_sigma_rad_per_sqrt_m**2 * ds,
-                p.crab_walk_rad_per_sqrt_m**2 * ds,
-                p.curvature_walk_per_sqrt_m**2 * ds,
-            ]
-        )
-        self._p = f @ self._p @ f.T + q
+        self._p = f @ self._p @ f.T
+        self._p[_DIAG] += self._q_per_m * ds
 
     def _correct(self, t_s: float, fix: Fix) -> None:
         p = self.params
@@ -243,22 +253,28 @@ class WheelOdometry:
         x = self._x
         y = z - x[:3]
         y[2] = normalize_angle(float(y[2]))
-        a = 1.0 / p.scatter_epochs
+        s_inv = np.linalg.inv(self._p[:3, :3] + r)
+        if float(y @ s_inv @ y) > p.gate_sigmas**2:
+            self.resets += 1
+            self._start(z, r)
+            return
+        self._scatter_n += 1
+        a = max(1.0 / p.scatter_epochs, 1.0 / self._scatter_n)  # a plain mean to begin with
         pos2 = 0.5 * float(y[0] ** 2 + y[1] ** 2) - 0.5 * float(self._p[0, 0] + self._p[1, 1])
         head2 = float(y[2] ** 2) - float(self._p[2, 2])
         self._scatter_pos += a * (max(pos2, 0.0) - self._scatter_pos)
         self._scatter_head += a * (max(head2, 0.0) - self._scatter_head)
-        s_mat = self._p[:3, :3] + r
-        k = self._p[:, :3] @ np.linalg.inv(s_mat)
-        if float(y @ np.linalg.solve(s_mat, y)) > p.gate_sigmas**2:
-            self.resets += 1
-            self._start(z, r)
-            return
-        if not self._straight:
-            k[3:] = 0.0  # the biases' model holds on the passes: nothing learnt in a turn
-        self._x = x + k @ y
-        self._x[2] = normalize_angle(float(self._x[2]))
-        ikh = np.eye(5) - k @ np.vstack([np.eye(3), np.zeros((2, 3))]).T
+        k = self._p[:, :3] @ s_inv
+        if not self._straight or self._scatter_n < _SCATTER_FIRST:
+            # The biases' model holds on the passes: nothing learnt in a turn, nor before the
+            # receiver's scatter is known (a poor receiver believed at first would teach them
+            # its scatter).
+            k[3:] = 0.0
+        x += k @ y
+        x[2] = normalize_angle(float(x[2]))
+        # Joseph's form (H = [I 0]): (I − KH) P (I − KH)ᵀ + K R Kᵀ, symmetric and positive.
+        ikh = _EYE5.copy()
+        ikh[:, :3] -= k
         self._p = ikh @ self._p @ ikh.T + k @ r @ k.T
 
     def _start(self, z: np.ndarray, r: np.ndarray) -> None:
