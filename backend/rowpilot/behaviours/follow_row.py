@@ -40,6 +40,7 @@ import numpy as np
 
 from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.follow_path import FollowPathParams
+from rowpilot.behaviours.row_placing import OdometryPlacing
 from rowpilot.behaviours.tracking import track
 from rowpilot.control.pid import PIController
 from rowpilot.geometry import Pose
@@ -53,23 +54,6 @@ from rowpilot.vehicle.params import VehicleParams
 
 #: Where FollowRow places its row positions and its hoe (``FollowRowParams.frame``).
 RowFrame = Literal["field", "robot"]
-
-#: In the robot's frame, the odometry moving this far in one tick has begun a new frame
-#: (``sensors/odometry.py`` resets it on a fix it cannot believe): C no longer fits it.
-_ODOMETRY_JUMP_M = 0.5
-#: The rows seen twice: a near-border position (c2) is matched with a far-border one (c1) of an
-#: earlier image within this much along the heading (m) ...
-_SEEN_TWICE_ALONG_M = 0.05
-#: ... taken at least this much travel before (m); far-border positions older than
-#: ``_SEEN_TWICE_KEEP_M`` of travel are dropped.
-_SEEN_TWICE_MIN_M = 1.0
-_SEEN_TWICE_KEEP_M = 5.0
-#: RowsInViewOfCam back within this much travel of going 0 is a flicker (m).
-_FLICKER_M = 1.0
-#: Each match moves the crab estimate by this share of what it measured ...
-_CRAB_GAIN = 0.02
-#: ... within this bound (rad).
-_CRAB_MAX_RAD = 0.02
 
 
 @dataclass(frozen=True, slots=True)
@@ -266,17 +250,8 @@ class FollowRow(Mover):
         #: Images received, and added to C.
         self.images_seen = 0
         self.images_added = 0
-        # The robot's frame: the odometry's pose moved aside by what the rows seen twice say it
-        # crabs (``_crab``, rad per metre driven, kept through clears: the wheels' property).
-        self._placed: Pose | None = None
-        self._prev_odo: Pose | None = None
-        self._shift = (0.0, 0.0)
-        self._travel = 0.0
-        self._crab = 0.0
-        self._far: deque[tuple[float, float, float]] = deque()
-        self._out_at_m = -math.inf
-        #: Matches of a row position seen at the far border and later at the near one.
-        self.seen_twice = 0
+        #: In the robot's frame: where the rows and the hoe are placed (``row_placing.py``).
+        self.placing = OdometryPlacing()
 
     # --- lifecycle ---------------------------------------------------------------------------
 
@@ -343,14 +318,20 @@ class FollowRow(Mover):
     def crab_rad(self) -> float:
         """In the robot's frame: the odometry's crab left over (rad per metre driven, positive
         left) that the rows seen twice measure and the placing takes out."""
-        return self._crab
+        return self.placing.crab_rad
+
+    @property
+    def seen_twice(self) -> int:
+        """In the robot's frame: the row positions seen at the far border and again at the
+        near one."""
+        return self.placing.seen_twice
 
     def _placing(self, sensed: Sensed) -> Pose | None:
         """The robot's pose C and the hoe are placed by: the GNSS's, or the odometry's (moved
         aside by the crab left over)."""
         if self.frame != "robot":
             return sensed.pose
-        return self._placed if sensed.odometry is not None else None
+        return self.placing.placed if sensed.odometry is not None else None
 
     def _to_field(self, sensed: Sensed) -> Callable[[float, float], tuple[float, float]]:
         """Points of the placing frame in the field frame (the odometry's tied to the field by
@@ -386,25 +367,14 @@ class FollowRow(Mover):
         """The hoe's odometry pose, at the tick (the wheels are read with it); a new odometry
         frame empties C and the log."""
         odo = sensed.odometry
-        if odo is None:
-            self._placed = None
+        if odo is not None and self._log and sensed.t_s <= self._log[-1].t_s + 1e-9:
             return
-        if self._log and sensed.t_s <= self._log[-1].t_s + 1e-9:
+        if self.placing.move(odo):
+            self.clear()
+            self._log.clear()
+        placed = self.placing.placed
+        if placed is None:
             return
-        prev, self._prev_odo = self._prev_odo, odo
-        if prev is not None:
-            dx, dy = odo.x - prev.x, odo.y - prev.y
-            if math.hypot(dx, dy) > _ODOMETRY_JUMP_M:
-                self.clear()
-                self._log.clear()
-                self._far.clear()
-            else:
-                c, s = math.cos(odo.heading), math.sin(odo.heading)
-                ds = dx * c + dy * s
-                self._travel += ds
-                sx, sy = self._shift  # the crab left over, taken out: aside to its right
-                self._shift = (sx + s * self._crab * ds, sy - c * self._crab * ds)
-        self._placed = placed = Pose(odo.x + self._shift[0], odo.y + self._shift[1], odo.heading)
         hoe = self._hoe_pose(placed)
         self._log.append(_LoggedPose(sensed.t_s, hoe.x, hoe.y, hoe.heading, True))
         while len(self._log) > 2 and self._log[1].t_s < sensed.t_s - self.params.pose_log_s:
@@ -414,8 +384,9 @@ class FollowRow(Mover):
         self, image: RowImage, xi: Pose, to_field: Callable[[float, float], tuple[float, float]]
     ) -> None:
         c1, c2 = self.geometry.row_points(xi, image.offset_m, image.heading_rad)
-        if self.frame == "robot" and self._placed is not None:
-            self._seen_twice(c1, c2, xi, image.heading_rad)
+        placed = self.placing.placed
+        if self.frame == "robot" and placed is not None:
+            self.placing.seen_at(c1, c2, xi, self._hoe_pose(placed), image.heading_rad)
         if self._n + 2 > len(self._xy):
             grown = np.empty((2 * len(self._xy), 2))
             grown[: self._n] = self._xy[: self._n]
@@ -429,35 +400,6 @@ class FollowRow(Mover):
             self._new_points.append(point)
         self._last_added = xi
         self.images_added += 1
-
-    def _seen_twice(
-        self, c1: tuple[float, float], c2: tuple[float, float], xi: Pose, row_rad: float
-    ) -> None:
-        """The robot's frame checked on the rows: a row position the camera saw at its far
-        border (c1 of an earlier image) and sees now at its near border (c2) lies in one place
-        if the placing frame moves as the robot does; apart sideways by the crab left over
-        times the travel between (along and across the row, as this image sees its direction
-        ``row_rad`` from the heading). Each match moves the crab estimate a little."""
-        assert self._placed is not None
-        c, s = math.cos(xi.heading), math.sin(xi.heading)
-        hoe = self._hoe_pose(self._placed)
-        travel = self._travel - ((hoe.x - xi.x) * c + (hoe.y - xi.y) * s)
-        c, s = math.cos(xi.heading + row_rad), math.sin(xi.heading + row_rad)
-        best: tuple[float, float, float] | None = None
-        for fx, fy, ft in self._far:
-            along = (c2[0] - fx) * c + (c2[1] - fy) * s
-            near = abs(along) <= _SEEN_TWICE_ALONG_M and travel - ft >= _SEEN_TWICE_MIN_M
-            if near and (best is None or abs(along) < abs(best[0])):
-                best = (along, -(c2[0] - fx) * s + (c2[1] - fy) * c, travel - ft)
-        if best is not None:
-            measured = best[1] / best[2]
-            self._crab = max(
-                -_CRAB_MAX_RAD, min(_CRAB_MAX_RAD, self._crab + _CRAB_GAIN * measured)
-            )
-            self.seen_twice += 1
-        self._far.append((c1[0], c1[1], travel))
-        while self._far and self._far[0][2] < travel - _SEEN_TWICE_KEEP_M:
-            self._far.popleft()
 
     def _process(
         self,
@@ -514,10 +456,10 @@ class FollowRow(Mover):
         )
 
     def _flicker(self) -> bool:
-        """In the robot's frame: RowsInViewOfCam went 0 → 1 again within ``_FLICKER_M`` of
-        travel, the GNSS's scatter near the field's edge, not another stretch of rows: C, placed
-        by the wheels, still fits, and stays."""
-        return self.frame == "robot" and self._travel - self._out_at_m < _FLICKER_M
+        """In the robot's frame: RowsInViewOfCam went 0 → 1 again within a metre of travel,
+        the GNSS's scatter near the field's edge, not another stretch of rows: C, placed by the
+        wheels, still fits, and stays."""
+        return self.frame == "robot" and self.placing.flicker()
 
     def perceive(self, sensed: Sensed, rows_in_view: bool) -> bool:
         """Take in this tick's images, update C, C_reg and the line m; return RowFitted."""
@@ -526,7 +468,7 @@ class FollowRow(Mover):
             self.clear()  # §3.5: C is cleared when RowsInViewOfCam changes from 0 to 1
             self._accept_from_s = sensed.t_s
         if self._rows_prev and not rows_in_view:
-            self._out_at_m = self._travel
+            self.placing.left_view()
         self._rows_prev = rows_in_view
         self._pending.extend(sensed.row_images)
         self.images_seen += len(sensed.row_images)

@@ -115,17 +115,22 @@ def _roll_step(camera: CameraParams, look: _Look, prev: tuple[float, float] | No
     return max(-15.0, min(15.0, roll + max(-5.0, min(5.0, step))))
 
 
-def _fit_height_and_roll(
-    images: Sequence[np.ndarray], camera: CameraParams, spacing: float
+def _fit_with_roll(
+    images: Sequence[np.ndarray],
+    camera: CameraParams,
+    spacing: float,
+    scale: Callable[[CameraParams, _Look], CameraParams],
+    refits: int,
 ) -> tuple[CameraParams, _Look]:
-    """Height from the mean spacing, roll from the spacing's asymmetry (secant), at this tilt."""
+    """The mounting fitted in turns: what scales the ground (``scale``: the height, or the
+    tilt) from the mean spacing, then the roll from the spacing's asymmetry (secant), until both
+    fit or ``refits`` rounds are done."""
     look = _look(images, camera, spacing)
     prev: tuple[float, float] | None = None
-    for _ in range(_REFITS):
+    for _ in range(refits):
         if look.used == 0:
             break
-        height = camera.height_m * spacing / look.spacing_m
-        camera = replace(camera, height_m=min(max(height, 0.2), 5.0))
+        camera = scale(camera, look)
         look = _look(images, camera, spacing)
         if look.used == 0:
             break
@@ -138,35 +143,38 @@ def _fit_height_and_roll(
     return camera, look
 
 
+def _fit_height_and_roll(
+    images: Sequence[np.ndarray], camera: CameraParams, spacing: float
+) -> tuple[CameraParams, _Look]:
+    """Height from the mean spacing (the ground scales with it: one step), roll from the
+    spacing's asymmetry, at this tilt."""
+
+    def height(cam: CameraParams, look: _Look) -> CameraParams:
+        h = cam.height_m * spacing / look.spacing_m
+        return replace(cam, height_m=min(max(h, 0.2), 5.0))
+
+    return _fit_with_roll(images, camera, spacing, height, _REFITS)
+
+
 def _fit_tilt_and_roll(
     images: Sequence[np.ndarray], camera: CameraParams, spacing: float
 ) -> tuple[CameraParams, _Look]:
     """With the height known: the tilt from the mean spacing (the rows' spacing at the near
     border grows with the believed tilt, about 2 % per degree about 37°; secant), roll from
     the asymmetry, at this focal length."""
-    look = _look(images, camera, spacing)
-    prev_tilt: tuple[float, float] | None = None
-    prev_roll: tuple[float, float] | None = None
-    for _ in range(2 * _REFITS):
-        if look.used == 0:
-            break
-        tilt, miss = camera.tilt_deg, look.spacing_m - spacing
-        if prev_tilt is None or abs(miss - prev_tilt[1]) < 1e-7:
+    prev: tuple[float, float] | None = None
+
+    def tilt(cam: CameraParams, look: _Look) -> CameraParams:
+        nonlocal prev
+        t, miss = cam.tilt_deg, look.spacing_m - spacing
+        if prev is None or abs(miss - prev[1]) < 1e-7:
             step = -miss / (0.021 * spacing)
         else:
-            step = -miss * (tilt - prev_tilt[0]) / (miss - prev_tilt[1])
-        prev_tilt = (tilt, miss)
-        camera = replace(camera, tilt_deg=min(max(tilt + max(-5.0, min(5.0, step)), 1.0), 75.0))
-        look = _look(images, camera, spacing)
-        if look.used == 0:
-            break
-        if abs(look.asymmetry_m) < _ASYM_TOL_M and abs(look.spacing_m - spacing) < 0.001:
-            break
-        roll = _roll_step(camera, look, prev_roll)
-        prev_roll = (camera.roll_deg, look.asymmetry_m)
-        camera = replace(camera, roll_deg=roll)
-        look = _look(images, camera, spacing)
-    return camera, look
+            step = -miss * (t - prev[0]) / (miss - prev[1])
+        prev = (t, miss)
+        return replace(cam, tilt_deg=min(max(t + max(-5.0, min(5.0, step)), 1.0), 75.0))
+
+    return _fit_with_roll(images, camera, spacing, tilt, 2 * _REFITS)
 
 
 def _sharpest(f: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
