@@ -361,3 +361,33 @@ def test_in_the_robots_frame_a_flicker_of_rows_in_view_keeps_c():
     # Out of view for 40 ticks (1.2 m): rows again are another stretch, C starts again.
     _follow_by_odometry(b, 4.0, rows=lambda k: not 60 <= k < 100)
     assert len(b.C) < 2 * (133 - 100)
+
+
+def test_in_the_robots_frame_the_rows_are_followed_on_a_float_fix():
+    """The paper zeroes FollowRow's errors without RTK fixed (they carry the GNSS's error); in
+    the robot's frame they carry none, so it steers on: on the same drive the GNSS-placed one
+    adds nothing on a float fix."""
+
+    def drive(b: FollowRow) -> Sensed:
+        for k in range(200):
+            t = k * DT
+            middle = _middle_for_hoe(0.03 * k, 0.05, 0.02)
+            images = ()
+            if k:
+                off, head = _row_y0_detection(_middle_for_hoe(0.03 * (k - 1), 0.05, 0.02))
+                images = (_image(k, t, DT, off, head),)
+            sensed = _sensed(middle, t, images, quality=FixQuality.RTK_FLOAT)
+            sensed.odometry = middle
+            b.perceive(sensed, True)
+        return sensed
+
+    robot = _robot_frame()
+    sensed = drive(robot)
+    robot.set_state(True, False)  # FollowRow transmitted
+    motion = robot.step(sensed)
+    assert motion is not None and robot.line is not None
+    assert motion.lateral_error_m == pytest.approx(0.05, abs=1e-6)
+    assert motion.heading_error_rad == pytest.approx(0.02, abs=1e-6)
+    field = _released()
+    drive(field)
+    assert field.C == [] and field.line is None

@@ -504,4 +504,8 @@ class FollowRow(Mover):
         proj = Projection(
             line.lateral_error_m, line.heading_error_rad, 0, 0.0, False, line.heading_rad
         )
-        return track(proj, sensed.gnss_quality, self._lat, self._head, self._dt, self.speed_mps)
+        # §3.3 zeroes the errors without RTK fixed: they would carry the GNSS's error. In the
+        # robot's frame they carry none (whether the robot may drive on a float fix at all is
+        # the GNSS policy's to say), so the rows are followed whatever the fix.
+        quality = FixQuality.RTK_FIXED if self.frame == "robot" else sensed.gnss_quality
+        return track(proj, quality, self._lat, self._head, self._dt, self.speed_mps)
