@@ -14,8 +14,8 @@ their model holds), and kept through the turns.
 
 :attr:`WheelOdometry.pose` is the pose the corrected wheels alone say, in the odometry's own
 frame (it starts at the first fix and is never pulled towards a fix afterwards, so the fixes'
-scatter does not reach it); :attr:`WheelOdometry.to_field` ties it to the field frame with the
-filter's estimate now. FollowRow in the robot's frame (``behaviours/follow_row.py``) places its
+scatter does not reach it); :attr:`WheelOdometry.fused` is the filter's estimate of the field
+pose. FollowRow in the robot's frame (``behaviours/follow_row.py``) places its
 row positions and its hoe by :attr:`pose`, so the GNSS error does not reach the hoe.
 
 Deterministic: the same wheels and fixes give the same poses.
@@ -155,20 +155,6 @@ class WheelOdometry:
         if not self._started:
             return None
         return Pose(float(self._x[0]), float(self._x[1]), float(self._x[2]))
-
-    def to_field(self, x: float, y: float) -> tuple[float, float]:
-        """A point of the odometry frame in the field frame, as the filter ties them now."""
-        assert self.pose is not None and self._started
-        o, f = self.pose, self._x
-        dh = float(f[2]) - o.heading
-        c, s = math.cos(dh), math.sin(dh)
-        dx, dy = x - o.x, y - o.y
-        return (float(f[0]) + c * dx - s * dy, float(f[1]) + s * dx + c * dy)
-
-    def heading_to_field(self, heading_rad: float) -> float:
-        """A direction of the odometry frame in the field frame."""
-        assert self.pose is not None and self._started
-        return normalize_angle(heading_rad + float(self._x[2]) - self.pose.heading)
 
     def clear(self) -> None:
         """Lose the pose (no fix to go on); the biases are kept."""
