@@ -139,7 +139,9 @@ class DeviceRobot:
         self.row_camera = row_camera
         self.has_own_camera = row_camera is not None
         self.localisation = GnssPose(frame, vehicle, imu, roll_compensation=roll_compensation)
-        self.odometry = WheelOdometry(vehicle)
+        #: The wheels' odometry (``sensors/odometry.py``); None where nothing reads it (a
+        #: headless run of a mission that does not follow rows in the robot's frame).
+        self.odometry: WheelOdometry | None = WheelOdometry(vehicle)
         self.last_reading: GnssReading | None = None
         self.command_errors = 0
         self._body = BodyFromWheels(vehicle)
@@ -157,7 +159,8 @@ class DeviceRobot:
     def frame(self, frame: FieldFrame) -> None:
         self.localisation.frame = frame
         self.localisation.pose = None
-        self.odometry.clear()
+        if self.odometry is not None:
+            self.odometry.clear()
 
     def now(self) -> float:
         """The navigation clock."""

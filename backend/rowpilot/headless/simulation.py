@@ -244,6 +244,10 @@ class Simulation:
         self.control_dt = self.robot.control_dt
         self._nav_params = nav_params
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
+        if not (MISSIONS[c.mission].camera and self.navigator.follow_row.frame == "robot"):
+            # Nothing reads the wheels' odometry in this run: its filter is a fifth of a
+            # simulation's time (the served robot keeps it: its missions change).
+            self.robot.odometry = None
         # The run begins as the served one does: standing until the hoe is down.
         self.navigator.hold_for_hoe = True
         self.remote = RemoteControl(autonomous=True)
