@@ -119,8 +119,8 @@ export class Replay {
     $<HTMLAnchorElement>("export-worked-geojson").href = `/api/runs/${run.id}/export.worked.geojson`;
     $<HTMLAnchorElement>("export-worked-shp").href = `/api/runs/${run.id}/export.worked.shp.zip`;
     $<HTMLAnchorElement>("export-isoxml").href = `/api/runs/${run.id}/export.isoxml.zip`;
+    this.renderStats(); // before the coverage's fetch: the body is already on screen
     await this.showCoverage(run.id);
-    this.renderStats();
     const pts = overview.filter((s) => s.x != null).map((s) => [s.x!, s.y!] as XY);
     if (map.field) pts.push(...map.field.main);
     map.fit(pts);

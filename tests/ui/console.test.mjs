@@ -287,6 +287,8 @@ test("a stored run replays with the scrubber, its statistics and exports; the 3D
   await page.click("#runs button[data-open='1']");
   await page.waitForSelector("#replay-body:not([hidden])");
   assert.match(await page.textContent("#replay-title"), /run 1: stopped/);
+  // The statistics are drawn when the run's detail has come: wait for them, not for the body.
+  await page.waitForFunction(() => document.getElementById("replay-stats").textContent !== "");
   assert.match(await page.textContent("#replay-stats"), /of 6 passes completed/);
   const [t0, t1] = await page.evaluate(() => [Number(document.getElementById("scrub").min), Number(document.getElementById("scrub").max)]);
   assert.ok(t1 - t0 > 5, `the run lasted ${t1 - t0} s`);
