@@ -136,8 +136,16 @@ class OnlineMounting:
             prev, self._last = self._last, cal
             if (
                 prev is not None
-                and self._agree(prev.camera, cal.camera)
-                and self._near_given(cal.camera)
+                and _within(
+                    prev.camera, cal.camera, p.agree_tilt_deg, p.agree_roll_deg, p.agree_height_m
+                )
+                and _within(
+                    self.given,
+                    cal.camera,
+                    p.max_shift_tilt_deg,
+                    p.max_shift_roll_deg,
+                    p.max_shift_height_m,
+                )
             ):
                 a, b = prev.camera, cal.camera
                 self._camera = replace(
@@ -148,22 +156,6 @@ class OnlineMounting:
                 )
                 self.adopted += 1
             self._busy = False
-
-    def _agree(self, a: CameraParams, b: CameraParams) -> bool:
-        p = self.params
-        return (
-            abs(a.tilt_deg - b.tilt_deg) <= p.agree_tilt_deg
-            and abs(a.roll_deg - b.roll_deg) <= p.agree_roll_deg
-            and abs(a.height_m - b.height_m) <= p.agree_height_m
-        )
-
-    def _near_given(self, c: CameraParams) -> bool:
-        p, g = self.params, self.given
-        return (
-            abs(c.tilt_deg - g.tilt_deg) <= p.max_shift_tilt_deg
-            and abs(c.roll_deg - g.roll_deg) <= p.max_shift_roll_deg
-            and abs(c.height_m - g.height_m) <= p.max_shift_height_m
-        )
 
     def state(self) -> dict[str, Any]:
         """What the estimator has found, for telemetry: the mounting in use, the last estimate
@@ -191,6 +183,17 @@ class OnlineMounting:
                 "adopted": self.adopted,
                 "failed": self.failed,
             }
+
+
+def _within(
+    a: CameraParams, b: CameraParams, tilt_deg: float, roll_deg: float, height_m: float
+) -> bool:
+    """Whether two mountings are this close in tilt, roll and height."""
+    return (
+        abs(a.tilt_deg - b.tilt_deg) <= tilt_deg
+        and abs(a.roll_deg - b.roll_deg) <= roll_deg
+        and abs(a.height_m - b.height_m) <= height_m
+    )
 
 
 __all__ = ["MountingParams", "OnlineMounting"]
