@@ -310,10 +310,6 @@ class FollowRow(Mover):
 
     # --- perception ------------------------------------------------------------------------------
 
-    def _hoe_pose(self, pose: Pose) -> Pose:
-        x, y = pose.transform(*self._hoe)
-        return Pose(x, y, pose.heading)
-
     @property
     def crab_rad(self) -> float:
         """In the robot's frame: the odometry's crab left over (rad per metre driven, positive
@@ -357,7 +353,7 @@ class FollowRow(Mover):
         t = sensed.t_s - sensed.gnss_age_s  # the reading's time of validity
         if self._log and t <= self._log[-1].t_s + 1e-9:
             return
-        hoe = self._hoe_pose(sensed.pose)
+        hoe = sensed.pose.offset(*self._hoe)
         good = sensed.gnss_quality is FixQuality.RTK_FIXED
         self._log.append(_LoggedPose(t, hoe.x, hoe.y, hoe.heading, good))
         while len(self._log) > 2 and self._log[1].t_s < t - self.params.pose_log_s:
@@ -375,7 +371,7 @@ class FollowRow(Mover):
         placed = self.placing.placed
         if placed is None:
             return
-        hoe = self._hoe_pose(placed)
+        hoe = placed.offset(*self._hoe)
         self._log.append(_LoggedPose(sensed.t_s, hoe.x, hoe.y, hoe.heading, True))
         while len(self._log) > 2 and self._log[1].t_s < sensed.t_s - self.params.pose_log_s:
             self._log.popleft()
@@ -386,7 +382,7 @@ class FollowRow(Mover):
         c1, c2 = self.geometry.row_points(xi, image.offset_m, image.heading_rad)
         placed = self.placing.placed
         if self.frame == "robot" and placed is not None:
-            self.placing.seen_at(c1, c2, xi, self._hoe_pose(placed), image.heading_rad)
+            self.placing.seen_at(c1, c2, xi, placed.offset(*self._hoe), image.heading_rad)
         if self._n + 2 > len(self._xy):
             grown = np.empty((2 * len(self._xy), 2))
             grown[: self._n] = self._xy[: self._n]
@@ -485,7 +481,7 @@ class FollowRow(Mover):
         # interpolated, never extrapolated); one that cannot be placed within a second goes.
         while self._pending and self._pending[0].capture_t_s < sensed.t_s - 1.0:
             self._pending.popleft()
-        line = self._fit(self._hoe_pose(placing)) if placing is not None else None
+        line = self._fit(placing.offset(*self._hoe)) if placing is not None else None
         if line is not None and self.frame == "robot" and sensed.pose is not None:
             assert placing is not None
             x, y = to_field(line.x, line.y)
