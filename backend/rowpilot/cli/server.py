@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import json
 import logging
+import os
 import socket
 import sqlite3
 import sys
@@ -15,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from rowpilot import __version__
+from rowpilot.cli.console_link import WILDCARDS, console_lines, http_url
 from rowpilot.cli.gnss import _gnss_timeouts
 from rowpilot.cli.status import EXIT_ERROR
 
@@ -97,15 +99,20 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(system)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning")
     server = uvicorn.Server(config)
-    host = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    host = "127.0.0.1" if args.host in WILDCARDS else args.host
     where = "given with --token" if args.token else f"kept in {settings.resolved_token_path}"
-    print(f"Rowpilot on http://{host}:{args.port}/  (API docs: http://{host}:{args.port}/docs)")
+    url = http_url(host, args.port)
+    print(f"Rowpilot on {url}/  (API docs: {url}/docs)")
     if system.viewer is not None:
-        print(f"3D view on http://{host}:{system.viewer.port}/")
+        print(f"3D view on {http_url(host, system.viewer.port)}/")
     print(f"robot: {system.robot_description}")
     if system.nmea_server is not None:
         print(f"simulated GNSS NMEA on {system.nmea_server.url}")
-    print(f"operator token: {system.token}  ({where})", flush=True)
+    print(f"operator token: {system.token}  ({where})")
+    colour = sys.stdout.isatty() and os.environ.get("TERM") != "dumb"
+    for line in console_lines(args.host, args.port, system.token, qr=not args.no_qr, colour=colour):
+        print(line)
+    sys.stdout.flush()  # before uvicorn starts: a reader waiting for the link gets it now
     with contextlib.suppress(KeyboardInterrupt):  # uvicorn re-raises Ctrl-C after shutting down
         server.run()
     return 0
@@ -201,6 +208,11 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "--no-roll-compensation",
         action="store_true",
         help="use the antenna positions as measured, uncorrected for roll",
+    )
+    p.add_argument(
+        "--no-qr",
+        action="store_true",
+        help="do not draw the console's log-in link as a QR code",
     )
     _gnss_timeouts(p)
     p.set_defaults(func=_serve)
