@@ -9,7 +9,7 @@ import time
 import pytest
 from websockets.exceptions import InvalidStatus
 
-from .conftest import REPO, Heartbeat
+from .conftest import REPO, TOKEN, Heartbeat
 
 EXAMPLE = REPO / "fields" / "wageningen-2008"
 FOLDER = ["field.txt", "headland1.txt", "headland2.txt", "path.txt", "field.toml"]
@@ -293,6 +293,45 @@ def test_heartbeats_over_the_websocket_keep_an_autonomous_robot_going(server):
             f = json.loads(ws.recv(timeout=2))
         assert f["type"] in ("telemetry", "event")
         assert not server.system.loop.navigator.stop_emergency.engaged
+
+
+def _auth(server, ws, token: str) -> dict:  # type: ignore[no-untyped-def]
+    ws.send(json.dumps({"type": "auth", "token": token}))
+    (reply,) = server.frames(ws, 1, kind="auth")
+    return reply
+
+
+def test_heartbeats_after_an_auth_message_keep_an_autonomous_robot_going(server):
+    # The token in the first message, not in the URL (the console's way: no token in a
+    # request line).
+    with server.ws() as ws:
+        assert _auth(server, ws, TOKEN) == {"type": "auth", "operator": True}
+        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        assert r.status_code == 201
+        t_end = time.monotonic() + 2.5  # well past the 1 s link timeout
+        while time.monotonic() < t_end:
+            ws.send(json.dumps({"type": "heartbeat"}))
+            f = json.loads(ws.recv(timeout=2))
+            assert f["type"] != "telemetry" or "link" not in f["emergency_sources"], f
+        assert not server.system.loop.navigator.stop_emergency.engaged
+
+
+def test_heartbeats_after_a_wrong_auth_message_do_not_count(server):
+    with server.ws() as ws:
+        for wrong in ("not-the-token", TOKEN + "x", ""):
+            assert _auth(server, ws, wrong) == {"type": "auth", "operator": False}
+        ws.send(json.dumps({"type": "auth", "token": 42}))
+        assert server.frames(ws, 1, kind="auth")[0]["operator"] is False
+        started = time.monotonic()
+        r = server.http.post("/api/runs", json={"field_id": 1}, headers=server.auth)
+        assert r.status_code == 201
+        while True:
+            ws.send(json.dumps({"type": "heartbeat"}))
+            f = json.loads(ws.recv(timeout=3))
+            if f["type"] == "telemetry" and f["estop"]:
+                break
+            assert time.monotonic() - started < 3.0, "the heartbeats kept the robot going"
+    assert "link" in f["emergency_sources"] and f["speed_setpoint_mps"] == 0.0
 
 
 def test_concurrent_consoles_and_the_origin_check(server):

@@ -1,9 +1,13 @@
 """The telemetry WebSocket: JSON frames at the control rate, plus event frames.
 
-Readable without the operator token. A console that connects with ``?token=<operator token>``
-may send ``{"type": "heartbeat"}`` frames, which count as the operator's presence. Browser
-connections from another origin than the server's own (or one allowed with --allow-origin) are
-refused.
+Readable without the operator token. A console that holds the token may send
+``{"type": "heartbeat"}`` frames, which count as the operator's presence, once the connection
+is an operator's: authenticated by its first message, ``{"type": "auth", "token": "<operator
+token>"}`` (answered with one frame ``{"type": "auth", "operator": true}``, or ``false`` for a
+wrong token; a later auth message decides anew), or by ``?token=<operator token>`` in the URL
+(kept for tools; the message keeps the token out of the request line and the server's logs).
+Browser connections from another origin than the server's own (or one allowed with
+--allow-origin) are refused.
 """
 
 from __future__ import annotations
@@ -43,19 +47,31 @@ async def telemetry(ws: WebSocket) -> None:
     await ws.accept()
     hub = system.hub
     q = hub.subscribe()
+    sending = asyncio.Lock()  # the auth reply and the frames: one message at a time
 
     async def send() -> None:
         while True:
-            await ws.send_text(await q.get())
+            text = await q.get()
+            async with sending:
+                await ws.send_text(text)
 
     async def receive() -> None:
+        nonlocal operator
         while True:
             text = await ws.receive_text()
             try:
                 msg = json.loads(text)
             except ValueError:
                 continue
-            if operator and isinstance(msg, dict) and msg.get("type") == "heartbeat":
+            if not isinstance(msg, dict):
+                continue
+            kind = msg.get("type")
+            if kind == "auth":
+                given = msg.get("token")
+                operator = isinstance(given, str) and token_matches(f"Bearer {given}", system.token)
+                async with sending:
+                    await ws.send_text(json.dumps({"type": "auth", "operator": operator}))
+            elif operator and kind == "heartbeat":
                 system.loop.heartbeat()
 
     tasks = [asyncio.create_task(send()), asyncio.create_task(receive())]
