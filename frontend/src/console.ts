@@ -2,9 +2,12 @@
 // hands them to the survey wizard, the importer and the replay.
 import { createApiClient, unwrap, type ApiClient, type ApiError } from "./api/client";
 import { FieldFrame } from "./geo";
+import { Layout } from "./layout";
 import { errorText, renderBehaviours, renderLamps, setPill, Telemetry } from "./live";
+import { takeTokenFromAddress } from "./login";
 import { MapView, type CoverageShape, type FieldShape, type PassShape, type RobotShape, type RouteShape, type TurnShape, type XY } from "./map";
 import { ErrorPlots, Scrolling } from "./plots";
+import { PALETTES } from "./theme";
 import type { FieldDetail, FirstTurn, Frame, RobotGeometry, RouteCheck, RouteStretch, RunEvent } from "./types";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -22,6 +25,7 @@ export class Console {
   readonly telemetry: Telemetry;
   readonly plots: ErrorPlots;
   readonly series = new Scrolling(60);
+  readonly layout = new Layout();
   tab: Tab = "mission";
   field: FieldDetail | null = null;
   frame: Frame | null = null;
@@ -46,9 +50,17 @@ export class Console {
 
   constructor() {
     const tokenInput = $<HTMLInputElement>("token");
+    // Opened from the link `rowpilot serve` prints (…/#token=…): logged in, the address cleaned.
+    const fromAddress = takeTokenFromAddress();
+    if (fromAddress) localStorage.setItem("rowpilot-token", fromAddress);
     tokenInput.value = localStorage.getItem("rowpilot-token") ?? "";
     this.api = createApiClient({ token: () => this.token() });
     this.map = new MapView($<HTMLCanvasElement>("map"));
+    this.map.setPalette(PALETTES[this.layout.theme]);
+    this.layout.onTheme = (p) => this.map.setPalette(p);
+    // A resized window or a turned tablet: the whole field again, unless the operator moved the
+    // view (or it follows the robot).
+    this.map.onRefit = () => { if (!this.map.follow) this.fitField(); };
     this.map.tileUrl = localStorage.getItem("rowpilot-tiles") ?? "";
     $<HTMLInputElement>("tiles").value = this.map.tileUrl;
     $("tiles").addEventListener("change", (e) => {
@@ -64,8 +76,8 @@ export class Console {
     $<HTMLInputElement>("follow").addEventListener("change", (e) => { this.map.follow = (e.target as HTMLInputElement).checked; });
     $("fit").addEventListener("click", () => this.fitField());
     // Buttons as well as the wheel: a tablet at the field edge has no wheel.
-    $("zoom-in").addEventListener("click", () => this.map.zoom(1.5));
-    $("zoom-out").addEventListener("click", () => this.map.zoom(1 / 1.5));
+    $("zoom-in").addEventListener("click", () => this.map.zoomBy(1.5));
+    $("zoom-out").addEventListener("click", () => this.map.zoomBy(1 / 1.5));
     this.plots = new ErrorPlots($("plot-lateral"), $("plot-heading"));
     this.telemetry = new Telemetry(() => this.token(), (f) => this.live(f), (e) => this.event(e),
       (up) => setPill("conn", up ? "connected" : "offline", up));
@@ -205,6 +217,7 @@ export class Console {
     if (!f) return;
     $<HTMLInputElement>("follow").checked = this.map.follow = false;
     this.map.fit([...f.main, ...f.headlands.flat()]);
+    this.map.autoFit = true;
   }
 
   /** The first turn the run will make with the chosen direction, drawn before the start, and
@@ -390,11 +403,16 @@ export class Console {
     this.map.track = []; this.map.turns = []; this.map.mappedPoints = []; this.map.mappedRows = []; this.series.clear();
     this.showCoverage(null);
     $<HTMLInputElement>("follow").checked = this.map.follow = true;
+    // On a phone the sheet folds away: the operator watches the robot on the map.
+    if (this.layout.phone) this.layout.openSheet(false);
     this.say(finish ? `run ${r.id} started: finishing the field` : `run ${r.id} started`, true);
   }
 
   private wireTabs() {
-    document.querySelectorAll<HTMLButtonElement>("nav.tabs button").forEach((b) => b.addEventListener("click", () => this.setTab(b.dataset.tab as Tab)));
+    document.querySelectorAll<HTMLButtonElement>("nav.tabs button").forEach((b) => b.addEventListener("click", () => {
+      this.setTab(b.dataset.tab as Tab);
+      if (this.layout.phone) this.layout.openSheet(true);
+    }));
   }
 
   setTab(tab: Tab) {

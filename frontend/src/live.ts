@@ -41,13 +41,17 @@ export function errorText(f: { estop?: boolean | null; emergency_sources?: Recor
   return `lateral ${cm} cm · heading ${rad} rad · speed ${(f.speed_mps ?? 0).toFixed(2)} / ${(f.speed_setpoint_mps ?? 0).toFixed(2)} m/s`;
 }
 
-/** The telemetry socket. Reconnects by itself; sends heartbeats while it has the token.
+/** The telemetry socket. Reconnects by itself; sends heartbeats while it has the token. The
+ * token goes in the socket's first message ({"type": "auth"}), not in its URL: it is never in a
+ * request line (nor in a proxy's or the server's access log).
  * Its frames have the generated types of the REST API: a telemetry frame is what
  * GET /api/state returns (TelemetryFrame), an event frame a stored run's event (RunEvent). */
 export class Telemetry {
   private ws: WebSocket | null = null;
   private heartbeat: number | undefined;
   connected = false;
+  /** The server took the token (its answer to the auth message); null: not answered yet. */
+  operator: boolean | null = null;
   lastFrameWall = 0;
 
   constructor(
@@ -62,10 +66,14 @@ export class Telemetry {
     this.ws = null;
     old?.close();
     const t = this.token();
-    const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/telemetry` + (t ? `?token=${encodeURIComponent(t)}` : "");
+    const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/telemetry`;
     const ws = new WebSocket(url);
     this.ws = ws;
-    ws.onopen = () => { this.connected = true; this.onConnection(true); };
+    this.operator = null;
+    ws.onopen = () => {
+      if (t) ws.send(JSON.stringify({ type: "auth", token: t }));
+      this.connected = true; this.onConnection(true);
+    };
     ws.onclose = () => {
       if (this.ws !== ws) return;
       this.connected = false; this.onConnection(false);
@@ -74,7 +82,8 @@ export class Telemetry {
     ws.onmessage = (msg) => {
       const f = JSON.parse(msg.data as string);
       this.lastFrameWall = performance.now();
-      if (f.type === "telemetry") this.onFrame(f as Frame);
+      if (f.type === "auth") this.operator = f.operator === true;
+      else if (f.type === "telemetry") this.onFrame(f as Frame);
       else if (f.type === "event") this.onEvent(f as RunEvent);
     };
     clearInterval(this.heartbeat);

@@ -7,6 +7,7 @@ import { FieldEditor } from "./fieldedit";
 import { Importer } from "./importer";
 import { Replay } from "./replay";
 import { SurveyWizard } from "./survey";
+import { contrast, errorColourOf, PALETTES } from "./theme";
 
 const app = new Console();
 const survey = new SurveyWizard(app);
@@ -39,4 +40,6 @@ app.onFrame = (f) => {
 app.start();
 
 // A test and debugging hook (read-only use).
-(window as unknown as { rowpilot: unknown }).rowpilot = { app, survey, importer, editor, replay, plots: app.plots, series: app.series };
+(window as unknown as { rowpilot: unknown }).rowpilot = {
+  app, survey, importer, editor, replay, plots: app.plots, series: app.series, theme: { PALETTES, contrast, errorColourOf },
+};

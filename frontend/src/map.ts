@@ -2,6 +2,7 @@
 // grid, the field geometry, paths, the GPS track and the robot to scale. It works offline; a
 // web-mercator tile layer is drawn underneath only when the operator configures a tile URL.
 import type { FieldFrame } from "./geo";
+import { errorColourOf, PALETTES, type MapPalette } from "./theme";
 
 export type XY = [number, number];
 export type TrackPoint = { x: number; y: number; e: number };
@@ -47,38 +48,26 @@ export const DEFAULT_ROBOT: RobotShape = {
 
 const ERROR_FULL_SCALE_M = 0.06; // the paper's 6 cm limit: red at and beyond it
 
-const PASS_COLOUR = "#3657c0";
-/** The route layer: a quiet grey-green for stretches that fit, red for those that do not. */
-const ROUTE_FIT_FILL = "rgba(70,95,80,0.10)", ROUTE_FIT_LINE = "rgba(70,95,80,0.45)";
-const ROUTE_MISFIT_FILL = "rgba(225,25,25,0.4)", ROUTE_MISFIT_LINE = "#d0021b";
-const TRANSIT_COLOUR = "#1b1f5e";
-/** The coverage layer: worked ground a solid green, the gaps a strong magenta (not the no-go red). */
-const WORKED_FILL = "rgba(22,130,60,0.55)", WORKED_LINE = "rgba(10,90,40,0.9)";
-const GAP_FILL = "rgba(230,0,140,0.75)", GAP_LINE = "#9c005e";
-/** One colour per cell (repeating after six), none of them the no-go zones' red. */
-const CELL_COLOURS = ["#3657c0", "#a0309a", "#00838f", "#b45f06", "#5e35b1", "#6d7a00"];
-
 /** The colour of the passes of a cell (the plain pass colour when the cell is not known). */
-export function cellColour(cell: number | null): string {
-  return cell == null ? PASS_COLOUR : CELL_COLOURS[cell % CELL_COLOURS.length];
+export function cellColour(cell: number | null, p: MapPalette = PALETTES.day): string {
+  return cell == null ? p.pass : p.cells[cell % p.cells.length];
 }
 
 /** Dark red diagonal hatching over a pale red ground, in screen space. */
-function hatchPattern(ctx: CanvasRenderingContext2D): CanvasPattern | null {
+function hatchPattern(ctx: CanvasRenderingContext2D, p: MapPalette): CanvasPattern | null {
   const tile = document.createElement("canvas");
   tile.width = tile.height = 10;
   const t = tile.getContext("2d")!;
-  t.fillStyle = "rgba(200,40,40,0.45)"; t.fillRect(0, 0, 10, 10);
-  t.strokeStyle = "#8b0000"; t.lineWidth = 2.5; t.beginPath();
+  t.fillStyle = p.noGo.ground; t.fillRect(0, 0, 10, 10);
+  t.strokeStyle = p.noGo.hatch; t.lineWidth = 2.5; t.beginPath();
   for (const k of [-10, 0, 10]) { t.moveTo(k, 10); t.lineTo(k + 10, 0); }
   t.stroke();
   return ctx.createPattern(tile, "repeat");
 }
 
-/** Green (0) to red (>= 6 cm) for a lateral error. */
-export function errorColour(e: number): string {
-  const k = Math.min(1, Math.abs(e) / ERROR_FULL_SCALE_M);
-  return `rgb(${Math.round(40 + 200 * k)}, ${Math.round(170 * (1 - k) + 30)}, 40)`;
+/** Green (0) to red (>= 6 cm) for a lateral error, in a theme's palette. */
+export function errorColour(e: number, p: MapPalette = PALETTES.day): string {
+  return errorColourOf(p, e, ERROR_FULL_SCALE_M);
 }
 
 export class MapView {
@@ -86,6 +75,16 @@ export class MapView {
   private readonly ctx: CanvasRenderingContext2D;
   view = { cx: 0, cy: 0, scale: 12 };
   follow = true;
+  /** The view is the whole field, as fitField left it: it is fitted again when the map's size
+   * changes (a window resized, a tablet turned), until the operator pans or zooms. */
+  autoFit = false;
+  /** Called when the map's size changes while autoFit holds (the console fits the field). */
+  onRefit: () => void = () => {};
+  /** The theme's colours (theme.ts). */
+  pal: MapPalette = PALETTES.day;
+  /** The canvas's size in CSS pixels (its backing store is that times devicePixelRatio). */
+  private w = 0;
+  private h = 0;
   frame: FieldFrame | null = null;
   field: FieldShape | null = null;
   /** The first turn the mission will make, drawn before the start. */
@@ -145,7 +144,13 @@ export class MapView {
     const touches = new Map<number, XY>();
     let pinch = 0;
     const spread = () => { const [a, b] = [...touches.values()]; return Math.hypot(a[0] - b[0], a[1] - b[1]); };
+    // The operator moved the view: it is theirs now, not refitted when the window changes.
+    const taken = () => { this.autoFit = false; };
+    // Two quick taps of a finger make a dblclick too: on a touch screen they are two taps (the
+    // next points of a zone), not a double-click (which would close it).
+    let pointerType = "mouse";
     canvas.addEventListener("pointerdown", (e) => {
+      pointerType = e.pointerType;
       drag = [e.offsetX, e.offsetY]; moved = 0; canvas.setPointerCapture(e.pointerId);
       touches.set(e.pointerId, [e.offsetX, e.offsetY]);
       if (touches.size === 2) { pinch = spread(); drag = null; }
@@ -164,14 +169,14 @@ export class MapView {
       if (touches.has(e.pointerId)) touches.set(e.pointerId, [e.offsetX, e.offsetY]);
       if (pinch && touches.size === 2) {
         const now = spread();
-        if (now > 0) { this.zoom(now / pinch); pinch = now; }
+        if (now > 0) { taken(); this.zoom(now / pinch); pinch = now; }
         return;
       }
       if (drag) {
         const dx = e.offsetX - drag[0], dy = e.offsetY - drag[1];
         moved += Math.abs(dx) + Math.abs(dy);
         if (moved >= 4) {
-          this.follow = false;
+          this.follow = false; taken();
           this.view.cx -= dx / this.view.scale; this.view.cy += dy / this.view.scale;
           drag = [e.offsetX, e.offsetY];
           this.changed();
@@ -182,9 +187,9 @@ export class MapView {
       this.onCursor(...this.pointer);
     });
     canvas.addEventListener("pointerleave", () => { this.pointer = null; if (this.drawing) this.changed(); });
-    canvas.addEventListener("dblclick", (e) => { e.preventDefault(); this.onDoubleClick(...this.toField(e.offsetX, e.offsetY)); });
+    canvas.addEventListener("dblclick", (e) => { e.preventDefault(); if (pointerType !== "touch") this.onDoubleClick(...this.toField(e.offsetX, e.offsetY)); });
     canvas.addEventListener("wheel", (e) => {
-      e.preventDefault();
+      e.preventDefault(); taken();
       const [fx, fy] = this.toField(e.offsetX, e.offsetY);
       const k = e.deltaY < 0 ? 1.2 : 1 / 1.2;
       this.view.scale = Math.min(400, Math.max(0.5, this.view.scale * k));
@@ -194,11 +199,31 @@ export class MapView {
       }
       this.changed();
     }, { passive: false });
+    this.measure();
+    new ResizeObserver(() => {
+      this.measure();
+      if (this.autoFit) this.onRefit();
+      this.changed();
+    }).observe(canvas);
     const loop = () => { if (this.dirty) this.draw(); requestAnimationFrame(loop); };
     requestAnimationFrame(loop);
   }
 
   changed() { this.dirty = true; }
+
+  /** A theme's colours: the map is drawn in them from the next frame. */
+  setPalette(p: MapPalette) { this.pal = p; this.hatch = null; this.changed(); }
+
+  /** The canvas's CSS size, and its backing store sized to it at the screen's pixel ratio. */
+  private measure() {
+    const r = this.canvas.getBoundingClientRect(), dpr = window.devicePixelRatio || 1;
+    this.w = r.width; this.h = r.height;
+    const bw = Math.round(r.width * dpr), bh = Math.round(r.height * dpr);
+    if (this.canvas.width !== bw || this.canvas.height !== bh) { this.canvas.width = bw; this.canvas.height = bh; }
+  }
+
+  /** Zoom about the centre of the view (the + and − buttons: the operator's view from now on). */
+  zoomBy(factor: number) { this.autoFit = false; this.zoom(factor); }
 
   /** Zoom about the centre of the view. */
   zoom(factor: number) {
@@ -220,12 +245,12 @@ export class MapView {
 
   toScreen(x: number, y: number): XY {
     const { cx, cy, scale } = this.view;
-    return [this.canvas.width / 2 + (x - cx) * scale, this.canvas.height / 2 - (y - cy) * scale];
+    return [this.w / 2 + (x - cx) * scale, this.h / 2 - (y - cy) * scale];
   }
 
   toField(sx: number, sy: number): XY {
     const { cx, cy, scale } = this.view;
-    return [cx + (sx - this.canvas.width / 2) / scale, cy - (sy - this.canvas.height / 2) / scale];
+    return [cx + (sx - this.w / 2) / scale, cy - (sy - this.h / 2) / scale];
   }
 
   setRobot(pose: RobotPose | null) {
@@ -253,8 +278,8 @@ export class MapView {
     const ctx = this.ctx, [sx, sy] = this.toScreen(...p);
     ctx.fillStyle = fill; ctx.beginPath(); ctx.arc(sx, sy, r, 0, 2 * Math.PI); ctx.fill();
     if (label) {
-      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
-      ctx.strokeText(label, sx + r + 2, sy - r - 2); ctx.fillStyle = "#222"; ctx.fillText(label, sx + r + 2, sy - r - 2);
+      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = this.pal.halo;
+      ctx.strokeText(label, sx + r + 2, sy - r - 2); ctx.fillStyle = this.pal.text; ctx.fillText(label, sx + r + 2, sy - r - 2);
       ctx.lineWidth = 1;
     }
   }
@@ -262,28 +287,28 @@ export class MapView {
   draw() {
     this.dirty = false;
     const canvas = this.canvas, ctx = this.ctx;
-    const r = canvas.getBoundingClientRect();
-    if (canvas.width !== Math.round(r.width) || canvas.height !== Math.round(r.height)) {
-      canvas.width = Math.round(r.width); canvas.height = Math.round(r.height);
-    }
-    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    this.measure();
+    const dpr = canvas.width / Math.max(1, this.w);
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.fillStyle = this.pal.background; ctx.fillRect(0, 0, this.w, this.h);
     if (this.tileUrl && this.frame) this.drawTiles();
     this.drawGrid();
     const f = this.field;
     this.routeDrawn = { fit: 0, misfit: 0, markers: 0 };
     if (f) {
-      const headland = (h: XY[]) => this.poly(h, "#8a6a30", this.tileUrl ? "rgba(233,220,192,0.35)" : "#ece1c6");
+      const pal = this.pal;
+      const headland = (h: XY[]) => this.poly(h, pal.headland.line, this.tileUrl ? pal.headlandOverTiles : pal.headland.fill);
       // The end headlands (or the ring) under the main field; the headlands around no-go zones
       // (frame.headlands[2:]) lie inside the main field's outline, so over it.
       f.headlands.slice(0, 2).forEach(headland);
-      this.poly(f.main, "#2f7a2f", this.tileUrl ? "rgba(212,236,208,0.35)" : "#d9eed5", true, 2);
+      this.poly(f.main, pal.main.line, this.tileUrl ? pal.mainOverTiles : pal.main.fill, true, 2);
       f.headlands.slice(2).forEach(headland);
       f.noGo.forEach((z) => this.drawNoGo(z));
       this.drawCoverage();
       this.drawRoute();
       this.ctx.setLineDash([2, 3]);
-      f.rows.forEach((row) => this.poly(row, "#5d9a4a", undefined, false));
-      const colour = (p: PassShape) => (f.cells > 1 ? cellColour(p.cell) : PASS_COLOUR);
+      f.rows.forEach((row) => this.poly(row, pal.row, undefined, false));
+      const colour = (p: PassShape) => (f.cells > 1 ? cellColour(p.cell, pal) : pal.pass);
       this.ctx.setLineDash([8, 5]);
       f.passes.forEach((p) => this.poly(p.path.length >= 2 ? p.path : [p.start, p.end], colour(p), undefined, false, 1.5));
       this.ctx.setLineDash([5, 4]);
@@ -294,16 +319,16 @@ export class MapView {
     }
     if (this.plannedPath.length) {
       this.ctx.setLineDash([4, 4]);
-      this.poly(this.plannedPath, "#3657c0", undefined, false, 2);
+      this.poly(this.plannedPath, this.pal.pass, undefined, false, 2);
       this.ctx.setLineDash([]);
     }
-    if (this.preview) this.drawTurn(this.preview, "#c0392b", true);
-    this.turns.forEach((t) => this.drawTurn(t, "#e0662a", false));
+    if (this.preview) this.drawTurn(this.preview, this.pal.preview, true);
+    this.turns.forEach((t) => this.drawTurn(t, this.pal.turn, false));
     if (f) this.drawMisfitMarkers();
-    this.mappedRows.forEach((row) => this.poly(row, "#0a7d3c", undefined, false, 2.5));
+    this.mappedRows.forEach((row) => this.poly(row, this.pal.mappedRow, undefined, false, 2.5));
     if (this.mappedPoints.length) {
       const ctx = this.ctx, r = Math.max(1, Math.min(3, 0.02 * this.view.scale));
-      ctx.fillStyle = "rgba(10,125,60,0.55)";
+      ctx.fillStyle = this.pal.mappedPoint;
       ctx.beginPath();
       for (const p of this.mappedPoints) { const [sx, sy] = this.toScreen(...p); ctx.rect(sx - r, sy - r, 2 * r, 2 * r); }
       ctx.fill();
@@ -318,8 +343,8 @@ export class MapView {
     this.candidates.forEach((c) => this.drawCandidate(c));
     if (this.outline) {
       this.ctx.setLineDash([6, 4]);
-      this.poly(this.outline, "#d35400", undefined, true, 2.5);
-      this.zones.forEach((z, i) => this.poly(z, i === this.zoneSelected ? "#ffb300" : "#5a0000", undefined, true, i === this.zoneSelected ? 3.5 : 2.5));
+      this.poly(this.outline, this.pal.outline, undefined, true, 2.5);
+      this.zones.forEach((z, i) => this.poly(z, i === this.zoneSelected ? this.pal.zoneSelected : this.pal.zone, undefined, true, i === this.zoneSelected ? 3.5 : 2.5));
       this.ctx.setLineDash([]);
     }
     if (this.drawing) this.drawZoneDrawn(this.drawing);
@@ -339,8 +364,8 @@ export class MapView {
     for (const fits of [true, false]) {
       for (const s of stretches) {
         if (s.fits !== fits) continue;
-        if (fits) this.poly(s.outline, ROUTE_FIT_LINE, ROUTE_FIT_FILL, true, 1);
-        else this.poly(s.outline, ROUTE_MISFIT_LINE, ROUTE_MISFIT_FILL, true, 2.5);
+        if (fits) this.poly(s.outline, this.pal.routeFit.line, this.pal.routeFit.fill, true, 1);
+        else this.poly(s.outline, this.pal.routeMisfit.line, this.pal.routeMisfit.fill, true, 2.5);
         drawn[fits ? "fit" : "misfit"]++;
       }
     }
@@ -353,10 +378,10 @@ export class MapView {
     for (const s of misfits) {
       const [sx, sy] = this.toScreen(...s.at);
       ctx.beginPath(); ctx.arc(sx, sy, 7, 0, 2 * Math.PI);
-      ctx.fillStyle = ROUTE_MISFIT_LINE; ctx.fill();
-      ctx.lineWidth = 2.5; ctx.strokeStyle = "#fff"; ctx.stroke(); ctx.lineWidth = 1;
-      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
-      ctx.strokeText(s.label, sx + 10, sy - 8); ctx.fillStyle = ROUTE_MISFIT_LINE; ctx.fillText(s.label, sx + 10, sy - 8);
+      ctx.fillStyle = this.pal.routeMisfit.line; ctx.fill();
+      ctx.lineWidth = 2.5; ctx.strokeStyle = this.pal.halo; ctx.stroke(); ctx.lineWidth = 1;
+      ctx.font = "bold 12px system-ui, sans-serif"; ctx.lineWidth = 3; ctx.strokeStyle = this.pal.halo;
+      ctx.strokeText(s.label, sx + 10, sy - 8); ctx.fillStyle = this.pal.routeMisfit.line; ctx.fillText(s.label, sx + 10, sy - 8);
       ctx.lineWidth = 1;
     }
     this.routeDrawn.markers = misfits.length;
@@ -383,22 +408,22 @@ export class MapView {
       ctx.lineWidth = 1;
       return polys.length;
     };
-    drawn.worked = fill(c.worked, WORKED_FILL, WORKED_LINE, 0.5);
-    drawn.gaps = fill(c.gaps, GAP_FILL, GAP_LINE, 2);
+    drawn.worked = fill(c.worked, this.pal.worked.fill, this.pal.worked.line, 0.5);
+    drawn.gaps = fill(c.gaps, this.pal.gap.fill, this.pal.gap.line, 2);
   }
 
   private drawNoGo(z: XY[]) {
-    this.hatch ??= hatchPattern(this.ctx);
-    this.poly(z, "#7a0000", this.hatch ?? "rgba(150,20,20,0.6)", true, 2.5);
-    this.label(ringCentroid(z), "no-go", "#7a0000");
+    this.hatch ??= hatchPattern(this.ctx, this.pal);
+    this.poly(z, this.pal.noGo.line, this.hatch ?? this.pal.noGo.ground, true, 2.5);
+    this.label(ringCentroid(z), "no-go", this.pal.noGo.line);
   }
 
   /** A transit from one cell to the next: dashed (the caller's dash), with an arrow at its end. */
   private drawTransit(path: XY[]) {
-    this.poly(path, TRANSIT_COLOUR, undefined, false, 2.5);
+    this.poly(path, this.pal.transit, undefined, false, 2.5);
     const [a, b] = [this.toScreen(...path[path.length - 2]), this.toScreen(...path[path.length - 1])];
     const ang = Math.atan2(b[1] - a[1], b[0] - a[0]), ctx = this.ctx, r = 9;
-    ctx.fillStyle = TRANSIT_COLOUR; ctx.beginPath(); ctx.moveTo(b[0], b[1]);
+    ctx.fillStyle = this.pal.transit; ctx.beginPath(); ctx.moveTo(b[0], b[1]);
     ctx.lineTo(b[0] - r * Math.cos(ang - 0.4), b[1] - r * Math.sin(ang - 0.4));
     ctx.lineTo(b[0] - r * Math.cos(ang + 0.4), b[1] - r * Math.sin(ang + 0.4)); ctx.fill();
   }
@@ -414,7 +439,7 @@ export class MapView {
     }
     for (const [cell, pts] of mids) {
       const c: XY = [pts.reduce((s, q) => s + q[0], 0) / pts.length, pts.reduce((s, q) => s + q[1], 0) / pts.length];
-      this.label(c, `cell ${cell + 1}`, cellColour(cell), 14);
+      this.label(c, `cell ${cell + 1}`, cellColour(cell, this.pal), 14);
     }
   }
 
@@ -422,14 +447,14 @@ export class MapView {
   private drawZoneDrawn(points: XY[]) {
     const line = this.pointer ? [...points, this.pointer] : points;
     this.ctx.setLineDash([4, 3]);
-    this.poly(line, "#7a0000", points.length >= 2 ? "rgba(150,20,20,0.18)" : undefined, points.length >= 2, 2);
+    this.poly(line, this.pal.noGo.line, points.length >= 2 ? "rgba(150,20,20,0.18)" : undefined, points.length >= 2, 2);
     this.ctx.setLineDash([]);
     const ctx = this.ctx;
     points.forEach((p, i) => {
       const [sx, sy] = this.toScreen(...p);
       ctx.beginPath(); ctx.arc(sx, sy, i === 0 ? 8 : 4, 0, 2 * Math.PI);
-      ctx.fillStyle = i === 0 ? "rgba(255,255,255,0.85)" : "#7a0000"; ctx.fill();
-      ctx.lineWidth = 2; ctx.strokeStyle = "#7a0000"; ctx.stroke(); ctx.lineWidth = 1;
+      ctx.fillStyle = i === 0 ? this.pal.halo : this.pal.noGo.line; ctx.fill();
+      ctx.lineWidth = 2; ctx.strokeStyle = this.pal.noGo.line; ctx.stroke(); ctx.lineWidth = 1;
     });
   }
 
@@ -437,22 +462,24 @@ export class MapView {
   private label(p: XY, text: string, colour: string, size = 12) {
     const [sx, sy] = this.toScreen(...p), ctx = this.ctx;
     ctx.font = `bold ${size}px system-ui, sans-serif`; ctx.textAlign = "center"; ctx.textBaseline = "middle";
-    ctx.lineWidth = 3; ctx.strokeStyle = "#fff"; ctx.strokeText(text, sx, sy); ctx.fillStyle = colour; ctx.fillText(text, sx, sy);
+    ctx.lineWidth = 3; ctx.strokeStyle = this.pal.halo; ctx.strokeText(text, sx, sy); ctx.fillStyle = colour; ctx.fillText(text, sx, sy);
     ctx.textAlign = "start"; ctx.textBaseline = "alphabetic"; ctx.lineWidth = 1;
   }
 
   private drawCandidate(c: CandidateShape) {
-    this.poly(c.ring, c.hot ? "#b35900" : "#c77d00", c.hot ? "rgba(230,140,0,0.45)" : "rgba(230,160,0,0.25)", true, c.hot ? 3 : 2);
+    const k = this.pal.candidate;
+    this.poly(c.ring, c.hot ? k.hotLine : k.line, c.hot ? k.hotFill : k.fill, true, c.hot ? 3 : 2);
     const [sx, sy] = this.toScreen(...ringCentroid(c.ring)), ctx = this.ctx;
-    ctx.font = "bold 13px system-ui, sans-serif"; ctx.textAlign = "center"; ctx.lineWidth = 3; ctx.strokeStyle = "#fff";
-    ctx.strokeText(c.label, sx, sy); ctx.fillStyle = "#4a2a00"; ctx.fillText(c.label, sx, sy);
+    ctx.font = "bold 13px system-ui, sans-serif"; ctx.textAlign = "center"; ctx.lineWidth = 3; ctx.strokeStyle = this.pal.halo;
+    ctx.strokeText(c.label, sx, sy); ctx.fillStyle = k.text; ctx.fillText(c.label, sx, sy);
     ctx.textAlign = "start"; ctx.lineWidth = 1;
   }
 
   private drawGrid() {
-    const ctx = this.ctx, canvas = this.canvas;
+    const ctx = this.ctx, canvas = { width: this.w, height: this.h };
     const [x0, y1] = this.toField(0, 0), [x1, y0] = this.toField(canvas.width, canvas.height);
-    for (const [step, colour] of [[1, "rgba(0,0,0,0.06)"], [10, "rgba(0,0,0,0.16)"], [100, "rgba(0,0,0,0.3)"]] as [number, string][]) {
+    const grid = this.pal.grid;
+    for (const [step, colour] of [[1, grid[0]], [10, grid[1]], [100, grid[2]]] as [number, string][]) {
       if (step * this.view.scale < 6) continue;
       ctx.strokeStyle = colour; ctx.beginPath();
       for (let x = Math.floor(x0 / step) * step; x <= x1; x += step) { const [sx] = this.toScreen(x, 0); ctx.moveTo(sx, 0); ctx.lineTo(sx, canvas.height); }
@@ -466,11 +493,11 @@ export class MapView {
     const ctx = this.ctx, px = 120 / this.view.scale;
     const k = Math.pow(10, Math.floor(Math.log10(px)));
     const m = [5, 2, 1].map((s) => s * k).find((v) => v <= px) ?? k;
-    const w = m * this.view.scale, x = this.canvas.width - w - 16, y = this.canvas.height - 16;
-    ctx.fillStyle = "rgba(255,255,255,0.8)"; ctx.fillRect(x - 6, y - 18, w + 12, 24);
-    ctx.strokeStyle = "#222"; ctx.lineWidth = 2; ctx.beginPath();
+    const w = m * this.view.scale, x = this.w - w - 16, y = this.h - 16;
+    ctx.fillStyle = this.pal.scale.ground; ctx.fillRect(x - 6, y - 18, w + 12, 24);
+    ctx.strokeStyle = this.pal.scale.ink; ctx.lineWidth = 2; ctx.beginPath();
     ctx.moveTo(x, y - 5); ctx.lineTo(x, y); ctx.lineTo(x + w, y); ctx.lineTo(x + w, y - 5); ctx.stroke(); ctx.lineWidth = 1;
-    ctx.fillStyle = "#222"; ctx.font = "12px system-ui, sans-serif";
+    ctx.fillStyle = this.pal.scale.ink; ctx.font = "12px system-ui, sans-serif";
     ctx.fillText(m >= 1 ? `${m} m` : `${Math.round(m * 100)} cm`, x + w / 2 - 12, y - 7);
   }
 
@@ -491,39 +518,40 @@ export class MapView {
     }
     const ctx = this.ctx;
     ctx.globalAlpha = alpha; ctx.lineWidth = 2.5;
-    paths.forEach((path, band) => { ctx.strokeStyle = errorColour((band / (BANDS - 1)) * ERROR_FULL_SCALE_M); ctx.stroke(path); });
+    paths.forEach((path, band) => { ctx.strokeStyle = errorColour((band / (BANDS - 1)) * ERROR_FULL_SCALE_M, this.pal); ctx.stroke(path); });
     ctx.globalAlpha = 1; ctx.lineWidth = 1;
   }
 
   private drawSurvey(points: Record<string, XY>, next: string | null) {
     const get = (labels: string[]) => labels.map((l) => points[l]).filter((p): p is XY => !!p);
+    const { main, headland } = this.pal;
     const rings: [string[], string, string][] = [
-      [["P1", "P2", "P4", "P3"], "#8a6a30", "rgba(236,225,198,0.6)"],
-      [["P3", "P4", "P6", "P5"], "#2f7a2f", "rgba(217,238,213,0.6)"],
-      [["P5", "P6", "P8", "P7"], "#8a6a30", "rgba(236,225,198,0.6)"],
+      [["P1", "P2", "P4", "P3"], headland.line, headland.fill],
+      [["P3", "P4", "P6", "P5"], main.line, main.fill],
+      [["P5", "P6", "P8", "P7"], headland.line, headland.fill],
     ];
     for (const [labels, stroke, fill] of rings) {
       const ring = get(labels);
       this.poly(ring, stroke, ring.length === 4 ? fill : undefined, ring.length === 4, 2);
     }
-    for (const pair of [["A", "B"], ["C", "D"]]) this.poly(get(pair), "#3657c0", undefined, false, 2);
-    for (const [label, p] of Object.entries(points)) this.dot(p, 5, label === next ? "#e08a00" : "#7a1fa2", label);
+    for (const pair of [["A", "B"], ["C", "D"]]) this.poly(get(pair), this.pal.pass, undefined, false, 2);
+    for (const [label, p] of Object.entries(points)) this.dot(p, 5, label === next ? this.pal.surveyNext : this.pal.surveyPoint, label);
   }
 
   private drawRobot(r: RobotPose) {
-    const shape = this.robotShape, c = Math.cos(r.heading), s = Math.sin(r.heading);
+    const shape = this.robotShape, c = Math.cos(r.heading), s = Math.sin(r.heading), k = this.pal.robot;
     const at = ([vx, vy]: XY): XY => [r.x + c * vx - s * vy, r.y + s * vx + c * vy];
-    if (shape.camera.length) this.poly(shape.camera.map(at), "rgba(30,90,200,0.7)", "rgba(60,120,230,0.15)");
-    this.poly(shape.contour.map(at), r.estop ? "#c00" : "#1c1c1c", r.estop ? "rgba(255,200,200,0.7)" : "rgba(255,255,255,0.7)", true, 2);
+    if (shape.camera.length) this.poly(shape.camera.map(at), this.pal.camera.line, this.pal.camera.fill);
+    this.poly(shape.contour.map(at), r.estop ? k.estopLine : k.line, r.estop ? k.estopFill : k.fill, true, 2);
     shape.wheels.forEach((w, i) => {
       const a = r.heading + (r.wheels[i] ?? 0);
       const [wx, wy] = at(w);
       const dx = Math.cos(a) * shape.wheelRadius, dy = Math.sin(a) * shape.wheelRadius;
-      this.poly([[wx - dx, wy - dy], [wx + dx, wy + dy]], "#111", undefined, false, Math.max(3, shape.wheelWidth * this.view.scale));
+      this.poly([[wx - dx, wy - dy], [wx + dx, wy + dy]], k.wheel, undefined, false, Math.max(3, shape.wheelWidth * this.view.scale));
     });
     // the heading: a line from the middle to the front
-    this.poly([at([0, 0]), at([1.0, 0])], "#1c1c1c", undefined, false, 1.5);
-    this.dot(at(shape.hoe), Math.max(3, 0.12 * this.view.scale), "#c0392b");
+    this.poly([at([0, 0]), at([1.0, 0])], k.line, undefined, false, 1.5);
+    this.dot(at(shape.hoe), Math.max(3, 0.12 * this.view.scale), this.pal.hoe);
   }
 
   // --- the optional tile layer (web mercator XYZ tiles under the field frame) -------------
@@ -537,8 +565,8 @@ export class MapView {
     const ty = (la: number) => { const r = (la * Math.PI) / 180; return ((1 - Math.log(Math.tan(r) + 1 / Math.cos(r)) / Math.PI) / 2) * n; };
     const lonOf = (x: number) => (x / n) * 360 - 180;
     const latOf = (y: number) => (Math.atan(Math.sinh(Math.PI * (1 - (2 * y) / n))) * 180) / Math.PI;
-    const [la0, lo0] = frame.toWgs84(...this.toField(0, this.canvas.height));
-    const [la1, lo1] = frame.toWgs84(...this.toField(this.canvas.width, 0));
+    const [la0, lo0] = frame.toWgs84(...this.toField(0, this.h));
+    const [la1, lo1] = frame.toWgs84(...this.toField(this.w, 0));
     const x0 = Math.floor(tx(Math.min(lo0, lo1))), x1 = Math.floor(tx(Math.max(lo0, lo1)));
     const y0 = Math.floor(ty(Math.max(la0, la1))), y1 = Math.floor(ty(Math.min(la0, la1)));
     if ((x1 - x0 + 1) * (y1 - y0 + 1) > 64) return;
@@ -557,7 +585,8 @@ export class MapView {
         const [ax, ay] = corner(x, y), [bx, by] = corner(x + 1, y), [cx, cy] = corner(x, y + 1);
         const size = img.naturalWidth;
         ctx.save();
-        ctx.setTransform((bx - ax) / size, (by - ay) / size, (cx - ax) / size, (cy - ay) / size, ax, ay);
+        const dpr = this.canvas.width / Math.max(1, this.w);
+        ctx.setTransform(dpr * (bx - ax) / size, dpr * (by - ay) / size, dpr * (cx - ax) / size, dpr * (cy - ay) / size, dpr * ax, dpr * ay);
         ctx.drawImage(img, 0, 0);
         ctx.restore();
       }

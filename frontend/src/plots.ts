@@ -2,8 +2,14 @@
 // error in rad against time. Live, they scroll over the last minute; in replay they show the
 // whole run with a vertical line at the replay cursor.
 import uPlot from "uplot";
+import { THEME_EVENT } from "./theme";
 
 export type Series = { t: number[]; lat: number[]; head: number[] };
+
+/** A colour of the page's theme (a CSS custom property of style.css), read when a plot draws. */
+const themed = (name: string, fallback: string) => () =>
+  getComputedStyle(document.documentElement).getPropertyValue(name).trim() || fallback;
+const INK = themed("--ink", "#000"), GRID = themed("--soft-line", "#ccc");
 
 export class ErrorPlots {
   readonly lateral: uPlot;
@@ -24,12 +30,21 @@ export class ErrorPlots {
     const make = (el: HTMLElement, title: string, digits: number, colour: string, span: number) => new uPlot({
       title, width, height: 150, legend: { show: false },
       scales: { x: { time: false }, y: { range: (_u, lo, hi) => [Math.min(lo ?? 0, -span), Math.max(hi ?? 0, span)] } },
-      axes: [{ label: "t into the run (s)", size: 36 }, { size: 48 }],
+      axes: [{ label: "t into the run (s)", size: 36, stroke: INK, grid: { stroke: GRID }, ticks: { stroke: GRID } },
+        { size: 48, stroke: INK, grid: { stroke: GRID }, ticks: { stroke: GRID } }],
       hooks: { draw: [marker] },
       series: [{}, { stroke: colour, width: 1.5, value: (_u, v) => (v == null ? "–" : v.toFixed(digits)) }],
     }, [[], []], el);
     this.lateral = make(latEl, "lateral error (cm)", 1, "#c0392b", 6);
     this.heading = make(headEl, "heading error (rad)", 3, "#1f6fb2", 0.03);
+    // As wide as the panel they are in (a phone's sheet, a tablet's narrower panel).
+    for (const [el, plot] of [[latEl, this.lateral], [headEl, this.heading]] as const) {
+      new ResizeObserver(() => {
+        const w = Math.round(el.clientWidth);
+        if (w > 0 && Math.abs(w - plot.width) > 1) plot.setSize({ width: w, height: 150 });
+      }).observe(el);
+    }
+    document.addEventListener(THEME_EVENT, () => this.redraw());
   }
 
   set(s: Series) {
@@ -37,6 +52,9 @@ export class ErrorPlots {
     this.lateral.setData([t, s.lat.map((v) => v * 100)]);
     this.heading.setData([t, s.head]);
   }
+
+  /** Draw again (in the theme's colours, after a switch). */
+  redraw() { this.lateral.redraw(false, true); this.heading.redraw(false, true); }
 
   setCursor(t: number | null) {
     this.cursor = t;

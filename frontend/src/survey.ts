@@ -38,6 +38,11 @@ export class SurveyWizard {
     $("survey-save").addEventListener("click", () => void app.act(() => this.save()));
     $("survey-delete").addEventListener("click", () => void app.act(() => this.remove()));
     $("place").addEventListener("click", () => void app.act(() => this.place()));
+    // The diagram's points are small; the same choice as a finger-sized list.
+    $<HTMLSelectElement>("survey-target").innerHTML = LABELS.map((l) => `<option>${l}</option>`).join("");
+    $<HTMLSelectElement>("survey-target").addEventListener("change", (e) => {
+      if (this.survey) { this.target = (e.target as HTMLSelectElement).value; this.render(); }
+    });
   }
 
   async refreshList(select?: string) {
@@ -110,6 +115,9 @@ export class SurveyWizard {
       g.classList.toggle("target", label === this.target);
     }
     const t = this.target;
+    const pick = $<HTMLSelectElement>("survey-target");
+    if (t) pick.value = t;
+    else pick.selectedIndex = -1;
     $("target").innerHTML = t
       ? `Drive the hoe to <b>${t}</b>: ${escapeHtml(s.labels[t] ?? "")}`
       : s.missing.length ? "Choose a point in the diagram" : "All 12 points captured: save the field.";

@@ -27,6 +27,23 @@ export async function serve(args) {
   throw new Error(`server did not come up at ${base}`);
 }
 
+/** `rowpilot serve ARGS` as an operator starts it, its stdout read: `{ server, base, link, out }`
+ * with the first `console: URL` line's URL (the log-in link, the token in its fragment). */
+export async function serveWithLink(args) {
+  const port = await freePort();
+  const server = spawn(join(REPO, ".venv/bin/rowpilot"), ["serve", "--port", String(port), ...args], { stdio: ["ignore", "pipe", "ignore"] });
+  let out = "";
+  server.stdout.on("data", (d) => { out += d; });
+  const base = `http://127.0.0.1:${port}`;
+  for (let i = 0; i < 300; i++) {
+    const link = /^console: (\S+)$/m.exec(out)?.[1];
+    try { if (link && (await fetch(`${base}/api/health`)).ok) return { server, base, link, out: () => out }; } catch { /* not yet */ }
+    await sleep(100);
+  }
+  server.kill("SIGTERM");
+  throw new Error(`server did not come up at ${base} with a console: line; it printed:\n${out}`);
+}
+
 /** Debian's chromium, headless, as root on this machine. */
 export function launchChromium() {
   return chromium.launch({
@@ -42,4 +59,27 @@ export async function openConsole(page, base, token) {
   await page.fill("#token", token);
   await page.dispatchEvent("#token", "change");
   await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
+}
+
+/** The three sizes the console is laid out for (style.css, layout.ts): a phone in portrait and
+ * a tablet in landscape, both touch screens, and a desktop. */
+export const SIZES = {
+  phone: { viewport: { width: 390, height: 844 }, hasTouch: true, isMobile: true, deviceScaleFactor: 3 },
+  tablet: { viewport: { width: 1024, height: 700 }, hasTouch: true, isMobile: false, deviceScaleFactor: 2 },
+  desktop: { viewport: { width: 1440, height: 900 }, hasTouch: false, isMobile: false, deviceScaleFactor: 1 },
+};
+
+const AXE = join(REPO, "node_modules", "axe-core", "axe.min.js");
+
+/** axe-core's findings on the page as it stands (WCAG 2.2 A/AA, best practice, and the AAA
+ * contrast rule, 7:1): the violations of impact serious or critical, each as one line. */
+export async function axeViolations(page) {
+  if (!(await page.evaluate(() => "axe" in window))) await page.addScriptTag({ path: AXE });
+  const result = await page.evaluate(() => window.axe.run(document, {
+    runOnly: { type: "tag", values: ["wcag2a", "wcag2aa", "wcag21a", "wcag21aa", "wcag22aa", "best-practice", "wcag2aaa"] },
+    resultTypes: ["violations"],
+  }));
+  return result.violations
+    .filter((v) => v.impact === "serious" || v.impact === "critical")
+    .flatMap((v) => v.nodes.map((n) => `${v.id} (${v.impact}): ${n.target.join(" ")} — ${n.failureSummary?.split("\n").slice(1, 2).join(" ").trim()}`));
 }

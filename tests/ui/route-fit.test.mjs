@@ -93,7 +93,8 @@ test("the route that does not fit is drawn red where it leaves the field, named 
   assert.equal(await routeLine(), check.line, "the panel shows the server's route line");
   assert.match(await routeLine(), /^route: does not fit: pass 1 sticks out 0\.\d\d m at \(/);
   assert.equal(await page.getAttribute("#route-line", "class"), "route-line bad");
-  assert.equal(await page.$eval("#route-line", (e) => getComputedStyle(e).color), "rgb(179, 49, 43)", "the line is red");
+  const ink = (await page.$eval("#route-line", (e) => getComputedStyle(e).color)).match(/\d+/g).map(Number);
+  assert.ok(ink[0] > 120 && ink[1] < 60 && ink[2] < 60, `the line is red: rgb(${ink.join(", ")})`);
   // Every misfit listed with its shortfall (the widened contour's), in driving order.
   const listed = await page.$$eval("#route-misfits li", (lis) => lis.map((li) => li.textContent));
   assert.deepEqual(listed, misfits.map((s) => `${s.label}: ${(-s.clearance_m).toFixed(2)} m out`));
