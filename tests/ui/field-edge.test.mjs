@@ -66,15 +66,17 @@ const lerp = (from, to, n) => Array.from({ length: n + 1 }, (_, k) => from.map((
 const frame = (page) => page.evaluate(() => window.rowpilot.app.frame);
 const box = async (page, sel) => page.locator(sel).boundingBox();
 const sheetOpen = (page) => page.evaluate(() => document.body.classList.contains("sheet-open"));
-async function tab(page, name, phone) {
+/** Open a tab of the panel (on a phone, the sheet first), with a finger or else the mouse. */
+async function tab(page, name, phone, touch = true) {
   if (phone && !(await sheetOpen(page))) await page.tap("#sheet-handle");
-  await page.tap(`nav.tabs button[data-tab=${name}]`);
+  const b = `nav.tabs button[data-tab=${name}]`;
+  await (touch ? page.tap(b) : page.click(b));
 }
 
-/** Every visible control under `roots`: those smaller than 48 x 48 CSS px, and those another
+/** Every visible control under `roots`: those smaller than `min` x `min` CSS px, and those another
  * element covers (the point under the control's middle, once scrolled into view, is not in it).
  * A checkbox is measured by its label, a hidden file input by the label that opens it. */
-const audit = (page, roots) => page.evaluate((roots) => {
+const audit = (page, roots, min) => page.evaluate(([roots, min]) => {
   const out = { count: 0, small: [], covered: [] };
   const name = (el) => el.id ? `#${el.id}` : `${el.tagName.toLowerCase()} "${(el.textContent ?? "").trim().slice(0, 24)}"`;
   const shown = (el) => {
@@ -91,13 +93,13 @@ const audit = (page, roots) => page.evaluate((roots) => {
       out.count++;
       el.scrollIntoView({ block: "center", inline: "nearest" });
       const r = el.getBoundingClientRect();
-      if (r.width < 47.5 || r.height < 47.5) out.small.push(`${name(el)} ${r.width.toFixed(0)}×${r.height.toFixed(0)}`);
+      if (r.width < min - 0.5 || r.height < min - 0.5) out.small.push(`${name(el)} ${r.width.toFixed(0)}×${r.height.toFixed(0)}`);
       const hit = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
       if (!hit || !el.contains(hit)) out.covered.push(`${name(el)} under ${hit ? name(hit) : "nothing"}`);
     }
   }
   return out;
-}, roots);
+}, [roots, min]);
 
 /** Where the field's outline lies on the screen, and the canvas's size (CSS px). */
 const fieldOnScreen = (page) => page.evaluate(() => {
@@ -190,8 +192,9 @@ test("phone: the printed link logs in; start, e-stop with the thumb and replay b
 
 test("tablet: the printed link logs in; start, e-stop and replay by touch, map and panel side by side", () => mainSteps("tablet"));
 
-for (const size of ["phone", "tablet"]) {
-  test(`${size}: every control is at least 48 x 48 px and nothing covers another, on every tab`, async () => {
+// 48 px on the touch screens; on a desktop WCAG 2.2's 24 px (its mouse is precise).
+for (const [size, min] of [["phone", 48], ["tablet", 48], ["desktop", 24]]) {
+  test(`${size}: every control is at least ${min} x ${min} px and nothing covers another, on every tab`, async () => {
     const phone = size === "phone";
     const { context, page, shot } = await open(size);
     try {
@@ -201,15 +204,15 @@ for (const size of ["phone", "tablet"]) {
       const problems = [];
       let counted = 0;
       const check = async (what, roots) => {
-        const r = await audit(page, roots);
+        const r = await audit(page, roots, min);
         counted += r.count;
         problems.push(...r.small.map((s) => `${what}: small ${s}`), ...r.covered.map((s) => `${what}: covered ${s}`));
       };
       const stop = await box(page, "#estop");
-      assert.ok(stop.height >= 64, `the e-stop is ${stop.height} px high`);
+      if (size !== "desktop") assert.ok(stop.height >= 64, `the e-stop is ${stop.height} px high`);
       await check("map", ["header", ".work"]);
       for (const name of ["mission", "survey", "import", "replay"]) {
-        await tab(page, name, phone);
+        await tab(page, name, phone, size !== "desktop");
         if (name === "survey") {
           await page.selectOption("#survey-select", "edge");
           await page.waitForSelector("#survey-body:not([hidden])");
@@ -219,7 +222,7 @@ for (const size of ["phone", "tablet"]) {
       await shot("sheet-replay");
       if (phone) await page.tap("#sheet-handle");
       for (const id of ["legend", "layers"]) {
-        await page.tap(`#${id} summary`);
+        if (!(await page.evaluate((id) => document.getElementById(id).open, id))) await page.click(`#${id} summary`);
         await check(`${id} open`, [`#${id}`, ".mapctl", ".viewbar", ".stopbar"]);
       }
       await shot("layers");
