@@ -140,10 +140,13 @@ export class MapView {
     this.ctx = canvas.getContext("2d")!;
     let drag: [number, number] | null = null;
     let moved = 0;
-    // Two fingers on a tablet pinch-zoom: the ratio of their distances is the zoom factor.
+    // Two fingers pinch-zoom about their midpoint (the ratio of their distances is the zoom
+    // factor) and pan with it; while following the robot, the zoom is about the robot.
     const touches = new Map<number, XY>();
     let pinch = 0;
     const spread = () => { const [a, b] = [...touches.values()]; return Math.hypot(a[0] - b[0], a[1] - b[1]); };
+    const middle = (): XY => { const [a, b] = [...touches.values()]; return [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]; };
+    let pinchAt: XY = [0, 0];
     // The operator moved the view: it is theirs now, not refitted when the window changes.
     const taken = () => { this.autoFit = false; };
     // Two quick taps of a finger make a dblclick too: on a touch screen they are two taps (the
@@ -153,7 +156,7 @@ export class MapView {
       pointerType = e.pointerType;
       drag = [e.offsetX, e.offsetY]; moved = 0; canvas.setPointerCapture(e.pointerId);
       touches.set(e.pointerId, [e.offsetX, e.offsetY]);
-      if (touches.size === 2) { pinch = spread(); drag = null; }
+      if (touches.size === 2) { pinch = spread(); pinchAt = middle(); drag = null; }
     });
     const lift = (e: PointerEvent) => { touches.delete(e.pointerId); if (touches.size < 2) pinch = 0; };
     canvas.addEventListener("pointercancel", (e) => { lift(e); drag = null; });
@@ -169,7 +172,16 @@ export class MapView {
       if (touches.has(e.pointerId)) touches.set(e.pointerId, [e.offsetX, e.offsetY]);
       if (pinch && touches.size === 2) {
         const now = spread();
-        if (now > 0) { taken(); this.zoom(now / pinch); pinch = now; }
+        if (now > 0) {
+          taken();
+          const at = middle(), held = this.toField(...pinchAt); // the field point under the fingers
+          this.zoom(now / pinch);
+          if (!this.follow) {
+            const [gx, gy] = this.toField(...at);
+            this.view.cx += held[0] - gx; this.view.cy += held[1] - gy;
+          }
+          pinch = now; pinchAt = at;
+        }
         return;
       }
       if (drag) {

@@ -268,9 +268,18 @@ test("tablet: the map refits the field when it turns, until the operator pans; p
     await touchPath(cdp, lerp([[mx - 50, my], [mx + 50, my]], [[mx - 150, my], [mx + 150, my]], 10));
     const pinched = await page.evaluate(() => window.rowpilot.app.map.view.scale);
     assert.ok(Math.abs(pinched / panned.scale - 3) < 0.25, `pinch: ${panned.scale.toFixed(2)} → ${pinched.toFixed(2)} px/m`);
+    // Off the centre, the point between the fingers stays between them while they spread and
+    // move 40 px right: it is at the new midpoint.
+    const [px, py] = [c.x + c.width * 0.3, c.y + c.height * 0.7];
+    const under = await page.evaluate(([x, y]) => window.rowpilot.app.map.toField(x, y), [px - c.x, py - c.y]);
+    await touchPath(cdp, lerp([[px - 40, py], [px + 40, py]], [[px - 40, py], [px + 120, py]], 10));
+    const now = await page.evaluate(([x, y]) => window.rowpilot.app.map.toScreen(x, y), under);
+    assert.ok(Math.hypot(now[0] + c.x - (px + 40), now[1] + c.y - py) < 3, `the pinched point is under the fingers: ${now}`);
+    const zoomed = await page.evaluate(() => window.rowpilot.app.map.view.scale);
+    assert.ok(Math.abs(zoomed / pinched - 2) < 0.2, `80 → 160 px apart doubles the scale: ${pinched.toFixed(2)} → ${zoomed.toFixed(2)}`);
     await page.setViewportSize({ width: 1024, height: 700 });
     await sleep(400);
-    assert.equal(await page.evaluate(() => window.rowpilot.app.map.view.scale), pinched, "a moved view is not refitted");
+    assert.equal(await page.evaluate(() => window.rowpilot.app.map.view.scale), zoomed, "a moved view is not refitted");
     // "whole field" gives the field back, and refitting with it.
     await page.tap("#fit");
     fits(await fieldOnScreen(page), "whole field");
