@@ -193,7 +193,7 @@ test("phone: the printed link logs in; start, e-stop with the thumb and replay b
 test("tablet: the printed link logs in; start, e-stop and replay by touch, map and panel side by side", () => mainSteps("tablet"));
 
 // 48 px on the touch screens; on a desktop WCAG 2.2's 24 px (its mouse is precise).
-for (const [size, min] of [["phone", 48], ["tablet", 48], ["desktop", 24]]) {
+for (const [size, min] of [["phone", 48], ["tablet", 48], ["landscape", 48], ["desktop", 24]]) {
   test(`${size}: every control is at least ${min} x ${min} px and nothing covers another, on every tab`, async () => {
     const phone = size === "phone";
     const { context, page, shot } = await open(size);

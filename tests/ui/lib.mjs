@@ -61,11 +61,13 @@ export async function openConsole(page, base, token) {
   await page.waitForFunction(() => document.getElementById("conn").textContent === "connected");
 }
 
-/** The three sizes the console is laid out for (style.css, layout.ts): a phone in portrait and
- * a tablet in landscape, both touch screens, and a desktop. */
+/** The sizes the console is laid out for (style.css, layout.ts): a phone in portrait and a
+ * tablet in landscape, both touch screens, and a desktop; and a phone in landscape. */
 export const SIZES = {
   phone: { viewport: { width: 390, height: 844 }, hasTouch: true, isMobile: true, deviceScaleFactor: 3 },
   tablet: { viewport: { width: 1024, height: 700 }, hasTouch: true, isMobile: false, deviceScaleFactor: 2 },
+  /** A phone turned to landscape: the tablet's layout, the header in one line. */
+  landscape: { viewport: { width: 844, height: 390 }, hasTouch: true, isMobile: true, deviceScaleFactor: 3 },
   desktop: { viewport: { width: 1440, height: 900 }, hasTouch: false, isMobile: false, deviceScaleFactor: 1 },
 };
 
