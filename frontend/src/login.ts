@@ -17,8 +17,7 @@ export function splitTokenFragment(hash: string): { token: string | null; rest: 
 /** Take the token out of the address bar; returns it (null: the address had none). */
 export function takeTokenFromAddress(): string | null {
   const { token, rest } = splitTokenFragment(location.hash);
-  if (location.hash && /(^#|&)token=/.test(location.hash)) {
-    history.replaceState(history.state, "", location.pathname + location.search + rest);
-  }
+  // The hash changes only when it had a token part (even an empty one): then it goes.
+  if (rest !== location.hash) history.replaceState(history.state, "", location.pathname + location.search + rest);
   return token;
 }

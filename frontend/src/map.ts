@@ -85,6 +85,8 @@ export class MapView {
   /** The canvas's size in CSS pixels (its backing store is that times devicePixelRatio). */
   private w = 0;
   private h = 0;
+  /** Backing-store pixels per CSS pixel, as measure() sized the canvas. */
+  private dpr = 1;
   frame: FieldFrame | null = null;
   field: FieldShape | null = null;
   /** The first turn the mission will make, drawn before the start. */
@@ -228,7 +230,7 @@ export class MapView {
 
   /** The canvas's CSS size, and its backing store sized to it at the screen's pixel ratio. */
   private measure() {
-    const r = this.canvas.getBoundingClientRect(), dpr = window.devicePixelRatio || 1;
+    const r = this.canvas.getBoundingClientRect(), dpr = (this.dpr = window.devicePixelRatio || 1);
     this.w = r.width; this.h = r.height;
     const bw = Math.round(r.width * dpr), bh = Math.round(r.height * dpr);
     if (this.canvas.width !== bw || this.canvas.height !== bh) { this.canvas.width = bw; this.canvas.height = bh; }
@@ -300,8 +302,7 @@ export class MapView {
     this.dirty = false;
     const canvas = this.canvas, ctx = this.ctx;
     this.measure();
-    const dpr = canvas.width / Math.max(1, this.w);
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
     ctx.fillStyle = this.pal.background; ctx.fillRect(0, 0, this.w, this.h);
     if (this.tileUrl && this.frame) this.drawTiles();
     this.drawGrid();
@@ -488,14 +489,14 @@ export class MapView {
   }
 
   private drawGrid() {
-    const ctx = this.ctx, canvas = { width: this.w, height: this.h };
-    const [x0, y1] = this.toField(0, 0), [x1, y0] = this.toField(canvas.width, canvas.height);
+    const ctx = this.ctx, { w, h } = this;
+    const [x0, y1] = this.toField(0, 0), [x1, y0] = this.toField(w, h);
     const grid = this.pal.grid;
     for (const [step, colour] of [[1, grid[0]], [10, grid[1]], [100, grid[2]]] as [number, string][]) {
       if (step * this.view.scale < 6) continue;
       ctx.strokeStyle = colour; ctx.beginPath();
-      for (let x = Math.floor(x0 / step) * step; x <= x1; x += step) { const [sx] = this.toScreen(x, 0); ctx.moveTo(sx, 0); ctx.lineTo(sx, canvas.height); }
-      for (let y = Math.floor(y0 / step) * step; y <= y1; y += step) { const [, sy] = this.toScreen(0, y); ctx.moveTo(0, sy); ctx.lineTo(canvas.width, sy); }
+      for (let x = Math.floor(x0 / step) * step; x <= x1; x += step) { const [sx] = this.toScreen(x, 0); ctx.moveTo(sx, 0); ctx.lineTo(sx, h); }
+      for (let y = Math.floor(y0 / step) * step; y <= y1; y += step) { const [, sy] = this.toScreen(0, y); ctx.moveTo(0, sy); ctx.lineTo(w, sy); }
       ctx.stroke();
     }
   }
@@ -597,7 +598,7 @@ export class MapView {
         const [ax, ay] = corner(x, y), [bx, by] = corner(x + 1, y), [cx, cy] = corner(x, y + 1);
         const size = img.naturalWidth;
         ctx.save();
-        const dpr = this.canvas.width / Math.max(1, this.w);
+        const dpr = this.dpr;
         ctx.setTransform(dpr * (bx - ax) / size, dpr * (by - ay) / size, dpr * (cx - ax) / size, dpr * (cy - ay) / size, dpr * ax, dpr * ay);
         ctx.drawImage(img, 0, 0);
         ctx.restore();
