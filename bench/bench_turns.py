@@ -10,8 +10,9 @@ against the paper's B-spline, and issue 13's acceptance sweep.
    backs up after braking.
 3. Issue 13's field (24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern
    hemisphere, the outer passes 0.75 m from the edge) with a 0.3 m margin, driven whole with the
-   ``auto`` turns at 0.3, 0.5 and 1.0 m/s on seeds 1–5: passes worked, StopOutsideField, the
-   turns' largest lateral error and largest exit error.
+   ``auto`` turns at 0.3, 0.5 and 1.0 m/s on seeds 1–5, steering on the fused pose (the
+   default) and on each fix (the paper's): passes worked, StopOutsideField, the turns' largest
+   lateral error, largest exit error, and the true exit and in-row errors.
 
 Run: .venv/bin/python bench/bench_turns.py  (part of make bench). Prints figures, asserts nothing.
 """
@@ -149,19 +150,29 @@ def _clearance(poses, region) -> float:
     return route.clearance(region, px, py).clearance_m
 
 
+def _sd(values: list[float]) -> float:
+    vals = [v for v in values if not math.isnan(v)]
+    mean = sum(vals) / len(vals)
+    return math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
+
+
 def sweep() -> None:
     layout = EDGE_ROWS
     field = build_field(make_field(layout).with_settings(boundary_margin_m=0.3))
     print()
-    print("Issue 13's field with a 0.3 m margin, auto turns, seeds 1-5")
+    print("Issue 13's field with a 0.3 m margin, auto turns, seeds 1-5, steering on the fused pose")
+    print("(the default) and on each fix (--steer-on gnss, the paper's)")
     print(
-        f"{'speed':>6}{'seed':>5}{'passes':>8}{'stops':>6}{'turns':>6}{'types':>14}"
-        f"{'max lat cm':>11}{'true cm':>8}{'max exit cm':>12}{'exit>2cm':>9}{'wall s':>8}"
+        f"{'steer':>6}{'speed':>6}{'seed':>5}{'passes':>7}{'stops':>6}{'types':>12}"
+        f"{'max lat':>8}{'true':>6}{'max exit':>9}{'>2cm':>5}{'true exit sd':>13}"
+        f"{'max':>6}{'in-row true sd':>15}{'wall s':>7}"
     )
-    for v in SPEEDS:
+    for steer, v in itertools.product(("fused", "gnss"), SPEEDS):
+        all_true: list[float] = []
         for seed in range(1, 6):
             t0 = time.perf_counter()
-            res = Simulation(field, SimConfig(seed=seed, speed_mps=v, first_turn="right")).run()
+            cfg = SimConfig(seed=seed, speed_mps=v, first_turn="right", steer_on=steer)
+            res = Simulation(field, cfg).run()
             wall = time.perf_counter() - t0
             r = build_report(res)
             kinds = sorted(
@@ -171,12 +182,25 @@ def sweep() -> None:
             lat = max(t["max_lateral_error_cm"] for t in tt)
             true = max(t["true_max_lateral_error_cm"] for t in tt)
             exits = [abs(t["exit_lateral_error_cm"] or 0.0) for t in tt]
+            true_exits = [t["true_exit_lateral_error_cm"] or math.nan for t in tt]
+            all_true += true_exits
+            s = res.samples
+            in_row = [
+                s.true_lateral_error[i] * 100.0
+                for i in range(len(s))
+                if s.act_in_mid_field[i] and s.behaviour[i] == "FollowPath"
+            ]
             print(
-                f"{v:>6.1f}{seed:>5}{r['passes_completed']:>8}"
-                f"{len(r['stop_outside_field_events']):>6}{len(tt):>6}{','.join(kinds):>14}"
-                f"{lat:>11.2f}{true:>8.2f}{max(exits):>12.2f}"
-                f"{sum(e > 2.0 for e in exits):>9}{wall:>8.1f}"
+                f"{steer:>6}{v:>6.1f}{seed:>5}{r['passes_completed']:>7}"
+                f"{len(r['stop_outside_field_events']):>6}{','.join(kinds):>12}"
+                f"{lat:>8.2f}{true:>6.2f}{max(exits):>9.2f}{sum(e > 2.0 for e in exits):>5}"
+                f"{_sd(true_exits):>13.2f}{max(abs(e) for e in true_exits):>6.2f}"
+                f"{_sd(in_row):>15.2f}{wall:>7.1f}"
             )
+        print(f"{'':>17}true exit error sd over the five seeds' turns: {_sd(all_true):.2f} cm")
+    print("(cm; max lat: the turns' largest measured lateral error, true: the simulator's truth;")
+    print(" exit: the measured error where the hoe leaves the headland, averaged over 0.6 m of")
+    print(" travel; in-row: the hoe's true error on the passes)")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from rowpilot.behaviours.operate_hitch import OperateHitch
 from rowpilot.behaviours.operate_lamp import OperateLamp
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams, StopOnEmergency
 from rowpilot.behaviours.stop_outside_field import StopOutsideField
+from rowpilot.behaviours.tracking import SteerOn
 from rowpilot.behaviours.wheel_control import WheelAngleControl, WheelSpeedControl
 from rowpilot.events import Event
 from rowpilot.field.model import polygon_xy
@@ -61,6 +62,9 @@ class NavigatorParams:
         emergency: StopOnEmergency timeouts.
         gnss: the graded GNSS policy (``gnss_policy``): with ``hold`` StopOnEmergency does not
             stop the robot for a degraded fix (it stands already), only for a lost position.
+        steer_on: what FollowPath and FollowHeadlandPath steer on: ``fused``, the fixes fused
+            with the wheels' odometry, or ``gnss``, each fix as it comes (the paper's);
+            ``behaviours/tracking.py``.
     """
 
     speed_mps: float = 0.3
@@ -70,6 +74,7 @@ class NavigatorParams:
     follow_row: FollowRowParams = field(default_factory=FollowRowParams)
     emergency: EmergencyParams = field(default_factory=EmergencyParams)
     gnss: GnssPolicy = field(default_factory=GnssPolicy)
+    steer_on: SteerOn = "fused"
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,8 +139,12 @@ class Navigator:
         self.check_actuator = CheckActuatorInMidField(main_ring, vehicle)
         spacing = mission.field.settings.row_spacing_m if mission is not None else 0.5
         self.check_rows = CheckRowsInViewOfCam(main_ring, rows_area(camera, spacing))
-        self.follow_path = FollowPath(mission, vehicle, dt_s, p.speed_mps, p.follow_path)
-        self.follow_headland = FollowHeadlandPath(mission, vehicle, dt_s, p.speed_mps, p.headland)
+        self.follow_path = FollowPath(
+            mission, vehicle, dt_s, p.speed_mps, p.follow_path, p.steer_on
+        )
+        self.follow_headland = FollowHeadlandPath(
+            mission, vehicle, dt_s, p.speed_mps, p.headland, p.steer_on
+        )
         self.mission_spec: MissionSpec = MISSIONS[p.mission]
         self.follow_row = FollowRow(
             vehicle, camera, dt_s, p.speed_mps, p.follow_row, self.mission_spec.row_frame

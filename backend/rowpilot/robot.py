@@ -58,6 +58,9 @@ class Sensed:
         hitch_height_m: the hitch's measured height (nan if unknown).
         odometry: the robot middle's pose by the wheels' odometry, its biases corrected, in
             the odometry's own frame (``sensors/odometry.py``; None before a fix or without).
+        fused: the odometry filter's estimate of the robot middle's field pose, the fixes
+            fused with the wheels (``sensors/odometry.py``; None before a fix or without): what
+            path following steers on (``behaviours/tracking.py``).
     """
 
     t_s: float
@@ -73,6 +76,7 @@ class Sensed:
     row_images: tuple[RowImage, ...] = ()
     hitch_height_m: float = math.nan
     odometry: Pose | None = None
+    fused: Pose | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,11 +203,13 @@ def perceive(
     last tick, the hitch's height; the wheels' odometry moved on and corrected by the fixes."""
     localisation.update(gnss, t_s)
     odo: Pose | None = None
+    fused: Pose | None = None
     if odometry is not None:
         if localisation.pose is None:
             odometry.clear()
         else:
             odo = odometry.step(t_s, wheels, localisation.new_fixes)
+            fused = odometry.fused
     return Sensed(
         t_s=t_s,
         pose=localisation.pose,
@@ -217,4 +223,5 @@ def perceive(
         row_images=camera.poll(t_s) if camera is not None else (),
         hitch_height_m=hitch_height_m,
         odometry=odo,
+        fused=fused,
     )

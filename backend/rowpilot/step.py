@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rowpilot.behaviours.tracking import steering_pose
 from rowpilot.geometry import Pose
 from rowpilot.navigator import Navigator
 from rowpilot.robot import Actuation, RemoteControl, Robot, Sensed
@@ -72,11 +73,12 @@ def record(
     true_errors: tuple[float, float] = (math.nan, math.nan),
     true_row_errors: tuple[float, float] = (math.nan, math.nan),
 ) -> None:
-    """Append what a step did to the samples: the pose as the robot sensed it and as it
+    """Append what a step did to the samples: the pose as the robot sensed it (the one path
+    following steers on: ``behaviours/tracking.py``) and as it
     was (``truth``: the simulator's; the estimate where none is known), the behaviour that
     drove, the errors to its path (and the true ones, where the simulator knows them)."""
     sensed, act, s = done.sensed, done.actuation, samples
-    est = sensed.pose
+    est = steering_pose(sensed, navigator.params.steer_on)
     m = act.motion
     mission = navigator.mission
     s.t.append(sensed.t_s)

@@ -92,17 +92,21 @@ def test_a_degrading_gnss_stream_over_tcp_zeroes_the_errors_then_stops_the_robot
         # The run begins standing until the hoe is down (4 s), then drives.
         server.frames_until(ws, lambda f: f["speed_setpoint_mps"] > 0.2, timeout=8.0)
         fixed = server.frames(ws, 5)
-        # RTK fixed: the hoe 5 cm left of the path, FollowPath crabs right (Kc = −2: −0.1 rad).
+        # RTK fixed: the fix puts the hoe 5 cm left of the path, FollowPath crabs right (Kc = −2).
+        # It steers on the fixes fused with the wheels, which drive while this receiver stands
+        # still: the fused pose lies a little right of the fix.
         for f in fixed:
-            assert abs(f["lateral_error_m"] - 0.05) < 0.002
-            assert all(-0.12 < w["angle_setpoint_rad"] < -0.08 for w in f["wheels"])
+            e = f["lateral_error_m"]
+            assert 0.03 < e <= 0.05 + 0.002, e
+            assert all(-0.12 < w["angle_setpoint_rad"] < -0.05 for w in f["wheels"])
+            assert all(abs(w["angle_setpoint_rad"] + 2.0 * e) < 0.02 for w in f["wheels"])
         rx.quality = FixQuality.RTK_FLOAT
         frames = server.frames_until(ws, lambda f: f["gps_quality"] == "rtk_float")
         float_frames = server.frames(ws, 6)
         # RTK float: the errors are measured (and reported) but zeroed for control (§3.3).
         for f in float_frames:
             assert f["gps_quality"] == "rtk_float" and f["transmitted"] == "FollowPath"
-            assert abs(f["lateral_error_m"] - 0.05) < 0.002 and not f["estop"]
+            assert 0.02 < f["lateral_error_m"] <= 0.05 + 0.002 and not f["estop"]
             assert all(abs(w["angle_setpoint_rad"]) < 0.01 for w in f["wheels"])
             assert f["speed_setpoint_mps"] > 0.2
         rx.quality = FixQuality.NONE

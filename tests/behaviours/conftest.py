@@ -94,8 +94,10 @@ def sensed(
     link_age_s: float = 0.0,
     safety_switch: bool = False,
     console_estop: bool = False,
+    fused: Pose | None = None,
 ) -> Sensed:
-    """One control tick's perception, healthy unless told otherwise."""
+    """One control tick's perception, healthy unless told otherwise (``fused``: the odometry
+    filter's pose; None as without a filter)."""
     return Sensed(
         t_s=t_s,
         pose=pose,
@@ -107,4 +109,5 @@ def sensed(
         link_age_s=link_age_s,
         safety_switch=safety_switch,
         console_estop=console_estop,
+        fused=fused,
     )

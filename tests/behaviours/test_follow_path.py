@@ -213,3 +213,21 @@ def test_closed_loop_converges_from_20_cm_off_the_path(start_left, start_heading
     assert abs(lat[-1]) < 0.001 and abs(left_end) < 0.001
     assert abs(head[-1]) < 0.001
     assert along == pytest.approx(3.0 + SPEED * 30.0, abs=0.2)  # it drove along the pass
+
+
+def test_steers_on_the_fused_pose_where_there_is_one():
+    line = mission().line(0)
+    fix, fused = hoe_pose(line, 10.0, left=0.03), hoe_pose(line, 10.0, left=-0.01)
+    m = _follow().step(sensed(fix, fused=fused))
+    assert m.lateral_error_m == pytest.approx(-0.01, abs=1e-9)
+    assert m.command.front_angle_rad == pytest.approx(_pi_first_step(-0.01), abs=1e-9)
+    # Without a filter's pose, the fix; with steer_on="gnss", the fix whatever the filter says.
+    assert _follow().step(sensed(fix)).lateral_error_m == pytest.approx(0.03, abs=1e-9)
+    paper = FollowPath(mission(), VEHICLE, DT, SPEED, steer_on="gnss")
+    paper.set_state(True, False)
+    assert paper.step(sensed(fix, fused=fused)).lateral_error_m == pytest.approx(0.03, abs=1e-9)
+
+
+def test_no_fix_no_output_whatever_the_filter_says():
+    line = mission().line(0)
+    assert _follow().step(sensed(None, fused=hoe_pose(line, 10.0))) is None

@@ -312,3 +312,13 @@ def test_engage_works_immediately_without_a_tick():
     assert b.take_events() == []
     assert b.reset(sensed(POSE, t_s=8.0)) == []
     assert b.engaged is False
+
+
+def test_the_fix_decides_outside_not_the_fused_pose():
+    # The safety check works on what the receiver says: a filter's pose inside the field does
+    # not hide a fix that puts the robot's side 0.375 m outside it.
+    line = mission().line(0)
+    out, inside = middle_pose(line, 20.0, left=1.5), middle_pose(line, 20.0)
+    b = _stop_outside()
+    assert b.step(sensed(out, fused=inside)).engaged is True
+    assert _stop_outside().step(sensed(inside, fused=out)).engaged is False

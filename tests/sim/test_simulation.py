@@ -184,15 +184,21 @@ def test_gnss_loss_stops_the_robot_and_a_float_fix_zeroes_the_errors(example, ro
     # pass with room beside it: see the next test for the edge pass of the example field).
     drive = GnssPolicy("drive")
     gnss = default_gnss(dropouts=(Dropout(60.0, 63.0, FixQuality.RTK_FLOAT),))
-    sim = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive))
-    result = sim.run()
-    assert result.mission_complete and result.emergency == {}
-    s = result.samples
-    during = [i for i, t in enumerate(s.t) if 60.2 < t < 62.9]
-    assert all(s.gnss_quality[i] == "rtk_float" for i in during)
-    # The float fix scatters by 15 cm, yet the robot does not follow the scatter.
-    assert max(abs(s.true_lateral_error[i]) for i in during) < 0.03
-    assert max(abs(s.lateral_error[i]) for i in during) > 0.05
+    for steer_on in ("gnss", "fused"):
+        cfg = SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive, steer_on=steer_on)
+        result = Simulation(roomy, cfg).run()
+        assert result.mission_complete and result.emergency == {}
+        s = result.samples
+        during = [i for i, t in enumerate(s.t) if 60.2 < t < 62.9]
+        assert all(s.gnss_quality[i] == "rtk_float" for i in during)
+        # The float fix scatters by 15 cm, yet the robot does not follow the scatter.
+        assert max(abs(s.true_lateral_error[i]) for i in during) < 0.03
+        measured = max(abs(s.lateral_error[i]) for i in during)
+        if steer_on == "gnss":
+            assert measured > 0.05  # measured on each fix, and zeroed for control
+        else:
+            # The filter believes a float fix as its 15 cm σ deserves: its pose hardly moves.
+            assert measured < 0.02
     # Longer than 5 s on float: stopped.
     gnss = default_gnss(dropouts=(Dropout(60.0, 70.0, FixQuality.RTK_FLOAT),))
     result = Simulation(roomy, SimConfig(seed=2, gnss=gnss, passes=1, gnss_policy=drive)).run()

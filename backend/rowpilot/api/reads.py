@@ -325,7 +325,7 @@ def _hoe(field: Field) -> Hoe:
 
 def run_coverage(db: str, run_id: int) -> bytes | None:
     """What a run worked of its planned passes (``runs.coverage``), from its stored samples:
-    the GNSS-measured poses, and the simulator's true ones where it stored them; None: no
+    the measured poses, and the simulator's true ones where it stored them; None: no
     such run (or its field is gone)."""
     out = _run_coverage_json(db, run_id)
     return None if out is None else _json(_COVERAGE, out)

@@ -28,7 +28,7 @@ from collections import deque
 
 from rowpilot.behaviours.base import Mover
 from rowpilot.behaviours.manoeuvre import LegFollower
-from rowpilot.behaviours.tracking import track
+from rowpilot.behaviours.tracking import SteerOn, steering_pose, track
 from rowpilot.control.pid import PController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry import Pose, normalize_angle
@@ -78,9 +78,11 @@ class FollowHeadlandPath(Mover):
         dt_s: float,
         speed_mps: float,
         params: HeadlandParams | None = None,
+        steer_on: SteerOn = "fused",
     ) -> None:
         super().__init__()
         self.params = p = params or HeadlandParams()
+        self.steer_on: SteerOn = steer_on
         self.mission = mission
         self.vehicle = vehicle
         self.speed_mps = speed_mps
@@ -252,7 +254,7 @@ class FollowHeadlandPath(Mover):
 
     def step(self, sensed: Sensed) -> Motion | None:
         """Track the headland while suppressed; follow the turn when transmitted."""
-        pose = sensed.pose
+        pose = steering_pose(sensed, self.steer_on)
         mission = self.mission
         if pose is None or mission is None:
             return None
@@ -270,7 +272,7 @@ class FollowHeadlandPath(Mover):
                     self._generate(mission, sensed.t_s, (pose.x, pose.y), heading)
             return None
         if self._follower is not None:
-            return self._follower.step(sensed, self._dt)
+            return self._follower.step(sensed, self._dt, pose)
         if self._projector is None:
             self._projector = self._onto_pass(mission, pose, sensed.t_s)
         if self._projector is None:

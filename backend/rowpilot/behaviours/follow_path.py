@@ -1,6 +1,8 @@
 """FollowPath (paper §3.3): the hoe, in the middle of the rear hitch, follows the current pass.
 
-The lateral and heading errors of the hoe to the path come from the orthogonal projection;
+The lateral and heading errors of the hoe to the path come from the orthogonal projection of
+the pose it steers on (``behaviours/tracking.py``: the fused pose by default, each fix with
+``steer_on="gnss"``, as the paper did);
 two PI controllers (Kc = −2, Ki = 0.5) turn them into virtual-wheel setpoints: the lateral
 controller's output is the parallel (crab) part of the steering and the heading controller's the
 opposite (turning) part, δf = u_lat + u_head, δr = u_lat − u_head. While the GPS quality is
@@ -20,7 +22,7 @@ import math
 from dataclasses import dataclass
 
 from rowpilot.behaviours.base import Mover
-from rowpilot.behaviours.tracking import track
+from rowpilot.behaviours.tracking import SteerOn, steering_pose, track
 from rowpilot.control.pid import PIController
 from rowpilot.events import Event, EventKind
 from rowpilot.geometry.projection import PathProjector, Projection
@@ -70,9 +72,11 @@ class FollowPath(Mover):
         dt_s: float,
         speed_mps: float,
         params: FollowPathParams | None = None,
+        steer_on: SteerOn = "fused",
     ) -> None:
         super().__init__()
         self.params = p = params or FollowPathParams()
+        self.steer_on: SteerOn = steer_on
         self.mission = mission
         self.speed_mps = speed_mps
         self._dt = dt_s
@@ -103,14 +107,15 @@ class FollowPath(Mover):
 
     def step(self, sensed: Sensed) -> Motion | None:
         """Errors of the hoe to the current pass and the resulting setpoints."""
-        if self.suppressed or sensed.pose is None or self.mission is None:
+        pose = steering_pose(sensed, self.steer_on)
+        if self.suppressed or pose is None or self.mission is None:
             return None
         k = self.mission.current
         if k != self._pass or self._projector is None:
             self._projector = PathProjector(self.mission.line(k).waypoints)
             self._pass = k
-        x, y = sensed.pose.transform(*self._hoe)
-        proj = self._projector.project(x, y, sensed.pose.heading)
+        x, y = pose.transform(*self._hoe)
+        proj = self._projector.project(x, y, pose.heading)
         self.projection = proj
         dt = 0.0 if self.holding else self._dt
         if self.join_at_m is not None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 from rowpilot.control.pid import PController
-from rowpilot.geometry import normalize_angle
+from rowpilot.geometry import Pose, normalize_angle
 from rowpilot.geometry.projection import PathProjector
 from rowpilot.planning.turns import (
     BRAKE_MPS2,
@@ -161,9 +161,10 @@ class LegFollower:
             for m, s in zip(measured, want.angles_rad, strict=True)
         )
 
-    def step(self, sensed: Sensed, dt_s: float) -> Motion:
-        """The setpoints for this tick."""
-        pose = sensed.pose
+    def step(self, sensed: Sensed, dt_s: float, pose: Pose | None = None) -> Motion:
+        """The setpoints for this tick, ``pose`` the one path following steers on (default: the
+        receiver's)."""
+        pose = pose or sensed.pose
         assert pose is not None
         leg = self._current()
         if self._steering and not self.done:
@@ -174,12 +175,10 @@ class LegFollower:
             self._steering = False
             self._stood_s = 0.0
         if leg.kind == "spin" and not self.done:
-            return self._spin(leg, sensed, dt_s)
-        return self._drive(leg, sensed, dt_s)
+            return self._spin(leg, sensed, dt_s, pose)
+        return self._drive(leg, sensed, dt_s, pose)
 
-    def _spin(self, leg: Leg, sensed: Sensed, dt_s: float) -> Motion:
-        pose = sensed.pose
-        assert pose is not None
+    def _spin(self, leg: Leg, sensed: Sensed, dt_s: float, pose: Pose) -> Motion:
         r0 = spin_radius_m(self.vehicle)
         if self._last_heading is None:
             # Turn about the point beside where the robot stands (not where the plan put it: the
@@ -192,7 +191,7 @@ class LegFollower:
         left = abs(leg.sweep_rad) - self._spun_rad  # still to turn
         if left < SPIN_DONE_RAD:
             self._next_leg()
-            return self.step(sensed, dt_s)
+            return self.step(sensed, dt_s, pose)
         scale = min(1.0, _SPIN_CREEP + (1.0 - _SPIN_CREEP) * left / _SPIN_SLOW_RAD)
         cmd = leg.command(self._spin_speed * scale, self.vehicle)
         # How far the middle has strayed from the circle it turns on about the centre. A turn
@@ -203,9 +202,7 @@ class LegFollower:
         off = math.hypot(pose.x - self._centre[0], pose.y - self._centre[1]) - r0
         return Motion(cmd, off, 0.0)
 
-    def _drive(self, leg: Leg, sensed: Sensed, dt_s: float) -> Motion:
-        pose = sensed.pose
-        assert pose is not None
+    def _drive(self, leg: Leg, sensed: Sensed, dt_s: float, pose: Pose) -> Motion:
         if self._projector is None:
             self._projector = _from_start(leg)
         proj = self._projector.project(pose.x, pose.y, pose.heading)
@@ -215,7 +212,7 @@ class LegFollower:
         if not self.done and left <= 0.0:
             self._next_leg()
             if not self.done:
-                return self.step(sensed, dt_s)
+                return self.step(sensed, dt_s, pose)
         back = leg.reverses
         speed = min(self.speed_mps, REVERSE_MPS) if back else self.speed_mps
         if not self.done and self._stands_after[self.leg]:

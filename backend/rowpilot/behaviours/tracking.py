@@ -1,14 +1,39 @@
-"""What FollowPath and FollowHeadlandPath share: turning the errors of a projection into
-virtual-wheel setpoints (§3.3), with the errors set to zero while the GPS quality is poor."""
+"""What FollowPath and FollowHeadlandPath share: the pose they steer on, and turning the errors
+of a projection into virtual-wheel setpoints (§3.3), with the errors set to zero while the GPS
+quality is poor.
+
+The paper steered on each RTK fix as it came (``steer_on="gnss"``), so every epoch's scatter
+reached the wheels: its straight-line error, 1.6 cm std, is "approximately equal to the RTK-DGPS
+accuracy" (§5). By default path following steers on the odometry filter's pose instead
+(``steer_on="fused"``, ``sensors/odometry.py``): the fixes fused with the wheels' angles and
+speeds, which the receiver's epoch-to-epoch scatter hardly moves. In the simulator that lowers
+the hoe's true error to the path, on the passes and where it leaves a turn, at 0.3–1.0 m/s
+(``docs/navigation.md``, "The pose path following steers on"). The safety checks
+(StopOutsideField, CheckActuatorInMidField) keep the receiver's own fix.
+"""
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Literal, Protocol
 
+from rowpilot.geometry import Pose
 from rowpilot.geometry.projection import Projection
-from rowpilot.robot import Motion
+from rowpilot.robot import Motion, Sensed
 from rowpilot.sensors.fix import FixQuality
 from rowpilot.vehicle.kinematics import crab_and_turn
+
+#: What path following steers on: the odometry filter's fused pose, or each fix (the paper's).
+SteerOn = Literal["fused", "gnss"]
+
+
+def steering_pose(sensed: Sensed, steer_on: SteerOn) -> Pose | None:
+    """The pose path following steers on this tick: the fused pose when asked for and there is
+    one, else the receiver's; None without a fix (the filter does not carry a lost fix on)."""
+    if sensed.pose is None:
+        return None
+    if steer_on == "fused" and sensed.fused is not None:
+        return sensed.fused
+    return sensed.pose
 
 
 class Controller(Protocol):

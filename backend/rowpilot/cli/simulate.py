@@ -82,6 +82,7 @@ def _simulate(args: argparse.Namespace) -> int:
         gnss_position_timeout_s=args.gnss_position_timeout_s,
         gnss_policy=policy,
         interrupts=interrupts,
+        steer_on=args.steer_on,
     )
     if not (args.gnss_timeout_s > 0.0 and args.gnss_position_timeout_s > 0.0):
         print("error: the GNSS timeouts must be positive", file=sys.stderr)
@@ -121,6 +122,7 @@ def _simulate(args: argparse.Namespace) -> int:
             else ""
         )
         + (f", {args.slope_deg:g}° side slope" if args.slope_deg else "")
+        + (", steering on each fix" if args.steer_on == "gnss" else "")
         + (", no roll compensation" if args.no_roll_compensation else "")
         + (", GNSS through NMEA" if args.gnss_nmea else "")
         + (", wheel modules on a virtual CAN bus" if args.can else "")
@@ -230,6 +232,13 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "--no-roll-compensation",
         action="store_true",
         help="use the antenna positions as measured, uncorrected for roll (the paper's robot)",
+    )
+    p.add_argument(
+        "--steer-on",
+        choices=("fused", "gnss"),
+        default="fused",
+        help="what path following steers on: fused (default: the fixes fused with the wheels' "
+        "odometry) or gnss (each fix as it comes, the paper's)",
     )
     p.add_argument(
         "--gnss-nmea",

@@ -206,6 +206,7 @@ def build_report(result: SimResult) -> dict[str, Any]:
             "roll_compensation": c.roll_compensation,
             "gnss_nmea": c.gnss_nmea,
             "can": c.can,
+            "steer_on": c.steer_on,
         },
         "passes": passes,
         "turns": turns,

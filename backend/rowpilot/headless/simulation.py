@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from rowpilot import step
 from rowpilot.behaviours.follow_row import FollowRowParams, RowFrame
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.behaviours.tracking import SteerOn
 from rowpilot.compose import RobotChoice, SimWorld, simulated_robot
 from rowpilot.events import Event, EventKind
 from rowpilot.field.model import Field, TurnDirection
@@ -101,6 +102,8 @@ class SimConfig:
         row_frame: where FollowRow places the rows and the hoe (``field`` by the GNSS,
             ``robot`` by the wheels' odometry; default: the mission's, ``robot`` for
             follow-rows).
+        steer_on: what path following steers on: ``fused`` (the fixes fused with the wheels'
+            odometry) or ``gnss`` (each fix, the paper's); ``behaviours/tracking.py``.
     """
 
     seed: int = 0
@@ -129,6 +132,7 @@ class SimConfig:
     crop_seed: int | None = None
     row_frame: RowFrame | None = None
     interrupts: tuple[Interrupt, ...] = ()
+    steer_on: SteerOn = "fused"
 
 
 @dataclass
@@ -221,6 +225,7 @@ class Simulation:
                 field_.settings.gnss_slow_mps,
                 field_.settings.gnss_fixed_s,
             ),
+            steer_on=c.steer_on,
         )
         self.crop: Any = None
         self.row_camera: RowCamera | None = None
@@ -244,7 +249,8 @@ class Simulation:
         self.control_dt = self.robot.control_dt
         self._nav_params = nav_params
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
-        if not (MISSIONS[c.mission].camera and self.navigator.follow_row.frame == "robot"):
+        rows_by_wheels = MISSIONS[c.mission].camera and self.navigator.follow_row.frame == "robot"
+        if not (rows_by_wheels or c.steer_on == "fused"):
             # Nothing reads the wheels' odometry in this run: its filter is a fifth of a
             # simulation's time (the served robot keeps it: its missions change).
             self.robot.odometry = None

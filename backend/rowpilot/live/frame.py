@@ -16,7 +16,8 @@ from rowpilot.wire import Mode, ResponseModel
 
 
 class TelemetryPose(ResponseModel):
-    """The robot middle's pose from the GNSS, in the field frame and in WGS 84."""
+    """The robot middle's pose as path following steers on it (the fixes fused with the wheels'
+    odometry; each fix as it comes with ``steer_on="gnss"``), in the field frame and in WGS 84."""
 
     x: float = Field(description="field frame, east (m)")
     y: float = Field(description="field frame, north (m)")

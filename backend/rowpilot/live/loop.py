@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
+from rowpilot.behaviours.tracking import steering_pose
 from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event
 from rowpilot.field.model import Field
@@ -310,7 +311,9 @@ class ControlLoop(Commands):
             if run.resume_from is not None:
                 v = self.vehicle
                 try:
-                    join = run.join(last.pose, (v.hoe_x_m, v.hoe_y_m))
+                    pose = steering_pose(last, self.navigator.params.steer_on)
+                    assert pose is not None  # there is a fix
+                    join = run.join(pose, (v.hoe_x_m, v.hoe_y_m))
                 except ResumeError as exc:
                     self._finish("interrupted", f"not resumed: {exc}")
                     return

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Literal, cast
 
+from rowpilot.behaviours.tracking import steering_pose
 from rowpilot.events import Event, EventKind
 from rowpilot.live.frame import (
     BehaviourState,
@@ -57,7 +58,7 @@ def telemetry_frame(
         store: the run store's health (``{"ok": ..., "reason": ...}``).
         mounting: the camera mounting's online estimate (``OnlineMounting.state``), if any.
     """
-    pose = sensed.pose
+    pose = steering_pose(sensed, nav.params.steer_on)
     pose_model: TelemetryPose | None = None
     if pose is not None:
         geo = robot.frame.point_to_wgs84(pose.x, pose.y)

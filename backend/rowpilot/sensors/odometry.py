@@ -87,8 +87,8 @@ class OdometryParams:
 
     position_sigma_m: dict[FixQuality, float] = field(default_factory=_sigmas)
     heading_sigma_rad: float = math.radians(0.3)
-    slip_sigma_m_per_sqrt_m: float = 0.001
-    heading_sigma_rad_per_sqrt_m: float = 0.0003
+    slip_sigma_m_per_sqrt_m: float = 0.005
+    heading_sigma_rad_per_sqrt_m: float = 0.002
     crab_walk_rad_per_sqrt_m: float = 5e-6
     curvature_walk_per_sqrt_m: float = 1e-6
     crab_prior_rad: float = math.radians(1.0)

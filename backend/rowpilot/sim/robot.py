@@ -29,6 +29,7 @@ from rowpilot.devices import DeviceRobot
 from rowpilot.geometry import FieldFrame, Pose
 from rowpilot.sensors.gnss import GnssPose, GnssSim, GnssSimParams, GnssSource
 from rowpilot.sensors.imu import ImuParams, ImuSim
+from rowpilot.sensors.odometry import WheelOdometry
 from rowpilot.sensors.row_camera import RowCameraSource
 from rowpilot.sim.terrain import Terrain
 from rowpilot.vehicle.hitch import HitchSim
@@ -187,6 +188,7 @@ class SimulatedRobot:
     has_own_camera: bool = False
     _camera: RowCameraSource | None = None
     localisation: GnssPose  # the device robot's
+    odometry: WheelOdometry | None  # the device robot's
 
     @property
     def hitch(self) -> HitchSim:
@@ -195,9 +197,12 @@ class SimulatedRobot:
 
     def place(self, pose: Pose) -> bool:
         """Put the robot somewhere (the simulator's stand-in for driving it there). The clock
-        runs on; the position estimate waits for the next reading from the new place."""
+        runs on; the position estimate waits for the next reading from the new place, and the
+        odometry filter starts again there."""
         self.platform.place(pose)
         self.localisation.pose = None
+        if self.odometry is not None:
+            self.odometry.clear()
         return True
 
     @property

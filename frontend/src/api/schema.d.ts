@@ -947,7 +947,8 @@ export interface components {
         };
         /**
          * Coverage
-         * @description A run's worked area, from the GNSS-measured poses it stored (what a real robot knows),
+         * @description A run's worked area, from the measured poses it stored (the fixes fused with the wheels'
+         *     odometry, what a real robot knows),
          *     and from the simulator's true poses under ``true`` (null for a real robot).
          */
         Coverage: {
@@ -1164,7 +1165,7 @@ export interface components {
         };
         /**
          * FieldCoverage
-         * @description What the runs of a field worked together, from their GNSS-measured poses: the union of
+         * @description What the runs of a field worked together, from their measured poses: the union of
          *     their swaths against all the field's planned passes; a strip is missed where a run went past
          *     it and none worked it.
          */
@@ -3156,7 +3157,8 @@ export interface components {
         };
         /**
          * TelemetryPose
-         * @description The robot middle's pose from the GNSS, in the field frame and in WGS 84.
+         * @description The robot middle's pose as path following steers on it (the fixes fused with the wheels'
+         *     odometry; each fix as it comes with ``steer_on="gnss"``), in the field frame and in WGS 84.
          */
         TelemetryPose: {
             /**

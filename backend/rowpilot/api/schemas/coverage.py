@@ -33,7 +33,8 @@ class CoverageFigures(ResponseModel):
 
 
 class Coverage(CoverageFigures):
-    """A run's worked area, from the GNSS-measured poses it stored (what a real robot knows),
+    """A run's worked area, from the measured poses it stored (the fixes fused with the wheels'
+    odometry, what a real robot knows),
     and from the simulator's true poses under ``true`` (null for a real robot)."""
 
     run_id: int
@@ -45,7 +46,7 @@ class Coverage(CoverageFigures):
 
 
 class FieldCoverage(CoverageFigures):
-    """What the runs of a field worked together, from their GNSS-measured poses: the union of
+    """What the runs of a field worked together, from their measured poses: the union of
     their swaths against all the field's planned passes; a strip is missed where a run went past
     it and none worked it."""
 
