@@ -251,8 +251,8 @@ class Simulation:
         self.navigator = Navigator(self.mission, v, cam, self.control_dt, nav_params)
         rows_by_wheels = MISSIONS[c.mission].camera and self.navigator.follow_row.frame == "robot"
         if not (rows_by_wheels or c.steer_on == "fused"):
-            # Nothing reads the wheels' odometry in this run: its filter is a fifth of a
-            # simulation's time (the served robot keeps it: its missions change).
+            # Nothing reads the wheels' odometry in this run: its filter is left out (a few per
+            # cent of a simulation's time; the served robot keeps it: its missions change).
             self.robot.odometry = None
         # The run begins as the served one does: standing until the hoe is down.
         self.navigator.hold_for_hoe = True

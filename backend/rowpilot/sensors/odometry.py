@@ -71,7 +71,14 @@ class OdometryParams:
             1–2 cm with RTK fixed, §2.2; the usual figures for float, DGPS and stand-alone).
         heading_sigma_rad: the two-antenna heading's σ (0.3°, §2.2).
         slip_sigma_m_per_sqrt_m: the odometry's random position error per axis, per √m driven.
-        heading_sigma_rad_per_sqrt_m: the same for its heading.
+            5 mm is more than the wheels' own scatter (about 1.4 mm per √m in the simulator):
+            it also stands for what the five states leave out (slip and the hydraulics' lag in
+            the turns, biases that differ from pass to pass). Believing the wheels more (1 mm,
+            0.3 mrad), the filter's pose wandered from the truth by more than the fixes do:
+            path following steered on it left the turns 2.0 cm std from the true path at
+            1.0 m/s, against 1.4 cm steering on each fix and 1.2 cm with these figures
+            (``docs/navigation.md``, "The pose path following steers on").
+        heading_sigma_rad_per_sqrt_m: the same for its heading (2 mrad).
         crab_walk_rad_per_sqrt_m, curvature_walk_per_sqrt_m: how fast the biases may change.
         crab_prior_rad, curvature_prior_per_m: their σ before any fix (a degree of mean wheel
             angle, and its turning equivalent).
