@@ -193,6 +193,23 @@ def test_simulate_prints_the_paper_table_and_writes_the_report(tmp_path):
     assert r["sim_time_s"] > 300.0 and r["wall_time_s"] > 0.0
 
 
+def test_simulate_steers_on_the_fused_pose_unless_told_each_fix(tmp_path):
+    figures = {}
+    for steer in ("fused", "gnss"):
+        report = tmp_path / f"{steer}.json"
+        args = ("--passes", "1", "--seed", "3", "--steer-on", steer, "--report", str(report))
+        res = run("simulate", str(EXAMPLE), *args)
+        assert res.returncode == 0, res.stderr
+        assert ("steering on each fix" in res.stdout.splitlines()[0]) == (steer == "gnss")
+        r = json.loads(report.read_text())
+        assert r["settings"]["steer_on"] == steer and r["passes_completed"] == 1
+        figures[steer] = r["passes"][0]["lateral_error_cm"]["std"]
+    # Measured to the pose each steers on: the fused pose leaves out the fixes' scatter.
+    assert figures["fused"] < 0.6 * figures["gnss"], figures
+    res = run("simulate", str(EXAMPLE), "--steer-on", "wheels")
+    assert res.returncode == 2 and "invalid choice: 'wheels'" in res.stderr
+
+
 def test_simulate_a_wrong_first_turn_stops_outside_field(tmp_path):
     # The route check refuses this route (pass 2 lies outside the field); the operator's
     # override drives it, so that StopOutsideField, the safety behaviour, is what stops it.

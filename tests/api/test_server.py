@@ -9,7 +9,7 @@ import time
 import pytest
 from websockets.exceptions import InvalidStatus
 
-from .conftest import REPO, TOKEN, Heartbeat
+from .conftest import REPO, TOKEN, Heartbeat, running_server
 
 EXAMPLE = REPO / "fields" / "wageningen-2008"
 FOLDER = ["field.txt", "headland1.txt", "headland2.txt", "path.txt", "field.toml"]
@@ -441,3 +441,18 @@ def test_ids_beyond_sqlite_integers_are_a_422_not_a_500(server):
         assert r.status_code == 422 and "less than or equal" in r.json()["detail"], path
     r = server.http.post("/api/runs", json={"field_id": huge}, headers=server.auth)
     assert r.status_code == 422
+
+
+def test_the_served_robot_steers_on_what_serve_was_told(server, tmp_path):
+    # The default: the fixes fused with the wheels' odometry (behaviours/tracking.py).
+    body = {"field_id": 1, "first_turn": "right", "speed_mps": 0.3}
+    r = server.http.post("/api/runs", json=body, headers=server.auth)
+    assert r.status_code == 201, r.text
+    nav = server.system.loop.navigator
+    assert nav.follow_path.steer_on == nav.follow_headland.steer_on == "fused"
+    server.http.post(f"/api/runs/{r.json()['id']}/stop", headers=server.auth)
+    with running_server(tmp_path, steer_on="gnss") as paper:
+        r = paper.http.post("/api/runs", json=body, headers=paper.auth)
+        assert r.status_code == 201, r.text
+        nav = paper.system.loop.navigator
+        assert nav.follow_path.steer_on == nav.follow_headland.steer_on == "gnss"

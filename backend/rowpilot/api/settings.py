@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from rowpilot.behaviours.tracking import SteerOn
 from rowpilot.compose import is_embedded
 
 
@@ -42,6 +43,8 @@ class ServerSettings:
         gnss_position_timeout_s: in autonomous mode no GNSS position this long stops it.
         roll_compensation: correct the antenna positions for roll and pitch (IMU, or the
             receiver's ``$PSSN,HRP``).
+        steer_on: what path following steers on: ``fused`` (the fixes fused with the wheels'
+            odometry) or ``gnss`` (each fix as it comes, the paper's); ``behaviours/tracking.py``.
     """
 
     host: str = "127.0.0.1"
@@ -66,6 +69,7 @@ class ServerSettings:
     gnss_timeout_s: float = 5.0
     gnss_position_timeout_s: float = 1.0
     roll_compensation: bool = True
+    steer_on: SteerOn = "fused"
 
     @property
     def embedded_simulator(self) -> bool:

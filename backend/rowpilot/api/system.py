@@ -230,6 +230,7 @@ def build_system(settings: ServerSettings) -> System:
             gnss_timeout_s=settings.gnss_position_timeout_s,
             gnss_degraded_stop_s=settings.gnss_timeout_s,
         ),
+        steer_on=settings.steer_on,
     )
     system = System(
         settings=settings,

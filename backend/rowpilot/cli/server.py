@@ -74,6 +74,7 @@ def _serve(args: argparse.Namespace) -> int:
         gnss_timeout_s=args.gnss_timeout_s,
         gnss_position_timeout_s=args.gnss_position_timeout_s,
         roll_compensation=not args.no_roll_compensation,
+        steer_on=args.steer_on,
     )
     if args.console:
         settings = replace(settings, console_dir=Path(args.console))
@@ -208,6 +209,13 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "--no-roll-compensation",
         action="store_true",
         help="use the antenna positions as measured, uncorrected for roll",
+    )
+    p.add_argument(
+        "--steer-on",
+        choices=("fused", "gnss"),
+        default="fused",
+        help="what path following steers on: fused (default: the fixes fused with the wheels' "
+        "odometry) or gnss (each fix as it comes, the paper's)",
     )
     p.add_argument(
         "--no-qr",

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from rowpilot import step
 from rowpilot.behaviours.stop_on_emergency import EmergencyParams
-from rowpilot.behaviours.tracking import steering_pose
+from rowpilot.behaviours.tracking import SteerOn, steering_pose
 from rowpilot.clock import Clock, WallClock
 from rowpilot.events import Event
 from rowpilot.field.model import Field
@@ -72,8 +72,11 @@ class ControlLoop(Commands):
         vision: Vision | None = None,
         row_camera: RowCameraParams | None = None,
         emergency: EmergencyParams | None = None,
+        steer_on: SteerOn = "fused",
     ) -> None:
         self.vehicle = v = vehicle or VehicleParams()
+        #: What path following steers on (``behaviours/tracking.py``).
+        self.steer_on: SteerOn = steer_on
         self.camera = camera or CameraParams(x_m=v.camera_x_m, y_m=v.camera_y_m)
         self.publish = publish
         # The storage side: samples, events, mapped rows and run status to the one writer.
@@ -137,6 +140,7 @@ class ControlLoop(Commands):
             mission=kind,
             emergency=self.emergency,
             gnss=policy_from(s.gnss_degraded, s.gnss_slow_mps, s.gnss_fixed_s),
+            steer_on=self.steer_on,
         )
         return Navigator(mission, self.vehicle, self.camera, self.control_dt, params)
 
