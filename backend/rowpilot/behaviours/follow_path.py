@@ -1,12 +1,12 @@
 """FollowPath (paper §3.3): the hoe, in the middle of the rear hitch, follows the current pass.
 
 The lateral and heading errors of the hoe to the path come from the orthogonal projection of
-the pose it steers on (``behaviours/tracking.py``: the fused pose by default, each fix with
-``steer_on="gnss"``, as the paper did);
-two PI controllers (Kc = −2, Ki = 0.5) turn them into virtual-wheel setpoints: the lateral
-controller's output is the parallel (crab) part of the steering and the heading controller's the
-opposite (turning) part, δf = u_lat + u_head, δr = u_lat − u_head. While the GPS quality is
-poor the errors are set to zero (§3.3).
+the pose it steers on (``behaviours/tracking.py``: the fixes fused with the wheels' odometry by
+default, each fix with ``steer_on="gnss"``, as the paper did). Two PI controllers (Kc = −2,
+Ki = 0.5) turn them into virtual-wheel setpoints: the lateral controller's output is the
+parallel (crab) part of the steering and the heading controller's the opposite (turning) part,
+δf = u_lat + u_head, δr = u_lat − u_head. While the GPS quality is poor the errors are set to
+zero (§3.3).
 
 Resuming a run away from where its work stopped on the pass (``runs.resume.plan_join``),
 FollowPath first drives the robot along the pass, the hoe raised (``Decided.hoe_held_up``),

@@ -164,7 +164,8 @@ class LegFollower:
     def step(self, sensed: Sensed, dt_s: float, pose: Pose | None = None) -> Motion:
         """The setpoints for this tick, ``pose`` the one path following steers on (default: the
         receiver's)."""
-        pose = pose or sensed.pose
+        if pose is None:
+            pose = sensed.pose
         assert pose is not None
         leg = self._current()
         if self._steering and not self.done:

@@ -9,7 +9,7 @@ accuracy" (§5). By default path following steers on the odometry filter's pose 
 speeds, which the receiver's epoch-to-epoch scatter hardly moves. In the simulator that lowers
 the hoe's true error to the path, on the passes and where it leaves a turn, at 0.3–1.0 m/s
 (``docs/navigation.md``, "The pose path following steers on"). The safety checks
-(StopOutsideField, CheckActuatorInMidField) keep the receiver's own fix.
+(StopOutsideField, CheckActuatorInMidField, CheckRowsInViewOfCam) keep the receiver's own fix.
 """
 
 from __future__ import annotations
