@@ -52,6 +52,16 @@ def _gnss_timeouts(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _steer_on(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--steer-on",
+        choices=("fused", "gnss"),
+        default="fused",
+        help="what path following steers on: fused (default: the fixes fused with the wheels' "
+        "odometry) or gnss (each fix as it comes, the paper's)",
+    )
+
+
 def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """The ``gnss`` group: ``gnss read``."""
     gnss = sub.add_parser("gnss", help="GNSS receiver tools (NMEA 0183)").add_subparsers(

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rowpilot import __version__
 from rowpilot.cli.console_link import WILDCARDS, console_lines, http_url
-from rowpilot.cli.gnss import _gnss_timeouts
+from rowpilot.cli.gnss import _gnss_timeouts, _steer_on
 from rowpilot.cli.status import EXIT_ERROR
 
 
@@ -210,13 +210,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         action="store_true",
         help="use the antenna positions as measured, uncorrected for roll",
     )
-    p.add_argument(
-        "--steer-on",
-        choices=("fused", "gnss"),
-        default="fused",
-        help="what path following steers on: fused (default: the fixes fused with the wheels' "
-        "odometry) or gnss (each fix as it comes, the paper's)",
-    )
+    _steer_on(p)
     p.add_argument(
         "--no-qr",
         action="store_true",

@@ -16,7 +16,7 @@ from rowpilot.cli.field import (
     _field_options,
     _resolve_field,
 )
-from rowpilot.cli.gnss import _gnss_timeouts
+from rowpilot.cli.gnss import _gnss_timeouts, _steer_on
 from rowpilot.cli.status import EXIT_ERROR
 from rowpilot.cli.vision import _camera
 from rowpilot.field import build_field
@@ -233,13 +233,7 @@ def add_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         action="store_true",
         help="use the antenna positions as measured, uncorrected for roll (the paper's robot)",
     )
-    p.add_argument(
-        "--steer-on",
-        choices=("fused", "gnss"),
-        default="fused",
-        help="what path following steers on: fused (default: the fixes fused with the wheels' "
-        "odometry) or gnss (each fix as it comes, the paper's)",
-    )
+    _steer_on(p)
     p.add_argument(
         "--gnss-nmea",
         action="store_true",
