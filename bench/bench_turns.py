@@ -182,7 +182,9 @@ def sweep() -> None:
             lat = max(t["max_lateral_error_cm"] for t in tt)
             true = max(t["true_max_lateral_error_cm"] for t in tt)
             exits = [abs(t["exit_lateral_error_cm"] or 0.0) for t in tt]
-            true_exits = [t["true_exit_lateral_error_cm"] or math.nan for t in tt]
+            true_exits = [
+                math.nan if (e := t["true_exit_lateral_error_cm"]) is None else e for t in tt
+            ]
             all_true += true_exits
             s = res.samples
             in_row = [
