@@ -31,6 +31,7 @@ from rowpilot.field.synthetic import EDGE_ROWS, make_field
 from rowpilot.headless.report import build_report
 from rowpilot.headless.simulation import SimConfig, Simulation
 from rowpilot.planning import headland, route, shift_turn, turns
+from rowpilot.runs.stats import stats_of
 from rowpilot.vehicle.params import VehicleParams
 
 V = VehicleParams()
@@ -151,9 +152,7 @@ def _clearance(poses, region) -> float:
 
 
 def _sd(values: list[float]) -> float:
-    vals = [v for v in values if not math.isnan(v)]
-    mean = sum(vals) / len(vals)
-    return math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
+    return stats_of(values)["std"]
 
 
 def sweep() -> None:

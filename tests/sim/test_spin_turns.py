@@ -5,7 +5,6 @@ turns planned for the four-wheel-steered platform; the paper's and the smooth tu
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import pytest
@@ -16,6 +15,7 @@ from rowpilot.field import Field, build_field
 from rowpilot.field.synthetic import EDGE_ROWS, make_field
 from rowpilot.headless.report import build_report
 from rowpilot.headless.simulation import SimConfig, SimResult, Simulation
+from rowpilot.runs.stats import stats_of
 
 # 24 m × 50 m, rows at 37°, headland boundaries skewed 8°, southern hemisphere, the first row
 # the middle of the first three-row bed: 16 passes, the outer ones 0.75 m from the edge.
@@ -65,8 +65,7 @@ def _true_on_passes(result: SimResult) -> float:
         for i in range(len(s))
         if s.act_in_mid_field[i] and s.behaviour[i] == "FollowPath"
     ]
-    mean = sum(errors) / len(errors)
-    return math.sqrt(sum((e - mean) ** 2 for e in errors) / len(errors))
+    return stats_of(errors)["std"]
 
 
 def test_steering_on_the_fused_pose_keeps_the_hoe_nearer_the_true_path():
